@@ -1,0 +1,4 @@
+"""The SynergyFit service: settings, routes, session runner, task sources, live events, reports.
+
+Depends on `storage` and `personalizer`; neither of them depends on it.
+"""

@@ -1,0 +1,7 @@
+"""`python -m backend` is the `synergyfit` command."""
+
+import sys
+
+from backend.cli import main
+
+sys.exit(main())

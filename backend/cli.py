@@ -1,0 +1,24 @@
+"""The `synergyfit` command: one entry point, a subcommand per feature.
+
+Each subcommand lives next to the code it drives and registers its own arguments, so this
+module only wires them together.
+"""
+
+import argparse
+from collections.abc import Sequence
+
+from personalizer import benchmark
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="synergyfit", description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    benchmark.add_arguments(
+        commands.add_parser("benchmark", help="closed-loop sessions on simulated patients")
+    )
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return args.handler(args)

@@ -1,0 +1,182 @@
+"""What every personalizer shares: settings common to all, the safe θ, and the thin class.
+
+An algorithm is a pure step ``step(settings, state, scores) -> (state, output)`` over arrays
+whose leading axis is subjects (see `signals`). `Personalizer` wraps one subject of it behind
+the small stable API of SPEC §6; the state it holds is explicit and JSON-serialisable, so a
+session survives a restart as one stored row.
+"""
+
+import dataclasses
+import math
+import numbers
+from collections.abc import Callable
+from typing import Any, ClassVar, Self
+
+import numpy as np
+
+from personalizer import signals, task
+
+MODES = ("init", "gradient", "newton")
+"""Optimizer modes, in the order of their integer codes in `StepOutput.mode`."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """Settings every dither-based personalizer has (paper IV-D, V-A)."""
+
+    dither_amplitude: float = 0.02
+    """a, in θ units: amplitude of the sinusoidal dither (subjects accept a ≤ 0.05)."""
+    omega_o: float = math.pi / 4
+    """ω_o, rad/iteration: dither frequency (π/4 = one period every 8 reaches)."""
+    optimizer_gain: float = 0.05
+    """k, dimensionless: optimizer gain."""
+    init_iterations: int = 8
+    """Reaches that only initialise filter and observer; θ̂ is held (one dither period)."""
+    theta_0: float = task.THETA_0
+    """θ̂ at the first reach."""
+    theta_min: float = task.THETA_MIN
+    """Lowest θ ever applied."""
+    theta_max: float = task.THETA_MAX
+    """Highest θ ever applied."""
+
+    def __post_init__(self) -> None:
+        if not self.theta_min + 2 * self.dither_amplitude < self.theta_max:
+            raise ValueError("the dither must fit inside [theta_min, theta_max]")
+        if not self.theta_min <= self.theta_0 <= self.theta_max:
+            raise ValueError(f"theta_0 {self.theta_0} is outside the safe range")
+        if self.dither_amplitude <= 0 or self.omega_o <= 0 or self.optimizer_gain <= 0:
+            raise ValueError("dither_amplitude, omega_o and optimizer_gain must be > 0")
+
+
+def clip_theta_hat(settings: Settings, theta_hat: np.ndarray) -> np.ndarray:
+    """θ̂ kept where θ̂ ± a is safe, so the dither is never cut and θ̂ never winds up."""
+    a = settings.dither_amplitude
+    return np.clip(theta_hat, settings.theta_min + a, settings.theta_max - a)
+
+
+def advance(settings: Settings, theta_hat: np.ndarray, change: np.ndarray) -> np.ndarray:
+    """θ̂ + change, kept in bounds; a NaN change (overflowed estimates) moves nothing."""
+    with np.errstate(invalid="ignore"):
+        return clip_theta_hat(settings, theta_hat + np.nan_to_num(change, nan=0.0))
+
+
+def applied_theta(settings: Settings, theta_hat: np.ndarray, iteration: int) -> np.ndarray:
+    """θ_i = θ̂_i + a·sin(ω_o i), clipped once more so rounding can never leave the range."""
+    theta = theta_hat + signals.dither(settings.dither_amplitude, settings.omega_o, iteration)
+    return np.clip(theta, settings.theta_min, settings.theta_max)
+
+
+@dataclasses.dataclass(frozen=True)
+class StepOutput:
+    """What one step produced, per subject: the next θ and the parts of the update."""
+
+    theta: np.ndarray
+    """θ to apply on the next reach (dither included)."""
+    theta_hat: np.ndarray
+    """θ̂ after the update: the current estimate of the subject's best synergy."""
+    filtered_score: np.ndarray
+    gradient: np.ndarray
+    """Estimated dJ/dθ, score per θ unit."""
+    curvature: np.ndarray
+    """Estimated d²J/dθ², score per θ unit²; NaN where the algorithm has none."""
+    mode: np.ndarray
+    """Index into `MODES`."""
+
+
+@dataclasses.dataclass(frozen=True)
+class StepResult:
+    """`StepOutput` of one subject, as plain Python values (what a dashboard shows)."""
+
+    theta: float
+    theta_hat: float
+    filtered_score: float
+    gradient: float
+    curvature: float | None
+    mode: str
+
+
+def check_scores(scores: np.ndarray) -> None:
+    if not np.all(np.isfinite(scores)):
+        raise ValueError(f"a score must be a finite number, got {scores!r}")
+
+
+class Personalizer:
+    """One subject's personalizer: the SPEC §6 API over a pure batched step.
+
+    Subclasses name their `kind`, their settings and state types and their `step`.
+    """
+
+    kind: ClassVar[str]
+    settings_type: ClassVar[type[Settings]]
+    state_type: ClassVar[type]
+    step: ClassVar[Callable[..., tuple[Any, StepOutput]]]
+    initial_state: ClassVar[Callable[[Any, int], Any]]
+
+    def __init__(self, settings: Settings | None = None, **overrides: Any) -> None:
+        base = settings if settings is not None else self.settings_type()
+        self.settings = dataclasses.replace(base, **overrides)
+        self._state = type(self).initial_state(self.settings, 1)
+        self.last: StepResult | None = None
+        """The parts of the last update, or None before the first."""
+
+    @property
+    def theta(self) -> float:
+        """The synergy to apply on the next reach: dither included, always in bounds."""
+        s = self._state
+        return float(applied_theta(self.settings, s.theta_hat, s.iteration)[0])
+
+    @property
+    def theta_hat(self) -> float:
+        """The current estimate of the patient's best synergy."""
+        return float(self._state.theta_hat[0])
+
+    @property
+    def iteration(self) -> int:
+        """The index of the next reach, from 1."""
+        return self._state.iteration
+
+    def update(self, score: float) -> float:
+        """Take the score of the reach just made at `theta`; return the next θ.
+
+        Raises `ValueError` for a score that is not a finite number; the state is then as it was.
+        """
+        if isinstance(score, bool) or not isinstance(score, numbers.Real):
+            raise ValueError(f"a score must be a finite number, got {score!r}")
+        scores = np.array([score], dtype=float)
+        check_scores(scores)
+        self._state, out = type(self).step(self.settings, self._state, scores)
+        curvature = float(out.curvature[0])
+        self.last = StepResult(
+            theta=float(out.theta[0]),
+            theta_hat=float(out.theta_hat[0]),
+            filtered_score=float(out.filtered_score[0]),
+            gradient=float(out.gradient[0]),
+            curvature=None if math.isnan(curvature) else curvature,
+            mode=MODES[int(out.mode[0])],
+        )
+        return self.last.theta
+
+    @property
+    def state(self) -> dict[str, Any]:
+        """A JSON-serialisable snapshot; `from_state` resumes it bit-identically."""
+        fields = {f.name: getattr(self._state, f.name) for f in dataclasses.fields(self._state)}
+        return {
+            "kind": self.kind,
+            "settings": dataclasses.asdict(self.settings),
+            **{k: v if isinstance(v, int) else v[0].tolist() for k, v in fields.items()},
+        }
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> Self:
+        """The personalizer exactly as it was when `state` was taken."""
+        if state.get("kind") != cls.kind:
+            raise ValueError(f"a {state.get('kind')!r} state cannot resume a {cls.kind!r}")
+        settings = cls.settings_type(
+            **{k: tuple(v) if isinstance(v, list) else v for k, v in state["settings"].items()}
+        )
+        p = cls(settings)
+        values = {f.name: state[f.name] for f in dataclasses.fields(cls.state_type)}
+        p._state = cls.state_type(
+            **{k: v if isinstance(v, int) else np.array([v]) for k, v in values.items()}
+        )
+        return p

@@ -1,0 +1,53 @@
+"""The reaching task of the paper (section V-A): safe synergy range and the per-reach score.
+
+Symbols (paper, eq. 1-2):
+
+========================  ======  =====================================================
+symbol                    unit    meaning
+========================  ======  =====================================================
+θ                         —       synergy: elbow velocity / shoulder flexion velocity
+e (``end_error_cm``)      cm      distance of the hand's end position from the target
+t (``reach_time_s``)      s       reach time
+e_max = 10                cm      error normaliser
+t_max = 3                 s       time normaliser, and the time limit of one reach
+========================  ======  =====================================================
+"""
+
+import math
+
+THETA_MIN = 0.8
+"""Lowest synergy ever applied (paper: lets the elbow extend enough to reach)."""
+THETA_MAX = 2.4
+"""Highest synergy ever applied (paper: keeps the elbow at a safe speed)."""
+THETA_0 = 1.0
+"""Initial synergy of a first session."""
+
+END_ERROR_MAX_CM = 10.0
+REACH_TIME_MAX_S = 3.0
+"""A reach that takes longer is discarded and repeated (paper, section V-A)."""
+
+
+def clamp_theta(theta: float) -> float:
+    """`theta` limited to the safe range; the last guard before a value reaches a task."""
+    return min(max(theta, THETA_MIN), THETA_MAX)
+
+
+def score(end_error_cm: float, reach_time_s: float) -> float:
+    """The paper's score of one reach, eq. (2): two terms, each in 0-100, higher is better.
+
+    ``J = 0.25·e_max² / max(0.25, e²) + 16.67·t_max / max(0.5, t)``
+
+    Raises `ValueError` for a non-finite or negative error or time, or a time over `t_max`
+    (such a reach is discarded, not scored).
+    """
+    for name, value in (("end_error_cm", end_error_cm), ("reach_time_s", reach_time_s)):
+        if not math.isfinite(value) or value < 0:
+            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    if reach_time_s > REACH_TIME_MAX_S:
+        raise ValueError(
+            f"reach_time_s {reach_time_s} is over the {REACH_TIME_MAX_S} s limit: "
+            "the reach is discarded and repeated, not scored"
+        )
+    accuracy = 0.25 * END_ERROR_MAX_CM**2 / max(0.25, end_error_cm**2)
+    speed = 16.67 * REACH_TIME_MAX_S / max(0.5, reach_time_s)
+    return accuracy + speed

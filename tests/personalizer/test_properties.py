@@ -1,0 +1,68 @@
+"""Properties that hold for every score sequence (hypothesis), for both personalizers."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from personalizer import BlackBoxPersonalizer, GreyBoxPersonalizer, from_state
+
+ALGORITHMS = [GreyBoxPersonalizer, BlackBoxPersonalizer]
+finite_scores = st.lists(
+    st.floats(allow_nan=False, allow_infinity=False, width=64), min_size=1, max_size=60
+)
+plausible_scores = st.lists(st.floats(-50, 250), min_size=2, max_size=60)
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@settings(max_examples=150, deadline=None)
+@given(scores=finite_scores)
+def test_theta_and_theta_hat_stay_in_bounds(algorithm, scores):
+    p = algorithm()
+    a = p.settings.dither_amplitude
+    for score in scores:
+        with np.errstate(all="ignore"):
+            theta = p.update(score)
+        assert 0.8 <= theta <= 2.4 and theta == p.theta
+        assert 0.8 + a <= p.theta_hat <= 2.4 - a
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@settings(max_examples=50, deadline=None)
+@given(
+    scores=plausible_scores,
+    bad=st.sampled_from([math.nan, math.inf, -math.inf, "12", None, [1.0], True]),
+)
+def test_a_non_finite_score_raises_and_changes_nothing(algorithm, scores, bad):
+    p = algorithm()
+    for score in scores:
+        p.update(score)
+    before, last = json.dumps(p.state), p.last
+    with pytest.raises(ValueError):
+        p.update(bad)
+    assert json.dumps(p.state) == before and p.last is last
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@settings(max_examples=80, deadline=None)
+@given(scores=plausible_scores, data=st.data())
+def test_resuming_from_state_continues_bit_identically(algorithm, scores, data):
+    split = data.draw(st.integers(0, len(scores)))
+    uninterrupted = algorithm()
+    thetas = [uninterrupted.update(s) for s in scores]
+    first = algorithm()
+    for s in scores[:split]:
+        first.update(s)
+    resumed = from_state(json.loads(json.dumps(first.state)))
+    assert type(resumed) is algorithm
+    assert [resumed.update(s) for s in scores[split:]] == thetas[split:]
+    assert resumed.theta_hat == uninterrupted.theta_hat
+    assert resumed.state == uninterrupted.state
+
+
+def test_a_state_of_another_kind_is_refused():
+    with pytest.raises(ValueError, match="cannot resume"):
+        GreyBoxPersonalizer.from_state(BlackBoxPersonalizer().state)
