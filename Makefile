@@ -19,7 +19,9 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
+# The storage tests also run on a throw-away PostgreSQL server, whose binaries this installs.
 test: lint
+	bash scripts/ensure-postgres.sh
 	$(VENV)/bin/pytest
 
 clean:

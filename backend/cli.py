@@ -7,7 +7,8 @@ module only wires them together.
 import argparse
 from collections.abc import Sequence
 
-from personalizer import benchmark
+from personalizer import benchmark, kinematic_map
+from storage import cli as db
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -16,6 +17,10 @@ def build_parser() -> argparse.ArgumentParser:
     benchmark.add_arguments(
         commands.add_parser("benchmark", help="closed-loop sessions on simulated patients")
     )
+    kinematic_map.add_arguments(
+        commands.add_parser("kinematic", help="the kinematic patient's θ → score map, sessions")
+    )
+    db.add_arguments(commands.add_parser("db", help="database migrations"))
     return parser
 
 

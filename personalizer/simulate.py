@@ -10,6 +10,7 @@ import dataclasses
 import numpy as np
 
 from personalizer import base
+from personalizer.kinematic import KinematicPatient, Reach
 from personalizer.patients import GreyBoxPatient
 
 
@@ -34,14 +35,31 @@ class Trajectory:
 _FIELDS = [f.name for f in dataclasses.fields(Trajectory)]
 
 
+MAX_REPEATS = 50
+"""Discarded reaches in a row after which a simulated session gives up (the θ is unusable)."""
+
+
+def scored_reach(patient: GreyBoxPatient | KinematicPatient, theta: float) -> float:
+    """The score of one completed reach at `theta`; discarded reaches are repeated (paper V-A)."""
+    for _ in range(MAX_REPEATS):
+        result = patient.reach(theta)
+        if not isinstance(result, Reach):
+            return result
+        if not result.discarded:
+            return result.score
+    raise RuntimeError(f"{MAX_REPEATS} reaches in a row at θ = {theta} were discarded")
+
+
 def run(
-    patient: GreyBoxPatient, personalizer: base.Personalizer, iterations: int = 150
+    patient: GreyBoxPatient | KinematicPatient,
+    personalizer: base.Personalizer,
+    iterations: int = 150,
 ) -> Trajectory:
-    """`iterations` reaches of one patient with `personalizer`, through its `update`."""
+    """`iterations` scored reaches of one patient with `personalizer`, through its `update`."""
     rows = []
     for _ in range(iterations):
         theta = personalizer.theta
-        score = patient.reach(theta)
+        score = scored_reach(patient, theta)
         personalizer.update(score)
         last = personalizer.last
         curvature = np.nan if last.curvature is None else last.curvature

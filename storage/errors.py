@@ -1,0 +1,58 @@
+"""Domain errors raised by the storage functions.
+
+The backend turns them into HTTP responses at the router, so nothing here knows about HTTP.
+"""
+
+
+class StorageError(Exception):
+    """Base class: every refusal from `storage` is one of these."""
+
+
+class NotFound(StorageError):
+    """The clinician, patient or session with that id does not exist."""
+
+    def __init__(self, kind: str, key: object) -> None:
+        super().__init__(f"no {kind} {key!r}")
+        self.kind = kind
+        self.key = key
+
+
+class AlreadyExists(StorageError):
+    """A unique value (patient code, clinician email) is already taken."""
+
+
+class PatientHasSessions(StorageError):
+    """A patient with fitting sessions cannot be deleted: their iterations are clinical records."""
+
+
+class WrongState(StorageError):
+    """The session's lifecycle state does not allow this (e.g. recording into a stopped session)."""
+
+    def __init__(self, session_id: int, state: str, action: str) -> None:
+        super().__init__(f"session {session_id} is {state}: cannot {action}")
+        self.session_id = session_id
+        self.state = state
+        self.action = action
+
+
+class DuplicateIteration(StorageError):
+    """This (session, index) is already stored; the second write stored nothing.
+
+    A device that lost the acknowledgement resends its reach; the caller can answer it with
+    the stored row (`storage.get_iteration`) instead of counting the reach twice.
+    """
+
+    def __init__(self, session_id: int, index: int) -> None:
+        super().__init__(f"session {session_id} already has iteration {index}")
+        self.session_id = session_id
+        self.index = index
+
+
+class IterationOutOfOrder(StorageError):
+    """The index is ahead of the next expected one: an earlier reach was never recorded."""
+
+    def __init__(self, session_id: int, index: int, expected: int) -> None:
+        super().__init__(f"session {session_id} expects iteration {expected}, got {index}")
+        self.session_id = session_id
+        self.index = index
+        self.expected = expected

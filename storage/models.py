@@ -1,0 +1,213 @@
+"""The tables: clinicians, patients, fitting sessions, iterations, personalized synergies, audit.
+
+Conventions:
+- Every timestamp is an aware UTC `datetime` (`UTCDateTime`), set by Python, not the server,
+  so SQLite and PostgreSQL rows are identical.
+- Enumerations are stored as short strings with a CHECK constraint (not PostgreSQL enum
+  types), so adding a value later is a plain batch migration on both backends.
+- JSON columns hold what only the personalizer or the task understands (settings, state,
+  trajectories); storage never looks inside them.
+- Floats are `Float` (8-byte IEEE on both backends), so a stored θ reads back bit-identical.
+"""
+
+import enum
+from datetime import datetime
+from typing import Any, ClassVar
+
+from sqlalchemy import (
+    JSON,
+    CheckConstraint,
+    Enum,
+    ForeignKey,
+    Integer,
+    MetaData,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+from storage.types import UTCDateTime, utcnow
+
+# Deterministic constraint names, so migrations can name what they drop (SQLite batch mode
+# needs names to find constraints again).
+NAMING_CONVENTION = {
+    "ix": "ix_%(column_0_label)s",
+    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+
+Json = dict[str, Any]
+
+
+class Base(DeclarativeBase):
+    metadata = MetaData(naming_convention=NAMING_CONVENTION)
+    type_annotation_map: ClassVar[dict[Any, Any]] = {datetime: UTCDateTime(), Json: JSON()}
+
+
+def _enum(cls: type[enum.Enum], name: str) -> Enum:
+    return Enum(cls, name=name, native_enum=False, create_constraint=True, length=16)
+
+
+class Role(enum.StrEnum):
+    clinician = "clinician"
+    admin = "admin"
+
+
+class Side(enum.StrEnum):
+    left = "left"
+    right = "right"
+
+
+class TaskKind(enum.StrEnum):
+    simulated = "simulated"  # grey-box simulated subject
+    kinematic = "kinematic"  # simulated two-link arm
+    connected = "connected"  # a VR application or device over the task endpoints
+
+
+class SessionState(enum.StrEnum):
+    created = "created"
+    running = "running"
+    paused = "paused"
+    finished = "finished"
+    stopped = "stopped"
+    failed = "failed"
+
+
+class Clinician(Base):
+    __tablename__ = "clinicians"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    email: Mapped[str] = mapped_column(String(254), unique=True)  # stored lower-case
+    display_name: Mapped[str] = mapped_column(String(200))
+    password_hash: Mapped[str] = mapped_column(String(200))  # argon2id, encoded with its params
+    role: Mapped[Role] = mapped_column(_enum(Role, "role"), default=Role.clinician)
+    active: Mapped[bool] = mapped_column(default=True)  # clinicians are deactivated, never deleted
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class Patient(Base):
+    """A pseudonymous patient: the code is the only identifier the dashboard needs."""
+
+    __tablename__ = "patients"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    code: Mapped[str] = mapped_column(String(64), unique=True)
+    display_name: Mapped[str | None] = mapped_column(String(200))
+    side: Mapped[Side | None] = mapped_column(_enum(Side, "side"))
+    upper_arm_cm: Mapped[float | None]  # residual limb, for the kinematic task and 3D view
+    forearm_cm: Mapped[float | None]  # forearm + hand (the prosthesis)
+    notes: Mapped[str | None] = mapped_column(Text)
+    created_by_id: Mapped[int] = mapped_column(ForeignKey("clinicians.id"))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class FittingSession(Base):
+    """One fitting session; its row also holds the state after the last recorded iteration.
+
+    `next_iteration`, `theta`, `theta_hat`, `personalizer_state` and `task_state` are rewritten
+    in the same transaction as each iteration row (`storage.record_iteration`), so resuming a
+    session reads this one row: no replay, and nothing to derive from the iteration history.
+    At creation they hold the initial personalizer and task state.
+    """
+
+    __tablename__ = "fitting_sessions"
+    __table_args__ = (
+        CheckConstraint("planned_iterations >= 1", name="planned_iterations_positive"),
+        CheckConstraint("next_iteration >= 1", name="next_iteration_positive"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    patient_id: Mapped[int] = mapped_column(ForeignKey("patients.id"), index=True)
+    clinician_id: Mapped[int] = mapped_column(ForeignKey("clinicians.id"))
+    task_kind: Mapped[TaskKind] = mapped_column(_enum(TaskKind, "task_kind"))
+    personalizer_kind: Mapped[str] = mapped_column(String(32))
+    personalizer_settings: Mapped[Json]  # the full settings, defaults included
+    seed: Mapped[int | None]  # simulated tasks
+    subject: Mapped[Json | None]  # simulated-subject parameters (named subjects expanded)
+    speed: Mapped[float | None]  # simulated iterations per second; None = real time
+    start_theta: Mapped[float]
+    planned_iterations: Mapped[int]
+    state: Mapped[SessionState] = mapped_column(
+        _enum(SessionState, "state"), default=SessionState.created
+    )
+    failure: Mapped[str | None] = mapped_column(Text)  # why, when state is failed
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[datetime | None]
+    ended_at: Mapped[datetime | None]
+    next_iteration: Mapped[int] = mapped_column(default=1)
+    theta: Mapped[float]  # to apply on reach `next_iteration`
+    theta_hat: Mapped[float]
+    personalizer_state: Mapped[Json]
+    task_state: Mapped[Json | None]  # simulated tasks; a connected device keeps its own
+    personalized_theta: Mapped[float | None]  # set when finished
+    converged: Mapped[bool | None]
+    device_token_hash: Mapped[str | None] = mapped_column(String(64))  # sha256 hex
+
+
+class Iteration(Base):
+    """One reach. `index` counts every reach from 1, discarded ones included (they cost the
+    patient time too); the personalizer's own step counter lives in its state.
+
+    A discarded reach (over 3 s) is stored with `discarded` true, no estimates, and the
+    personalizer state unchanged: θ does not move and the same θ is applied again.
+    """
+
+    __tablename__ = "iterations"
+    __table_args__ = (
+        UniqueConstraint("session_id", "index"),
+        CheckConstraint('"index" >= 1', name="index_positive"),
+        CheckConstraint("discarded OR score IS NOT NULL", name="score_unless_discarded"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    session_id: Mapped[int] = mapped_column(ForeignKey("fitting_sessions.id"))
+    index: Mapped[int] = mapped_column(Integer)
+    theta: Mapped[float]  # applied on this reach
+    theta_hat: Mapped[float]  # estimate after the update
+    score: Mapped[float | None]
+    end_error_cm: Mapped[float | None]
+    reach_time_s: Mapped[float | None]
+    discarded: Mapped[bool] = mapped_column(default=False)
+    filtered_score: Mapped[float | None]
+    gradient: Mapped[float | None]
+    curvature: Mapped[float | None]
+    mode: Mapped[str | None] = mapped_column(String(16))  # optimizer mode after the update
+    personalizer_state: Mapped[Json]  # after the update
+    task_state: Mapped[Json | None]  # after the reach
+    trajectory: Mapped[Json | list[Any] | None] = mapped_column(JSON)  # whatever the task sent
+    received_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class PersonalizedSynergy(Base):
+    """The θ a finished session found for its patient, with the evidence for it."""
+
+    __tablename__ = "personalized_synergies"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    patient_id: Mapped[int] = mapped_column(ForeignKey("patients.id"), index=True)
+    session_id: Mapped[int] = mapped_column(ForeignKey("fitting_sessions.id"), unique=True)
+    theta: Mapped[float]
+    converged: Mapped[bool]
+    evidence: Mapped[Json]
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class AuditEntry(Base):
+    """Who did what to which patient or session, and when.
+
+    `patient_id` and `session_id` are plain integers, not foreign keys: the log must outlive
+    the rows it talks about (a deleted patient's "delete" entry, for one).
+    """
+
+    __tablename__ = "audit_log"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    at: Mapped[datetime] = mapped_column(default=utcnow, index=True)
+    clinician_id: Mapped[int | None] = mapped_column(ForeignKey("clinicians.id"))  # None: system
+    action: Mapped[str] = mapped_column(String(32))
+    patient_id: Mapped[int | None] = mapped_column(index=True)
+    session_id: Mapped[int | None] = mapped_column(index=True)
+    detail: Mapped[Json | None]
