@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint benchmark clean
+.PHONY: run test lint clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/synergyfit benchmark --subjects A,B --seeds 50 --plot benchmark.png
+	$(VENV)/bin/synergyfit serve --demo
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

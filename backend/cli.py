@@ -7,6 +7,7 @@ module only wires them together.
 import argparse
 from collections.abc import Sequence
 
+from backend import serve
 from personalizer import benchmark, kinematic_map
 from storage import cli as db
 
@@ -21,6 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
         commands.add_parser("kinematic", help="the kinematic patient's θ → score map, sessions")
     )
     db.add_arguments(commands.add_parser("db", help="database migrations"))
+    serve.add_arguments(commands.add_parser("serve", help="run the SynergyFit service"))
     return parser
 
 

@@ -1,0 +1,73 @@
+"""`synergyfit serve --demo`: something to watch on a fresh install.
+
+A demo admin (unless the environment names the first admin), a demo patient, and a
+simulated session of subject A running at one reach per second. The demo credentials are
+kept in ``<data_dir>/demo-credentials.txt`` (readable by its owner only) so every start can
+print them; nobody is signed in automatically.
+"""
+
+import secrets
+
+from fastapi import FastAPI
+from sqlalchemy.orm import Session
+
+import storage
+from backend import fitting
+from backend.schemas import SessionIn
+from backend.settings import Settings
+from storage import Role, TaskKind
+
+DEMO_EMAIL = "demo@synergyfit.example"
+DEMO_PATIENT = "DEMO-001"
+
+
+def demo_credentials(db: Session, settings: Settings) -> tuple[str, str] | None:
+    """(email, password) of the demo admin, made on first use; None if an admin was given."""
+    path = settings.data_dir / "demo-credentials.txt"
+    if settings.admin_email:
+        return None
+    if path.exists() and storage.get_clinician_by_email(db, DEMO_EMAIL) is not None:
+        email, password = path.read_text().split()
+        return email, password
+    password = secrets.token_urlsafe(9)
+    if (clinician := storage.get_clinician_by_email(db, DEMO_EMAIL)) is None:
+        storage.create_clinician(db, DEMO_EMAIL, password, "Demo clinician", Role.admin)
+    else:
+        storage.set_password(db, clinician.id, password)
+    db.commit()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(f"{DEMO_EMAIL} {password}\n")
+    path.chmod(0o600)
+    return DEMO_EMAIL, password
+
+
+def prepare(app: FastAPI, settings: Settings) -> None:
+    with app.state.sessions() as db:
+        credentials = demo_credentials(db, settings)
+        email = credentials[0] if credentials else settings.admin_email
+        clinician = storage.get_clinician_by_email(db, email)
+        patient = next((p for p in storage.list_patients(db) if p.code == DEMO_PATIENT), None)
+        if patient is None:
+            patient = storage.create_patient(
+                db,
+                DEMO_PATIENT,
+                clinician.id,
+                upper_arm_cm=30,
+                forearm_cm=36,
+                notes="Demo patient: a simulated subject A.",
+            )
+            db.commit()
+        live = storage.list_sessions(
+            db, patient_id=patient.id, states=(storage.SessionState.running,)
+        )
+        if not live:
+            body = SessionIn(task=TaskKind.simulated, subject="A", seed=1, speed=1.0)
+            session = fitting.create_session(db, patient, clinician.id, body)
+            storage.start_session(db, session.id)
+            db.commit()
+            app.state.runner.changed(session)
+    url = f"http://{settings.host}:{settings.port}/"
+    print(f"\nSynergyFit is running at {url}", flush=True)
+    if credentials:
+        print(f"Demo sign-in: {credentials[0]} / {credentials[1]}", flush=True)
+    print(f"Demo patient {DEMO_PATIENT} has a simulated session running.\n", flush=True)

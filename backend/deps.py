@@ -1,0 +1,69 @@
+"""Dependencies the routes declare: settings, a database session, the signed-in clinician."""
+
+from collections.abc import Iterator
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, status
+from fastapi.security import OAuth2PasswordBearer
+from sqlalchemy.orm import Session
+from starlette.requests import HTTPConnection
+
+import storage
+from backend.runner import SessionRunner
+from backend.security import InvalidToken, token_clinician_id
+from backend.settings import Settings, get_settings
+from storage import Clinician, Role
+
+oauth2 = OAuth2PasswordBearer(tokenUrl="/api/auth/token")
+
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+
+
+def get_db(connection: HTTPConnection) -> Iterator[Session]:
+    """One database session per request; the route commits (never this dependency)."""
+    with connection.app.state.sessions() as db:
+        yield db
+
+
+DbDep = Annotated[Session, Depends(get_db)]
+
+
+def get_runner(connection: HTTPConnection) -> SessionRunner:
+    return connection.app.state.runner
+
+
+RunnerDep = Annotated[SessionRunner, Depends(get_runner)]
+
+
+def clinician_for_token(db: Session, settings: Settings, token: str) -> Clinician:
+    """The active clinician a bearer token belongs to, else 401 saying why."""
+    try:
+        clinician_id = token_clinician_id(token, settings.signing_key())
+        clinician = storage.get_clinician(db, clinician_id)
+    except (InvalidToken, storage.NotFound) as error:
+        raise unauthorized(str(error)) from None
+    if not clinician.active:
+        raise unauthorized("this account is deactivated")
+    return clinician
+
+
+def unauthorized(detail: str) -> HTTPException:
+    return HTTPException(status.HTTP_401_UNAUTHORIZED, detail, {"WWW-Authenticate": "Bearer"})
+
+
+def current_clinician(
+    db: DbDep, settings: SettingsDep, token: Annotated[str, Depends(oauth2)]
+) -> Clinician:
+    return clinician_for_token(db, settings, token)
+
+
+ClinicianDep = Annotated[Clinician, Depends(current_clinician)]
+
+
+def current_admin(clinician: ClinicianDep) -> Clinician:
+    if clinician.role != Role.admin:
+        raise HTTPException(status.HTTP_403_FORBIDDEN, "only an admin can do this")
+    return clinician
+
+
+AdminDep = Annotated[Clinician, Depends(current_admin)]

@@ -1,0 +1,43 @@
+"""Domain errors (raised by `storage` and `fitting`) turned into HTTP answers at the edge.
+
+Every answer says what was wrong in words, and for lifecycle and ordering conflicts carries
+what the client needs to recover: the session's state, or the iteration expected next.
+"""
+
+from typing import Any
+
+from fastapi import FastAPI, Request, status
+from fastapi.responses import JSONResponse
+
+import storage
+from backend.fitting import InvalidSettings
+
+_STATUS = {
+    storage.NotFound: status.HTTP_404_NOT_FOUND,
+    storage.AlreadyExists: status.HTTP_409_CONFLICT,
+    storage.PatientHasSessions: status.HTTP_409_CONFLICT,
+    storage.WrongState: status.HTTP_409_CONFLICT,
+    storage.IterationOutOfOrder: status.HTTP_409_CONFLICT,
+    storage.DuplicateIteration: status.HTTP_409_CONFLICT,
+    InvalidSettings: status.HTTP_422_UNPROCESSABLE_CONTENT,
+}
+
+
+def domain_error_body(error: Exception) -> tuple[int, dict[str, Any]]:
+    body: dict[str, Any] = {"detail": str(error)}
+    if isinstance(error, storage.WrongState):
+        body["state"] = str(error.state)
+    if isinstance(error, storage.IterationOutOfOrder):
+        body["expected_iteration"] = error.expected
+    code = next((c for kind, c in _STATUS.items() if isinstance(error, kind)), 400)
+    return code, body
+
+
+async def _handle(request: Request, error: Exception) -> JSONResponse:
+    code, body = domain_error_body(error)
+    return JSONResponse(body, status_code=code)
+
+
+def install(app: FastAPI) -> None:
+    for kind in _STATUS:
+        app.add_exception_handler(kind, _handle)

@@ -1,0 +1,1 @@
+"""One router per resource; each route loads, refuses, changes, commits once, answers."""

@@ -1,0 +1,83 @@
+"""Patients, and creating their fitting sessions."""
+
+from fastapi import APIRouter, status
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+import storage
+from backend import fitting
+from backend.deps import ClinicianDep, DbDep, RunnerDep
+from backend.schemas import PatientFields, PatientIn, PatientOut, SessionIn, SessionOut
+from storage import FittingSession, Patient
+
+router = APIRouter(prefix="/api/patients", tags=["patients"])
+
+
+def patient_out(db: Session, patient: Patient) -> PatientOut:
+    last = db.scalar(
+        select(func.max(FittingSession.created_at)).where(FittingSession.patient_id == patient.id)
+    )
+    return PatientOut.model_validate(patient).model_copy(
+        update={
+            "personalized_theta": storage.latest_personalized_theta(db, patient.id),
+            "last_session_at": last,
+        }
+    )
+
+
+@router.post("", status_code=status.HTTP_201_CREATED)
+def create_patient(body: PatientIn, clinician: ClinicianDep, db: DbDep) -> PatientOut:
+    patient = storage.create_patient(
+        db, body.code, clinician.id, **body.model_dump(exclude={"code"})
+    )
+    storage.audit(db, "create-patient", clinician.id, patient_id=patient.id)
+    db.commit()
+    return patient_out(db, patient)
+
+
+@router.get("")
+def list_patients(clinician: ClinicianDep, db: DbDep) -> list[PatientOut]:
+    return [patient_out(db, p) for p in storage.list_patients(db)]
+
+
+@router.get("/{patient_id}")
+def get_patient(patient_id: int, clinician: ClinicianDep, db: DbDep) -> PatientOut:
+    return patient_out(db, storage.get_patient(db, patient_id))
+
+
+@router.patch("/{patient_id}")
+def update_patient(
+    patient_id: int, body: PatientFields, clinician: ClinicianDep, db: DbDep
+) -> PatientOut:
+    patient = storage.get_patient(db, patient_id)
+    changes = body.model_dump(exclude_unset=True)
+    for name, value in changes.items():
+        setattr(patient, name, value)
+    storage.audit(
+        db,
+        "update-patient",
+        clinician.id,
+        patient_id=patient.id,
+        detail={"fields": sorted(changes)},
+    )
+    db.commit()
+    return patient_out(db, patient)
+
+
+@router.post("/{patient_id}/sessions", status_code=status.HTTP_201_CREATED)
+def create_session(
+    patient_id: int, body: SessionIn, clinician: ClinicianDep, db: DbDep, runner: RunnerDep
+) -> SessionOut:
+    patient = storage.get_patient(db, patient_id)
+    session = fitting.create_session(db, patient, clinician.id, body)
+    storage.audit(db, "create-session", clinician.id, patient_id=patient.id, session_id=session.id)
+    db.commit()
+    return runner.session_out(session)
+
+
+@router.get("/{patient_id}/sessions")
+def list_sessions(
+    patient_id: int, clinician: ClinicianDep, db: DbDep, runner: RunnerDep
+) -> list[SessionOut]:
+    storage.get_patient(db, patient_id)
+    return [runner.session_out(s) for s in storage.list_sessions(db, patient_id=patient_id)]

@@ -1,0 +1,97 @@
+"""The connected task: a VR application or device sends reaches and gets the next θ.
+
+Two transports, the same messages (docs/device-protocol.md): REST ``POST …/reaches`` and the
+WebSocket ``…/task``. Both authenticate with the session's device token (``Authorization:
+Bearer`` or, for the WebSocket, ``?token=``), valid for this session's task endpoints only.
+"""
+
+import json
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, HTTPException, WebSocket, WebSocketDisconnect, status
+from fastapi.concurrency import run_in_threadpool
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from pydantic import ValidationError
+from sqlalchemy.orm import Session
+
+import storage
+from backend import fitting
+from backend.deps import DbDep, RunnerDep
+from backend.errors import domain_error_body
+from backend.schemas import ReachAnswer, ReachIn
+
+router = APIRouter(prefix="/api/sessions", tags=["connected task"])
+bearer = HTTPBearer(auto_error=False)
+
+
+def check_device_token(db: Session, session_id: int, token: str | None) -> None:
+    session = storage.get_session(db, session_id)
+    if token is None or not storage.device_token_matches(session, token):
+        raise HTTPException(
+            status.HTTP_401_UNAUTHORIZED,
+            "not a device token of this session",
+            {"WWW-Authenticate": "Bearer"},
+        )
+
+
+@router.post("/{session_id}/reaches")
+def post_reach(
+    session_id: int,
+    reach: ReachIn,
+    db: DbDep,
+    runner: RunnerDep,
+    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
+) -> ReachAnswer:
+    """Record reach `iteration` and answer with the next iteration and θ (exactly once)."""
+    check_device_token(db, session_id, credentials and credentials.credentials)
+    db.close()  # the runner uses its own database session
+    return runner.submit(session_id, reach)
+
+
+@router.websocket("/{session_id}/task")
+async def task_socket(websocket: WebSocket, session_id: int, runner: RunnerDep) -> None:
+    """On connect: the next iteration and θ; then one answer per reach message."""
+    await websocket.accept()
+    token = websocket.query_params.get("token")
+    if (header := websocket.headers.get("authorization", "")).lower().startswith("bearer "):
+        token = header[7:]
+
+    def current() -> ReachAnswer:
+        with websocket.app.state.sessions() as db:
+            check_device_token(db, session_id, token)
+            return fitting.answer(storage.get_session(db, session_id))
+
+    try:
+        first = await run_in_threadpool(current)
+    except (HTTPException, storage.NotFound) as error:
+        await _send_error(websocket, error)
+        await websocket.close(code=4401 if isinstance(error, HTTPException) else 4404)
+        return
+    runner.device_connected(session_id, True)
+    try:
+        await websocket.send_json({"type": "next", **first.model_dump(mode="json")})
+        while True:
+            text = await websocket.receive_text()
+            try:
+                reach = ReachIn.model_validate_json(text)
+                answer = await run_in_threadpool(runner.submit, session_id, reach)
+            except (ValidationError, storage.StorageError) as error:
+                await _send_error(websocket, error)
+                continue
+            await websocket.send_json({"type": "next", **answer.model_dump(mode="json")})
+    except WebSocketDisconnect:
+        pass
+    finally:
+        await run_in_threadpool(runner.device_connected, session_id, False)
+
+
+async def _send_error(websocket: WebSocket, error: Exception) -> None:
+    if isinstance(error, ValidationError):
+        detail = json.loads(error.json(include_url=False, include_input=False))
+        body = {"status": 422, "detail": detail}
+    elif isinstance(error, HTTPException):
+        body = {"status": error.status_code, "detail": error.detail}
+    else:
+        status_code, body = domain_error_body(error)
+        body = {"status": status_code, **body}
+    await websocket.send_json({"type": "error", **body})

@@ -1,0 +1,163 @@
+"""The session runner: drives simulated sessions and serialises reaches, in one process.
+
+Made in the app's lifespan. Each running simulated session is one asyncio task that, at its
+pace, takes the task's next reach and hands it to `fitting.apply_reach` in a worker thread, so
+database work never blocks the event loop and many sessions run side by side. Connected
+sessions need no task: their reaches arrive on the task endpoints and go through `submit`.
+Every recorded iteration and state change is published on the `EventBus`.
+
+One lock per session keeps its reaches in order within the process; the conditional writes
+in `storage` keep them exactly once across processes too.
+"""
+
+import asyncio
+import logging
+import threading
+from collections import Counter, defaultdict
+from typing import Any
+
+from sqlalchemy.orm import Session, sessionmaker
+
+import storage
+from backend import fitting, tasks
+from backend.events import EventBus
+from backend.schemas import IterationOut, ReachAnswer, ReachIn, SessionOut
+from storage import FittingSession, SessionState, TaskKind
+
+log = logging.getLogger(__name__)
+
+
+class SessionRunner:
+    def __init__(self, sessions: sessionmaker[Session], loop: asyncio.AbstractEventLoop) -> None:
+        self._sessions = sessions
+        self._loop = loop
+        self.events = EventBus(loop)
+        self._drivers: dict[int, asyncio.Task[None]] = {}
+        self._locks: defaultdict[int, threading.Lock] = defaultdict(threading.Lock)
+        self._devices: Counter[int] = Counter()
+
+    # --- what routes call (from worker threads or the loop) ---------------------------------
+
+    def session_out(self, session: FittingSession) -> SessionOut:
+        out = SessionOut.model_validate(
+            {
+                **{c: getattr(session, c) for c in SessionOut.model_fields if hasattr(session, c)},
+                "task": session.task_kind,
+                "personalizer": session.personalizer_kind,
+                "iterations": session.planned_iterations,
+                "iteration": session.next_iteration,
+                "device_connected": self._devices[session.id] > 0,
+            }
+        )
+        return out
+
+    def publish(self, session: FittingSession) -> None:
+        """Tell the session's watchers its new state."""
+        self.events.publish(session.id, {"type": "session", "session": self._dump(session)})
+
+    def changed(self, session: FittingSession) -> None:
+        """A committed change of lifecycle state: publish it, and drive a running simulation."""
+        self.publish(session)
+        if session.task_kind != TaskKind.connected and session.state == SessionState.running:
+            self._loop.call_soon_threadsafe(self._drive, session.id)
+
+    def submit(
+        self, session_id: int, reach: ReachIn, task_state: dict[str, Any] | None = None
+    ) -> ReachAnswer:
+        """Apply one reach (blocking: call from a worker thread)."""
+        with self._locks[session_id], self._sessions() as db:
+            answer, row = fitting.apply_reach(db, session_id, reach, task_state)
+            if row is not None:
+                session = storage.get_session(db, session_id)
+                self.events.publish(
+                    session_id,
+                    {
+                        "type": "iteration",
+                        "iteration": IterationOut.model_validate(row).model_dump(mode="json"),
+                        "session": self._dump(session),
+                    },
+                )
+                if session.state != SessionState.running:
+                    self.publish(session)
+        return answer
+
+    def device_connected(self, session_id: int, connected: bool) -> None:
+        self._devices[session_id] += 1 if connected else -1
+        with self._sessions() as db:
+            self.publish(storage.get_session(db, session_id))
+
+    # --- lifespan -----------------------------------------------------------------------------
+
+    async def start(self) -> None:
+        """Resume what was running when the process last died."""
+
+        def resume() -> list[int]:
+            with self._sessions() as db:
+                return [
+                    s.id
+                    for s in fitting.unfinished_after_restart(db)
+                    if s.task_kind != TaskKind.connected
+                ]
+
+        for session_id in await asyncio.to_thread(resume):
+            log.info("resuming simulated session %s", session_id)
+            self._drive(session_id)
+
+    async def stop(self) -> None:
+        """A clean shutdown: stop the drivers, then pause every running session."""
+        drivers = list(self._drivers.values())
+        for driver in drivers:
+            driver.cancel()
+        await asyncio.gather(*drivers, return_exceptions=True)
+
+        def pause_all() -> None:
+            with self._sessions() as db:
+                for session in storage.list_sessions(db, states=(SessionState.running,)):
+                    storage.pause_session(db, session.id)
+                    storage.audit(
+                        db,
+                        "pause",
+                        None,
+                        patient_id=session.patient_id,
+                        session_id=session.id,
+                        detail={"reason": "shutdown"},
+                    )
+                db.commit()
+
+        await asyncio.to_thread(pause_all)
+
+    # --- simulated sessions -------------------------------------------------------------------
+
+    def _drive(self, session_id: int) -> None:
+        if session_id not in self._drivers or self._drivers[session_id].done():
+            self._drivers[session_id] = asyncio.create_task(self._run(session_id))
+
+    async def _run(self, session_id: int) -> None:
+        try:
+            while period := await asyncio.to_thread(self._simulated_step, session_id):
+                await asyncio.sleep(period)
+        except Exception as error:  # a bug must fail the session loudly, not hang it
+            log.exception("simulated session %s failed", session_id)
+            await asyncio.to_thread(self._fail, session_id, repr(error))
+
+    def _simulated_step(self, session_id: int) -> float | None:
+        """One simulated reach; the pause before the next, or None when not running."""
+        with self._sessions() as db:
+            session = storage.get_session(db, session_id)
+            if session.state != SessionState.running:
+                return None
+            reach, task_state = tasks.simulated_reach(session)
+            speed, kind = session.speed, session.task_kind
+        answer = self.submit(session_id, reach, task_state)
+        if answer.state != SessionState.running:
+            return None
+        return 1 / speed if speed else tasks.REAL_TIME_PERIOD_S[kind]
+
+    def _fail(self, session_id: int, failure: str) -> None:
+        with self._sessions() as db:
+            session = storage.fail_session(db, session_id, failure)
+            db.commit()
+            self.publish(session)
+
+    def _dump(self, session: FittingSession) -> dict[str, Any]:
+        return self.session_out(session).model_dump(mode="json")

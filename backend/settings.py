@@ -1,0 +1,50 @@
+"""Service settings: one `BaseSettings`, read from ``SYNERGYFIT_*`` environment variables."""
+
+import secrets
+from functools import cache
+from pathlib import Path
+
+from pydantic import SecretStr
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+import storage
+
+
+class Settings(BaseSettings):
+    """Every field is also the environment variable ``SYNERGYFIT_<FIELD>``."""
+
+    model_config = SettingsConfigDict(env_prefix="SYNERGYFIT_")
+
+    database_url: str = storage.DEFAULT_DATABASE_URL
+    host: str = "127.0.0.1"
+    port: int = 8000
+    viser_port: int = 8080
+    admin_email: str | None = None
+    """With `admin_password`: the first admin, created when there are no clinicians."""
+    admin_password: SecretStr | None = None
+    secret_key: SecretStr | None = None
+    """Signs clinicians' bearer tokens; default: a random key kept in `data_dir`."""
+    data_dir: Path = Path("./data")
+    token_minutes: int = 8 * 60
+    """How long a clinician's sign-in lasts (a clinic day)."""
+    sign_in_attempts: int = 5
+    """Failed sign-ins per email and client within `sign_in_window_s` before a 429."""
+    sign_in_window_s: float = 300.0
+    demo: bool = False
+    """Create a demo clinician, patient and running simulated session at start-up."""
+    clinic_name: str = "SynergyFit clinic"
+
+    def signing_key(self) -> str:
+        if self.secret_key is not None:
+            return self.secret_key.get_secret_value()
+        path = self.data_dir / "secret_key"
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(secrets.token_urlsafe(48))
+            path.chmod(0o600)
+        return path.read_text().strip()
+
+
+@cache
+def get_settings() -> Settings:
+    return Settings()

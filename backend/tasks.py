@@ -1,0 +1,71 @@
+"""Task sources: where a session's reaches come from.
+
+``simulated`` (a grey-box person) and ``kinematic`` (a two-link arm) are simulated here: each
+turns the session's stored task state and the θ to apply into the same reach message a
+connected device sends (`ReachIn`) and the task's next state, so every reach, simulated or
+real, takes one road through `fitting.apply_reach`. ``connected`` reaches arrive over the
+task endpoints instead.
+"""
+
+import dataclasses
+import random
+from typing import Any
+
+from backend.schemas import ReachIn, SubjectIn
+from personalizer import SUBJECTS, GreyBoxPatient, Subject
+from personalizer.kinematic import Arm, KinematicPatient
+from storage import FittingSession, Patient, TaskKind
+
+REAL_TIME_PERIOD_S = {TaskKind.simulated: 2.0, TaskKind.kinematic: 2.5}
+"""Seconds between reaches of a simulated session without a speed: a reach and a return."""
+
+
+def new_seed() -> int:
+    return random.SystemRandom().randrange(2**31)
+
+
+def subject_parameters(subject: str | SubjectIn | None) -> dict[str, Any]:
+    """The stored form of a grey-box subject: its full parameters, and its name if it has one."""
+    if isinstance(subject, SubjectIn):
+        return dataclasses.asdict(Subject.from_dict(subject.model_dump()))
+    name = subject or "A"
+    return {"name": name, **dataclasses.asdict(SUBJECTS[name])}
+
+
+def patient_arm(patient: Patient) -> Arm:
+    """The kinematic person with the patient's own segment lengths where known."""
+    lengths = {
+        "upper_arm_m": patient.upper_arm_cm and patient.upper_arm_cm / 100,
+        "forearm_m": patient.forearm_cm and patient.forearm_cm / 100,
+    }
+    return Arm(**{k: v for k, v in lengths.items() if v})
+
+
+def initial_task_state(
+    task: TaskKind, subject: dict[str, Any] | None, seed: int | None
+) -> dict[str, Any] | None:
+    if task == TaskKind.simulated:
+        person = Subject.from_dict(subject)
+        return GreyBoxPatient(person, seed=seed).state
+    if task == TaskKind.kinematic:
+        return KinematicPatient(Arm.from_dict(subject["arm"]), seed=seed).state
+    return None
+
+
+def simulated_reach(session: FittingSession) -> tuple[ReachIn, dict[str, Any]]:
+    """The next reach of a simulated session at its θ, and the task's state after it."""
+    index = session.next_iteration
+    if session.task_kind == TaskKind.simulated:
+        patient = GreyBoxPatient.from_state(session.task_state)
+        score = patient.reach(session.theta)
+        return ReachIn(iteration=index, score=min(max(score, 0.0), 200.02)), patient.state
+    person = KinematicPatient.from_state(session.task_state)
+    reach = person.reach(session.theta, trajectory=True)
+    message = ReachIn(
+        iteration=index,
+        end_error_cm=reach.end_error_cm,
+        reach_time_s=reach.reach_time_s,
+        discarded=reach.discarded,
+        trajectory=reach.trajectory,
+    )
+    return message, person.state
