@@ -19,9 +19,13 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-# The storage tests also run on a throw-away PostgreSQL server, whose binaries this installs.
+# The storage tests also run on a throw-away PostgreSQL server, whose binaries this installs;
+# the dashboard's tests drive Debian's Chromium, and the report tests read PDFs with poppler's
+# pdftotext and pdftoppm: the scripts install each when missing.
 test: lint
 	bash scripts/ensure-postgres.sh
+	bash scripts/ensure-chromium.sh
+	bash scripts/ensure-poppler.sh
 	$(VENV)/bin/pytest
 
 clean:

@@ -12,8 +12,18 @@ from sqlalchemy.orm import Session
 
 import storage
 from backend import errors
-from backend.routes import auth, events, health, patients, sessions, task
+from backend.routes import (
+    auth,
+    events,
+    health,
+    patients,
+    personalizers,
+    sessions,
+    task,
+    view,
+)
 from backend.runner import SessionRunner
+from backend.scene import SceneView, session_info
 from backend.security import SignInLimiter
 from backend.settings import Settings, get_settings
 
@@ -37,6 +47,11 @@ def bootstrap_admin(db: Session, settings: Settings) -> None:
     log.info("created the first admin, %s", admin.email)
 
 
+def _with_db(app: FastAPI, query, *args):
+    with app.state.sessions() as db:
+        return query(db, *args)
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
 
@@ -51,6 +66,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             settings.sign_in_attempts, settings.sign_in_window_s
         )
         app.state.runner = SessionRunner(app.state.sessions, asyncio.get_running_loop())
+        app.state.scene = SceneView(
+            settings.host,
+            settings.viser_port,
+            settings.signing_key(),
+            lambda session_id: _with_db(app, session_info, session_id),
+        )
+        app.state.runner.on_iteration.append(app.state.scene.recorded)
         await app.state.runner.start()
         if settings.demo:
             from backend import demo
@@ -60,6 +82,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             await app.state.runner.stop()
+            app.state.scene.stop()
             engine.dispose()
 
     app = FastAPI(
@@ -70,7 +93,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.dependency_overrides[get_settings] = lambda: settings
     errors.install(app)
-    for module in (health, auth, patients, sessions, task, events):
+    for module in (health, auth, patients, personalizers, sessions, task, events, view):
         app.include_router(module.router)
     if (STATIC / "index.html").exists():
         app.mount("/", StaticFiles(directory=STATIC, html=True), name="dashboard")

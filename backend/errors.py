@@ -7,6 +7,7 @@ what the client needs to recover: the session's state, or the iteration expected
 from typing import Any
 
 from fastapi import FastAPI, Request, status
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 import storage
@@ -38,6 +39,14 @@ async def _handle(request: Request, error: Exception) -> JSONResponse:
     return JSONResponse(body, status_code=code)
 
 
+async def _invalid_request(request: Request, error: RequestValidationError) -> JSONResponse:
+    """422 naming each field and its problem; the offending input is not echoed back (it may
+    be a NaN, which JSON cannot carry, or a password)."""
+    detail = [{"loc": list(e["loc"]), "msg": e["msg"], "type": e["type"]} for e in error.errors()]
+    return JSONResponse({"detail": detail}, status_code=status.HTTP_422_UNPROCESSABLE_CONTENT)
+
+
 def install(app: FastAPI) -> None:
     for kind in _STATUS:
         app.add_exception_handler(kind, _handle)
+    app.add_exception_handler(RequestValidationError, _invalid_request)

@@ -11,6 +11,7 @@ nothing; one ahead of the next expected index is refused (`IterationOutOfOrder`)
 """
 
 import dataclasses
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -138,6 +139,22 @@ def scored_reaches(session: FittingSession) -> int:
     return personalizer.from_state(session.personalizer_state).iteration - 1
 
 
+def evidence(session: FittingSession, scored: Sequence[Iteration]) -> dict[str, Any]:
+    """What a personalized θ rests on, from the session's scored (not discarded) rows in
+    order: stored with the synergy at the finish, and what a report states for any session."""
+    theta_hats = [r.theta_hat for r in scored]
+    scores = [r.score for r in scored]
+    return {
+        "rule": convergence.RULE,
+        "spread": convergence.spread(theta_hats),
+        "converged": convergence.converged(theta_hats),
+        "scored_reaches": len(scored),
+        "discarded_reaches": session.next_iteration - 1 - len(scored),
+        "mean_score_first_10": float(np.mean(scores[:10])) if scores else None,
+        "mean_score_last_10": float(np.mean(scores[-10:])) if scores else None,
+    }
+
+
 def finish(db: Session, session: FittingSession) -> None:
     """Finish a session whose planned reaches are done, and store its personalized θ."""
     rows = db.scalars(
@@ -145,23 +162,14 @@ def finish(db: Session, session: FittingSession) -> None:
         .where(Iteration.session_id == session.id, Iteration.discarded.is_(False))
         .order_by(Iteration.index)
     ).all()
-    theta_hats = [r.theta_hat for r in rows]
-    scores = [r.score for r in rows]
-    evidence = {
-        "rule": convergence.RULE,
-        "spread": convergence.spread(theta_hats),
-        "scored_reaches": len(rows),
-        "discarded_reaches": session.next_iteration - 1 - len(rows),
-        "mean_score_first_10": float(np.mean(scores[:10])) if scores else None,
-        "mean_score_last_10": float(np.mean(scores[-10:])) if scores else None,
-    }
+    found = evidence(session, rows)
     try:
         storage.finish_session(
             db,
             session.id,
             personalized_theta=task.clamp_theta(session.theta_hat),
-            converged=convergence.converged(theta_hats),
-            evidence=evidence,
+            converged=found["converged"],
+            evidence=found,
         )
     except storage.WrongState:  # stopped meanwhile, or finished by another writer
         db.rollback()

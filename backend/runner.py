@@ -14,6 +14,7 @@ import asyncio
 import logging
 import threading
 from collections import Counter, defaultdict
+from collections.abc import Callable
 from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
@@ -22,7 +23,7 @@ import storage
 from backend import fitting, tasks
 from backend.events import EventBus
 from backend.schemas import IterationOut, ReachAnswer, ReachIn, SessionOut
-from storage import FittingSession, SessionState, TaskKind
+from storage import FittingSession, Iteration, SessionState, TaskKind
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +36,8 @@ class SessionRunner:
         self._drivers: dict[int, asyncio.Task[None]] = {}
         self._locks: defaultdict[int, threading.Lock] = defaultdict(threading.Lock)
         self._devices: Counter[int] = Counter()
+        self.on_iteration: list[Callable[[FittingSession, Iteration], None]] = []
+        """Called (in a worker thread) after each recorded reach, e.g. by the 3D view."""
 
     # --- what routes call (from worker threads or the loop) ---------------------------------
 
@@ -79,6 +82,8 @@ class SessionRunner:
                 )
                 if session.state != SessionState.running:
                     self.publish(session)
+                for hook in self.on_iteration:
+                    hook(session, row)
         return answer
 
     def device_connected(self, session_id: int, connected: bool) -> None:
@@ -148,7 +153,12 @@ class SessionRunner:
                 return None
             reach, task_state = tasks.simulated_reach(session)
             speed, kind = session.speed, session.task_kind
-        answer = self.submit(session_id, reach, task_state)
+        try:
+            answer = self.submit(session_id, reach, task_state)
+        except storage.WrongState:
+            # Paused or stopped between the check above and the write: nothing was recorded,
+            # and on resume the same reach is simulated again from the stored task state.
+            return None
         if answer.state != SessionState.running:
             return None
         return 1 / speed if speed else tasks.REAL_TIME_PERIOD_S[kind]

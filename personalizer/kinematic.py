@@ -104,13 +104,24 @@ def _unit(beta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return -np.cos(beta), np.sin(beta)
 
 
+def _world(y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    return np.stack([np.full_like(y, SIDE_X), y, z], axis=-1)
+
+
+def elbow_position(arm: Arm, alpha: np.ndarray) -> np.ndarray:
+    """Forward kinematics: the elbow's world position (..., 3) for shoulder flexion α."""
+    uy, uz = _unit(alpha)
+    return _world(SHOULDER_Y + arm.upper_arm_m * uy, SHOULDER_Z + arm.upper_arm_m * uz)
+
+
 def hand_position(arm: Arm, alpha: np.ndarray, phi: np.ndarray) -> np.ndarray:
     """Forward kinematics: the hand's world position (..., 3) for shoulder α and elbow φ."""
     uy, uz = _unit(alpha)
     fy, fz = _unit(alpha + phi)
-    y = SHOULDER_Y + arm.upper_arm_m * uy + arm.forearm_m * fy
-    z = SHOULDER_Z + arm.upper_arm_m * uz + arm.forearm_m * fz
-    return np.stack([np.full_like(y, SIDE_X), y, z], axis=-1)
+    return _world(
+        SHOULDER_Y + arm.upper_arm_m * uy + arm.forearm_m * fy,
+        SHOULDER_Z + arm.upper_arm_m * uz + arm.forearm_m * fz,
+    )
 
 
 def start_posture(arm: Arm) -> tuple[float, float]:

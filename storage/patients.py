@@ -43,6 +43,13 @@ def get_patient(db: Session, patient_id: int) -> Patient:
     return patient
 
 
+def get_patient_by_code(db: Session, code: str) -> Patient:
+    patient = db.scalars(select(Patient).where(Patient.code == code)).first()
+    if patient is None:
+        raise NotFound("patient", code)
+    return patient
+
+
 def list_patients(db: Session) -> Sequence[Patient]:
     return db.scalars(select(Patient).order_by(Patient.code)).all()
 

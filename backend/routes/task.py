@@ -8,7 +8,7 @@ Bearer`` or, for the WebSocket, ``?token=``), valid for this session's task endp
 import json
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, HTTPException, WebSocket, WebSocketDisconnect, status
+from fastapi import APIRouter, Depends, HTTPException, WebSocket, WebSocketDisconnect
 from fastapi.concurrency import run_in_threadpool
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from pydantic import ValidationError
@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 
 import storage
 from backend import fitting
-from backend.deps import DbDep, RunnerDep
+from backend.deps import DbDep, RunnerDep, unauthorized
 from backend.errors import domain_error_body
 from backend.schemas import ReachAnswer, ReachIn
 
@@ -25,26 +25,24 @@ bearer = HTTPBearer(auto_error=False)
 
 
 def check_device_token(db: Session, session_id: int, token: str | None) -> None:
-    session = storage.get_session(db, session_id)
-    if token is None or not storage.device_token_matches(session, token):
-        raise HTTPException(
-            status.HTTP_401_UNAUTHORIZED,
-            "not a device token of this session",
-            {"WWW-Authenticate": "Bearer"},
-        )
+    if not token:
+        raise unauthorized("a device token is required")
+    if not storage.device_token_matches(storage.get_session(db, session_id), token):
+        raise unauthorized("not a device token of this session")
 
 
-@router.post("/{session_id}/reaches")
-def post_reach(
+def device(
     session_id: int,
-    reach: ReachIn,
     db: DbDep,
-    runner: RunnerDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
-) -> ReachAnswer:
-    """Record reach `iteration` and answer with the next iteration and θ (exactly once)."""
+) -> None:
+    """Refuses (401) a request without this session's device token, before reading its body."""
     check_device_token(db, session_id, credentials and credentials.credentials)
-    db.close()  # the runner uses its own database session
+
+
+@router.post("/{session_id}/reaches", dependencies=[Depends(device)])
+def post_reach(session_id: int, reach: ReachIn, runner: RunnerDep) -> ReachAnswer:
+    """Record reach `iteration` and answer with the next iteration and θ (exactly once)."""
     return runner.submit(session_id, reach)
 
 

@@ -1,0 +1,78 @@
+"""The personalizers a session can use, with their default settings, for the new-session form.
+
+Read from `personalizer.TUNINGS`, so a tuning added there shows up here with no other change.
+``theta_0`` is not listed: a session sets it from its ``start_theta``.
+"""
+
+import dataclasses
+import types
+import typing
+from typing import Literal
+
+from fastapi import APIRouter
+from pydantic import BaseModel
+
+import personalizer
+from backend.deps import ClinicianDep
+from personalizer import registry
+
+router = APIRouter(prefix="/api", tags=["personalizers"])
+
+NOT_A_SETTING = frozenset({"theta_0"})
+
+
+class SettingOut(BaseModel):
+    name: str
+    default: float | list[float] | None
+    kind: Literal["number", "integer", "numbers"]
+    """``numbers``: a fixed-length list of numbers."""
+    nullable: bool
+    """May be ``null`` (for example ``step_limit``: no limit)."""
+
+
+class PersonalizerOut(BaseModel):
+    name: str
+    algorithm: str
+    """The algorithm behind the tuning (``grey-box``, ``black-box``)."""
+    default: bool
+    """The product's default: what a session gets when it names none."""
+    settings: list[SettingOut]
+
+
+def _kind(annotation: object) -> tuple[Literal["number", "integer", "numbers"], bool]:
+    args = typing.get_args(annotation)
+    nullable = isinstance(annotation, types.UnionType) and type(None) in args
+    if nullable:
+        annotation = next(a for a in args if a is not type(None))
+    if typing.get_origin(annotation) is tuple:
+        return "numbers", nullable
+    return ("integer" if annotation is int else "number"), nullable
+
+
+def describe(name: str) -> PersonalizerOut:
+    algorithm, settings = personalizer.TUNINGS[name]
+    hints = typing.get_type_hints(type(settings))
+    rows = []
+    for field in dataclasses.fields(settings):
+        if field.name in NOT_A_SETTING:
+            continue
+        kind, nullable = _kind(hints[field.name])
+        value = getattr(settings, field.name)
+        rows.append(
+            SettingOut(
+                name=field.name,
+                default=list(value) if isinstance(value, tuple) else value,
+                kind=kind,
+                nullable=nullable,
+            )
+        )
+    return PersonalizerOut(
+        name=name, algorithm=algorithm.kind, default=name == registry.DEFAULT, settings=rows
+    )
+
+
+@router.get("/personalizers")
+def list_personalizers(clinician: ClinicianDep) -> list[PersonalizerOut]:
+    """Every named personalizer and its default settings, the product's default first."""
+    names = sorted(personalizer.TUNINGS, key=lambda n: n != registry.DEFAULT)
+    return [describe(name) for name in names]
