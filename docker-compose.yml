@@ -1,8 +1,77 @@
-# The SynergyFit service. Minimal until the service issue lands: the image runs the benchmark.
+# The SynergyFit service.
+#
+#   docker compose up                                         SQLite in the synergyfit-data volume
+#   docker compose --profile postgres up postgres synergyfit-postgres     PostgreSQL (multi-clinic)
+#
+# http://localhost:8000/ is the dashboard (API under /api, OpenAPI at /docs), :8080 the 3D view;
+# the PostgreSQL variant is on :8001 and :8081, so both can run side by side. The first start
+# prints demo credentials (`docker compose logs`); SYNERGYFIT_ADMIN_EMAIL and
+# SYNERGYFIT_ADMIN_PASSWORD in the environment or an .env file create a real first admin instead.
+
+x-synergyfit: &synergyfit
+  build: .
+  image: synergyfit:0.1.0
+  restart: unless-stopped
+  healthcheck:
+    test:
+      - CMD
+      - python
+      - -c
+      - import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/api/health', timeout=4)
+    interval: 10s
+    timeout: 5s
+    retries: 5
+    start_period: 30s
+
+x-admin: &admin  # no value: passed on from the host's environment (or .env) only when set there
+  SYNERGYFIT_ADMIN_EMAIL:
+  SYNERGYFIT_ADMIN_PASSWORD:
+
 services:
   synergyfit:
-    build: .
+    <<: *synergyfit
+    ports:
+      - "8000:8000"
+      - "8080:8080"
+    environment:
+      <<: *admin
+      SYNERGYFIT_DATABASE_URL: sqlite:////app/data/synergyfit.db
     volumes:
       - synergyfit-data:/app/data
+
+  postgres:
+    image: postgres:16
+    profiles: [postgres]
+    restart: unless-stopped
+    environment:
+      POSTGRES_USER: synergyfit
+      POSTGRES_PASSWORD: ${POSTGRES_PASSWORD:-synergyfit}
+      POSTGRES_DB: synergyfit
+    volumes:
+      - postgres-data:/var/lib/postgresql/data
+    healthcheck:
+      test: ["CMD", "pg_isready", "-U", "synergyfit", "-d", "synergyfit"]
+      interval: 5s
+      timeout: 5s
+      retries: 10
+
+  synergyfit-postgres:
+    <<: *synergyfit
+    profiles: [postgres]
+    ports:
+      - "8001:8000"
+      - "8081:8081"
+    environment:
+      <<: *admin
+      SYNERGYFIT_DATABASE_URL: postgresql://synergyfit:${POSTGRES_PASSWORD:-synergyfit}@postgres:5432/synergyfit
+      SYNERGYFIT_VISER_PORT: "8081"  # the 3D view's address names its own port: keep it the same outside
+    volumes:
+      - synergyfit-postgres-data:/app/data
+    depends_on:
+      postgres:
+        condition: service_healthy
+
 volumes:
   synergyfit-data: {}
+  synergyfit-postgres-data: {}
+  postgres-data: {}

@@ -18,6 +18,7 @@ from backend.routes import (
     health,
     patients,
     personalizers,
+    reports,
     sessions,
     task,
     view,
@@ -93,7 +94,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.dependency_overrides[get_settings] = lambda: settings
     errors.install(app)
-    for module in (health, auth, patients, personalizers, sessions, task, events, view):
+    for module in (health, auth, patients, personalizers, sessions, task, events, view, reports):
         app.include_router(module.router)
     if (STATIC / "index.html").exists():
         app.mount("/", StaticFiles(directory=STATIC, html=True), name="dashboard")

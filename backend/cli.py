@@ -7,7 +7,8 @@ module only wires them together.
 import argparse
 from collections.abc import Sequence
 
-from backend import serve
+from backend import device, loadtest, serve
+from backend.reports import cli as reports
 from personalizer import benchmark, kinematic_map
 from storage import cli as db
 
@@ -23,6 +24,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     db.add_arguments(commands.add_parser("db", help="database migrations"))
     serve.add_arguments(commands.add_parser("serve", help="run the SynergyFit service"))
+    reports.add_arguments(commands.add_parser("report", help="a session's or patient's PDF"))
+    device.add_arguments(commands.add_parser("device", help="the reference connected device"))
+    loadtest.add_arguments(commands.add_parser("loadtest", help="concurrent devices on a server"))
     return parser
 
 

@@ -38,6 +38,11 @@ class EventBus:
         if not self._watchers[session_id]:
             del self._watchers[session_id]
 
+    def watching(self, session_id: int) -> bool:
+        """Whether anyone watches (any thread; a watcher arriving just after a False reads
+        the event's iteration in its snapshot instead)."""
+        return bool(self._watchers.get(session_id))
+
     def publish(self, session_id: int, event: Event) -> None:
         """From any thread."""
         self._loop.call_soon_threadsafe(self._deliver, session_id, event)

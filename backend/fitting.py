@@ -61,6 +61,7 @@ def create_session(
         theta=p.theta,
         theta_hat=p.theta_hat,
         planned_iterations=body.iterations,
+        start_theta=p.settings.theta_0,
         seed=seed,
         subject=subject,
         speed=body.speed if simulated else None,
@@ -121,7 +122,7 @@ def apply_reach(
             last.filtered_score,
             last.gradient,
         )
-        row.curvature, row.mode = last.curvature, last.mode
+        row.curvature, row.mode, row.uncertainty = last.curvature, last.mode, last.uncertainty
     row.personalizer_state = p.state
     try:
         storage.record_iteration(db, row, next_theta=task.clamp_theta(p.theta))
@@ -129,7 +130,7 @@ def apply_reach(
         db.refresh(session)
         return stored_answer(db, session, reach.iteration), None
     db.refresh(session)
-    if scored_reaches(session) >= session.planned_iterations:
+    if p.iteration - 1 >= session.planned_iterations:  # the personalizer counts scored reaches
         finish(db, session)
     return answer(session), row
 

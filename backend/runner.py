@@ -11,6 +11,7 @@ in `storage` keep them exactly once across processes too.
 """
 
 import asyncio
+import contextlib
 import logging
 import threading
 from collections import Counter, defaultdict
@@ -34,6 +35,11 @@ class SessionRunner:
         self._loop = loop
         self.events = EventBus(loop)
         self._drivers: dict[int, asyncio.Task[None]] = {}
+        self._rewake: set[int] = set()
+        # SQLite has one writer at a time and makes the others sleep and retry; taking turns
+        # here instead keeps the latency tail short. Other databases need no such turn.
+        sqlite = sessions.kw["bind"].dialect.name == "sqlite"
+        self._writer = threading.Lock() if sqlite else contextlib.nullcontext()
         self._locks: defaultdict[int, threading.Lock] = defaultdict(threading.Lock)
         self._devices: Counter[int] = Counter()
         self.on_iteration: list[Callable[[FittingSession, Iteration], None]] = []
@@ -68,18 +74,19 @@ class SessionRunner:
         self, session_id: int, reach: ReachIn, task_state: dict[str, Any] | None = None
     ) -> ReachAnswer:
         """Apply one reach (blocking: call from a worker thread)."""
-        with self._locks[session_id], self._sessions() as db:
+        with self._locks[session_id], self._writer, self._sessions() as db:
             answer, row = fitting.apply_reach(db, session_id, reach, task_state)
             if row is not None:
                 session = storage.get_session(db, session_id)
-                self.events.publish(
-                    session_id,
-                    {
-                        "type": "iteration",
-                        "iteration": IterationOut.model_validate(row).model_dump(mode="json"),
-                        "session": self._dump(session),
-                    },
-                )
+                if self.events.watching(session_id):
+                    self.events.publish(
+                        session_id,
+                        {
+                            "type": "iteration",
+                            "iteration": IterationOut.model_validate(row).model_dump(mode="json"),
+                            "session": self._dump(session),
+                        },
+                    )
                 if session.state != SessionState.running:
                     self.publish(session)
                 for hook in self.on_iteration:
@@ -134,12 +141,22 @@ class SessionRunner:
     # --- simulated sessions -------------------------------------------------------------------
 
     def _drive(self, session_id: int) -> None:
-        if session_id not in self._drivers or self._drivers[session_id].done():
+        if session_id in self._drivers and not self._drivers[session_id].done():
+            # A driver is mid-step; it may be about to stop (a pause that this resume undoes
+            # came first): have it look again before it does.
+            self._rewake.add(session_id)
+        else:
             self._drivers[session_id] = asyncio.create_task(self._run(session_id))
 
     async def _run(self, session_id: int) -> None:
         try:
-            while period := await asyncio.to_thread(self._simulated_step, session_id):
+            while True:
+                period = await asyncio.to_thread(self._simulated_step, session_id)
+                if period is None and session_id in self._rewake:
+                    self._rewake.discard(session_id)
+                    continue
+                if period is None:
+                    return
                 await asyncio.sleep(period)
         except Exception as error:  # a bug must fail the session loudly, not hang it
             log.exception("simulated session %s failed", session_id)

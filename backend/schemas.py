@@ -154,6 +154,8 @@ class IterationOut(Out):
     filtered_score: float | None
     gradient: float | None
     curvature: float | None
+    uncertainty: float | None
+    """Standard deviation of θ̂ (θ units), where the personalizer reports one."""
     mode: str | None
     received_at: datetime
 

@@ -9,6 +9,8 @@ Pure numerics (numpy, scipy); no web or database imports, so it drops into any V
 """
 
 from personalizer.base import MODES, StepResult
+from personalizer.bayes_quadratic import BayesQuadraticPersonalizer, BayesQuadraticSettings
+from personalizer.bayesopt import BayesOptPersonalizer, BayesOptSettings
 from personalizer.blackbox import BlackBoxPersonalizer, BlackBoxSettings
 from personalizer.greybox import PAPER, GreyBoxPersonalizer, GreyBoxSettings
 from personalizer.patients import SUBJECTS, GreyBoxPatient, Subject, population
@@ -24,6 +26,10 @@ __all__ = [
     "THETA_MAX",
     "THETA_MIN",
     "TUNINGS",
+    "BayesOptPersonalizer",
+    "BayesOptSettings",
+    "BayesQuadraticPersonalizer",
+    "BayesQuadraticSettings",
     "BlackBoxPersonalizer",
     "BlackBoxSettings",
     "GreyBoxPatient",

@@ -16,8 +16,21 @@ import numpy as np
 
 from personalizer import signals, task
 
-MODES = ("init", "gradient", "newton")
-"""Optimizer modes, in the order of their integer codes in `StepOutput.mode`."""
+MODES = ("init", "gradient", "newton", "explore", "exploit")
+"""Optimizer modes, in the order of their integer codes in `StepOutput.mode`.
+
+``init``, ``gradient`` and ``newton`` are the extremum seekers' (paper IV-C); ``explore``
+(heading for a θ chosen to learn, away from θ̂) and ``exploit`` (heading for θ̂) are those of
+the model-based personalizers (`bayes_quadratic`, `bayesopt`, `oracle`).
+"""
+
+
+def check_safe_range(theta_min: float, theta_max: float) -> None:
+    """A tuning may narrow the safe synergy range, never widen it."""
+    if theta_min < task.THETA_MIN or theta_max > task.THETA_MAX:
+        raise ValueError(
+            f"theta_min and theta_max must stay within [{task.THETA_MIN}, {task.THETA_MAX}]"
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,12 +53,39 @@ class Settings:
     """Highest θ ever applied."""
 
     def __post_init__(self) -> None:
+        check_safe_range(self.theta_min, self.theta_max)
         if not self.theta_min + 2 * self.dither_amplitude < self.theta_max:
             raise ValueError("the dither must fit inside [theta_min, theta_max]")
         if not self.theta_min <= self.theta_0 <= self.theta_max:
             raise ValueError(f"theta_0 {self.theta_0} is outside the safe range")
         if self.dither_amplitude <= 0 or self.omega_o <= 0 or self.optimizer_gain <= 0:
             raise ValueError("dither_amplitude, omega_o and optimizer_gain must be > 0")
+
+
+@dataclasses.dataclass(frozen=True)
+class Limits:
+    """Settings every personalizer without a dither has: where it starts and the safe range."""
+
+    theta_0: float = task.THETA_0
+    """θ of the first reach."""
+    theta_min: float = task.THETA_MIN
+    """Lowest θ ever applied."""
+    theta_max: float = task.THETA_MAX
+    """Highest θ ever applied."""
+
+    def __post_init__(self) -> None:
+        check_safe_range(self.theta_min, self.theta_max)
+        if not self.theta_min < self.theta_max:
+            raise ValueError("theta_min must be below theta_max")
+        if not self.theta_min <= self.theta_0 <= self.theta_max:
+            raise ValueError(f"theta_0 {self.theta_0} is outside the safe range")
+
+
+def limit_step(theta: np.ndarray, desired: np.ndarray, max_step: float | None) -> np.ndarray:
+    """`desired`, moved no further than `max_step` from `theta` (None: anywhere)."""
+    if max_step is None:
+        return desired
+    return np.clip(desired, theta - max_step, theta + max_step)
 
 
 def clip_theta_hat(settings: Settings, theta_hat: np.ndarray) -> np.ndarray:
@@ -81,6 +121,8 @@ class StepOutput:
     """Estimated d²J/dθ², score per θ unit²; NaN where the algorithm has none."""
     mode: np.ndarray
     """Index into `MODES`."""
+    uncertainty: np.ndarray | None = None
+    """Standard deviation of the estimate θ̂, θ units; None (or NaN) where there is none."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,6 +135,16 @@ class StepResult:
     gradient: float
     curvature: float | None
     mode: str
+    uncertainty: float | None = None
+    """Standard deviation of θ̂ in θ units (None: the algorithm does not estimate one)."""
+
+
+def _optional(values: np.ndarray | None) -> float | None:
+    """Element 0 as a float, or None where it is absent or NaN."""
+    if values is None:
+        return None
+    value = float(values[0])
+    return None if math.isnan(value) else value
 
 
 def check_scores(scores: np.ndarray) -> None:
@@ -107,13 +159,23 @@ class Personalizer:
     """
 
     kind: ClassVar[str]
-    settings_type: ClassVar[type[Settings]]
+    settings_type: ClassVar[type[Settings] | type[Limits]]
     state_type: ClassVar[type]
     step: ClassVar[Callable[..., tuple[Any, StepOutput]]]
     initial_state: ClassVar[Callable[[Any, int], Any]]
 
-    def __init__(self, settings: Settings | None = None, **overrides: Any) -> None:
+    @staticmethod
+    def next_theta(settings: Any, state: Any) -> np.ndarray:
+        """θ each subject applies on its next reach, from a state: θ̂ + dither, in bounds.
+
+        Algorithms whose applied θ is not θ̂ + dither keep it in their state and override this.
+        """
+        return applied_theta(settings, state.theta_hat, state.iteration)
+
+    def __init__(self, settings: Settings | Limits | None = None, **overrides: Any) -> None:
         base = settings if settings is not None else self.settings_type()
+        # JSON has no tuples: a list-valued override (observer_gain, say) is one
+        overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
         self.settings = dataclasses.replace(base, **overrides)
         self._state = type(self).initial_state(self.settings, 1)
         self.last: StepResult | None = None
@@ -122,8 +184,7 @@ class Personalizer:
     @property
     def theta(self) -> float:
         """The synergy to apply on the next reach: dither included, always in bounds."""
-        s = self._state
-        return float(applied_theta(self.settings, s.theta_hat, s.iteration)[0])
+        return float(type(self).next_theta(self.settings, self._state)[0])
 
     @property
     def theta_hat(self) -> float:
@@ -145,14 +206,14 @@ class Personalizer:
         scores = np.array([score], dtype=float)
         check_scores(scores)
         self._state, out = type(self).step(self.settings, self._state, scores)
-        curvature = float(out.curvature[0])
         self.last = StepResult(
             theta=float(out.theta[0]),
             theta_hat=float(out.theta_hat[0]),
             filtered_score=float(out.filtered_score[0]),
             gradient=float(out.gradient[0]),
-            curvature=None if math.isnan(curvature) else curvature,
+            curvature=_optional(out.curvature),
             mode=MODES[int(out.mode[0])],
+            uncertainty=_optional(out.uncertainty),
         )
         return self.last.theta
 

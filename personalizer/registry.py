@@ -3,17 +3,30 @@
 from typing import Any
 
 from personalizer import base
+from personalizer.bayes_quadratic import BayesQuadraticPersonalizer, BayesQuadraticSettings
+from personalizer.bayesopt import BayesOptPersonalizer, BayesOptSettings
 from personalizer.blackbox import BlackBoxPersonalizer, BlackBoxSettings
 from personalizer.greybox import PAPER, GreyBoxPersonalizer, GreyBoxSettings
 
-TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings]] = {
+TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] = {
     "grey-box": (GreyBoxPersonalizer, GreyBoxSettings()),
     "paper": (GreyBoxPersonalizer, PAPER),
     "black-box": (BlackBoxPersonalizer, BlackBoxSettings()),
+    "bo": (BayesOptPersonalizer, BayesOptSettings()),
+    "bo-limited": (BayesOptPersonalizer, BayesOptSettings(max_step=0.1)),
+    "bayes-quadratic": (BayesQuadraticPersonalizer, BayesQuadraticSettings()),
 }
-"""Each named personalizer: its algorithm and settings. `grey-box` is the product default."""
+"""Each named personalizer: its algorithm and settings. `DEFAULT` is the product's.
 
-DEFAULT = "grey-box"
+- ``bayes-quadratic``: the patient's quadratic map learnt from the whole session (issue 8);
+- ``grey-box``: the paper's grey-box extremum seeker, product tuning; ``paper``: as printed;
+- ``black-box``: the earlier black-box extremum seeker the paper compares against;
+- ``bo`` / ``bo-limited``: Bayesian optimisation (GP-UCB), free / at the 0.1 step limit.
+"""
+
+DEFAULT = "bayes-quadratic"
+"""The product's default: on the held-out population at the subjects' own noise it ends 92 %
+of sessions within ±0.1 of θ* (grey-box: 14 %); README, "What the paper's claims came to"."""
 
 
 def create(name: str | None = None, **overrides: Any) -> base.Personalizer:

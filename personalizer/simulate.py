@@ -87,7 +87,7 @@ def run_batch(
     """`iterations` reaches of every subject in `patient`, one vectorised step per reach."""
     n = len(patient.subjects)
     state = algorithm.initial_state(settings, n)
-    theta = base.applied_theta(settings, state.theta_hat, state.iteration)
+    theta = algorithm.next_theta(settings, state)
     columns: dict[str, list[np.ndarray]] = {name: [] for name in _FIELDS}
     for _ in range(iterations):
         score = patient.reach(theta)

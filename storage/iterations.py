@@ -25,6 +25,7 @@ _FLOATS = (
     "filtered_score",
     "gradient",
     "curvature",
+    "uncertainty",
 )
 
 
@@ -67,6 +68,8 @@ def record_iteration(db: Session, iteration: Iteration, *, next_theta: float) ->
                 personalizer_state=iteration.personalizer_state,
                 task_state=iteration.task_state,
             )
+            # the caller re-reads the row; evaluating the WHERE in Python is wasted work
+            .execution_options(synchronize_session=False)
         )
         if moved.rowcount != 1:
             raise _refusal(db, iteration)

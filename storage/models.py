@@ -174,6 +174,7 @@ class Iteration(Base):
     filtered_score: Mapped[float | None]
     gradient: Mapped[float | None]
     curvature: Mapped[float | None]
+    uncertainty: Mapped[float | None]  # sd of θ̂ (θ units), where the personalizer reports one
     mode: Mapped[str | None] = mapped_column(String(16))  # optimizer mode after the update
     personalizer_state: Mapped[Json]  # after the update
     task_state: Mapped[Json | None]  # after the reach

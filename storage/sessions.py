@@ -36,6 +36,7 @@ def create_session(
     theta: float,
     theta_hat: float,
     planned_iterations: int,
+    start_theta: float | None = None,
     seed: int | None = None,
     subject: dict[str, Any] | None = None,
     speed: float | None = None,
@@ -43,8 +44,8 @@ def create_session(
 ) -> FittingSession:
     """A new session in state `created`, holding the personalizer's (and task's) initial state.
 
-    `theta` is the θ of the first reach (dither included); `theta_hat` the starting estimate,
-    also kept as `start_theta`.
+    `theta` is the θ of the first reach (dither included); `theta_hat` the starting estimate;
+    `start_theta` where the session was asked to start (default: `theta_hat`).
     """
     get_patient(db, patient_id)
     session = FittingSession(
@@ -56,7 +57,7 @@ def create_session(
         personalizer_state=personalizer_state,
         theta=theta,
         theta_hat=theta_hat,
-        start_theta=theta_hat,
+        start_theta=theta_hat if start_theta is None else start_theta,
         planned_iterations=planned_iterations,
         seed=seed,
         subject=subject,

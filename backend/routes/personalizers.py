@@ -21,11 +21,14 @@ router = APIRouter(prefix="/api", tags=["personalizers"])
 NOT_A_SETTING = frozenset({"theta_0"})
 
 
+Kind = Literal["number", "integer", "numbers", "other"]
+
+
 class SettingOut(BaseModel):
     name: str
-    default: float | list[float] | None
-    kind: Literal["number", "integer", "numbers"]
-    """``numbers``: a fixed-length list of numbers."""
+    default: bool | int | float | str | list[float] | None
+    kind: Kind
+    """``numbers``: a fixed-length list of numbers; ``other``: anything else (shown as is)."""
     nullable: bool
     """May be ``null`` (for example ``step_limit``: no limit)."""
 
@@ -39,14 +42,15 @@ class PersonalizerOut(BaseModel):
     settings: list[SettingOut]
 
 
-def _kind(annotation: object) -> tuple[Literal["number", "integer", "numbers"], bool]:
+def _kind(annotation: object) -> tuple[Kind, bool]:
     args = typing.get_args(annotation)
     nullable = isinstance(annotation, types.UnionType) and type(None) in args
     if nullable:
         annotation = next(a for a in args if a is not type(None))
     if typing.get_origin(annotation) is tuple:
         return "numbers", nullable
-    return ("integer" if annotation is int else "number"), nullable
+    kinds: dict[object, Kind] = {int: "integer", float: "number"}
+    return kinds.get(annotation, "other"), nullable
 
 
 def describe(name: str) -> PersonalizerOut:

@@ -1,11 +1,14 @@
 """Fixtures for the service: the app in-process on a real SQLite file, signed-in clients."""
 
+import os
+import re
 from collections.abc import Iterator
 
 import pytest
 from fastapi.testclient import TestClient
 
 from backend.app import create_app
+from backend.localserver import LocalServer, synergyfit_command
 from backend.settings import Settings
 
 ADMIN_EMAIL = "admin@clinic.example"
@@ -49,3 +52,44 @@ def patient(client, auth) -> dict:
     )
     assert response.status_code == 201, response.text
     return response.json()
+
+
+# --- a real `synergyfit serve` process and the reference device (end-to-end and crash tests) ---
+
+
+@pytest.fixture
+def live_server(tmp_path) -> Iterator[LocalServer]:
+    """`synergyfit serve` as its own process on a free loopback port, with a fresh SQLite file
+    in `tmp_path` and the first admin (`ADMIN_EMAIL`) from the environment; stopped (killed if
+    it hangs) at the end."""
+    server = LocalServer(tmp_path).start()
+    try:
+        yield server
+    finally:
+        server.stop(timeout_s=10)
+
+
+def device_command(server: LocalServer, session_id: int, *options: str) -> list[str]:
+    """`synergyfit device` against `server`; give the token in $SYNERGYFIT_DEVICE_TOKEN."""
+    return [
+        *synergyfit_command(),
+        "device",
+        "--url",
+        server.url,
+        "--session",
+        str(session_id),
+        *options,
+    ]
+
+
+def device_env(token: str) -> dict[str, str]:
+    return {**os.environ, "SYNERGYFIT_DEVICE_TOKEN": token}
+
+
+REACH_LINE = re.compile(r"^\s*(\d+)  θ = (\S+)  J = \s*(\S+)$")
+
+
+def reach_lines(stdout: str) -> list[tuple[int, float, float]]:
+    """(iteration, θ, score) of each reach line the device printed."""
+    found = (REACH_LINE.match(line) for line in stdout.splitlines())
+    return [(int(m[1]), float(m[2]), float(m[3])) for m in found if m]

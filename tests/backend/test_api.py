@@ -4,6 +4,7 @@ import time
 
 import pytest
 
+from personalizer import registry
 from tests.backend.conftest import sign_in
 
 
@@ -72,7 +73,7 @@ def test_simulated_session_runs_to_the_end_and_personalizes_the_patient(client, 
     assert created.status_code == 201
     session = created.json()
     assert session["state"] == "created" and session["iteration"] == 1
-    assert session["personalizer"] == "grey-box" and session["subject"]["name"] == "B"
+    assert session["personalizer"] == registry.DEFAULT and session["subject"]["name"] == "B"
     client.post(f"/api/sessions/{session['id']}/start", headers=auth)
     done = wait_for(client, auth, session["id"], "finished")
     rows = client.get(f"/api/sessions/{session['id']}/iterations", headers=auth).json()

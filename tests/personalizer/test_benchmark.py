@@ -1,16 +1,19 @@
 import json
 
 from backend.cli import main
+from personalizer import TUNINGS, registry
 
 
 def test_benchmark_json_has_a_row_per_subject_and_personalizer(capsys):
     assert main(["benchmark", "--seeds", "4", "--json", "--speed-subjects", "60"]) == 0
     out = json.loads(capsys.readouterr().out)
     rows = {(r["subject"], r["personalizer"]): r for r in out["results"]}
-    assert set(rows) == {(s, p) for s in "AB" for p in ("grey-box", "paper", "black-box")}
+    names = (*TUNINGS, "oracle")
+    assert set(rows) == {(s, p) for s in "AB" for p in names}
     for row in rows.values():
         assert row["runs"] == 4 and 0 <= row["within"] <= 1 and row["max_step"] >= 0
-    assert out["speed"]["speed_subjects"] == 60 and out["speed"]["ratio"] > 0
+    assert [m["personalizer"] for m in out["speed"]] == ["grey-box", registry.DEFAULT]
+    assert all(m["speed_subjects"] == 60 and m["ratio"] > 0 for m in out["speed"])
 
 
 def test_benchmark_prints_tables_and_draws_the_plot(capsys, tmp_path):

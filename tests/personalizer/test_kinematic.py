@@ -94,3 +94,15 @@ def test_kinematic_patient_resumes_exactly():
         person.reach(theta)
     resumed = k.KinematicPatient.from_state(json.loads(json.dumps(person.state)))
     assert resumed.reach(1.3) == person.reach(1.3)
+
+
+def test_the_default_personalizer_finds_the_kinematic_optimum(maps):
+    from personalizer import create, run
+
+    theta_star = maps["default"].theta_star
+    errors = [
+        abs(run(k.KinematicPatient(k.Arm(), seed=seed), create(), 150).theta_hat[-1] - theta_star)
+        for seed in range(6)
+    ]
+    # θ* itself is measured from 120 noisy reaches per grid point: ±0.1 leaves room for both
+    assert sum(e <= 0.1 for e in errors) >= 5, errors

@@ -66,3 +66,20 @@ def test_resuming_from_state_continues_bit_identically(algorithm, scores, data):
 def test_a_state_of_another_kind_is_refused():
     with pytest.raises(ValueError, match="cannot resume"):
         GreyBoxPersonalizer.from_state(BlackBoxPersonalizer().state)
+
+
+@pytest.mark.parametrize("name", ["grey-box", "black-box", "bayes-quadratic", "bo"])
+@pytest.mark.parametrize("bounds", [{"theta_min": 0.5}, {"theta_max": 3.0}])
+def test_a_tuning_cannot_widen_the_safe_range(name, bounds):
+    from personalizer import create
+
+    with pytest.raises(ValueError, match="must stay within"):
+        create(name, **bounds)
+
+
+def test_a_list_valued_setting_from_json_works_like_a_tuple():
+    from personalizer import create
+
+    p = create("grey-box", observer_gain=[1.5, 0.25, 0.25, 2.0, -2.0])
+    assert p.settings == GreyBoxPersonalizer().settings
+    p.update(100.0)

@@ -1,0 +1,194 @@
+"""`synergyfit device`: the reference device, a simulated patient playing a connected session.
+
+It does what a VR application does (docs/device-protocol.md), over the WebSocket: receive the
+iteration and θ to apply, reach at θ, send the score, receive the next iteration and θ, until
+the session is no longer running. The patient is a seeded grey-box person
+(`personalizer.GreyBoxPatient`), so two runs with the same seed make the same reaches.
+
+Exactly once, the device's half: a sent reach is kept (its message, and the patient's state
+before it) until the server acknowledges it by expecting the next iteration. After a lost
+connection the device reconnects (backoff; it gives up after `max_wait_s` without hearing
+from the server) and the server's first message names the iteration it expects: the next one
+if the reach was committed, else the same one, and then the device sends the very same
+message again. The patient never reaches twice for one iteration, so the θ sequence is the
+one of an uninterrupted run.
+"""
+
+import argparse
+import asyncio
+import json
+import os
+import random
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+from urllib.parse import urlencode, urlsplit, urlunsplit
+
+from websockets.asyncio.client import ClientConnection, connect
+from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidStatus, InvalidURI
+
+from backend.schemas import SCORE_MAX
+from personalizer import SUBJECTS, GreyBoxPatient
+
+ENDED = ("finished", "stopped", "failed")
+WAITING = ("created", "paused")
+
+
+class DeviceError(RuntimeError):
+    """The server refused the device for good, or could not be reached for too long."""
+
+
+@dataclass
+class Reach:
+    iteration: int
+    theta: float
+    score: float
+    message: str
+    """Exactly what was sent, so a resend is byte for byte the same."""
+    before: dict[str, Any]
+    """The patient's state before this reach: redo it from here if the server changes θ."""
+    sent_at: float = 0.0
+    round_trip_s: float | None = None
+
+
+@dataclass
+class ReferenceDevice:
+    patient: GreyBoxPatient
+    on_reach: Callable[[Reach], None] = lambda reach: None
+    """Called once per acknowledged reach (with its round trip)."""
+    say: Callable[[str], None] = lambda text: None
+    """Told about reconnects, resends and pauses."""
+    pace_s: float = 0.0
+    """Seconds between receiving θ and reaching (a real reach takes 1–2 s)."""
+    acknowledged: list[Reach] = field(default_factory=list)
+    pending: Reach | None = None
+    connections: int = 0
+    resends: int = 0
+    heard_at: float = 0.0
+    """Event-loop time the server was last heard from."""
+
+    def reach(self, iteration: int, theta: float) -> Reach:
+        """The reach for `iteration` at `theta`: the one already sent if the server lacks it."""
+        pending = self.pending
+        if pending is not None and iteration < pending.iteration:
+            raise DeviceError(f"server expects iteration {iteration}, but acknowledged it before")
+        if pending is not None and iteration == pending.iteration:
+            if theta == pending.theta:
+                self.resends += 1
+                self.say(f"resending reach {iteration}: the server did not record it")
+                return pending
+            self.patient = GreyBoxPatient.from_state(pending.before)  # θ changed: reach again
+        before = self.patient.state
+        score = min(max(float(self.patient.reach(theta)), 0.0), SCORE_MAX)
+        message = json.dumps({"iteration": iteration, "score": score})
+        self.pending = Reach(iteration, theta, score, message, before)
+        return self.pending
+
+    def acknowledge(self, iteration: int, now: float) -> None:
+        """The server expects `iteration`: the reach sent before it is committed."""
+        if self.pending is not None and iteration > self.pending.iteration:
+            self.pending.round_trip_s = now - self.pending.sent_at
+            self.acknowledged.append(self.pending)
+            self.on_reach(self.pending)
+            self.pending = None
+
+    async def exchange(self, ws: ClientConnection) -> str:
+        """Reach until the session leaves `running` (its state) or the connection is lost."""
+        loop = asyncio.get_running_loop()
+        while True:
+            answer = json.loads(await ws.recv())
+            self.heard_at = loop.time()
+            if answer["type"] == "error":
+                if answer.get("state") in ENDED + WAITING:
+                    return answer["state"]
+                raise DeviceError(f"server refused: {answer['status']} {answer['detail']}")
+            self.acknowledge(answer["iteration"], self.heard_at)
+            if answer["state"] != "running":
+                return answer["state"]
+            if self.pace_s:
+                await asyncio.sleep(self.pace_s)
+            reach = self.reach(answer["iteration"], answer["theta"])
+            reach.sent_at = loop.time()
+            await ws.send(reach.message)
+
+    async def play(self, url: str, max_wait_s: float = 60.0, poll_s: float = 1.0) -> str:
+        """Play the session at `url` (the task WebSocket) to its end; its final state."""
+        loop = asyncio.get_running_loop()
+        self.heard_at = loop.time()
+        delay = 0.1
+        while True:
+            try:
+                async with connect(url, open_timeout=10, max_size=2**20, compression=None) as ws:
+                    self.connections += 1
+                    delay = 0.1
+                    state = await self.exchange(ws)
+                if state in ENDED:
+                    return state
+                self.say(f"session is {state}: asking again in {poll_s:.0f} s")
+                await asyncio.sleep(poll_s)
+                self.heard_at = loop.time()
+            except (OSError, TimeoutError, ConnectionClosed, InvalidHandshake) as error:
+                if isinstance(error, InvalidStatus) and error.response.status_code < 500:
+                    raise DeviceError(f"server refused the connection: {error}") from None
+                if loop.time() - self.heard_at > max_wait_s:
+                    raise DeviceError(f"no server for {max_wait_s:.0f} s ({error})") from None
+                self.say(f"no connection ({type(error).__name__}): retrying in {delay:.1f} s")
+                await asyncio.sleep(delay)
+                delay = min(2 * delay, 2.0)
+
+
+def task_url(base: str, session_id: int, token: str) -> str:
+    """ws(s)://…/api/sessions/{id}/task?token=… from the server's http(s) URL."""
+    parts = urlsplit(base)
+    scheme = {"http": "ws", "https": "wss"}.get(parts.scheme, parts.scheme)
+    path = f"{parts.path.rstrip('/')}/api/sessions/{session_id}/task"
+    return urlunsplit((scheme, parts.netloc, path, urlencode({"token": token}), ""))
+
+
+def device(args: argparse.Namespace) -> int:
+    if not args.token:
+        print("synergyfit device: give --token=T or $SYNERGYFIT_DEVICE_TOKEN", file=sys.stderr)
+        return 2
+    seed = args.seed if args.seed is not None else random.SystemRandom().randrange(2**31)
+    print(f"subject {args.subject}, seed {seed}, session {args.session} at {args.url}")
+
+    def show(reach: Reach) -> None:
+        print(f"{reach.iteration:4d}  θ = {reach.theta:.4f}  J = {reach.score:7.2f}", flush=True)
+
+    def say(text: str) -> None:
+        print(f"      {text}", flush=True)
+
+    player = ReferenceDevice(GreyBoxPatient(SUBJECTS[args.subject], seed), show, say, args.pace)
+    try:
+        state = asyncio.run(
+            player.play(task_url(args.url, args.session, args.token), args.max_wait)
+        )
+    except (DeviceError, InvalidURI) as error:
+        print(f"device stopped: {error}", file=sys.stderr)
+        return 1
+    last = player.acknowledged[-1] if player.acknowledged else None
+    print(
+        f"session {state}: {len(player.acknowledged)} reaches acknowledged, "
+        f"{max(player.connections - 1, 0)} reconnects, {player.resends} resent"
+        + (f"; last θ {last.theta:.4f}, J {last.score:.2f}" if last else "")
+    )
+    return 0
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--url", required=True, help="the server, e.g. http://127.0.0.1:8000")
+    parser.add_argument("--session", type=int, required=True, help="the connected session's id")
+    parser.add_argument(
+        "--token",
+        default=os.environ.get("SYNERGYFIT_DEVICE_TOKEN"),
+        help="its device token (default $SYNERGYFIT_DEVICE_TOKEN, which keeps it out of `ps`;"
+        " write --token=T, as a token may begin with '-')",
+    )
+    parser.add_argument("--subject", choices=sorted(SUBJECTS), default="A")
+    parser.add_argument("--seed", type=int, help="the patient's noise seed (default: drawn)")
+    parser.add_argument("--pace", type=float, default=0.0, help="seconds per reach (default 0)")
+    parser.add_argument(
+        "--max-wait", type=float, default=60.0, help="give up after this long without a server"
+    )
+    parser.set_defaults(handler=device)

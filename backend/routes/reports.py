@@ -1,0 +1,103 @@
+"""Reports and exports: a session's CSV and JSON, session and patient PDFs.
+
+Each request is audited ("export", with the format and what was exported) in the one commit
+that ends it, after the document is built: a failed export leaves no entry.
+"""
+
+from fastapi import APIRouter, Response
+
+import storage
+from backend.deps import ClinicianDep, DbDep, SettingsDep
+from backend.reports import data, export, patient_pdf, session_pdf
+from storage import Clinician
+
+router = APIRouter(prefix="/api", tags=["reports"])
+
+PDF, CSV, JSON = "application/pdf", "text/csv; charset=utf-8", "application/json"
+
+
+def _provenance(settings: SettingsDep, clinician: Clinician) -> data.Provenance:
+    return data.Provenance(
+        clinic=settings.clinic_name, generated_by=f"{clinician.display_name} ({clinician.email})"
+    )
+
+
+def _document(body: str | bytes, media_type: str, filename: str) -> Response:
+    disposition = {"Content-Disposition": f'attachment; filename="{filename}"'}
+    return Response(body, media_type=media_type, headers=disposition)
+
+
+def _session_export(
+    session_id: int, what: str, clinician: Clinician, db: DbDep, settings: SettingsDep
+) -> Response:
+    report = data.session_report(db, session_id, _provenance(settings, clinician))
+    render, media_type, suffix = {
+        "csv": (export.session_csv, CSV, "csv"),
+        "json": (export.session_json, JSON, "json"),
+        "pdf": (session_pdf.render, PDF, "pdf"),
+    }[what]
+    body = render(report)
+    storage.audit(
+        db,
+        "export",
+        clinician.id,
+        patient_id=report.patient.id,
+        session_id=session_id,
+        detail={"format": what, "of": "session"},
+    )
+    db.commit()
+    return _document(body, media_type, f"synergyfit-session-{session_id}.{suffix}")
+
+
+@router.get(
+    "/sessions/{session_id}/export.csv",
+    response_class=Response,
+    responses={200: {"content": {CSV: {}}}},
+)
+def session_csv(
+    session_id: int, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
+) -> Response:
+    """Every iteration of the session, every stored column (nested ones as JSON)."""
+    return _session_export(session_id, "csv", clinician, db, settings)
+
+
+@router.get(
+    "/sessions/{session_id}/export.json",
+    response_class=Response,
+    responses={200: {"content": {JSON: {}}}},
+)
+def session_json(
+    session_id: int, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
+) -> Response:
+    """The session (all settings, seed, subject) and every iteration: enough to re-run it."""
+    return _session_export(session_id, "json", clinician, db, settings)
+
+
+@router.get(
+    "/sessions/{session_id}/report.pdf",
+    response_class=Response,
+    responses={200: {"content": {PDF: {}}}},
+)
+def session_report(
+    session_id: int, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
+) -> Response:
+    """The session report a clinician files: result, plots, fitted preference map."""
+    return _session_export(session_id, "pdf", clinician, db, settings)
+
+
+@router.get(
+    "/patients/{patient_id}/report.pdf",
+    response_class=Response,
+    responses={200: {"content": {PDF: {}}}},
+)
+def patient_report(
+    patient_id: int, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
+) -> Response:
+    """The patient's sessions, personalized θ over time, and the latest session's summary."""
+    patient = storage.get_patient(db, patient_id)
+    body = patient_pdf.render(data.patient_report(db, patient, _provenance(settings, clinician)))
+    storage.audit(
+        db, "export", clinician.id, patient_id=patient.id, detail={"format": "pdf", "of": "patient"}
+    )
+    db.commit()
+    return _document(body, PDF, f"synergyfit-patient-{patient.id}.pdf")

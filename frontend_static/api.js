@@ -1,0 +1,152 @@
+// The API client: every call to the SynergyFit service (SPEC §5) goes through here.
+//
+// The bearer token lives in sessionStorage (this tab only, gone when the browser closes).
+// A 401 on any call means the sign-in is over (expired, or the account was deactivated): the
+// token is dropped and `onSignedOut` (set by app.js) takes the clinician to the sign-in page.
+
+const TOKEN_KEY = "synergyfit.token";
+
+export class ApiError extends Error {
+  /** `status` is the HTTP status (0: the server could not be reached); `body` the parsed
+   * JSON answer, if any. */
+  constructor(status, body, path) {
+    super(typeof body?.detail === "string" ? body.detail : `HTTP ${status} from ${path}`);
+    this.name = "ApiError";
+    this.status = status;
+    this.body = body;
+    this.path = path;
+  }
+
+  get detail() {
+    return this.body?.detail;
+  }
+}
+
+let signedOutHandler = () => {};
+
+/** `handler(reason)` runs when the server refuses the token; reason is the server's detail. */
+export function onSignedOut(handler) {
+  signedOutHandler = handler;
+}
+
+export function token() {
+  return sessionStorage.getItem(TOKEN_KEY);
+}
+
+export function signOut() {
+  sessionStorage.removeItem(TOKEN_KEY);
+}
+
+/** The server refused the token (`detail` says why): drop it and leave for the sign-in page. */
+export function refused(detail) {
+  signOut();
+  signedOutHandler(detail);
+}
+
+async function request(method, path, { json, form, authenticated = true, blob = false } = {}) {
+  const headers = { Accept: blob ? "*/*" : "application/json" };
+  let body;
+  if (json !== undefined) {
+    headers["Content-Type"] = "application/json";
+    body = JSON.stringify(json);
+  } else if (form !== undefined) {
+    body = new URLSearchParams(form);
+  }
+  if (authenticated && token()) headers.Authorization = `Bearer ${token()}`;
+  let response;
+  try {
+    response = await fetch(path, { method, headers, body });
+  } catch {
+    throw new ApiError(0, null, path);
+  }
+  if (response.ok && blob) {
+    const disposition = response.headers.get("Content-Disposition") ?? "";
+    return { blob: await response.blob(), filename: disposition.match(/filename="([^"]+)"/)?.[1] };
+  }
+  const text = await response.text();
+  let parsed = null;
+  try {
+    parsed = text ? JSON.parse(text) : null;
+  } catch {
+    parsed = { detail: text };
+  }
+  if (!response.ok) {
+    const error = new ApiError(response.status, parsed, path);
+    if (response.status === 401 && authenticated) refused(error.detail);
+    throw error;
+  }
+  return parsed;
+}
+
+// --- sign-in ------------------------------------------------------------------------------
+
+export async function signIn(email, password) {
+  const answer = await request("POST", "/api/auth/token", {
+    form: { username: email, password },
+    authenticated: false,
+  });
+  sessionStorage.setItem(TOKEN_KEY, answer.access_token);
+  return answer;
+}
+
+export const me = () => request("GET", "/api/auth/me");
+
+// --- patients -----------------------------------------------------------------------------
+
+export const listPatients = () => request("GET", "/api/patients");
+export const getPatient = (id) => request("GET", `/api/patients/${id}`);
+export const createPatient = (fields) => request("POST", "/api/patients", { json: fields });
+export const updatePatient = (id, fields) =>
+  request("PATCH", `/api/patients/${id}`, { json: fields });
+
+// --- sessions -----------------------------------------------------------------------------
+
+export const listSessions = (patientId) => request("GET", `/api/patients/${patientId}/sessions`);
+export const createSession = (patientId, body) =>
+  request("POST", `/api/patients/${patientId}/sessions`, { json: body });
+export const getSession = (id) => request("GET", `/api/sessions/${id}`);
+export const listIterations = (id) => request("GET", `/api/sessions/${id}/iterations`);
+/** action: "start", "pause", "resume" or "stop". */
+export const changeSession = (id, action) => request("POST", `/api/sessions/${id}/${action}`);
+export const issueDeviceToken = (id) => request("POST", `/api/sessions/${id}/device-token`);
+export const listPersonalizers = () => request("GET", "/api/personalizers");
+/** The session's 3D view (lead's viser work): 404 until it is wired. */
+export const getView = (id) => request("GET", `/api/sessions/${id}/view`);
+
+/** The WebSocket URL of a session's live events, after iteration `since`. */
+export function eventsUrl(sessionId, since) {
+  const scheme = location.protocol === "https:" ? "wss:" : "ws:";
+  const query = new URLSearchParams({ token: token() ?? "", since: String(since) });
+  return `${scheme}//${location.host}/api/sessions/${sessionId}/events?${query}`;
+}
+
+/** An absolute URL on this server for a path (what a device on the network connects to). */
+export function serverUrl(path, { websocket = false } = {}) {
+  const secure = location.protocol === "https:";
+  const scheme = websocket ? (secure ? "wss:" : "ws:") : location.protocol;
+  return `${scheme}//${location.host}${path}`;
+}
+
+// --- reports and exports ------------------------------------------------------------------
+
+export const REPORTS = {
+  sessionPdf: (id) => ({ path: `/api/sessions/${id}/report.pdf`, file: `session-${id}.pdf` }),
+  sessionCsv: (id) => ({ path: `/api/sessions/${id}/export.csv`, file: `session-${id}.csv` }),
+  sessionJson: (id) => ({ path: `/api/sessions/${id}/export.json`, file: `session-${id}.json` }),
+  patientPdf: (id, code) => ({ path: `/api/patients/${id}/report.pdf`, file: `${code}.pdf` }),
+};
+
+/** Fetch a file with the bearer token and hand it to the browser as a download, under the
+ * server's file name (Content-Disposition) or else `file`. */
+export async function download({ path, file }) {
+  const { blob, filename } = await request("GET", path, { blob: true });
+  const url = URL.createObjectURL(blob);
+  const link = document.createElement("a");
+  link.href = url;
+  link.download = filename ?? file;
+  link.hidden = true;
+  document.body.append(link);
+  link.click();
+  link.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 60_000);
+}

@@ -1,0 +1,61 @@
+// How values read on screen: states, tasks, θ, dates.
+
+export const STATE_WORDS = {
+  created: "Ready to start",
+  running: "Running",
+  paused: "Paused",
+  finished: "Finished",
+  stopped: "Stopped",
+  failed: "Failed",
+};
+
+export const TASK_WORDS = {
+  simulated: "Simulated person",
+  kinematic: "Simulated arm (kinematic)",
+  connected: "Connected device",
+};
+
+export const MODE_WORDS = {
+  init: "Warming up",
+  gradient: "Gradient step",
+  newton: "Newton step",
+  explore: "Exploring",
+  exploit: "Closing in on θ̂",
+};
+
+export const SIDE_WORDS = { left: "Left", right: "Right" };
+
+/** The safe range of θ (SPEC: [0.8, 2.4]); drawn on the θ chart. */
+export const THETA_MIN = 0.8;
+export const THETA_MAX = 2.4;
+
+export function theta(value) {
+  return value === null || value === undefined ? "—" : Number(value).toFixed(3);
+}
+
+export function number(value, digits = 1) {
+  return value === null || value === undefined ? "—" : Number(value).toFixed(digits);
+}
+
+const DATE_TIME = new Intl.DateTimeFormat(undefined, {
+  year: "numeric",
+  month: "short",
+  day: "numeric",
+  hour: "2-digit",
+  minute: "2-digit",
+});
+
+/** Server timestamps are UTC; some come without a zone marker. */
+export function parseTime(text) {
+  if (!text) return null;
+  return new Date(/[zZ]|[+-]\d\d:?\d\d$/.test(text) ? text : `${text}Z`);
+}
+
+export function dateTime(text) {
+  const date = parseTime(text);
+  return date ? DATE_TIME.format(date) : "—";
+}
+
+export function stateWord(state) {
+  return STATE_WORDS[state] ?? state;
+}

@@ -1,0 +1,255 @@
+// The live session: its state in big letters, reach n of N, the controls, the live charts,
+// the 3D view beside them, and the personalized θ with its verdict when it finishes.
+
+import * as api from "../api.js";
+import { append, h, heading, replace } from "../dom.js";
+import { describe } from "../errors.js";
+import { dateTime, MODE_WORDS, number, stateWord, TASK_WORDS, theta } from "../format.js";
+import { SessionStream } from "../live.js";
+import { devicePanel, takeDeviceToken } from "./device.js";
+import { sessionCharts } from "./session-charts.js";
+import { showOutcome, stopDialog } from "./session-outcome.js";
+import { view3dPanel } from "./view3d.js";
+
+const ENDED = new Set(["finished", "stopped", "failed"]);
+const ACTIONS = {
+  created: ["start", "stop"],
+  running: ["pause", "stop"],
+  paused: ["resume", "stop"],
+};
+const ACTION_LABELS = { start: "Start", pause: "Pause", resume: "Resume", stop: "Stop…" };
+const STREAM_WORDS = {
+  connecting: "Connecting to the live data…",
+  live: "Live",
+  reconnecting: "Connection lost: reconnecting…",
+  ended: "Session ended",
+};
+
+export async function render(view, [id], app) {
+  const sessionId = Number(id);
+  let session = await api.getSession(sessionId);
+  const patient = await api.getPatient(session.patient_id);
+  let iterations = [];
+  let busy = false;
+
+  // --- the parts of the page ----------------------------------------------------------------
+  const stateBadge = h("p", { class: "state-badge", role: "status", "aria-live": "polite" });
+  const device = h("p", { class: "device-indicator", role: "status", "aria-live": "polite" });
+  const stream = h("p", { class: "stream-status", role: "status", "aria-live": "polite" });
+  const progressText = h("p", { class: "progress-text" });
+  const progressBar = h("progress", {
+    max: String(session.iterations),
+    value: "0",
+    "aria-label": "Reaches done",
+  });
+  const progressNote = h("p", { class: "hint progress-note" });
+  const controls = h("div", { class: "controls", role: "group", "aria-label": "Session controls" });
+  const actionError = h("p", { class: "action-error", role: "alert", hidden: true });
+  const result = h("section", { class: "result", hidden: true, "aria-live": "polite" });
+  const numbers = {
+    theta: h("dd", { class: "big-number" }),
+    thetaHat: h("dd", { class: "big-number" }),
+    score: h("dd", { class: "big-number" }),
+    mode: h("dd", { class: "big-number mode" }),
+  };
+  const chartsRoot = h("div", { class: "charts" });
+  const charts = sessionCharts(chartsRoot, session.iterations);
+  const dialog = stopDialog(() => act("stop"));
+  const deviceSetup =
+    session.task === "connected" ? devicePanel(sessionId, takeDeviceToken(sessionId)) : null;
+
+  append(view, [
+    h(
+      "nav",
+      { class: "crumbs", "aria-label": "Breadcrumb" },
+      h("a", { href: "#/patients" }, "Patients"),
+      " › ",
+      h("a", { href: `#/patients/${patient.id}` }, patient.code),
+      ` › Session ${session.id}`,
+    ),
+    h(
+      "div",
+      { class: "live-head" },
+      h(
+        "div",
+        {},
+        heading(`${patient.code} · session ${session.id}`),
+        h(
+          "p",
+          { class: "subtitle" },
+          `${TASK_WORDS[session.task]} · personalizer ${session.personalizer} · started at θ ${theta(session.start_theta)} · created ${dateTime(session.created_at)}`,
+        ),
+      ),
+      h(
+        "div",
+        { class: "status-stack" },
+        stateBadge,
+        session.task === "connected" ? device : null,
+        stream,
+      ),
+    ),
+    h(
+      "section",
+      { class: "panel live-bar", "aria-label": "Progress and controls" },
+      h("div", { class: "progress" }, progressText, progressBar, progressNote),
+      controls,
+      actionError,
+    ),
+    result,
+    deviceSetup,
+    h(
+      "dl",
+      { class: "now" },
+      h("div", {}, h("dt", {}, "θ for the next reach"), numbers.theta),
+      h("div", {}, h("dt", {}, "Estimated best θ̂"), numbers.thetaHat),
+      h("div", {}, h("dt", {}, "Last score"), numbers.score),
+      h("div", {}, h("dt", {}, "Optimizer"), numbers.mode),
+    ),
+    h("div", { class: "live-grid" }, chartsRoot, view3dPanel(sessionId)),
+    dialog,
+  ]);
+
+  // --- showing the state --------------------------------------------------------------------
+  function showState() {
+    const state = session.state;
+    stateBadge.textContent = stateWord(state);
+    stateBadge.dataset.state = state;
+    if (deviceSetup) {
+      deviceSetup.hidden = ENDED.has(state);
+      const connected = session.device_connected;
+      device.hidden = ENDED.has(state);
+      device.dataset.connected = String(connected);
+      device.textContent = connected ? "Device connected" : "Waiting for the device to connect";
+    }
+    const scored = iterations.filter((it) => !it.discarded).length;
+    const discarded = iterations.length - scored;
+    progressText.textContent = `Reach ${scored} of ${session.iterations}`;
+    progressBar.value = scored;
+    progressBar.setAttribute("aria-valuetext", `${scored} of ${session.iterations} reaches`);
+    progressNote.textContent = discarded
+      ? `${discarded} reach${discarded === 1 ? " was" : "es were"} too slow, discarded and repeated.`
+      : "";
+    const last = iterations.at(-1);
+    const lastScored = iterations.findLast((it) => !it.discarded);
+    numbers.theta.textContent = ENDED.has(state) ? "—" : theta(session.theta);
+    numbers.thetaHat.textContent = theta(session.theta_hat);
+    numbers.score.textContent = lastScored ? number(lastScored.score) : "—";
+    numbers.mode.textContent = last?.mode ? MODE_WORDS[last.mode] : "—";
+    showControls(state);
+    showResult();
+  }
+
+  function showControls(state) {
+    const actions = ACTIONS[state] ?? [];
+    replace(
+      controls,
+      actions.map((action) =>
+        h(
+          "button",
+          {
+            type: "button",
+            class: `button big ${action === "stop" ? "danger" : "primary"}`,
+            dataset: { action },
+            disabled: busy,
+            onclick: () => (action === "stop" ? dialog.showModal() : act(action)),
+          },
+          ACTION_LABELS[action],
+        ),
+      ),
+      ENDED.has(state)
+        ? [
+            h(
+              "a",
+              { class: "button big primary", href: `#/patients/${patient.id}/sessions/new` },
+              "New session",
+            ),
+            h(
+              "a",
+              { class: "button big secondary", href: `#/patients/${patient.id}` },
+              "Back to the patient",
+            ),
+          ]
+        : null,
+    );
+  }
+
+  function showResult() {
+    result.hidden = !ENDED.has(session.state);
+    if (!result.hidden) showOutcome(result, session);
+  }
+
+  let frame = null;
+  function redraw() {
+    if (frame) return;
+    frame = requestAnimationFrame(() => {
+      frame = null;
+      showState();
+      charts.update(iterations);
+    });
+  }
+
+  function setSession(next) {
+    session = next;
+    redraw();
+    if (ENDED.has(session.state)) {
+      live.close();
+      showStream("ended");
+    }
+  }
+
+  function showStream(status, attempt = 0) {
+    stream.dataset.stream = status;
+    stream.textContent =
+      STREAM_WORDS[status] +
+      (status === "reconnecting" && attempt > 1 ? ` (attempt ${attempt})` : "");
+  }
+
+  // --- actions --------------------------------------------------------------------------
+  async function act(action) {
+    busy = true;
+    actionError.hidden = true;
+    showControls(session.state);
+    try {
+      session = await api.changeSession(sessionId, action);
+    } catch (error) {
+      if (error.status === 401) return;
+      actionError.textContent = describe(error, { thing: "session", action });
+      actionError.hidden = false;
+      if (error.status === 409) session = await api.getSession(sessionId).catch(() => session);
+    } finally {
+      busy = false;
+      setSession(session);
+      const next = controls.querySelector("button.primary, a.primary");
+      if (next && !document.querySelector("dialog[open]")) next.focus();
+    }
+  }
+
+  // --- the stream -----------------------------------------------------------------------
+  const live = new SessionStream(sessionId, {
+    status: showStream,
+    snapshot(next, fresh) {
+      iterations = iterations.concat(fresh);
+      setSession(next);
+    },
+    iteration(iteration, next) {
+      iterations.push(iteration);
+      setSession(next);
+    },
+    session: setSession,
+    notFound() {
+      showStream("ended");
+      actionError.textContent = "This session no longer exists on the server.";
+      actionError.hidden = false;
+    },
+  });
+  showState();
+  charts.update(iterations);
+  live.start(0);
+
+  return () => {
+    live.close();
+    if (frame) cancelAnimationFrame(frame);
+    charts.destroy();
+    if (dialog.open) dialog.close();
+  };
+}

@@ -1,0 +1,246 @@
+// A new fitting session for a patient: the task (simulated person A/B or custom parameters,
+// simulated arm, connected device), the personalizer and its settings (its defaults shown),
+// iterations, seed, speed, and where θ starts.
+
+import * as api from "../api.js";
+import { h, heading } from "../dom.js";
+import { describe, fieldErrors } from "../errors.js";
+import { number, theta } from "../format.js";
+import {
+  choices,
+  clearErrors,
+  field,
+  formError,
+  input,
+  numberValue,
+  showErrors,
+} from "../forms.js";
+import { rememberDeviceToken } from "./device.js";
+import { personalizerFields } from "./personalizer-fields.js";
+import { SUBJECT_FIELDS, subjectFields, symbols } from "./subject-fields.js";
+
+const FIELDS = [
+  "task",
+  "personalizer",
+  "iterations",
+  "seed",
+  "speed",
+  "start_theta",
+  ...SUBJECT_FIELDS,
+];
+
+function segment(cm) {
+  return cm ? `${number(cm)} cm` : "not recorded (default used)";
+}
+
+export async function render(view, [id]) {
+  const [patient, personalizers] = await Promise.all([api.getPatient(id), api.listPersonalizers()]);
+  const form = h("form", { class: "panel form new-session", novalidate: true });
+  const radio = (name) => form.querySelector(`input[name="${name}"]:checked`)?.value;
+
+  // --- task ---------------------------------------------------------------------------
+  const taskChoice = choices({
+    name: "task",
+    legend: "Task",
+    value: "simulated",
+    onchange: showTask,
+    options: [
+      {
+        value: "simulated",
+        label: "Simulated person",
+        hint: "(the grey-box model: subject A, B or your own parameters)",
+      },
+      {
+        value: "kinematic",
+        label: "Simulated arm",
+        hint: "(a two-link arm with this patient’s segment lengths)",
+      },
+      {
+        value: "connected",
+        label: "Connected device",
+        hint: "(a VR application or device sends each reach)",
+      },
+    ],
+  });
+  const subjectChoice = choices({
+    name: "subject",
+    legend: "Simulated person",
+    value: "A",
+    onchange: showTask,
+    options: [
+      { value: "A", label: "Subject A", hint: "(from the paper)" },
+      { value: "B", label: "Subject B", hint: "(from the paper)" },
+      { value: "custom", label: "Custom parameters" },
+    ],
+  });
+  const custom = subjectFields();
+  const kinematicNote = h(
+    "p",
+    { class: "notice" },
+    `The arm uses this patient’s segment lengths: upper arm ${segment(patient.upper_arm_cm)}, ` +
+      `forearm ${segment(patient.forearm_cm)}.`,
+  );
+  const connectedNote = h(
+    "p",
+    { class: "notice" },
+    "After you create the session, the device token and the address the device connects to " +
+      "are shown once, on the session’s page.",
+  );
+
+  // --- the run --------------------------------------------------------------------------
+  const iterations = input({ type: "number", min: "1", max: "1000", step: "1", value: "150" });
+  const seed = input({ type: "number", min: "0", step: "1", placeholder: "random" });
+  const speed = input({
+    type: "number",
+    min: "0.1",
+    max: "1000",
+    step: "any",
+    placeholder: "real time",
+  });
+  const last = patient.personalized_theta;
+  const startChoice = choices({
+    name: "start_theta",
+    legend: "Start from",
+    value: last === null ? "1.0" : "last",
+    options: [
+      {
+        value: "last",
+        label:
+          last === null
+            ? "The patient’s last personalized θ (none yet)"
+            : `The patient’s last personalized θ, ${theta(last)}`,
+        disabled: last === null,
+      },
+      { value: "1.0", label: "θ 1.0", hint: "(no synergy personalization yet)" },
+    ],
+  });
+  const simulatedOnly = h(
+    "div",
+    { class: "row" },
+    field({
+      name: "seed",
+      label: "Seed",
+      control: seed,
+      hint: "Empty: a random seed (stored with the session).",
+    }),
+    field({
+      name: "speed",
+      label: "Speed, reaches per second",
+      control: speed,
+      hint: "Empty: real time (one reach every 2–2.5 s).",
+    }),
+  );
+  const tuning = personalizerFields(personalizers);
+
+  const submit = h("button", { type: "submit", class: "button primary big" }, "Create session");
+  form.append(
+    formError(),
+    h(
+      "div",
+      { class: "form-columns" },
+      h("div", {}, taskChoice, subjectChoice, custom.element, kinematicNote, connectedNote),
+      h(
+        "div",
+        {},
+        field({
+          name: "iterations",
+          label: "Number of reaches",
+          control: iterations,
+          hint: "Scored reaches to do, 1 to 1000 (discarded reaches are repeated).",
+        }),
+        simulatedOnly,
+        startChoice,
+      ),
+    ),
+    tuning.element,
+    h(
+      "div",
+      { class: "actions" },
+      submit,
+      h("a", { class: "button secondary", href: `#/patients/${patient.id}` }, "Cancel"),
+    ),
+  );
+
+  function showTask() {
+    const task = radio("task");
+    subjectChoice.hidden = task !== "simulated";
+    custom.element.hidden = !(task === "simulated" && radio("subject") === "custom");
+    kinematicNote.hidden = task !== "kinematic";
+    connectedNote.hidden = task !== "connected";
+    simulatedOnly.hidden = task === "connected";
+  }
+
+  /** The request body and the problems found before sending it. */
+  function build() {
+    const errors = new Map();
+    const task = radio("task");
+    const { personalizer, overrides } = tuning.read(errors);
+    const body = { task, personalizer };
+    if (Object.keys(overrides).length) body.personalizer_settings = overrides;
+    const n = numberValue(iterations);
+    if (n === null || !Number.isInteger(n) || n < 1 || n > 1000) {
+      errors.set("iterations", "A whole number from 1 to 1000.");
+    } else body.iterations = n;
+    if (task !== "connected") {
+      const s = numberValue(seed);
+      if (s !== null && !(Number.isInteger(s) && s >= 0)) {
+        errors.set("seed", "A whole number, 0 or more (or empty).");
+      } else if (s !== null) body.seed = s;
+      const v = numberValue(speed);
+      if (v !== null && !(v > 0 && v <= 1000)) {
+        errors.set("speed", "More than 0 and at most 1000 reaches per second (or empty).");
+      } else if (v !== null) body.speed = v;
+    }
+    if (task === "simulated") {
+      body.subject = radio("subject") === "custom" ? custom.read(errors) : radio("subject");
+    }
+    if (radio("start_theta") === "1.0") body.start_theta = 1.0;
+    return { body, errors };
+  }
+
+  function refused(error) {
+    if (error.status === 422 && typeof error.detail === "string") {
+      tuning.refused(describe(error));
+      showErrors(form, new Map(), [], "The personalizer settings were not accepted: see below.");
+    } else if (error.status === 422) {
+      const { byField, rest } = fieldErrors(error, FIELDS);
+      showErrors(form, custom.place(byField), rest.map(symbols));
+    } else {
+      showErrors(form, new Map(), [], describe(error, { thing: "patient" }));
+    }
+  }
+
+  form.addEventListener("submit", async (event) => {
+    event.preventDefault();
+    clearErrors(form);
+    const { body, errors } = build();
+    if (errors.size) return showErrors(form, errors);
+    submit.disabled = true;
+    submit.textContent = "Creating…";
+    try {
+      const session = await api.createSession(patient.id, body);
+      if (session.task === "connected") {
+        rememberDeviceToken(session.id, await api.issueDeviceToken(session.id));
+      }
+      location.hash = `#/sessions/${session.id}`;
+    } catch (error) {
+      submit.disabled = false;
+      submit.textContent = "Create session";
+      if (error.status !== 401) refused(error);
+    }
+  });
+
+  view.append(
+    h(
+      "nav",
+      { class: "crumbs", "aria-label": "Breadcrumb" },
+      h("a", { href: "#/patients" }, "Patients"),
+      " › ",
+      h("a", { href: `#/patients/${patient.id}` }, patient.code),
+      " › New session",
+    ),
+    heading(`New session for ${patient.code}`),
+    form,
+  );
+  showTask();
+}

@@ -1,0 +1,284 @@
+// A patient's page: the record, the personalized θ over sessions, every session with its
+// reports and exports.
+
+import * as api from "../api.js";
+import { axis, COLORS, createChart, safeBounds } from "../charts.js";
+import { h, heading } from "../dom.js";
+import { describe } from "../errors.js";
+import {
+  dateTime,
+  number,
+  SIDE_WORDS,
+  stateWord,
+  TASK_WORDS,
+  THETA_MAX,
+  THETA_MIN,
+  theta,
+} from "../format.js";
+
+export async function render(view, [id], app) {
+  const [patient, sessions] = await Promise.all([api.getPatient(id), api.listSessions(id)]);
+  const newestFirst = [...sessions].sort((a, b) => b.id - a.id);
+  const finished = sessions
+    .filter((s) => s.personalized_theta !== null)
+    .sort((a, b) => a.id - b.id);
+  const downloadError = h("p", { class: "action-error", role: "alert", hidden: true });
+
+  function downloadButton(label, report, { name = label } = {}) {
+    const button = h(
+      "button",
+      {
+        type: "button",
+        class: "button secondary small",
+        "aria-label": name === label ? null : name,
+      },
+      label,
+    );
+    button.addEventListener("click", async () => {
+      downloadError.hidden = true;
+      button.disabled = true;
+      try {
+        await api.download(report);
+      } catch (error) {
+        if (error.status === 401) return;
+        downloadError.textContent =
+          error.status === 404
+            ? `${name}: not available on this server yet.`
+            : `${name}: ${describe(error, { thing: "report" })}`;
+        downloadError.hidden = false;
+      } finally {
+        button.disabled = false;
+      }
+    });
+    return button;
+  }
+
+  const record = h(
+    "dl",
+    { class: "record" },
+    item("Name", patient.display_name ?? "Not recorded"),
+    item("Side", SIDE_WORDS[patient.side] ?? "Not recorded"),
+    item("Upper arm", patient.upper_arm_cm ? `${number(patient.upper_arm_cm)} cm` : "Not recorded"),
+    item("Forearm", patient.forearm_cm ? `${number(patient.forearm_cm)} cm` : "Not recorded"),
+    item("Added", dateTime(patient.created_at)),
+    patient.notes ? item("Notes", patient.notes, "notes") : null,
+  );
+
+  const chartFigure = h(
+    "figure",
+    {
+      class: "chart",
+      dataset: { chart: "personalized" },
+      "aria-label": "Personalized θ of each finished session",
+    },
+    h(
+      "figcaption",
+      {},
+      h("span", { class: "chart-title" }, "Personalized θ over sessions"),
+      h("span", { class: "hint" }, " filled: converged, open: not converged"),
+    ),
+    h("div", { class: "chart-body" }),
+  );
+
+  view.append(
+    h(
+      "nav",
+      { class: "crumbs", "aria-label": "Breadcrumb" },
+      h("a", { href: "#/patients" }, "Patients"),
+      ` › ${patient.code}`,
+    ),
+    h(
+      "div",
+      { class: "view-head" },
+      heading(`Patient ${patient.code}`),
+      h(
+        "div",
+        { class: "actions" },
+        h(
+          "a",
+          { class: "button primary big", href: `#/patients/${patient.id}/sessions/new` },
+          "New session",
+        ),
+        h(
+          "a",
+          { class: "button secondary", href: `#/patients/${patient.id}/edit` },
+          "Edit patient",
+        ),
+        downloadButton("Patient report (PDF)", api.REPORTS.patientPdf(patient.id, patient.code)),
+      ),
+    ),
+    downloadError,
+    h(
+      "div",
+      { class: "patient-top" },
+      h("section", { class: "panel", "aria-label": "Patient record" }, record),
+      h(
+        "section",
+        { class: "panel current-theta", "aria-labelledby": "current-theta-title" },
+        h("h2", { id: "current-theta-title" }, "Personalized θ"),
+        h("p", { class: "personalized" }, theta(patient.personalized_theta)),
+        h(
+          "p",
+          { class: "hint" },
+          patient.personalized_theta === null
+            ? "No finished session yet: a new session starts from θ 1.0."
+            : "From the latest finished session; a new session starts here by default.",
+        ),
+      ),
+    ),
+    h(
+      "section",
+      { class: "panel" },
+      finished.length
+        ? chartFigure
+        : h(
+            "p",
+            { class: "muted" },
+            "The personalized θ of each finished session will be plotted here.",
+          ),
+    ),
+    h(
+      "section",
+      { class: "panel", "aria-labelledby": "sessions-title" },
+      h("h2", { id: "sessions-title" }, "Sessions"),
+      sessions.length
+        ? sessionsTable(newestFirst, app, downloadButton)
+        : h("p", { class: "muted" }, "No sessions yet. Start one with “New session”."),
+    ),
+  );
+
+  if (!finished.length) return null;
+  const chart = createChart(
+    chartFigure,
+    {
+      scales: {
+        x: { time: false, range: (_u, min, max) => [min - 0.5, max + 0.5] },
+        y: { range: [THETA_MIN - 0.1, THETA_MAX + 0.1] },
+      },
+      axes: [
+        axis("Finished session", {
+          splits: (u) => u.data[0],
+          values: (_u, splits) => splits.map((i) => `#${finished[i - 1]?.id ?? ""}`),
+        }),
+        axis("θ"),
+      ],
+      series: [
+        { label: "Session" },
+        {
+          label: "Converged",
+          stroke: COLORS.primary,
+          width: 2,
+          points: { show: true, size: 12, fill: COLORS.primary },
+        },
+        {
+          label: "Not converged",
+          stroke: COLORS.secondary,
+          width: 0,
+          paths: () => null,
+          points: { show: true, size: 12, fill: "#fff", width: 3 },
+        },
+      ],
+      hooks: { draw: [safeBounds(THETA_MIN, THETA_MAX)] },
+    },
+    200,
+  );
+  chart.setData([
+    finished.map((_s, i) => i + 1),
+    finished.map((s) => (s.converged ? s.personalized_theta : null)),
+    finished.map((s) => (s.converged ? null : s.personalized_theta)),
+  ]);
+  return () => chart.destroy();
+}
+
+function item(label, value, cls) {
+  return h("div", { class: cls }, h("dt", {}, label), h("dd", {}, value));
+}
+
+function sessionsTable(sessions, app, downloadButton) {
+  return h(
+    "div",
+    { class: "table-wrap" },
+    h(
+      "table",
+      { class: "table sessions" },
+      h(
+        "thead",
+        {},
+        h(
+          "tr",
+          {},
+          [
+            "Session",
+            "Date",
+            "Clinician",
+            "Task",
+            "Reaches",
+            "State",
+            "Personalized θ",
+            "Reports",
+          ].map((label) =>
+            h("th", { scope: "col", class: label === "Personalized θ" ? "num" : null }, label),
+          ),
+        ),
+      ),
+      h(
+        "tbody",
+        {},
+        sessions.map((s) => {
+          return h(
+            "tr",
+            { dataset: { session: String(s.id) } },
+            h(
+              "th",
+              { scope: "row", class: "nowrap" },
+              h("a", { href: `#/sessions/${s.id}` }, `Session ${s.id}`),
+            ),
+            h("td", { class: "nowrap" }, dateTime(s.created_at)),
+            h(
+              "td",
+              {},
+              s.clinician_id === app.clinician?.id ? "You" : `Clinician #${s.clinician_id}`,
+            ),
+            h(
+              "td",
+              {},
+              TASK_WORDS[s.task] ?? s.task,
+              h("br"),
+              h("span", { class: "hint" }, s.personalizer),
+            ),
+            h("td", {}, `${Math.max(0, s.iteration - 1)} of ${s.iterations}`),
+            h(
+              "td",
+              {},
+              h("span", { class: "state-chip", dataset: { state: s.state } }, stateWord(s.state)),
+            ),
+            h(
+              "td",
+              { class: "num" },
+              h("span", { class: "theta" }, theta(s.personalized_theta)),
+              s.converged === null
+                ? null
+                : [
+                    h("br"),
+                    h("span", { class: "hint" }, s.converged ? "converged" : "not converged"),
+                  ],
+            ),
+            h(
+              "td",
+              { class: "downloads" },
+              downloadButton("PDF", api.REPORTS.sessionPdf(s.id), {
+                name: `Session ${s.id} report (PDF)`,
+              }),
+              downloadButton("CSV", api.REPORTS.sessionCsv(s.id), {
+                name: `Session ${s.id} export (CSV)`,
+              }),
+              downloadButton("JSON", api.REPORTS.sessionJson(s.id), {
+                name: `Session ${s.id} export (JSON)`,
+              }),
+            ),
+          );
+        }),
+      ),
+    ),
+  );
+}

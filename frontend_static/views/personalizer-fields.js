@@ -1,0 +1,123 @@
+// The personalizer and its settings, for the new-session form: each tuning's defaults are
+// filled in, and only the values a clinician changed are sent.
+
+import { h, replace } from "../dom.js";
+import { field, input, numberValue, select } from "../forms.js";
+
+/** Labels of the settings the personalizers have today; a new one shows its own name. */
+const LABELS = {
+  dither_amplitude: "Dither amplitude a (θ)",
+  omega_o: "Dither frequency ω_o (rad/reach)",
+  optimizer_gain: "Optimizer gain k",
+  init_iterations: "Warm-up reaches",
+  theta_min: "Lowest θ",
+  theta_max: "Highest θ",
+  filter_centre: "Filter centre (rad/reach)",
+  filter_quality: "Filter quality Q",
+  observer_gain: "Observer gain L",
+  newton_region: "Newton region ε (θ)",
+  gradient_scale: "Gradient scale c (θ²/score)",
+  step_limit: "Step limit Δ_max (θ)",
+  relative_degree: "Relative degree d (reaches)",
+  highpass_corner: "High-pass corner (rad/reach)",
+};
+/** Settings that are the product's, not the session's: shown, not edited. */
+const FIXED = new Set(["theta_min", "theta_max"]);
+
+/** A default as shown (six significant digits); left as shown, it is not sent. */
+function shown(value) {
+  if (value === null) return "";
+  return Number.isInteger(value) ? String(value) : String(Number(value.toPrecision(6)));
+}
+
+function fixedSetting(name, label, setting) {
+  const value = Array.isArray(setting.default)
+    ? setting.default.join(", ")
+    : shown(setting.default);
+  const why = FIXED.has(setting.name) ? "The safe range: fixed." : "Fixed at the default.";
+  return h(
+    "div",
+    { class: "field fixed", dataset: { field: name } },
+    h("span", { class: "label" }, label),
+    h("p", { class: "static mono" }, value),
+    h("p", { class: "hint" }, why),
+  );
+}
+
+/** `personalizers` as GET /api/personalizers gives them. Returns {element, read(errors),
+ * refused(message)}: `read` gives {personalizer, overrides}; `refused` shows the server's
+ * refusal of the settings under them. */
+export function personalizerFields(personalizers) {
+  const chosen = personalizers.find((p) => p.default) ?? personalizers[0];
+  const chooser = select(
+    personalizers.map((p) => [p.name, p.default ? `${p.name} (default)` : p.name]),
+    chosen.name,
+  );
+  const body = h("div", { class: "settings-grid" });
+  const details = h("details", {}, h("summary", {}, "Settings (the defaults are filled in)"), body);
+  const error = h("p", { class: "field-error", role: "alert", hidden: true });
+  const inputs = new Map();
+
+  function show() {
+    const tuning = personalizers.find((p) => p.name === chooser.value);
+    inputs.clear();
+    replace(
+      body,
+      tuning.settings.map((setting) => {
+        const name = `personalizer_settings.${setting.name}`;
+        const label = LABELS[setting.name] ?? setting.name.replaceAll("_", " ");
+        if (setting.kind === "numbers" || setting.kind === "other" || FIXED.has(setting.name)) {
+          return fixedSetting(name, label, setting);
+        }
+        const control = input({
+          type: "number",
+          step: setting.kind === "integer" ? "1" : "any",
+          value: shown(setting.default),
+          placeholder: setting.nullable ? "none" : "",
+          class: "mono",
+        });
+        inputs.set(setting.name, { control, setting });
+        const standard = setting.default === null ? "none" : shown(setting.default);
+        const empty = setting.nullable ? "; empty: none" : "";
+        return field({ name, label, control, hint: `Default: ${standard}${empty}.` });
+      }),
+    );
+  }
+  chooser.addEventListener("change", show);
+  show();
+
+  function read(errors) {
+    error.hidden = true;
+    const overrides = {};
+    for (const [name, { control, setting }] of inputs) {
+      if (control.value.trim() === shown(setting.default)) continue; // left at the default
+      const value = numberValue(control);
+      const key = `personalizer_settings.${name}`;
+      if (value === null) {
+        if (setting.nullable) overrides[name] = null;
+        else errors.set(key, `Required (default ${shown(setting.default)}).`);
+      } else if (!Number.isFinite(value)) errors.set(key, "Enter a number.");
+      else if (setting.kind === "integer" && !Number.isInteger(value)) {
+        errors.set(key, "Enter a whole number.");
+      } else overrides[name] = value;
+    }
+    if ([...errors.keys()].some((k) => k.startsWith("personalizer_settings."))) details.open = true;
+    return { personalizer: chooser.value, overrides };
+  }
+
+  function refused(message) {
+    error.textContent = message;
+    error.hidden = false;
+    details.open = true;
+  }
+
+  const element = h(
+    "fieldset",
+    { class: "personalizer" },
+    h("legend", {}, "Personalizer and its settings"),
+    field({ name: "personalizer", label: "Personalizer", control: chooser }),
+    details,
+    error,
+  );
+  return { element, read, refused };
+}

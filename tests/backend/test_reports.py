@@ -1,0 +1,296 @@
+"""Reports and exports (issue 7): PDFs read back with poppler, CSV/JSON round trips, audit."""
+
+import csv
+import io
+import json
+import os
+import shutil
+import subprocess
+import time
+from datetime import datetime
+
+import pytest
+
+import personalizer
+import storage
+from backend import cli, tasks
+from backend.reports import export
+from personalizer import GreyBoxPatient, task
+from storage import TaskKind
+
+SIMULATED = {"task": "simulated", "subject": "A", "seed": 1, "speed": 1000, "iterations": 60}
+
+
+def poppler(tool: str) -> str:
+    """The path of a poppler-utils tool; missing fails under CI (it must be installed there)."""
+    path = shutil.which(tool)
+    if path is None:
+        message = f"{tool} is missing: bash scripts/ensure-poppler.sh installs poppler-utils"
+        if os.environ.get("CI") == "true":
+            pytest.fail(message)
+        pytest.skip(message)
+    return path
+
+
+def pdf_text(pdf: bytes, tmp_path) -> str:
+    path = tmp_path / "report.pdf"
+    path.write_bytes(pdf)
+    return subprocess.run(
+        [poppler("pdftotext"), "-layout", str(path), "-"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+
+
+def render_pages(pdf: bytes, folder) -> tuple[int, list]:
+    """(pages pdfinfo counts, the PNG files pdftoppm rendered)."""
+    folder.mkdir()
+    path = folder / "report.pdf"
+    path.write_bytes(pdf)
+    info = subprocess.run(
+        [poppler("pdfinfo"), str(path)], check=True, capture_output=True, text=True
+    ).stdout
+    pages = int(next(line for line in info.splitlines() if line.startswith("Pages:")).split()[1])
+    subprocess.run(
+        [poppler("pdftoppm"), "-png", "-r", "40", str(path), str(folder / "page")], check=True
+    )
+    return pages, sorted(folder.glob("page*.png"))
+
+
+def wait_until_finished(client, auth, session_id: int, timeout_s: float = 30) -> dict:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        session = client.get(f"/api/sessions/{session_id}", headers=auth).json()
+        if session["state"] in ("finished", "stopped", "failed"):
+            return session
+        time.sleep(0.05)
+    raise AssertionError(f"session {session_id} still {session['state']} after {timeout_s} s")
+
+
+def create_session(client, auth, patient, body) -> int:
+    response = client.post(f"/api/patients/{patient['id']}/sessions", json=body, headers=auth)
+    assert response.status_code == 201, response.text
+    return response.json()["id"]
+
+
+@pytest.fixture
+def finished(client, auth, patient) -> dict:
+    """A simulated session of 60 reaches of subject A, run to its finish."""
+    session_id = create_session(client, auth, patient, SIMULATED)
+    assert client.post(f"/api/sessions/{session_id}/start", headers=auth).status_code == 200
+    session = wait_until_finished(client, auth, session_id)
+    assert session["state"] == "finished", session
+    return session
+
+
+@pytest.fixture
+def with_discards(client, auth, patient) -> dict:
+    """A connected session of 12 scored reaches; reaches 3, 7 and 8 took over 3 s."""
+    session_id = create_session(client, auth, patient, {"task": "connected", "iterations": 12})
+    client.post(f"/api/sessions/{session_id}/start", headers=auth)
+    token = client.post(f"/api/sessions/{session_id}/device-token", headers=auth).json()["token"]
+    device = {"Authorization": f"Bearer {token}"}
+    index, scored = 1, 0
+    while scored < 12:
+        slow = index in (3, 7, 8)
+        reach = {
+            "iteration": index,
+            "end_error_cm": 0.5 + 0.1 * (index % 5),
+            "reach_time_s": 3.4 if slow else 0.9 + 0.05 * (index % 4),
+        }
+        response = client.post(f"/api/sessions/{session_id}/reaches", json=reach, headers=device)
+        assert response.status_code == 200, response.text
+        index, scored = index + 1, scored + (not slow)
+    return client.get(f"/api/sessions/{session_id}", headers=auth).json()
+
+
+@pytest.fixture
+def db(client, settings):
+    engine = storage.make_engine(settings.database_url)
+    with storage.make_sessionmaker(engine)() as session:
+        yield session
+    engine.dispose()
+
+
+def exports(session_id: int) -> list[str]:
+    return [
+        f"/api/sessions/{session_id}/{name}" for name in ("export.csv", "export.json", "report.pdf")
+    ]
+
+
+def parse_cell(name: str, cell: str):
+    """The inverse of the CSV's encoding (backend.reports.export)."""
+    if cell == "":
+        return None
+    if name in ("personalizer_state", "task_state", "trajectory"):
+        return json.loads(cell)
+    if name == "discarded":
+        return {"true": True, "false": False}[cell]
+    if name in ("id", "session_id", "index"):
+        return int(cell)
+    if name == "mode":
+        return cell
+    if name == "received_at":
+        return datetime.fromisoformat(cell)
+    return float(cell)
+
+
+def same(exported, stored) -> None:
+    """Equal, and floats bit for bit (float.hex tells 0.1 + 2e-17 from 0.1)."""
+    if isinstance(stored, float):
+        assert isinstance(exported, float) and exported.hex() == stored.hex()
+    else:
+        assert exported == stored
+
+
+def test_session_pdf_states_patient_theta_and_reaches_and_renders_every_page(
+    client, auth, finished, tmp_path
+):
+    response = client.get(f"/api/sessions/{finished['id']}/report.pdf", headers=auth)
+    assert response.status_code == 200 and response.headers["content-type"] == "application/pdf"
+    words = pdf_text(response.content, tmp_path)
+    assert "P-001" in words
+    assert f"Personalized θ = {finished['personalized_theta']:.3f}" in words
+    assert "60 scored reaches, 0 discarded (60 in all)" in words
+    assert "Fitted preference map" in words and "delta method" in words
+    pages, pngs = render_pages(response.content, tmp_path / "pages")
+    assert pages >= 2 and len(pngs) == pages
+
+
+def test_patient_pdf_lists_sessions_and_the_latest_summary(
+    client, auth, patient, finished, tmp_path
+):
+    create_session(client, auth, patient, SIMULATED)  # created, never run
+    response = client.get(f"/api/patients/{patient['id']}/report.pdf", headers=auth)
+    assert response.status_code == 200
+    words = pdf_text(response.content, tmp_path)
+    assert "Patient report — P-001" in words
+    assert f"{finished['personalized_theta']:.3f}" in words
+    assert f"Latest session: #{finished['id']}" in words and "2 (1 finished)" in words
+    assert "60 of 60" in words and "0 of 60" in words  # both sessions are listed
+    pages, pngs = render_pages(response.content, tmp_path / "pages")
+    assert len(pngs) == pages >= 1
+
+
+def test_csv_round_trips_every_stored_column_bit_identically(client, auth, finished, db):
+    response = client.get(f"/api/sessions/{finished['id']}/export.csv", headers=auth)
+    assert response.headers["content-type"].startswith("text/csv")
+    rows = list(csv.DictReader(io.StringIO(response.text)))
+    stored = storage.list_iterations(db, finished["id"])
+    assert len(rows) == len(stored) == 60
+    assert tuple(rows[0]) == export.ITERATION_FIELDS
+    for row, original in zip(rows, stored, strict=True):
+        for name, value in export.columns(original).items():
+            same(parse_cell(name, row[name]), value)
+
+
+def test_json_round_trips_and_is_enough_to_rerun_the_simulated_session(client, auth, finished, db):
+    document = client.get(f"/api/sessions/{finished['id']}/export.json", headers=auth).json()
+    stored = storage.list_iterations(db, finished["id"])
+    for row, original in zip(document["iterations"], stored, strict=True):
+        for name, value in export.columns(original).items():
+            value = value.isoformat() if isinstance(value, datetime) else value
+            same(row[name], value)
+    session = document["session"]
+    assert "device_token_hash" not in session
+    assert document["patient"] == {"id": finished["patient_id"], "code": "P-001"}
+    assert document["personalized_synergy"]["theta"] == finished["personalized_theta"]
+
+    # Re-run: the personalizer from its kind and full settings, the patient from subject + seed.
+    algorithm, _ = personalizer.TUNINGS[session["personalizer_kind"]]
+    settings = algorithm.settings_type(
+        **{
+            k: tuple(v) if isinstance(v, list) else v
+            for k, v in session["personalizer_settings"].items()
+        }
+    )
+    p = algorithm(settings)
+    patient = GreyBoxPatient.from_state(
+        tasks.initial_task_state(
+            TaskKind(session["task_kind"]), session["subject"], session["seed"]
+        )
+    )
+    for row in document["iterations"]:
+        theta = task.clamp_theta(p.theta)
+        score = min(max(patient.reach(theta), 0.0), 200.02)
+        p.update(score)
+        assert (row["theta"], row["score"], row["theta_hat"]) == (theta, score, p.theta_hat)
+    assert len(document["iterations"]) == session["planned_iterations"]
+
+
+def test_discarded_reaches_are_exported_and_listed_in_the_report(
+    client, auth, with_discards, db, tmp_path
+):
+    session_id = with_discards["id"]
+    assert with_discards["state"] == "finished"
+    rows = list(
+        csv.DictReader(
+            io.StringIO(client.get(f"/api/sessions/{session_id}/export.csv", headers=auth).text)
+        )
+    )
+    assert [int(r["index"]) for r in rows if r["discarded"] == "true"] == [3, 7, 8]
+    assert all(r["score"] == "" for r in rows if r["discarded"] == "true")
+    document = client.get(f"/api/sessions/{session_id}/export.json", headers=auth).json()
+    assert [r["index"] for r in document["iterations"] if r["discarded"]] == [3, 7, 8]
+    assert len(document["iterations"]) == len(storage.list_iterations(db, session_id)) == 15
+    pdf = client.get(f"/api/sessions/{session_id}/report.pdf", headers=auth)
+    assert pdf.status_code == 200
+    words = pdf_text(pdf.content, tmp_path)
+    assert "12 scored reaches, 3 discarded (15 in all)" in words
+    assert "3 reaches were discarded" in words
+    discarded_table = words[words.index("Discarded reaches") :]
+    assert all(f" {i} " in discarded_table for i in (3, 7, 8)) and "3.40" in discarded_table
+
+
+def test_a_session_with_no_iteration_exports_and_reports(client, auth, patient, tmp_path):
+    session_id = create_session(client, auth, patient, SIMULATED)
+    csv_text, json_doc, pdf = (client.get(url, headers=auth) for url in exports(session_id))
+    assert csv_text.status_code == json_doc.status_code == pdf.status_code == 200
+    assert csv_text.text == ",".join(export.ITERATION_FIELDS) + "\n"
+    assert json_doc.json()["iterations"] == [] and json_doc.json()["personalized_synergy"] is None
+    assert "No reach was recorded" in pdf_text(pdf.content, tmp_path)
+    patient_pdf = client.get(f"/api/patients/{patient['id']}/report.pdf", headers=auth)
+    assert patient_pdf.status_code == 200
+
+
+def test_exports_refuse_anonymous_requests_and_audit_signed_in_ones(
+    client, auth, patient, finished, db
+):
+    urls = [*exports(finished["id"]), f"/api/patients/{patient['id']}/report.pdf"]
+    before = len(storage.audit_log(db))
+    for url in urls:
+        assert client.get(url).status_code == 401
+        assert client.get(url, headers={"Authorization": "Bearer nonsense"}).status_code == 401
+    assert len(storage.audit_log(db)) == before
+    for url in urls:
+        assert client.get(url, headers=auth).status_code == 200
+    entries = [e for e in storage.audit_log(db) if e.action == "export"]
+    assert [(e.detail["format"], e.detail["of"], e.session_id) for e in entries] == [
+        ("csv", "session", finished["id"]),
+        ("json", "session", finished["id"]),
+        ("pdf", "session", finished["id"]),
+        ("pdf", "patient", None),
+    ]
+    assert all(e.clinician_id is not None and e.patient_id == patient["id"] for e in entries)
+
+
+def test_unknown_ids_are_404(client, auth):
+    for url in [*exports(999), "/api/patients/999/report.pdf"]:
+        response = client.get(url, headers=auth)
+        assert response.status_code == 404 and "999" in response.json()["detail"]
+
+
+def test_command_line_writes_session_and_patient_reports(
+    client, auth, finished, settings, tmp_path, db
+):
+    url = ["--database-url", settings.database_url]
+    session_pdf, patient_pdf = tmp_path / "session.pdf", tmp_path / "patient.pdf"
+    assert (
+        cli.main(["report", "--session", str(finished["id"]), "--out", str(session_pdf), *url]) == 0
+    )
+    assert cli.main(["report", "--patient", "P-001", "--out", str(patient_pdf), *url]) == 0
+    assert session_pdf.read_bytes().startswith(b"%PDF") and patient_pdf.read_bytes()[:4] == b"%PDF"
+    assert cli.main(["report", "--patient", "nobody", "--out", str(tmp_path / "x.pdf"), *url]) == 1
+    via = [e.detail.get("via") for e in storage.audit_log(db) if e.action == "export"]
+    assert via == ["command line", "command line"]

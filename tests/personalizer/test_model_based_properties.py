@@ -1,0 +1,118 @@
+"""Clinical limits and the SPEC §6 contract under any scores (hypothesis), issue 8's personalizers.
+
+For `BayesQuadraticPersonalizer` the limits hold by construction: θ in [0.8, 2.4],
+|θ_{i+1} − θ_i| ≤ 0.1 including the probe, and the probe |θ − C| ≤ a ≤ 0.05. Step-limited BO
+keeps the same step limit; free BO is allowed to jump (that is its point) but stays in range.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from personalizer import (
+    BayesOptPersonalizer,
+    BayesOptSettings,
+    BayesQuadraticPersonalizer,
+    BayesQuadraticSettings,
+    from_state,
+)
+
+ROUNDING = 1e-12
+PERSONALIZERS = {
+    "bayes-quadratic": lambda: BayesQuadraticPersonalizer(),
+    "bayes-quadratic, gaussian": lambda: BayesQuadraticPersonalizer(outlier_dof=math.inf),
+    "bo-limited": lambda: BayesOptPersonalizer(BayesOptSettings(max_step=0.1)),
+    "bo": lambda: BayesOptPersonalizer(),
+}
+LIMITED = ("bayes-quadratic", "bayes-quadratic, gaussian", "bo-limited")
+finite_scores = st.lists(
+    st.floats(allow_nan=False, allow_infinity=False, width=64), min_size=1, max_size=40
+)
+plausible_scores = st.lists(st.floats(-50, 250), min_size=2, max_size=40)
+
+
+@pytest.mark.parametrize("name", list(PERSONALIZERS))
+@settings(max_examples=40, deadline=None)
+@given(scores=finite_scores)
+def test_theta_stays_in_range_and_moves_at_most_the_step_limit(name, scores):
+    p = PERSONALIZERS[name]()
+    theta = p.theta
+    assert theta == p.settings.theta_0
+    for score in scores:
+        with np.errstate(all="ignore"):
+            new_theta = p.update(score)
+        assert 0.8 <= new_theta <= 2.4 and new_theta == p.theta
+        assert 0.8 <= p.theta_hat <= 2.4
+        if name in LIMITED:
+            assert abs(new_theta - theta) <= 0.1 + ROUNDING
+        theta = new_theta
+
+
+@settings(max_examples=40, deadline=None)
+@given(scores=finite_scores, amplitude=st.floats(0.001, 0.05))
+def test_the_probe_never_exceeds_its_amplitude_and_the_uncertainty_is_reported(scores, amplitude):
+    p = BayesQuadraticPersonalizer(dither_amplitude=amplitude)
+    for score in scores:
+        with np.errstate(all="ignore"):
+            p.update(score)
+        centre = p.state["centre"]
+        assert abs(p.theta - centre) <= amplitude + ROUNDING
+        assert p.last.uncertainty is not None and 0 <= p.last.uncertainty <= 1.6
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [{"max_step": 0.11}, {"max_step": 0}, {"dither_amplitude": 0.06}, {"lag_pole": (0.5,)}],
+)
+def test_settings_outside_the_clinical_limits_are_refused(overrides):
+    with pytest.raises(ValueError):
+        BayesQuadraticSettings(**overrides)
+
+
+@pytest.mark.parametrize("name", list(PERSONALIZERS))
+@settings(max_examples=15, deadline=None)
+@given(
+    scores=plausible_scores,
+    bad=st.sampled_from([math.nan, math.inf, -math.inf, "12", None, True]),
+)
+def test_a_non_finite_score_raises_and_changes_nothing(name, scores, bad):
+    p = PERSONALIZERS[name]()
+    for score in scores:
+        p.update(score)
+    before, last = json.dumps(p.state), p.last
+    with pytest.raises(ValueError):
+        p.update(bad)
+    assert json.dumps(p.state) == before and p.last is last
+
+
+@pytest.mark.parametrize("name", list(PERSONALIZERS))
+@settings(max_examples=20, deadline=None)
+@given(scores=plausible_scores, data=st.data())
+def test_resuming_from_state_continues_bit_identically(name, scores, data):
+    split = data.draw(st.integers(0, len(scores)))
+    uninterrupted = PERSONALIZERS[name]()
+    thetas = [uninterrupted.update(s) for s in scores]
+    first = PERSONALIZERS[name]()
+    for s in scores[:split]:
+        first.update(s)
+    resumed = from_state(json.loads(json.dumps(first.state)))
+    assert type(resumed) is type(uninterrupted)
+    assert [resumed.update(s) for s in scores[split:]] == thetas[split:]
+    assert resumed.theta_hat == uninterrupted.theta_hat
+    assert resumed.state == uninterrupted.state
+    if split < len(scores):
+        assert resumed.last == uninterrupted.last
+
+
+def test_bo_state_holds_the_observations_not_the_grid_covariance():
+    p = BayesOptPersonalizer()
+    for score in (120.0, 130.0, 90.0):
+        p.update(score)
+    state = p.state
+    assert "cov" not in state and "mean" not in state
+    assert len(state["observed"]) == len(state["scores"]) == 3
+    assert len(json.dumps(state)) < 2_000
