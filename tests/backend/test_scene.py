@@ -8,16 +8,9 @@ import pytest
 from PIL import Image
 
 from backend.scene import _wxyz_from_z_to
+from tests.browser import launch
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 
 
 def rotate(wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -74,9 +67,7 @@ def test_the_view_of_a_running_kinematic_session_renders_and_moves(client, auth,
     url = url.replace("testserver", "127.0.0.1")
     ARTIFACTS.mkdir(exist_ok=True)
     with sync_playwright() as p:
-        browser = p.chromium.launch(
-            executable_path="/usr/bin/chromium", headless=True, args=CHROMIUM_ARGS
-        )
+        browser = launch(p)
         page = browser.new_page(viewport={"width": 900, "height": 650})
         page.goto(url)
         deadline = time.monotonic() + 20
