@@ -1,35 +1,39 @@
 """The `synergyfit` command: one entry point, a subcommand per feature.
 
-Each subcommand lives next to the code it drives and registers its own arguments, so this
-module only wires them together.
+Each subcommand lives next to the code it drives and registers its own arguments with
+`add_arguments(parser)`. Only the chosen subcommand's module is imported, so a quick command
+(``device``, ``--help``) does not pay for the others' imports (matplotlib, alembic, viser).
 """
 
 import argparse
+import importlib
+import sys
 from collections.abc import Sequence
 
-from backend import device, loadtest, serve
-from backend.reports import cli as reports
-from personalizer import benchmark, kinematic_map
-from storage import cli as db
+SUBCOMMANDS = {
+    "serve": ("backend.serve", "run the SynergyFit service"),
+    "device": ("backend.device", "the reference connected device"),
+    "report": ("backend.reports.cli", "a session's or patient's PDF"),
+    "db": ("storage.cli", "database migrations"),
+    "benchmark": ("personalizer.benchmark", "closed-loop sessions on simulated patients"),
+    "kinematic": ("personalizer.kinematic_map", "the kinematic patient's θ → score map, sessions"),
+    "loadtest": ("backend.loadtest", "concurrent devices on a server"),
+}
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(chosen: str | None = None) -> argparse.ArgumentParser:
+    """The parser; with `chosen`, that subcommand's own arguments too."""
     parser = argparse.ArgumentParser(prog="synergyfit", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
-    benchmark.add_arguments(
-        commands.add_parser("benchmark", help="closed-loop sessions on simulated patients")
-    )
-    kinematic_map.add_arguments(
-        commands.add_parser("kinematic", help="the kinematic patient's θ → score map, sessions")
-    )
-    db.add_arguments(commands.add_parser("db", help="database migrations"))
-    serve.add_arguments(commands.add_parser("serve", help="run the SynergyFit service"))
-    reports.add_arguments(commands.add_parser("report", help="a session's or patient's PDF"))
-    device.add_arguments(commands.add_parser("device", help="the reference connected device"))
-    loadtest.add_arguments(commands.add_parser("loadtest", help="concurrent devices on a server"))
+    for name, (module, summary) in SUBCOMMANDS.items():
+        subparser = commands.add_parser(name, help=summary, description=summary)
+        if name == chosen:
+            importlib.import_module(module).add_arguments(subparser)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    args = build_parser(chosen).parse_args(argv)
     return args.handler(args)

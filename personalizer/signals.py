@@ -8,7 +8,6 @@ simulated population; a single session is a population of one. The arithmetic is
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 
 def dither(amplitude: float, omega_o: float, iteration: int) -> float:
@@ -27,25 +26,36 @@ class Biquad:
     b: tuple[float, float, float]
     a: tuple[float, float, float]
 
+    # scipy.signal is imported where a filter is designed, not at module import: it takes
+    # about a second to import, which every `import personalizer` and CLI start would pay.
+
     @classmethod
     def bandpass(cls, centre: float, quality: float) -> "Biquad":
         """A resonant band-pass with unit gain at `centre` (rad/iteration), Q = `quality`."""
+        from scipy import signal
+
         b, a = signal.iirpeak(centre, quality, fs=2 * np.pi)
         return cls(tuple(b / a[0]), tuple(a / a[0]))
 
     @classmethod
     def highpass(cls, corner: float) -> "Biquad":
         """A first-order Butterworth high-pass at `corner` (rad/iteration), as a biquad."""
+        from scipy import signal
+
         b, a = signal.butter(1, corner, btype="highpass", fs=2 * np.pi)
         return cls((*b, 0.0), (*a, 0.0))
 
     def response(self, omega: float) -> complex:
         """The filter's complex frequency response at `omega` (rad/iteration)."""
+        from scipy import signal
+
         _, h = signal.freqz(self.b, self.a, worN=[omega])
         return complex(h[0])
 
     def at_rest(self, x: np.ndarray) -> np.ndarray:
         """The state that makes a constant input `x` pass without a transient, shape (n, 2)."""
+        from scipy import signal
+
         return np.multiply.outer(x, signal.lfilter_zi(self.b, self.a))
 
     def step(self, state: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

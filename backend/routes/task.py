@@ -46,6 +46,13 @@ def post_reach(session_id: int, reach: ReachIn, runner: RunnerDep) -> ReachAnswe
     return runner.submit(session_id, reach)
 
 
+@router.get("/{session_id}/reaches/next", dependencies=[Depends(device)])
+def next_reach(session_id: int, db: DbDep) -> ReachAnswer:
+    """The iteration the server expects next and the θ to apply on it (where a REST device
+    starts, and resumes after a lost answer)."""
+    return fitting.answer(storage.get_session(db, session_id))
+
+
 @router.websocket("/{session_id}/task")
 async def task_socket(websocket: WebSocket, session_id: int, runner: RunnerDep) -> None:
     """On connect: the next iteration and θ; then one answer per reach message."""

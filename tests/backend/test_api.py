@@ -110,6 +110,8 @@ def test_lifecycle_in_the_wrong_state_is_409_with_the_state(client, auth, patien
 def test_connected_reaches_are_exactly_once(client, auth, patient):
     session_id, device = connected_session(client, auth, patient)
     url = f"/api/sessions/{session_id}/reaches"
+    start = client.get(f"{url}/next", headers=device).json()
+    assert start["iteration"] == 1 and start["state"] == "running"
     first = client.post(url, json={"iteration": 1, "score": 120.0}, headers=device)
     assert first.status_code == 200 and first.json()["iteration"] == 2
     again = client.post(url, json={"iteration": 1, "score": 55.0}, headers=device)
