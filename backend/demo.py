@@ -1,9 +1,10 @@
 """`synergyfit serve --demo`: something to watch on a fresh install.
 
 A demo admin (unless the environment names the first admin), a demo patient, and a
-simulated session of subject A running at one reach per second. The demo credentials are
-kept in ``<data_dir>/demo-credentials.txt`` (readable by its owner only) so every start can
-print them; nobody is signed in automatically.
+simulated session running at one reach per second: the kinematic patient, so the 3D view
+shows the arm reaching. The demo credentials are kept in ``<data_dir>/demo-credentials.txt``
+(readable by its owner only) so every start can print them; nobody is signed in
+automatically.
 """
 
 import secrets
@@ -15,7 +16,7 @@ import storage
 from backend import fitting
 from backend.schemas import SessionIn
 from backend.settings import Settings
-from storage import Role, TaskKind
+from storage import Role, SessionState, TaskKind
 
 DEMO_EMAIL = "demo@synergyfit.example"
 DEMO_PATIENT = "DEMO-001"
@@ -54,18 +55,20 @@ def prepare(app: FastAPI, settings: Settings) -> None:
                 clinician.id,
                 upper_arm_cm=30,
                 forearm_cm=36,
-                notes="Demo patient: a simulated subject A.",
+                notes="Demo patient: a simulated seated arm (the kinematic task).",
             )
             db.commit()
-        live = storage.list_sessions(
-            db, patient_id=patient.id, states=(storage.SessionState.running,)
+        open_sessions = storage.list_sessions(
+            db, patient_id=patient.id, states=(SessionState.running, SessionState.paused)
         )
-        if not live:
-            body = SessionIn(task=TaskKind.simulated, subject="A", seed=1, speed=1.0)
+        if not open_sessions:  # a new one; else go on with the one a shutdown paused
+            body = SessionIn(task=TaskKind.kinematic, seed=1, speed=1.0)
             session = fitting.create_session(db, patient, clinician.id, body)
             storage.start_session(db, session.id)
-            db.commit()
-            app.state.runner.changed(session)
+        elif (session := open_sessions[0]).state == SessionState.paused:
+            storage.resume_session(db, session.id)
+        db.commit()
+        app.state.runner.changed(session)
     url = f"http://{settings.host}:{settings.port}/"
     print(f"\nSynergyFit is running at {url}", flush=True)
     if credentials:
