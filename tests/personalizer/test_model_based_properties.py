@@ -18,7 +18,6 @@ from personalizer import (
     BayesOptSettings,
     BayesQuadraticPersonalizer,
     BayesQuadraticSettings,
-    from_state,
 )
 
 ROUNDING = 1e-12
@@ -71,41 +70,6 @@ def test_the_probe_never_exceeds_its_amplitude_and_the_uncertainty_is_reported(s
 def test_settings_outside_the_clinical_limits_are_refused(overrides):
     with pytest.raises(ValueError):
         BayesQuadraticSettings(**overrides)
-
-
-@pytest.mark.parametrize("name", list(PERSONALIZERS))
-@settings(max_examples=15, deadline=None)
-@given(
-    scores=plausible_scores,
-    bad=st.sampled_from([math.nan, math.inf, -math.inf, "12", None, True]),
-)
-def test_a_non_finite_score_raises_and_changes_nothing(name, scores, bad):
-    p = PERSONALIZERS[name]()
-    for score in scores:
-        p.update(score)
-    before, last = json.dumps(p.state), p.last
-    with pytest.raises(ValueError):
-        p.update(bad)
-    assert json.dumps(p.state) == before and p.last is last
-
-
-@pytest.mark.parametrize("name", list(PERSONALIZERS))
-@settings(max_examples=20, deadline=None)
-@given(scores=plausible_scores, data=st.data())
-def test_resuming_from_state_continues_bit_identically(name, scores, data):
-    split = data.draw(st.integers(0, len(scores)))
-    uninterrupted = PERSONALIZERS[name]()
-    thetas = [uninterrupted.update(s) for s in scores]
-    first = PERSONALIZERS[name]()
-    for s in scores[:split]:
-        first.update(s)
-    resumed = from_state(json.loads(json.dumps(first.state)))
-    assert type(resumed) is type(uninterrupted)
-    assert [resumed.update(s) for s in scores[split:]] == thetas[split:]
-    assert resumed.theta_hat == uninterrupted.theta_hat
-    assert resumed.state == uninterrupted.state
-    if split < len(scores):
-        assert resumed.last == uninterrupted.last
 
 
 def test_bo_state_holds_the_observations_not_the_grid_covariance():

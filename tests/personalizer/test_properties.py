@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from personalizer import BlackBoxPersonalizer, GreyBoxPersonalizer, from_state
+from personalizer import TUNINGS, BlackBoxPersonalizer, GreyBoxPersonalizer, create, from_state
 
 ALGORITHMS = [GreyBoxPersonalizer, BlackBoxPersonalizer]
 finite_scores = st.lists(
@@ -30,14 +30,14 @@ def test_theta_and_theta_hat_stay_in_bounds(algorithm, scores):
         assert 0.8 + a <= p.theta_hat <= 2.4 - a
 
 
-@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@pytest.mark.parametrize("name", list(TUNINGS))
 @settings(max_examples=50, deadline=None)
 @given(
     scores=plausible_scores,
     bad=st.sampled_from([math.nan, math.inf, -math.inf, "12", None, [1.0], True]),
 )
-def test_a_non_finite_score_raises_and_changes_nothing(algorithm, scores, bad):
-    p = algorithm()
+def test_a_non_finite_score_raises_and_changes_nothing(name, scores, bad):
+    p = create(name)
     for score in scores:
         p.update(score)
     before, last = json.dumps(p.state), p.last
@@ -46,18 +46,18 @@ def test_a_non_finite_score_raises_and_changes_nothing(algorithm, scores, bad):
     assert json.dumps(p.state) == before and p.last is last
 
 
-@pytest.mark.parametrize("algorithm", ALGORITHMS)
-@settings(max_examples=80, deadline=None)
+@pytest.mark.parametrize("name", list(TUNINGS))
+@settings(max_examples=40, deadline=None)
 @given(scores=plausible_scores, data=st.data())
-def test_resuming_from_state_continues_bit_identically(algorithm, scores, data):
+def test_resuming_from_state_continues_bit_identically(name, scores, data):
     split = data.draw(st.integers(0, len(scores)))
-    uninterrupted = algorithm()
+    uninterrupted = create(name)
     thetas = [uninterrupted.update(s) for s in scores]
-    first = algorithm()
+    first = create(name)
     for s in scores[:split]:
         first.update(s)
     resumed = from_state(json.loads(json.dumps(first.state)))
-    assert type(resumed) is algorithm
+    assert type(resumed) is type(uninterrupted)
     assert [resumed.update(s) for s in scores[split:]] == thetas[split:]
     assert resumed.theta_hat == uninterrupted.theta_hat
     assert resumed.state == uninterrupted.state
@@ -71,15 +71,11 @@ def test_a_state_of_another_kind_is_refused():
 @pytest.mark.parametrize("name", ["grey-box", "black-box", "bayes-quadratic", "bo"])
 @pytest.mark.parametrize("bounds", [{"theta_min": 0.5}, {"theta_max": 3.0}])
 def test_a_tuning_cannot_widen_the_safe_range(name, bounds):
-    from personalizer import create
-
     with pytest.raises(ValueError, match="must stay within"):
         create(name, **bounds)
 
 
 def test_a_list_valued_setting_from_json_works_like_a_tuple():
-    from personalizer import create
-
     p = create("grey-box", observer_gain=[1.5, 0.25, 0.25, 2.0, -2.0])
     assert p.settings == GreyBoxPersonalizer().settings
     p.update(100.0)
