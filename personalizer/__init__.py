@@ -8,7 +8,7 @@ Pure numerics (numpy, scipy); no web or database imports, so it drops into any V
     p.update(score)            # that reach's score; returns the next θ
 """
 
-from personalizer.base import MODES, StepResult
+from personalizer.base import MODES, Prior, StepResult
 from personalizer.bayes_quadratic import BayesQuadraticPersonalizer, BayesQuadraticSettings
 from personalizer.bayesopt import BayesOptPersonalizer, BayesOptSettings
 from personalizer.blackbox import BlackBoxPersonalizer, BlackBoxSettings
@@ -35,6 +35,7 @@ __all__ = [
     "GreyBoxPatient",
     "GreyBoxPersonalizer",
     "GreyBoxSettings",
+    "Prior",
     "StepResult",
     "Subject",
     "Trajectory",

@@ -147,6 +147,25 @@ def _optional(values: np.ndarray | None) -> float | None:
     return None if math.isnan(value) else value
 
 
+@dataclasses.dataclass(frozen=True)
+class Prior:
+    """What an earlier, accepted session knows of this patient's best synergy θ*.
+
+    A Gaussian belief, θ* ~ N(theta, sd²). A personalizer always starts there (θ_0 = theta);
+    one whose `uses_prior` is true also starts from that belief instead of the whole range, so
+    a new session confirms or refines a known θ rather than re-exploring.
+    """
+
+    theta: float
+    sd: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.theta) and task.THETA_MIN <= self.theta <= task.THETA_MAX):
+            raise ValueError(f"prior theta {self.theta} is outside the safe range")
+        if not (math.isfinite(self.sd) and self.sd > 0):
+            raise ValueError(f"prior sd must be a positive number, got {self.sd}")
+
+
 def check_scores(scores: np.ndarray) -> None:
     if not np.all(np.isfinite(scores)):
         raise ValueError(f"a score must be a finite number, got {scores!r}")
@@ -159,6 +178,8 @@ class Personalizer:
     """
 
     kind: ClassVar[str]
+    uses_prior: ClassVar[bool] = False
+    """Whether a `Prior` shapes the initial belief; False: it only sets where θ starts."""
     settings_type: ClassVar[type[Settings] | type[Limits]]
     state_type: ClassVar[type]
     step: ClassVar[Callable[..., tuple[Any, StepOutput]]]
@@ -172,12 +193,35 @@ class Personalizer:
         """
         return applied_theta(settings, state.theta_hat, state.iteration)
 
-    def __init__(self, settings: Settings | Limits | None = None, **overrides: Any) -> None:
+    @staticmethod
+    def with_prior(settings: Any, state: Any, prior: Prior) -> Any:
+        """The initial `state` reshaped by `prior`; only algorithms with `uses_prior` override."""
+        return state
+
+    @staticmethod
+    def measured_at(settings: Any, state: Any, theta: np.ndarray) -> Any:
+        """`state` told that the next reach is made at `theta` instead of its own θ (a clinician
+        holds θ). Algorithms that fit the scores against θ override this; the extremum seekers
+        learn only from their own dither, so for them a held reach passes through their
+        filters unchanged (with no dither their gradient estimate decays rather than moves)."""
+        return state
+
+    def __init__(
+        self,
+        settings: Settings | Limits | None = None,
+        *,
+        prior: Prior | None = None,
+        **overrides: Any,
+    ) -> None:
         base = settings if settings is not None else self.settings_type()
         # JSON has no tuples: a list-valued override (observer_gain, say) is one
         overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
+        if prior is not None:
+            overrides.setdefault("theta_0", prior.theta)
         self.settings = dataclasses.replace(base, **overrides)
         self._state = type(self).initial_state(self.settings, 1)
+        if prior is not None:
+            self._state = type(self).with_prior(self.settings, self._state, prior)
         self.last: StepResult | None = None
         """The parts of the last update, or None before the first."""
 
@@ -196,16 +240,25 @@ class Personalizer:
         """The index of the next reach, from 1."""
         return self._state.iteration
 
-    def update(self, score: float) -> float:
-        """Take the score of the reach just made at `theta`; return the next θ.
+    def update(self, score: float, theta: float | None = None) -> float:
+        """Take the score of the reach just made at `theta` (default: `self.theta`, the one
+        this personalizer asked for; another when a clinician held θ); return the next θ.
 
-        Raises `ValueError` for a score that is not a finite number; the state is then as it was.
+        Raises `ValueError` for a score or θ that is not a finite number, or a θ outside the
+        safe range; the state is then as it was.
         """
         if isinstance(score, bool) or not isinstance(score, numbers.Real):
             raise ValueError(f"a score must be a finite number, got {score!r}")
         scores = np.array([score], dtype=float)
         check_scores(scores)
-        self._state, out = type(self).step(self.settings, self._state, scores)
+        state = self._state
+        if theta is not None:
+            if not (
+                math.isfinite(theta) and self.settings.theta_min <= theta <= self.settings.theta_max
+            ):
+                raise ValueError(f"theta {theta!r} is outside the safe range")
+            state = type(self).measured_at(self.settings, state, np.array([float(theta)]))
+        self._state, out = type(self).step(self.settings, state, scores)
         self.last = StepResult(
             theta=float(out.theta[0]),
             theta_hat=float(out.theta_hat[0]),

@@ -85,6 +85,7 @@ every session, so a session is reproducible from its scores alone.
 import dataclasses
 import functools
 import math
+from typing import Any
 
 import numpy as np
 from scipy.special import ndtri
@@ -460,6 +461,12 @@ class BayesQuadraticPersonalizer(base.Personalizer):
     kind = "bayes-quadratic"
     settings_type = BayesQuadraticSettings
     state_type = BayesQuadraticState
+
+    @staticmethod
+    def measured_at(settings: Any, state: Any, theta: np.ndarray) -> Any:
+        """The next score is attributed to the θ actually applied (a held one)."""
+        return dataclasses.replace(state, theta=theta)
+
     step = staticmethod(step)
     initial_state = staticmethod(initial_state)
 

@@ -199,6 +199,12 @@ class BayesOptPersonalizer(base.Personalizer):
     kind = "bayesopt"
     settings_type = BayesOptSettings
     state_type = BayesOptState
+
+    @staticmethod
+    def measured_at(settings: Any, state: Any, theta: np.ndarray) -> Any:
+        """The next score is attributed to the θ actually applied (a held one)."""
+        return dataclasses.replace(state, theta=theta)
+
     step = staticmethod(step)
     initial_state = staticmethod(initial_state)
 

@@ -29,13 +29,16 @@ DEFAULT = "bayes-quadratic"
 of sessions within ±0.1 of θ* (grey-box: 14 %); README, "What the paper's claims came to"."""
 
 
-def create(name: str | None = None, **overrides: Any) -> base.Personalizer:
-    """A new personalizer by name (None: the product's default), settings overridable."""
+def create(
+    name: str | None = None, *, prior: base.Prior | None = None, **overrides: Any
+) -> base.Personalizer:
+    """A new personalizer by name (None: the product's default), settings overridable, started
+    from an earlier session's `prior` if given (see `base.Prior`)."""
     name = DEFAULT if name is None else name
     if name not in TUNINGS:
         raise ValueError(f"unknown personalizer {name!r}; choose from {sorted(TUNINGS)}")
     algorithm, settings = TUNINGS[name]
-    return algorithm(settings, **overrides)
+    return algorithm(settings, prior=prior, **overrides)
 
 
 def from_state(state: dict[str, Any]) -> base.Personalizer:
