@@ -143,3 +143,27 @@ def assess(
     return result(
         "converged", f"settled within ±{SETTLE_TOLERANCE}, 95 % interval ±{Z_95 * sd:.3f}"
     )
+
+
+CONFIRM = 5
+"""Scored reaches in a row the verdict must have been `converged` before a session stops."""
+
+
+def stop_now(
+    theta_hats: Sequence[float],
+    sds: Sequence[float | None],
+    applied: Sequence[float],
+    scores: Sequence[float],
+    *,
+    probe_amplitude: float,
+) -> bool:
+    """Whether a session that stops when confident may stop after its latest scored reach:
+    the verdict has been `converged` after each of the last `CONFIRM` of them."""
+    n = len(theta_hats)
+    return n >= WINDOW + CONFIRM - 1 and all(
+        assess(
+            theta_hats[:k], sds[:k], applied[:k], scores[:k], probe_amplitude=probe_amplitude
+        ).verdict
+        == "converged"
+        for k in range(n - CONFIRM + 1, n + 1)
+    )
