@@ -11,7 +11,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 import storage
-from backend.fitting import InvalidSettings
+from backend.fitting import InvalidDecision, InvalidSettings
 
 _STATUS = {
     storage.NotFound: status.HTTP_404_NOT_FOUND,
@@ -20,7 +20,10 @@ _STATUS = {
     storage.WrongState: status.HTTP_409_CONFLICT,
     storage.IterationOutOfOrder: status.HTTP_409_CONFLICT,
     storage.DuplicateIteration: status.HTTP_409_CONFLICT,
+    storage.AnotherSessionLive: status.HTTP_409_CONFLICT,
+    storage.AlreadyDecided: status.HTTP_409_CONFLICT,
     InvalidSettings: status.HTTP_422_UNPROCESSABLE_CONTENT,
+    InvalidDecision: status.HTTP_422_UNPROCESSABLE_CONTENT,
 }
 
 
@@ -30,6 +33,8 @@ def domain_error_body(error: Exception) -> tuple[int, dict[str, Any]]:
         body["state"] = str(error.state)
     if isinstance(error, storage.IterationOutOfOrder):
         body["expected_iteration"] = error.expected
+    if isinstance(error, storage.AnotherSessionLive):
+        body["other_session_id"] = error.other_session_id
     code = next((c for kind, c in _STATUS.items() if isinstance(error, kind)), 400)
     return code, body
 

@@ -1,4 +1,4 @@
-"""Fitting-session use cases: create a session, apply one reach, finish.
+"""Fitting-session use cases: create a session, apply one reach, end it, decide on its result.
 
 A reach takes one straight road, whatever its source: the session row → the personalizer
 rebuilt from its stored state → one `update` → one commit of the iteration row together with
@@ -8,38 +8,73 @@ no acknowledged iteration and any process can take the next reach.
 
 Exactly once: a reach for an index already stored is answered again from storage and writes
 nothing; one ahead of the next expected index is refused (`IterationOutOfOrder`).
+
+After the commit, the session may end or pause:
+- *planned*: its planned scored reaches are done; *confident*: with `stop_when_confident`, the
+  verdict has been converged for `verdict.CONFIRM` reaches in a row (`verdict.stop_now`);
+- a runaway guard: `FAILED_IN_A_ROW` failed reaches in a row pause it for the clinician to
+  look; as many failed reaches as planned scored ones stop it (`too-many-failed-reaches`).
+The session's result (`personalizer.verdict`) stays on it until a clinician accepts it.
 """
 
 import dataclasses
-from collections.abc import Sequence
+import math
 from typing import Any
 
-import numpy as np
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 import personalizer
 import storage
 from backend import tasks
-from backend.schemas import ReachAnswer, ReachIn, SessionIn
-from personalizer import convergence, task
-from storage import FittingSession, Iteration, Patient, SessionState, TaskKind
+from backend.schemas import AcceptIn, ReachAnswer, ReachIn, SessionIn
+from personalizer import base, task, verdict
+from storage import EndReason, FittingSession, Iteration, Patient, SessionState, TaskKind
+
+FAILED_IN_A_ROW = 10
+"""Failed reaches in a row after which the session pauses for the clinician to check the task."""
+PRIOR_SD_FLOOR = 0.05
+"""θ units: the least uncertainty a warm start assumes of an accepted θ (people change between
+sessions, so an accepted θ is never taken as exact)."""
+PRIOR_SD_UNKNOWN = 0.15
+"""θ units: the prior's sd when the accepted result had no interval."""
 
 
 class InvalidSettings(ValueError):
     """The personalizer name or settings of a new session are not usable."""
 
 
+class InvalidDecision(ValueError):
+    """An accepted θ outside the range the session applied, or a result that cannot be accepted."""
+
+
+def warm_start(db: Session, patient_id: int) -> tuple[int, base.Prior] | None:
+    """The patient's accepted θ as a prior, with the session it came from; None without one."""
+    synergy = storage.accepted_synergy(db, patient_id)
+    if synergy is None:
+        return None
+    result = storage.get_session(db, synergy.session_id).result or {}
+    sd = result.get("sd")
+    sd = PRIOR_SD_UNKNOWN if sd is None else max(sd, PRIOR_SD_FLOOR)
+    return synergy.session_id, base.Prior(theta=task.clamp_theta(synergy.theta), sd=sd)
+
+
 def create_session(
     db: Session, patient: Patient, clinician_id: int, body: SessionIn
 ) -> FittingSession:
-    """A new session in state `created`, with its personalizer and task at their start."""
+    """A new session in state `created`, with its personalizer and task at their start: at the
+    patient's accepted θ with it as the prior, unless told where to start."""
+    known = warm_start(db, patient.id)
+    prior_session_id, prior = known if known else (None, None)
     start = body.start_theta
     if start is None:
-        start = storage.latest_personalized_theta(db, patient.id) or task.THETA_0
+        start = prior.theta if prior else task.THETA_0
     try:
         p = personalizer.create(
-            body.personalizer, **(body.personalizer_settings or {}), theta_0=task.clamp_theta(start)
+            body.personalizer,
+            prior=prior,
+            **(body.personalizer_settings or {}),
+            theta_0=task.clamp_theta(start),
         )
     except (TypeError, ValueError) as error:
         raise InvalidSettings(f"personalizer settings: {error}") from None
@@ -66,6 +101,8 @@ def create_session(
         subject=subject,
         speed=body.speed if simulated else None,
         task_state=tasks.initial_task_state(body.task, subject, seed),
+        stop_when_confident=body.stop_when_confident,
+        prior_session_id=prior_session_id,
     )
 
 
@@ -84,6 +121,20 @@ def stored_answer(db: Session, session: FittingSession, index: int) -> ReachAnsw
     return ReachAnswer(iteration=index + 1, theta=task.clamp_theta(theta), state=session.state)
 
 
+def next_theta(p: base.Personalizer, applied: float, own: float, held: float | None) -> float:
+    """θ for the reach after one made at `applied`, when the personalizer had asked for `own`.
+
+    On its own road the personalizer's θ is taken as it is. While a clinician holds θ, and
+    after a release until the personalizer's θ is reached again, θ moves at most
+    `MAX_STEP` a reach: towards the held θ, then back.
+    """
+    target = held if held is not None else p.theta
+    if held is None and math.isclose(applied, own, abs_tol=1e-12):
+        return task.clamp_theta(target)
+    step = personalizer.bayes_quadratic.MAX_STEP
+    return task.clamp_theta(min(max(target, applied - step), applied + step))
+
+
 def apply_reach(
     db: Session, session_id: int, reach: ReachIn, task_state: dict[str, Any] | None = None
 ) -> tuple[ReachAnswer, Iteration | None]:
@@ -96,26 +147,29 @@ def apply_reach(
     if reach.iteration < session.next_iteration:
         return stored_answer(db, session, reach.iteration), None
     p = personalizer.from_state(session.personalizer_state)
-    theta = task.clamp_theta(session.theta)
+    applied = task.clamp_theta(session.theta)
     row = Iteration(
         session_id=session.id,
         index=reach.iteration,
-        theta=theta,
+        theta=applied,
         end_error_cm=reach.end_error_cm,
         reach_time_s=reach.reach_time_s,
         discarded=reach.is_discarded,
+        held=session.held_theta is not None,
         task_state=task_state,
         trajectory=reach.trajectory.model_dump(exclude_none=True) if reach.trajectory else None,
     )
     if row.discarded:  # repeated at the same θ; the personalizer does not see it
         row.theta_hat = session.theta_hat
+        following = applied
     else:
         row.score = (
             reach.score
             if reach.score is not None
             else task.score(reach.end_error_cm, reach.reach_time_s)
         )
-        p.update(row.score)
+        own = p.theta
+        p.update(row.score, theta=None if math.isclose(applied, own, abs_tol=1e-12) else applied)
         last = p.last
         row.theta_hat, row.filtered_score, row.gradient = (
             last.theta_hat,
@@ -123,68 +177,164 @@ def apply_reach(
             last.gradient,
         )
         row.curvature, row.mode, row.uncertainty = last.curvature, last.mode, last.uncertainty
+        following = next_theta(p, applied, own, session.held_theta)
     row.personalizer_state = p.state
     try:
-        storage.record_iteration(db, row, next_theta=task.clamp_theta(p.theta))
+        storage.record_iteration(db, row, next_theta=following)
     except storage.DuplicateIteration:  # another writer got there first: answer as it did
         db.refresh(session)
         return stored_answer(db, session, reach.iteration), None
     db.refresh(session)
-    if p.iteration - 1 >= session.planned_iterations:  # the personalizer counts scored reaches
-        finish(db, session)
+    after_reach(db, session, p, row)
     return answer(session), row
 
 
-def scored_reaches(session: FittingSession) -> int:
-    """Reaches the personalizer has seen (its own step counter: discarded ones excluded)."""
-    return personalizer.from_state(session.personalizer_state).iteration - 1
+def after_reach(db: Session, session: FittingSession, p: base.Personalizer, row: Iteration) -> None:
+    """End or pause the session if the reach just recorded calls for it."""
+    scored = p.iteration - 1
+    if row.discarded:
+        failed = row.index - scored
+        if failed >= session.planned_iterations:
+            end_after_reach(db, session, EndReason.too_many_failed_reaches)
+        elif failed_in_a_row(db, session.id, row.index) >= FAILED_IN_A_ROW:
+            pause_for_failures(db, session)
+    elif scored >= session.planned_iterations:
+        end_after_reach(db, session, EndReason.planned)
+    elif session.stop_when_confident and may_be_confident(p):
+        rows = scored_rows(db, session.id)
+        if verdict.stop_now(*rows, probe_amplitude=probe_amplitude(p)):
+            end_after_reach(db, session, EndReason.confident)
 
 
-def evidence(session: FittingSession, scored: Sequence[Iteration]) -> dict[str, Any]:
-    """What a personalized θ rests on, from the session's scored (not discarded) rows in
-    order: stored with the synergy at the finish, and what a report states for any session."""
-    theta_hats = [r.theta_hat for r in scored]
-    scores = [r.score for r in scored]
-    return {
-        "rule": convergence.RULE,
-        "spread": convergence.spread(theta_hats),
-        "converged": convergence.converged(theta_hats),
-        "scored_reaches": len(scored),
-        "discarded_reaches": session.next_iteration - 1 - len(scored),
-        "mean_score_first_10": float(np.mean(scores[:10])) if scores else None,
-        "mean_score_last_10": float(np.mean(scores[-10:])) if scores else None,
-    }
-
-
-def finish(db: Session, session: FittingSession) -> None:
-    """Finish a session whose planned reaches are done, and store its personalized θ."""
-    rows = db.scalars(
-        select(Iteration)
-        .where(Iteration.session_id == session.id, Iteration.discarded.is_(False))
-        .order_by(Iteration.index)
-    ).all()
-    found = evidence(session, rows)
+def end_after_reach(db: Session, session: FittingSession, reason: EndReason) -> None:
     try:
-        storage.finish_session(
-            db,
-            session.id,
-            personalized_theta=task.clamp_theta(session.theta_hat),
-            converged=found["converged"],
-            evidence=found,
-        )
-    except storage.WrongState:  # stopped meanwhile, or finished by another writer
+        end(db, session, reason)
+    except storage.WrongState:  # stopped meanwhile, or ended by another writer
+        db.rollback()
+    db.refresh(session)
+
+
+def may_be_confident(p: base.Personalizer) -> bool:
+    """A cheap look before reading the session's rows: enough reaches and a narrow interval."""
+    sd = p.last.uncertainty if p.last else None
+    return (
+        p.iteration - 1 >= verdict.WINDOW + verdict.CONFIRM - 1
+        and sd is not None
+        and verdict.Z_95 * sd <= verdict.CONFIDENT_HALF_WIDTH
+    )
+
+
+def failed_in_a_row(db: Session, session_id: int, index: int) -> int:
+    """Failed reaches in a row ending at `index` (looking back at most `FAILED_IN_A_ROW`)."""
+    recent = db.scalars(
+        select(Iteration.discarded)
+        .where(Iteration.session_id == session_id, Iteration.index <= index)
+        .order_by(Iteration.index.desc())
+        .limit(FAILED_IN_A_ROW)
+    ).all()
+    return next((k for k, failed in enumerate(recent) if not failed), len(recent))
+
+
+def pause_for_failures(db: Session, session: FittingSession) -> None:
+    reason = (
+        f"{FAILED_IN_A_ROW} failed reaches in a row: check the task and the patient, "
+        "then resume or stop"
+    )
+    try:
+        storage.pause_session(db, session.id, reason)
+    except storage.WrongState:  # paused or stopped meanwhile
         db.rollback()
         return
     storage.audit(
         db,
-        "finish",
+        "pause",
         None,
         patient_id=session.patient_id,
         session_id=session.id,
-        detail={"personalized_theta": session.theta_hat},
+        detail={"reason": "failed-reaches"},
     )
     db.commit()
     db.refresh(session)
+
+
+def probe_amplitude(p: base.Personalizer) -> float:
+    """How far the personalizer's own probe moves θ from θ̂ (0 without a probe)."""
+    return getattr(p.settings, "dither_amplitude", 0.0)
+
+
+def scored_rows(db: Session, session_id: int) -> list[list[Any]]:
+    """[θ̂, its sd, the applied θ, the score] over the scored reaches in order: what a verdict
+    reads (only those columns, not the stored states and trajectories)."""
+    rows = db.execute(
+        select(Iteration.theta_hat, Iteration.uncertainty, Iteration.theta, Iteration.score)
+        .where(Iteration.session_id == session_id, Iteration.discarded.is_(False))
+        .order_by(Iteration.index)
+    ).all()
+    return [list(column) for column in zip(*rows, strict=True)] if rows else [[], [], [], []]
+
+
+def session_result(db: Session, session: FittingSession) -> dict[str, Any]:
+    """The session's result from its scored reaches, with the counts it rests on."""
+    p = personalizer.from_state(session.personalizer_state)
+    theta_hats, sds, applied, scores = scored_rows(db, session.id)
+    found = verdict.assess(theta_hats, sds, applied, scores, probe_amplitude=probe_amplitude(p))
+    return {
+        **dataclasses.asdict(found),
+        "rule": verdict.RULE,
+        "scored_reaches": len(theta_hats),
+        "repeated_reaches": session.next_iteration - 1 - len(theta_hats),
+    }
+
+
+def end(
+    db: Session, session: FittingSession, reason: EndReason, clinician_id: int | None = None
+) -> FittingSession:
+    """End the session with its result: finished (planned, confident) or stopped (by a
+    clinician, too many failed reaches). Raises `storage.WrongState` if it already ended."""
+    result = session_result(db, session)
+    if reason in (EndReason.planned, EndReason.confident):
+        ended = storage.finish_session(db, session.id, end_reason=reason, result=result)
+    else:
+        ended = storage.stop_session(db, session.id, end_reason=reason, result=result)
+    storage.audit(
+        db,
+        "finish" if ended.state == SessionState.finished else "stop",
+        clinician_id,
+        patient_id=session.patient_id,
+        session_id=session.id,
+        detail={"end_reason": str(reason), "theta": result["theta"], "verdict": result["verdict"]},
+    )
+    db.commit()
+    return ended
+
+
+def accept(db: Session, session: FittingSession, clinician_id: int, body: AcceptIn) -> float:
+    """Make the finished session's result (or a θ the clinician chose inside the range it
+    applied) the patient's personalized θ; returns the θ accepted."""
+    result = session.result
+    if session.state != SessionState.finished or result is None:
+        raise storage.WrongState(session.id, session.state, "accept its result")
+    if result.get("applied_range") is None:
+        raise InvalidDecision("the session has no scored reach: there is no θ to accept")
+    low, high = result["applied_range"]
+    theta = result["theta"] if body.theta is None else body.theta
+    if not low <= theta <= high:
+        chosen = "the recommendation" if body.theta is None else "theta"
+        raise InvalidDecision(
+            f"{chosen} {theta:.3f} lies outside the synergies the session applied "
+            f"({low:.3f} to {high:.3f}): accept a θ inside that range"
+        )
+    storage.accept_result(db, session.id, clinician_id, theta)
+    storage.audit(
+        db,
+        "accept",
+        clinician_id,
+        patient_id=session.patient_id,
+        session_id=session.id,
+        detail={"theta": theta, "recommended": result["theta"], "verdict": result["verdict"]},
+    )
+    db.commit()
+    return theta
 
 
 def unfinished_after_restart(db: Session) -> list[FittingSession]:
@@ -192,8 +342,9 @@ def unfinished_after_restart(db: Session) -> list[FittingSession]:
     was stored but whose finish was not."""
     running = []
     for session in storage.list_sessions(db, states=(SessionState.running,)):
-        if scored_reaches(session) >= session.planned_iterations:
-            finish(db, session)
+        scored = personalizer.from_state(session.personalizer_state).iteration - 1
+        if scored >= session.planned_iterations:
+            end_after_reach(db, session, EndReason.planned)
         else:
             running.append(session)
     return running

@@ -125,7 +125,10 @@ def loadtest(args: argparse.Namespace) -> int:
             clinic = server.clinic()
             sessions = [
                 clinic.connected_session(
-                    f"LOAD-{i:04d}", args.reaches, personalizer=args.personalizer
+                    f"LOAD-{i:04d}",
+                    args.reaches,
+                    personalizer=args.personalizer,
+                    stop_when_confident=False,
                 )
                 for i in range(args.sessions)
             ]

@@ -47,26 +47,19 @@ class SessionRunner:
 
     # --- what routes call (from worker threads or the loop) ---------------------------------
 
-    def session_out(self, session: FittingSession) -> SessionOut:
-        out = SessionOut.model_validate(
-            {
-                **{c: getattr(session, c) for c in SessionOut.model_fields if hasattr(session, c)},
-                "task": session.task_kind,
-                "personalizer": session.personalizer_kind,
-                "iterations": session.planned_iterations,
-                "iteration": session.next_iteration,
-                "device_connected": self._devices[session.id] > 0,
-            }
+    def session_out(self, db: Session, session: FittingSession) -> SessionOut:
+        accepted = storage.accepted_theta_of(db, session) if session.accepted else None
+        return SessionOut.from_row(
+            session, accepted_theta=accepted, device_connected=self._devices[session.id] > 0
         )
-        return out
 
-    def publish(self, session: FittingSession) -> None:
+    def publish(self, db: Session, session: FittingSession) -> None:
         """Tell the session's watchers its new state."""
-        self.events.publish(session.id, {"type": "session", "session": self._dump(session)})
+        self.events.publish(session.id, {"type": "session", "session": self._dump(db, session)})
 
-    def changed(self, session: FittingSession) -> None:
-        """A committed change of lifecycle state: publish it, and drive a running simulation."""
-        self.publish(session)
+    def changed(self, db: Session, session: FittingSession) -> None:
+        """A committed change of state: publish it, and drive a running simulation."""
+        self.publish(db, session)
         if session.task_kind != TaskKind.connected and session.state == SessionState.running:
             self._loop.call_soon_threadsafe(self._drive, session.id)
 
@@ -83,12 +76,12 @@ class SessionRunner:
                         session_id,
                         {
                             "type": "iteration",
-                            "iteration": IterationOut.model_validate(row).model_dump(mode="json"),
-                            "session": self._dump(session),
+                            "iteration": IterationOut.from_row(row).model_dump(mode="json"),
+                            "session": self._dump(db, session),
                         },
                     )
                 if session.state != SessionState.running:
-                    self.publish(session)
+                    self.publish(db, session)
                 for hook in self.on_iteration:
                     hook(session, row)
         return answer
@@ -96,7 +89,7 @@ class SessionRunner:
     def device_connected(self, session_id: int, connected: bool) -> None:
         self._devices[session_id] += 1 if connected else -1
         with self._sessions() as db:
-            self.publish(storage.get_session(db, session_id))
+            self.publish(db, storage.get_session(db, session_id))
 
     # --- lifespan -----------------------------------------------------------------------------
 
@@ -125,7 +118,7 @@ class SessionRunner:
         def pause_all() -> None:
             with self._sessions() as db:
                 for session in storage.list_sessions(db, states=(SessionState.running,)):
-                    storage.pause_session(db, session.id)
+                    storage.pause_session(db, session.id, "the service was shut down")
                     storage.audit(
                         db,
                         "pause",
@@ -184,7 +177,7 @@ class SessionRunner:
         with self._sessions() as db:
             session = storage.fail_session(db, session_id, failure)
             db.commit()
-            self.publish(session)
+            self.publish(db, session)
 
-    def _dump(self, session: FittingSession) -> dict[str, Any]:
-        return self.session_out(session).model_dump(mode="json")
+    def _dump(self, db: Session, session: FittingSession) -> dict[str, Any]:
+        return self.session_out(db, session).model_dump(mode="json")

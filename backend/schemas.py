@@ -8,11 +8,11 @@ from datetime import datetime
 from typing import Annotated, Any, Literal, Self
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 from personalizer import THETA_MAX, THETA_MIN
-from personalizer.task import REACH_TIME_MAX_S
-from storage import SessionState, Side, TaskKind
+from personalizer.task import COMPLETION_RADIUS_CM, REACH_TIME_MAX_S
+from storage import EndReason, FittingSession, Iteration, SessionState, Side, TaskKind
 
 SCORE_MAX = 0.25 * 10**2 / 0.25 + 16.67 * 3 / 0.5
 """The paper's score at its best (both terms at their maximum): 200.02."""
@@ -48,15 +48,37 @@ class ClinicianOut(Out):
     active: bool
 
 
-SegmentCm = Annotated[float, Field(gt=10, lt=80, description="cm")]
+UPPER_ARM_CM = (24.0, 38.0)
+FOREARM_CM = (29.0, 41.0)
+"""Adult segment lengths (about the 5th percentile woman to the 95th percentile man) inside
+which the kinematic patient reaches both targets and completes a session
+(`tests/personalizer/test_kinematic.py` runs the corners)."""
+
+
+def _segment(limits: tuple[float, float], what: str) -> Any:
+    low, high = limits
+
+    def within(value: float) -> float:
+        if not low <= value <= high:
+            raise ValueError(f"{what} must be {low:g} to {high:g} cm (adult arms), got {value:g}")
+        return value
+
+    return Annotated[
+        float,
+        AfterValidator(within),
+        Field(
+            description=f"{what}, cm: {low:g} to {high:g}",
+            json_schema_extra={"minimum": low, "maximum": high},
+        ),
+    ]
 
 
 class PatientFields(Strict):
     display_name: Annotated[str | None, Field(max_length=200)] = None
     side: Side | None = None
-    upper_arm_cm: SegmentCm | None = None
+    upper_arm_cm: _segment(UPPER_ARM_CM, "shoulder to elbow") | None = None
     """Residual limb: shoulder to elbow."""
-    forearm_cm: SegmentCm | None = None
+    forearm_cm: _segment(FOREARM_CM, "elbow to hand centre") | None = None
     """Prosthesis: elbow to hand centre."""
     notes: Annotated[str | None, Field(max_length=5000)] = None
 
@@ -76,7 +98,9 @@ class PatientOut(Out):
     notes: str | None
     created_at: datetime
     personalized_theta: float | None = None
-    """The θ of the patient's latest finished session, if any."""
+    """The patient's personalized θ: the newest one a clinician accepted, if any."""
+    personalized_session_id: int | None = None
+    """The session whose result that θ was accepted from."""
     last_session_at: datetime | None = None
 
 
@@ -113,7 +137,29 @@ class SessionIn(Strict):
     speed: Annotated[float | None, Field(gt=0, le=1000)] = None
     """Simulated tasks: reaches per second; absent = real time."""
     start_theta: Annotated[float | None, Field(ge=THETA_MIN, le=THETA_MAX)] = None
-    """Default: the patient's last personalized θ, else 1.0."""
+    """Default: the patient's personalized (accepted) θ, else 1.0."""
+    stop_when_confident: bool = True
+    """End the session once its verdict is converged and stays so."""
+
+
+class ResultOut(Out):
+    """What a session found (`personalizer.verdict`): the recommendation and its evidence."""
+
+    theta: float
+    """The recommended θ."""
+    sd: float | None
+    """Its standard deviation (θ units), where the personalizer reports one."""
+    lower: float | None
+    upper: float | None
+    """Its 95 % interval."""
+    verdict: Literal["converged", "not-converged", "not-found"]
+    reason: str
+    """Why, in plain words."""
+    applied_range: tuple[float, float] | None = None
+    """The lowest and highest θ applied on a scored reach: where an accepted θ may lie."""
+    scored_reaches: int = 0
+    repeated_reaches: int = 0
+    """Failed (discarded) reaches, each repeated at the same θ."""
 
 
 class SessionOut(Out):
@@ -135,12 +181,46 @@ class SessionOut(Out):
     theta: float
     """The θ to apply on that reach."""
     theta_hat: float
+    stop_when_confident: bool
+    prior_session_id: int | None
+    """The session whose accepted θ this one started from and took as its prior."""
+    held_theta: float | None
+    """Where a clinician holds θ; null while the personalizer adapts it."""
+    pause_reason: str | None
+    """Why the service paused it (null when a clinician did, or when not paused)."""
+    result: ResultOut | None
+    """When finished or stopped."""
+    end_reason: EndReason | None
+    accepted: bool | None
+    """A clinician's decision on the result: true (accepted), false (rejected), null (not yet)."""
     personalized_theta: float | None
+    """The θ accepted from this session's result, if it was."""
     converged: bool | None
+    """Whether the result's verdict is converged (null before there is a result)."""
     created_at: datetime
     started_at: datetime | None
     ended_at: datetime | None
     device_connected: bool = False
+
+    @classmethod
+    def from_row(
+        cls, session: FittingSession, *, accepted_theta: float | None, device_connected: bool
+    ) -> Self:
+        """The API's view of a session row; `accepted_theta` is the θ accepted from it."""
+        columns = {c: getattr(session, c) for c in cls.model_fields if hasattr(session, c)}
+        result = session.result
+        return cls.model_validate(
+            {
+                **columns,
+                "task": session.task_kind,
+                "personalizer": session.personalizer_kind,
+                "iterations": session.planned_iterations,
+                "iteration": session.next_iteration,
+                "personalized_theta": accepted_theta,
+                "converged": None if result is None else result["verdict"] == "converged",
+                "device_connected": device_connected,
+            }
+        )
 
 
 class IterationOut(Out):
@@ -157,7 +237,51 @@ class IterationOut(Out):
     uncertainty: float | None
     """Standard deviation of θ̂ (θ units), where the personalizer reports one."""
     mode: str | None
+    held: bool
+    """θ was held by a clinician on this reach."""
+    discard_reason: str | None
+    """Why a failed reach was repeated: the miss, the time, or both (null when scored)."""
     received_at: datetime
+
+    @classmethod
+    def from_row(cls, row: Iteration) -> Self:
+        columns = {c: getattr(row, c) for c in cls.model_fields if hasattr(row, c)}
+        reason = discard_reason(row.end_error_cm, row.reach_time_s) if row.discarded else None
+        return cls.model_validate({**columns, "discard_reason": reason})
+
+
+def discard_reason(end_error_cm: float | None, reach_time_s: float | None) -> str:
+    """A failed reach in a clinician's words: the miss (its error), the time, or both."""
+    reasons = []
+    if end_error_cm is not None and end_error_cm > COMPLETION_RADIUS_CM:
+        reasons.append(f"missed the target by {end_error_cm:.1f} cm")
+    if reach_time_s is not None and reach_time_s > REACH_TIME_MAX_S:
+        reasons.append(f"too slow ({reach_time_s:.2f} s)")
+    return " and ".join(reasons) or "reported as failed by the device"
+
+
+class AcceptIn(Strict):
+    theta: Annotated[float | None, Field(ge=THETA_MIN, le=THETA_MAX)] = None
+    """Another θ than the recommendation, inside the range the session applied."""
+
+
+class HoldIn(Strict):
+    theta: Annotated[float | None, Field(ge=THETA_MIN, le=THETA_MAX)] = None
+    """Where to hold θ (reached at ≤ 0.1 a reach); absent: the θ about to be applied."""
+
+
+class NoteIn(Strict):
+    text: Annotated[str, Field(min_length=1, max_length=5000)]
+
+
+class NoteOut(Out):
+    id: int
+    session_id: int
+    clinician_id: int
+    author: str
+    """The clinician's display name."""
+    text: str
+    at: datetime
 
 
 Point = tuple[float, float, float]

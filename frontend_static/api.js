@@ -109,6 +109,16 @@ export const listIterations = (id) => request("GET", `/api/sessions/${id}/iterat
 /** action: "start", "pause", "resume" or "stop". */
 export const changeSession = (id, action) => request("POST", `/api/sessions/${id}/${action}`);
 export const issueDeviceToken = (id) => request("POST", `/api/sessions/${id}/device-token`);
+/** `theta` null: accept the recommendation; else a θ inside the range the session applied. */
+export const acceptResult = (id, theta = null) =>
+  request("POST", `/api/sessions/${id}/accept`, { json: theta === null ? {} : { theta } });
+export const rejectResult = (id) => request("POST", `/api/sessions/${id}/reject`);
+/** `theta` null: hold the θ about to be applied. */
+export const holdTheta = (id, theta = null) =>
+  request("POST", `/api/sessions/${id}/hold`, { json: theta === null ? {} : { theta } });
+export const releaseTheta = (id) => request("POST", `/api/sessions/${id}/release`);
+export const listNotes = (id) => request("GET", `/api/sessions/${id}/notes`);
+export const addNote = (id, text) => request("POST", `/api/sessions/${id}/notes`, { json: { text } });
 export const listPersonalizers = () => request("GET", "/api/personalizers");
 /** The session's 3D view (lead's viser work): 404 until it is wired. */
 export const getView = (id) => request("GET", `/api/sessions/${id}/view`);

@@ -25,6 +25,8 @@ THETA_0 = 1.0
 END_ERROR_MAX_CM = 10.0
 REACH_TIME_MAX_S = 3.0
 """A reach that takes longer is discarded and repeated (paper, section V-A)."""
+COMPLETION_RADIUS_CM = 5.0
+"""A reach is complete when the hand stops this close to the target (paper, section V-A)."""
 
 
 def clamp_theta(theta: float) -> float:

@@ -56,3 +56,19 @@ class IterationOutOfOrder(StorageError):
         self.session_id = session_id
         self.index = index
         self.expected = expected
+
+
+class AnotherSessionLive(StorageError):
+    """The patient already has a running or paused session: one runs at a time."""
+
+    def __init__(self, session_id: int, other_session_id: int | None) -> None:
+        super().__init__(
+            f"session {other_session_id} of this patient is running or paused: "
+            "stop or finish it before starting another"
+        )
+        self.session_id = session_id
+        self.other_session_id = other_session_id
+
+
+class AlreadyDecided(StorageError):
+    """The session's result was already accepted or rejected."""

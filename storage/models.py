@@ -1,4 +1,5 @@
-"""The tables: clinicians, patients, fitting sessions, iterations, personalized synergies, audit.
+"""The tables: clinicians, patients, fitting sessions, iterations, session notes, personalized
+synergies, audit.
 
 Conventions:
 - Every timestamp is an aware UTC `datetime` (`UTCDateTime`), set by Python, not the server,
@@ -19,11 +20,13 @@ from sqlalchemy import (
     CheckConstraint,
     Enum,
     ForeignKey,
+    Index,
     Integer,
     MetaData,
     String,
     Text,
     UniqueConstraint,
+    text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
@@ -47,8 +50,15 @@ class Base(DeclarativeBase):
     type_annotation_map: ClassVar[dict[Any, Any]] = {datetime: UTCDateTime(), Json: JSON()}
 
 
-def _enum(cls: type[enum.Enum], name: str) -> Enum:
-    return Enum(cls, name=name, native_enum=False, create_constraint=True, length=16)
+def _enum(cls: type[enum.Enum], name: str, length: int = 16) -> Enum:
+    return Enum(
+        cls,
+        name=name,
+        native_enum=False,
+        create_constraint=True,
+        length=length,
+        values_callable=lambda members: [m.value for m in members],
+    )
 
 
 class Role(enum.StrEnum):
@@ -65,6 +75,15 @@ class TaskKind(enum.StrEnum):
     simulated = "simulated"  # grey-box simulated subject
     kinematic = "kinematic"  # simulated two-link arm
     connected = "connected"  # a VR application or device over the task endpoints
+
+
+class EndReason(enum.StrEnum):
+    """Why a session ended."""
+
+    planned = "planned"  # every planned scored reach was made
+    confident = "confident"  # stopped early: the verdict was converged and stayed so
+    stopped = "stopped"  # a clinician stopped it
+    too_many_failed_reaches = "too-many-failed-reaches"
 
 
 class SessionState(enum.StrEnum):
@@ -107,6 +126,10 @@ class Patient(Base):
 class FittingSession(Base):
     """One fitting session; its row also holds the state after the last recorded iteration.
 
+    Its `result` (θ, sd, 95 % interval, verdict and reason, `personalizer.verdict.Result`, with
+    the counts it rests on) is written when it ends; it becomes the patient's personalized
+    synergy only when a clinician accepts it (`accepted` true, a `PersonalizedSynergy` row).
+
     `next_iteration`, `theta`, `theta_hat`, `personalizer_state` and `task_state` are rewritten
     in the same transaction as each iteration row (`storage.record_iteration`), so resuming a
     session reads this one row: no replay, and nothing to derive from the iteration history.
@@ -117,6 +140,15 @@ class FittingSession(Base):
     __table_args__ = (
         CheckConstraint("planned_iterations >= 1", name="planned_iterations_positive"),
         CheckConstraint("next_iteration >= 1", name="next_iteration_positive"),
+        # One running (or paused) session per patient, kept by the database itself, so two
+        # starts racing on two processes cannot both win.
+        Index(
+            "uq_fitting_sessions_one_live_per_patient",
+            "patient_id",
+            unique=True,
+            sqlite_where=text("state IN ('running', 'paused')"),
+            postgresql_where=text("state IN ('running', 'paused')"),
+        ),
     )
 
     id: Mapped[int] = mapped_column(primary_key=True)
@@ -142,8 +174,16 @@ class FittingSession(Base):
     theta_hat: Mapped[float]
     personalizer_state: Mapped[Json]
     task_state: Mapped[Json | None]  # simulated tasks; a connected device keeps its own
-    personalized_theta: Mapped[float | None]  # set when finished
-    converged: Mapped[bool | None]
+    stop_when_confident: Mapped[bool] = mapped_column(default=False)
+    prior_session_id: Mapped[int | None] = mapped_column(ForeignKey("fitting_sessions.id"))
+    """The session whose accepted θ this one started from and took as its prior."""
+    held_theta: Mapped[float | None]  # a clinician holds θ here; None while adapting
+    pause_reason: Mapped[str | None] = mapped_column(Text)  # why, when paused by the service
+    result: Mapped[Json | None]  # when finished or stopped
+    end_reason: Mapped[EndReason | None] = mapped_column(_enum(EndReason, "end_reason", 32))
+    accepted: Mapped[bool | None]  # a clinician's decision on the result; None: undecided
+    decided_by_id: Mapped[int | None] = mapped_column(ForeignKey("clinicians.id"))
+    decided_at: Mapped[datetime | None]
     device_token_hash: Mapped[str | None] = mapped_column(String(64))  # sha256 hex
 
 
@@ -176,14 +216,33 @@ class Iteration(Base):
     curvature: Mapped[float | None]
     uncertainty: Mapped[float | None]  # sd of θ̂ (θ units), where the personalizer reports one
     mode: Mapped[str | None] = mapped_column(String(16))  # optimizer mode after the update
+    held: Mapped[bool] = mapped_column(default=False)  # θ was held by a clinician
     personalizer_state: Mapped[Json]  # after the update
     task_state: Mapped[Json | None]  # after the reach
     trajectory: Mapped[Json | list[Any] | None] = mapped_column(JSON)  # whatever the task sent
     received_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 
+class SessionNote(Base):
+    """A clinician's timestamped note on a session."""
+
+    __tablename__ = "session_notes"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    session_id: Mapped[int] = mapped_column(ForeignKey("fitting_sessions.id"), index=True)
+    clinician_id: Mapped[int] = mapped_column(ForeignKey("clinicians.id"))
+    text: Mapped[str] = mapped_column(Text)
+    at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
 class PersonalizedSynergy(Base):
-    """The θ a finished session found for its patient, with the evidence for it."""
+    """A θ a clinician accepted for the patient from a finished session's result.
+
+    The newest is the patient's personalized synergy; the rows are its history. `theta` is the
+    accepted value (the result's, or one the clinician chose inside the range the session
+    applied); the evidence is the session's `result`. `accepted_by_id` is None only for
+    synergies recorded before results needed a clinician's acceptance (migration 0003).
+    """
 
     __tablename__ = "personalized_synergies"
 
@@ -191,8 +250,7 @@ class PersonalizedSynergy(Base):
     patient_id: Mapped[int] = mapped_column(ForeignKey("patients.id"), index=True)
     session_id: Mapped[int] = mapped_column(ForeignKey("fitting_sessions.id"), unique=True)
     theta: Mapped[float]
-    converged: Mapped[bool]
-    evidence: Mapped[Json]
+    accepted_by_id: Mapped[int | None] = mapped_column(ForeignKey("clinicians.id"))
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 

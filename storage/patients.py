@@ -6,7 +6,7 @@ from sqlalchemy import exists, select
 from sqlalchemy.orm import Session
 
 from storage.errors import AlreadyExists, NotFound, PatientHasSessions
-from storage.models import FittingSession, Patient, PersonalizedSynergy, Side
+from storage.models import FittingSession, Patient, Side
 
 
 def create_patient(
@@ -64,21 +64,3 @@ def delete_patient(db: Session, patient_id: int) -> None:
         raise PatientHasSessions(f"patient {patient.code!r} has fitting sessions")
     db.delete(patient)
     db.flush()
-
-
-def personalized_synergies(db: Session, patient_id: int) -> Sequence[PersonalizedSynergy]:
-    """The patient's synergies, oldest first: the history a report shows."""
-    return db.scalars(
-        select(PersonalizedSynergy)
-        .where(PersonalizedSynergy.patient_id == patient_id)
-        .order_by(PersonalizedSynergy.created_at, PersonalizedSynergy.id)
-    ).all()
-
-
-def latest_personalized_theta(db: Session, patient_id: int) -> float | None:
-    """Where a new session starts by default; None when the patient has no synergy yet."""
-    return db.scalars(
-        select(PersonalizedSynergy.theta)
-        .where(PersonalizedSynergy.patient_id == patient_id)
-        .order_by(PersonalizedSynergy.created_at.desc(), PersonalizedSynergy.id.desc())
-    ).first()

@@ -1,8 +1,10 @@
-"""Fitting sessions: creation, lifecycle, device tokens and the personalized synergy at the end.
+"""Fitting sessions: creation, lifecycle, hold, and device tokens.
 
 Lifecycle: created → running ⇄ paused → finished / stopped; any unfinished session can fail.
 Each transition is one conditional UPDATE (`... WHERE state IN (allowed)`), so a stop and a
-finish racing for the same session cannot both win. Add and flush, never commit: the caller's
+finish racing for the same session cannot both win. A patient has at most one running or
+paused session: a unique partial index keeps it so across processes, and a start that would
+break it is refused with the other session's id. Add and flush, never commit: the caller's
 use case commits (with its audit entry).
 """
 
@@ -13,10 +15,11 @@ from collections.abc import Sequence
 from typing import Any
 
 from sqlalchemy import select, update
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from storage.errors import NotFound, WrongState
-from storage.models import FittingSession, PersonalizedSynergy, SessionState, TaskKind
+from storage.errors import AnotherSessionLive, NotFound, WrongState
+from storage.models import EndReason, FittingSession, SessionState, TaskKind
 from storage.patients import get_patient
 from storage.types import utcnow
 
@@ -41,6 +44,8 @@ def create_session(
     subject: dict[str, Any] | None = None,
     speed: float | None = None,
     task_state: dict[str, Any] | None = None,
+    stop_when_confident: bool = False,
+    prior_session_id: int | None = None,
 ) -> FittingSession:
     """A new session in state `created`, holding the personalizer's (and task's) initial state.
 
@@ -63,6 +68,8 @@ def create_session(
         subject=subject,
         speed=speed,
         task_state=task_state,
+        stop_when_confident=stop_when_confident,
+        prior_session_id=prior_session_id,
     )
     db.add(session)
     db.flush()
@@ -108,28 +115,108 @@ def _transition(
     return session
 
 
+def live_session_of(db: Session, patient_id: int) -> int | None:
+    """The id of the patient's running or paused session, if there is one."""
+    return db.scalars(
+        select(FittingSession.id).where(
+            FittingSession.patient_id == patient_id, FittingSession.state.in_(_LIVE)
+        )
+    ).first()
+
+
 def start_session(db: Session, session_id: int) -> FittingSession:
+    """Start a created session; `AnotherSessionLive` while the patient has another one live."""
+    patient_id = get_session(db, session_id).patient_id
+    other = live_session_of(db, patient_id)
+    if other is not None and other != session_id:
+        raise AnotherSessionLive(session_id, other)
+    try:
+        return _transition(
+            db,
+            session_id,
+            "start",
+            (SessionState.created,),
+            state=SessionState.running,
+            started_at=utcnow(),
+        )
+    except IntegrityError:  # another process started one between the check and the write
+        db.rollback()
+        raise AnotherSessionLive(session_id, live_session_of(db, patient_id)) from None
+
+
+def pause_session(db: Session, session_id: int, reason: str | None = None) -> FittingSession:
+    """Paused by a clinician (`reason` None) or by the service, which says why."""
     return _transition(
         db,
         session_id,
-        "start",
-        (SessionState.created,),
-        state=SessionState.running,
-        started_at=utcnow(),
+        "pause",
+        (SessionState.running,),
+        state=SessionState.paused,
+        pause_reason=reason,
     )
 
 
-def pause_session(db: Session, session_id: int) -> FittingSession:
-    return _transition(db, session_id, "pause", (SessionState.running,), state=SessionState.paused)
-
-
 def resume_session(db: Session, session_id: int) -> FittingSession:
-    return _transition(db, session_id, "resume", (SessionState.paused,), state=SessionState.running)
+    return _transition(
+        db,
+        session_id,
+        "resume",
+        (SessionState.paused,),
+        state=SessionState.running,
+        pause_reason=None,
+    )
 
 
-def stop_session(db: Session, session_id: int) -> FittingSession:
-    """Stopped by a clinician: no personalized synergy is recorded."""
-    return _transition(db, session_id, "stop", _OPEN, state=SessionState.stopped, ended_at=utcnow())
+def finish_session(
+    db: Session, session_id: int, *, end_reason: EndReason, result: dict[str, Any]
+) -> FittingSession:
+    """Finished: its plan (`planned`) or its confidence (`confident`) ended it. The result
+    stays on the session until a clinician accepts it."""
+    if end_reason not in (EndReason.planned, EndReason.confident):
+        raise ValueError(f"a session does not finish as {end_reason}")
+    return _end(db, session_id, "finish", _LIVE, SessionState.finished, end_reason, result)
+
+
+def stop_session(
+    db: Session,
+    session_id: int,
+    *,
+    end_reason: EndReason = EndReason.stopped,
+    result: dict[str, Any] | None = None,
+) -> FittingSession:
+    """Stopped before its plan: by a clinician, or after too many failed reaches."""
+    if end_reason not in (EndReason.stopped, EndReason.too_many_failed_reaches):
+        raise ValueError(f"a session is not stopped as {end_reason}")
+    return _end(db, session_id, "stop", _OPEN, SessionState.stopped, end_reason, result)
+
+
+def _end(
+    db: Session,
+    session_id: int,
+    action: str,
+    allowed: Sequence[SessionState],
+    state: SessionState,
+    end_reason: EndReason,
+    result: dict[str, Any] | None,
+) -> FittingSession:
+    return _transition(
+        db,
+        session_id,
+        action,
+        allowed,
+        state=state,
+        end_reason=end_reason,
+        result=result,
+        held_theta=None,
+        ended_at=utcnow(),
+    )
+
+
+def hold_theta(db: Session, session_id: int, theta: float | None) -> FittingSession:
+    """Hold θ at `theta` (None: release it); only while running or paused."""
+    return _transition(
+        db, session_id, "hold θ" if theta is not None else "release θ", _LIVE, held_theta=theta
+    )
 
 
 def fail_session(db: Session, session_id: int, failure: str) -> FittingSession:
@@ -142,37 +229,6 @@ def fail_session(db: Session, session_id: int, failure: str) -> FittingSession:
         failure=failure,
         ended_at=utcnow(),
     )
-
-
-def finish_session(
-    db: Session,
-    session_id: int,
-    *,
-    personalized_theta: float,
-    converged: bool,
-    evidence: dict[str, Any],
-) -> PersonalizedSynergy:
-    """Finish the session and record its θ as the patient's newest personalized synergy."""
-    session = _transition(
-        db,
-        session_id,
-        "finish",
-        _LIVE,
-        state=SessionState.finished,
-        personalized_theta=personalized_theta,
-        converged=converged,
-        ended_at=utcnow(),
-    )
-    synergy = PersonalizedSynergy(
-        patient_id=session.patient_id,
-        session_id=session_id,
-        theta=personalized_theta,
-        converged=converged,
-        evidence=evidence,
-    )
-    db.add(synergy)
-    db.flush()
-    return synergy
 
 
 def _digest(token: str) -> str:

@@ -1,8 +1,8 @@
 """What a report shows, gathered from storage once: rows and derived numbers, no layout.
 
-A report states the session as stored: the personalized θ and its convergence come from the
-finish (`PersonalizedSynergy`), and the evidence a finished session stored is recomputed by
-the same function (`fitting.evidence`) for a session that did not finish.
+A report states the session as stored: its result (θ, interval, verdict) as the session ended
+with it, or, while it is open, computed by the same function (`fitting.session_result`) from
+the reaches so far; the clinician's decision on it; and the θ accepted from it, if any.
 """
 
 import dataclasses
@@ -17,7 +17,14 @@ from sqlalchemy.orm import Session
 import storage
 from backend import fitting
 from personalizer import preference_map
-from storage import Clinician, FittingSession, Iteration, Patient, PersonalizedSynergy
+from storage import (
+    Clinician,
+    FittingSession,
+    Iteration,
+    Patient,
+    PersonalizedSynergy,
+    SessionNote,
+)
 from storage.types import utcnow
 
 MOVING_AVERAGE_REACHES = 10
@@ -41,8 +48,14 @@ class SessionReport:
     clinician: Clinician
     iterations: Sequence[Iteration]
     """Every reach, discarded ones included, in order."""
+    result: dict[str, Any]
+    """The session's result (`fitting.session_result`): stored when it ended, else so far."""
     synergy: PersonalizedSynergy | None
-    """Set when the session finished."""
+    """The θ accepted from this session, if it was."""
+    decided_by: Clinician | None
+    """Who accepted or rejected the result."""
+    notes: Sequence[tuple[SessionNote, str]]
+    """The clinicians' notes, oldest first, each with its author's name."""
 
     @cached_property
     def scored(self) -> list[Iteration]:
@@ -53,10 +66,26 @@ class SessionReport:
         return [r for r in self.iterations if r.discarded]
 
     @cached_property
-    def evidence(self) -> dict[str, Any]:
-        return (
-            self.synergy.evidence if self.synergy else fitting.evidence(self.session, self.scored)
-        )
+    def held_stretches(self) -> list[tuple[int, int]]:
+        """(first, last) reach index of each run of reaches made at a held θ."""
+        runs: list[tuple[int, int]] = []
+        for row in self.iterations:
+            if not row.held:
+                continue
+            if runs and runs[-1][1] == row.index - 1:
+                runs[-1] = (runs[-1][0], row.index)
+            else:
+                runs.append((row.index, row.index))
+        return runs
+
+    @cached_property
+    def mean_scores(self) -> tuple[float | None, float | None]:
+        """Mean score of the first and of the last `MOVING_AVERAGE_REACHES` scored reaches."""
+        scores = [r.score for r in self.scored]
+        if not scores:
+            return None, None
+        k = MOVING_AVERAGE_REACHES
+        return float(np.mean(scores[:k])), float(np.mean(scores[-k:]))
 
     @cached_property
     def preference_map(self) -> preference_map.PreferenceMap | None:
@@ -85,11 +114,11 @@ class PatientReport:
     provenance: Provenance
     patient: Patient
     sessions: Sequence[FittingSession]
-    """Oldest first."""
+    """Newest first, as everywhere else."""
     synergies: Sequence[PersonalizedSynergy]
-    """Oldest first: the personalized θ over time."""
+    """Oldest first: the accepted θ over time."""
     clinicians: dict[int, Clinician]
-    """Who ran each session, by id."""
+    """Who ran each session or decided on its result, by id."""
     latest: SessionReport | None
     """The newest session that has started (else the newest), None without any session."""
 
@@ -98,21 +127,30 @@ def session_report(db: Session, session_id: int, provenance: Provenance) -> Sess
     """Raises `storage.NotFound` for an unknown session."""
     session = storage.get_session(db, session_id)
     synergies = storage.personalized_synergies(db, session.patient_id)
+    notes = storage.list_notes(db, session.id)
+    authors = {
+        c: storage.get_clinician(db, c).display_name for c in {n.clinician_id for n in notes}
+    }
     return SessionReport(
         provenance=provenance,
         session=session,
         patient=storage.get_patient(db, session.patient_id),
         clinician=storage.get_clinician(db, session.clinician_id),
         iterations=storage.list_iterations(db, session.id),
+        result=session.result or fitting.session_result(db, session),
         synergy=next((s for s in synergies if s.session_id == session.id), None),
+        decided_by=session.decided_by_id and storage.get_clinician(db, session.decided_by_id),
+        notes=[(n, authors[n.clinician_id]) for n in notes],
     )
 
 
 def patient_report(db: Session, patient: Patient, provenance: Provenance) -> PatientReport:
-    sessions = list(reversed(storage.list_sessions(db, patient_id=patient.id)))
-    clinicians = {s.clinician_id for s in sessions}
+    sessions = storage.list_sessions(db, patient_id=patient.id)
+    clinicians = {s.clinician_id for s in sessions} | {
+        s.decided_by_id for s in sessions if s.decided_by_id
+    }
     started = [s for s in sessions if s.started_at is not None]
-    latest = (started or sessions)[-1] if sessions else None
+    latest = (started or sessions)[0] if sessions else None
     return PatientReport(
         provenance=provenance,
         patient=patient,

@@ -87,14 +87,17 @@ def session_json(report: SessionReport) -> str:
         "patient": {"id": report.patient.id, "code": report.patient.code},
         "clinician": {"id": report.clinician.id, "display_name": report.clinician.display_name},
         "session": columns(report.session),
+        "result": report.result,
         "personalized_synergy": None
         if synergy is None
         else {
             "theta": synergy.theta,
-            "converged": synergy.converged,
-            "evidence": synergy.evidence,
+            "accepted_by_id": synergy.accepted_by_id,
             "created_at": synergy.created_at,
         },
+        "notes": [
+            {"at": note.at, "author": author, "text": note.text} for note, author in report.notes
+        ],
         "iterations": [columns(row) for row in report.iterations],
     }
     return _dumps(document, indent=1)

@@ -32,7 +32,7 @@ STYLE = {
     "pdf.fonttype": 3,  # see to_pdf
 }
 THETA_COLOUR, THETA_HAT_COLOUR, RESULT_COLOUR = "#1f77b4", "#d62728", "#2ca02c"
-DISCARDED_COLOUR, BOUNDS_COLOUR = "#ff7f0e", "#888888"
+DISCARDED_COLOUR, BOUNDS_COLOUR, HELD_COLOUR = "#ff7f0e", "#888888", "#9467bd"
 THETA_LIMITS = (THETA_MIN - 0.1, THETA_MAX + 0.1)
 SCORE_LIMITS = (0, 210)
 
@@ -91,10 +91,13 @@ def theta_figure(report: SessionReport) -> Figure:
                 ms=5,
                 label="discarded reach",
             )
-        if report.session.personalized_theta is not None:
-            result = report.session.personalized_theta
+        for k, (first, last) in enumerate(report.held_stretches):
+            label = "θ held by the clinician" if k == 0 else None
+            ax.axvspan(first - 0.5, last + 0.5, color=HELD_COLOUR, alpha=0.18, lw=0, label=label)
+        if report.session.result is not None:
+            result = report.result["theta"]
             ax.axhline(
-                result, color=RESULT_COLOUR, lw=1, ls=":", label=f"personalized θ {result:.3f}"
+                result, color=RESULT_COLOUR, lw=1, ls=":", label=f"recommended θ {result:.3f}"
             )
         ax.set(xlabel="reach", ylabel=r"$\theta$", ylim=THETA_LIMITS, xlim=(0.5, len(rows) + 0.5))
         _label(fig, ax, r"Synergy $\theta$ over the session")
@@ -187,24 +190,55 @@ def _draw_fit(ax: Axes, fitted: PreferenceMap) -> None:
         ax.axvline(star, color=RESULT_COLOUR, lw=1.4, ls="-.", label=label)
 
 
+HISTORY_MARKERS = {
+    "converged": ("o", THETA_COLOUR, "converged"),
+    "not-converged": ("o", "white", "not converged"),
+    "not-found": ("v", "white", "not found"),
+}
+"""How each verdict is drawn: marker, fill, legend."""
+
+
 def history_figure(report: PatientReport) -> Figure:
-    """The patient's personalized θ, one point per finished session, oldest first."""
+    """Every ended session's result in time order, drawn by verdict (rejected ones crossed
+    out), and the accepted θ as a step line: what the patient's θ was after each session."""
+    ended = [s for s in reversed(report.sessions) if s.result is not None]
+    accepted = {s.session_id: s.theta for s in report.synergies}
     with matplotlib.rc_context(STYLE):
         fig, ax = _axes(2.8)
         _safe_bounds(ax)
-        order = np.arange(1, len(report.synergies) + 1)
-        thetas = np.array([s.theta for s in report.synergies])
-        converged = np.array([s.converged for s in report.synergies], dtype=bool)
-        ax.plot(order, thetas, color=THETA_COLOUR, lw=1)
-        for mask, fill, label in (
-            (converged, THETA_COLOUR, "converged"),
-            (~converged, "white", "not converged"),
-        ):
-            if mask.any():
-                ax.plot(order[mask], thetas[mask], "o", mfc=fill, color=THETA_COLOUR, label=label)
-        labels = [f"#{s.session_id}\n{s.created_at:%Y-%m-%d}" for s in report.synergies]
+        order = np.arange(1, len(ended) + 1)
+        current, steps = None, []
+        for s in ended:
+            current = accepted.get(s.id, current)
+            steps.append(np.nan if current is None else current)
+        ax.step(order, steps, where="post", color=RESULT_COLOUR, lw=1.4, label="accepted θ")
+        for verdict, (marker, fill, label) in HISTORY_MARKERS.items():
+            mine = [
+                (k, s) for k, s in zip(order, ended, strict=True) if s.result["verdict"] == verdict
+            ]
+            if mine:
+                ax.plot(
+                    [k for k, _ in mine],
+                    [s.result["theta"] for _, s in mine],
+                    marker,
+                    ls="",
+                    mfc=fill,
+                    color=THETA_COLOUR,
+                    label=f"result, {label}",
+                )
+        rejected = [(k, s) for k, s in zip(order, ended, strict=True) if s.accepted is False]
+        if rejected:
+            ax.plot(
+                [k for k, _ in rejected],
+                [s.result["theta"] for _, s in rejected],
+                "x",
+                ms=9,
+                color=DISCARDED_COLOUR,
+                label="rejected",
+            )
+        labels = [f"#{s.id}\n{s.ended_at:%Y-%m-%d}" for s in ended]
         ax.set_xticks(order, labels)
-        ax.set(ylabel="personalized θ", ylim=THETA_LIMITS, xlim=(0.5, len(order) + 0.5))
-        ax.set_xlabel("session, finished on")
-        _label(fig, ax, "Personalized θ, session by session")
+        ax.set(ylabel="θ", ylim=THETA_LIMITS, xlim=(0.5, len(order) + 0.5))
+        ax.set_xlabel("session, ended on")
+        _label(fig, ax, "Results and the accepted θ, session by session")
     return fig

@@ -3,11 +3,10 @@
 from reportlab.lib.units import mm
 from reportlab.platypus import CondPageBreak, Flowable
 
-from backend import fitting
 from backend.reports import figures, layout
 from backend.reports.data import PatientReport
 from backend.reports.layout import TEXT_WIDTH, key_values, table, text
-from backend.reports.summary import facts, heading, result, when
+from backend.reports.summary import facts, heading, reach_count, result, when
 
 
 def _patient(report: PatientReport) -> Flowable:
@@ -18,28 +17,32 @@ def _patient(report: PatientReport) -> Flowable:
         if value is not None
     )
     latest = report.synergies[-1] if report.synergies else None
+    finished = sum(s.state == "finished" for s in report.sessions)
     return key_values(
         [
             ("Clinic", report.provenance.clinic),
             ("Patient code", p.code),
             ("Side, segments", ", ".join(v for v in (p.side, body) if v) or "—"),
             ("Record created", when(p.created_at)),
-            ("Sessions", f"{len(report.sessions)} ({len(report.synergies)} finished)"),
+            ("Sessions", f"{len(report.sessions)} ({finished} finished)"),
             (
                 "Personalized θ now",
-                f"{latest.theta:.3f}, from session #{latest.session_id} ({when(latest.created_at)})"
+                f"{latest.theta:.3f}, accepted from session #{latest.session_id} "
+                f"({when(latest.created_at)})"
                 if latest
-                else "none yet: no session has finished",
+                else "none yet: no result has been accepted",
             ),
         ]
     )
 
 
+_DECISION = {True: "accepted", False: "rejected", None: "—"}
+
+
 def _sessions(report: PatientReport) -> Flowable:
-    rows = [("#", "created", "clinician", "task", "state", "scored", "θ", "converged")]
+    rows = [("#", "created", "clinician", "task", "state", "reaches", "θ", "verdict", "decision")]
     for s in report.sessions:
-        scored = fitting.scored_reaches(s)
-        discarded = s.next_iteration - 1 - scored
+        found = s.result
         rows.append(
             (
                 str(s.id),
@@ -47,13 +50,13 @@ def _sessions(report: PatientReport) -> Flowable:
                 report.clinicians[s.clinician_id].display_name,
                 f"{s.task_kind}, {s.personalizer_kind}",
                 str(s.state),
-                f"{scored} of {s.planned_iterations}"
-                + (f", {discarded} discarded" if discarded else ""),
-                "—" if s.personalized_theta is None else f"{s.personalized_theta:.3f}",
-                {None: "—", True: "yes", False: "no"}[s.converged],
+                reach_count(found) if found else f"{s.next_iteration - 1} so far",
+                f"{found['theta']:.3f}" if found else "—",
+                found["verdict"] if found else "—",
+                _DECISION[s.accepted],
             )
         )
-    widths = (8 * mm, 31 * mm, 25 * mm, 35 * mm, 16 * mm, 23 * mm, 13 * mm)
+    widths = (7 * mm, 27 * mm, 27 * mm, 30 * mm, 15 * mm, 21 * mm, 12 * mm, 21 * mm)
     return table(rows, (*widths, TEXT_WIDTH - sum(widths)), header=True)
 
 
@@ -69,14 +72,16 @@ def story(report: PatientReport) -> list[Flowable]:
     parts += [
         _sessions(report),
         text(
-            "Scored: the reaches scored so far, of those planned; θ: the personalized θ.", "small"
+            "Newest first. Reaches: scored, and failed ones repeated; θ: the session's result "
+            "(the patient's θ only when accepted).",
+            "small",
         ),
-        heading("Personalized θ over time"),
+        heading("Results and the accepted θ over time"),
     ]
-    if report.synergies:
+    if any(s.result for s in report.sessions):
         parts.append(layout.FigureSlot(figures.history_figure(report)))
     else:
-        parts.append(text("No session has finished: no personalized θ yet."))
+        parts.append(text("No session has ended: no result yet."))
     latest = report.latest
     parts += [
         CondPageBreak(90 * mm),

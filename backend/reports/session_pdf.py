@@ -12,7 +12,8 @@ from reportlab.platypus import CondPageBreak, Flowable, KeepTogether, Spacer
 from backend.reports import figures, layout
 from backend.reports.data import SessionReport
 from backend.reports.layout import key_values, table, text
-from backend.reports.summary import facts, heading, number, optimum, result, when
+from backend.reports.summary import facts, heading, notes, number, optimum, result, when
+from backend.schemas import discard_reason
 from personalizer import THETA_MAX, THETA_MIN
 
 
@@ -85,24 +86,26 @@ def _map(report: SessionReport) -> list[Flowable]:
 def _discarded(report: SessionReport) -> list[Flowable]:
     if not report.discarded:
         return [text("No reach was discarded.")]
-    rows: list[Sequence[str]] = [("reach", "θ", "reach time (s)", "end error (cm)", "received")]
+    rows: list[Sequence[str]] = [("reach", "θ", "time (s)", "error (cm)", "why", "received")]
     rows += [
         (
             str(r.index),
             f"{r.theta:.3f}",
             number(r.reach_time_s, 2),
             number(r.end_error_cm, 2),
+            discard_reason(r.end_error_cm, r.reach_time_s),
             when(r.received_at),
         )
         for r in report.discarded
     ]
+    count = len(report.discarded)
     return [
         text(
-            f"{len(report.discarded)} reaches were discarded (over the 3 s limit, or reported "
-            "incomplete by the task): not scored, not seen by the personalizer, and repeated at "
-            "the same θ."
+            f"{count} {'reach' if count == 1 else 'reaches'} failed: missed the target (ended "
+            "more than 5 cm from it), too slow (over 3 s), or reported failed by the task. A "
+            "failed reach is not scored, not seen by the personalizer, and repeated at the same θ."
         ),
-        table(rows, (18 * mm, 22 * mm, 30 * mm, 30 * mm, 50 * mm), header=True),
+        table(rows, (13 * mm, 16 * mm, 17 * mm, 19 * mm, 60 * mm, 49 * mm), header=True),
     ]
 
 
@@ -113,6 +116,8 @@ def story(report: SessionReport) -> list[Flowable]:
         facts(report),
         heading("Result"),
         *result(report),
+        heading("Notes"),
+        *notes(report),
         heading("Personalizer settings"),
         _settings(report),
     ]
@@ -129,7 +134,7 @@ def story(report: SessionReport) -> list[Flowable]:
         ]
     else:
         parts += [heading("Over the session"), text("No reach was recorded: nothing to plot.")]
-    parts.append(KeepTogether([heading("Discarded reaches"), *_discarded(report)]))
+    parts.append(KeepTogether([heading("Failed reaches"), *_discarded(report)]))
     return parts
 
 

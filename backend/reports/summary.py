@@ -7,7 +7,7 @@ from reportlab.platypus import Flowable
 from backend.reports.data import SessionReport
 from backend.reports.layout import key_values, text
 from personalizer.preference_map import PreferenceMap
-from storage import FittingSession, SessionState, TaskKind
+from storage import EndReason, FittingSession, SessionState, TaskKind
 
 
 def when(moment: datetime | None) -> str:
@@ -92,32 +92,82 @@ def facts(report: SessionReport) -> Flowable:
     )
 
 
+VERDICT_WORDS = {
+    "converged": "converged: the estimate settled and its 95 % interval is narrow",
+    "not-converged": "not converged: the session did not settle on a confident θ",
+    "not-found": "not found: the session's data do not show a best θ inside what was tried",
+}
+"""Each verdict in a clinician's words."""
+ADVICE = {
+    "converged": "Accept it, or choose another θ inside the range applied.",
+    "not-converged": "Consider a longer session before accepting it.",
+    "not-found": "Check the task and the patient's set-up, then run another session.",
+}
+"""What to do next, by verdict."""
+
+
+def reach_count(result: dict) -> str:
+    """ "150 scored, 4 repeated": every failed reach is repeated at the same θ."""
+    scored, repeated = result.get("scored_reaches", 0), result.get("repeated_reaches", 0)
+    return f"{scored} scored, {repeated} repeated" if repeated else f"{scored} scored"
+
+
+def interval(result: dict) -> str:
+    if result.get("lower") is None:
+        return "no interval: the personalizer reports no uncertainty"
+    return f"{result['lower']:.3f} – {result['upper']:.3f} (95 %), sd {result['sd']:.3f}"
+
+
+def headline(report: SessionReport) -> str:
+    s, result = report.session, report.result
+    if report.synergy is not None:
+        who = report.decided_by.display_name if report.decided_by else "an earlier version"
+        return f"Personalized θ = {report.synergy.theta:.3f}, accepted by {who}"
+    if s.accepted is False:
+        return f"Result θ = {result['theta']:.3f}, rejected: not the patient's θ"
+    if s.state in (SessionState.finished, SessionState.stopped):
+        waiting = ": awaiting a clinician's decision" if s.state == SessionState.finished else ""
+        return f"Recommended θ = {result['theta']:.3f}{waiting}"
+    return f"No result yet: the session {_NOT_FINISHED[s.state]} (θ̂ {s.theta_hat:.3f} so far)"
+
+
 def result(report: SessionReport) -> list[Flowable]:
-    """The personalized θ, its convergence by the stated rule, and the scores that back it."""
-    s, evidence = report.session, report.evidence
-    if s.state == SessionState.finished:
-        headline = f"Personalized θ = {s.personalized_theta:.3f}"
-        converged = "yes" if s.converged else "no"
-    else:
-        headline = f"No personalized θ: the session {_NOT_FINISHED[s.state]} (θ̂ {s.theta_hat:.3f})"
-        converged = "not decided: the session did not finish"
-    rule = evidence["rule"]
-    if evidence.get("spread") is not None:
-        rule += f"; largest deviation {evidence['spread']:.3f}"
-    reaches = (
-        f"{len(report.scored)} scored reaches, {len(report.discarded)} discarded "
-        f"({len(report.iterations)} in all)"
-    )
-    return [
-        text(headline, "result"),
-        key_values(
-            [
-                ("Converged", converged),
-                ("Convergence rule", rule),
-                ("Reaches", reaches),
-                ("Mean score, first 10", number(evidence.get("mean_score_first_10"))),
-                ("Mean score, last 10", number(evidence.get("mean_score_last_10"))),
-                ("Fitted map optimum θ*", optimum(report.preference_map)),
-            ]
-        ),
+    """The result with its interval and verdict in plain words, the decision, and the reaches
+    it rests on."""
+    s, found = report.session, report.result
+    first, last = report.mean_scores
+    rows = [
+        ("Verdict", f"{VERDICT_WORDS[found['verdict']]} ({found['reason']})"),
+        ("Interval", interval(found)),
+        ("What to do", ADVICE[found["verdict"]]),
+        ("Ended because", END_WORDS.get(s.end_reason, "it has not ended")),
+        ("Reaches", reach_count(found)),
+        ("Mean score, first 10", number(first)),
+        ("Mean score, last 10", number(last)),
+        ("Fitted map optimum θ*", optimum(report.preference_map)),
     ]
+    if found.get("applied_range"):
+        low, high = found["applied_range"]
+        rows.insert(2, ("θ applied", f"{low:.3f} – {high:.3f}"))
+    if report.held_stretches:
+        spans = ", ".join(f"{a}–{b}" if a != b else str(a) for a, b in report.held_stretches)
+        rows.append(("θ held by the clinician", f"reaches {spans}"))
+    if s.accepted is not None and report.decided_by is not None:
+        verb = "accepted" if s.accepted else "rejected"
+        who = report.decided_by.display_name
+        rows.append(("Decision", f"{verb} by {who}, {when(s.decided_at)}"))
+    return [text(headline(report), "result"), key_values(rows)]
+
+
+END_WORDS = {
+    EndReason.planned: "the planned reaches were done",
+    EndReason.confident: "the result was confident (stop when confident)",
+    EndReason.stopped: "a clinician stopped it",
+    EndReason.too_many_failed_reaches: "too many reaches failed",
+}
+
+
+def notes(report: SessionReport) -> list[Flowable]:
+    if not report.notes:
+        return [text("No notes.")]
+    return [key_values([(f"{when(n.at)}, {author}", n.text) for n, author in report.notes])]

@@ -34,10 +34,8 @@ async def events(
             rows = [r for r in storage.list_iterations(db, session_id) if r.index > since]
             return {
                 "type": "snapshot",
-                "session": runner.session_out(session).model_dump(mode="json"),
-                "iterations": [
-                    IterationOut.model_validate(r).model_dump(mode="json") for r in rows
-                ],
+                "session": runner.session_out(db, session).model_dump(mode="json"),
+                "iterations": [IterationOut.from_row(r).model_dump(mode="json") for r in rows],
             }
 
     try:

@@ -17,9 +17,11 @@ def patient_out(db: Session, patient: Patient) -> PatientOut:
     last = db.scalar(
         select(func.max(FittingSession.created_at)).where(FittingSession.patient_id == patient.id)
     )
+    synergy = storage.accepted_synergy(db, patient.id)
     return PatientOut.model_validate(patient).model_copy(
         update={
-            "personalized_theta": storage.latest_personalized_theta(db, patient.id),
+            "personalized_theta": synergy and synergy.theta,
+            "personalized_session_id": synergy and synergy.session_id,
             "last_session_at": last,
         }
     )
@@ -72,7 +74,7 @@ def create_session(
     session = fitting.create_session(db, patient, clinician.id, body)
     storage.audit(db, "create-session", clinician.id, patient_id=patient.id, session_id=session.id)
     db.commit()
-    return runner.session_out(session)
+    return runner.session_out(db, session)
 
 
 @router.get("/{patient_id}/sessions")
@@ -80,4 +82,4 @@ def list_sessions(
     patient_id: int, clinician: ClinicianDep, db: DbDep, runner: RunnerDep
 ) -> list[SessionOut]:
     storage.get_patient(db, patient_id)
-    return [runner.session_out(s) for s in storage.list_sessions(db, patient_id=patient_id)]
+    return [runner.session_out(db, s) for s in storage.list_sessions(db, patient_id=patient_id)]

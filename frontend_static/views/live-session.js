@@ -1,5 +1,6 @@
-// The live session: its state in big letters, reach n of N, the controls, the live charts,
-// the 3D view beside them, and the personalized θ with its verdict when it finishes.
+// The live session: its state in big letters, reach n of N, the controls (holding θ too), the
+// live charts, the 3D view beside them, the clinicians' notes, and the result with its verdict
+// for the clinician to accept or reject when it ends.
 
 import * as api from "../api.js";
 import { append, h, heading, replace } from "../dom.js";
@@ -8,6 +9,8 @@ import { dateTime, MODE_WORDS, number, stateWord, TASK_WORDS, theta } from "../f
 import { SessionStream } from "../live.js";
 import { devicePanel, takeDeviceToken } from "./device.js";
 import { sessionCharts } from "./session-charts.js";
+import { holdPanel } from "./hold.js";
+import { notesPanel } from "./notes.js";
 import { showOutcome, stopDialog } from "./session-outcome.js";
 import { view3dPanel } from "./view3d.js";
 
@@ -46,6 +49,7 @@ export async function render(view, [id], app) {
   const controls = h("div", { class: "controls", role: "group", "aria-label": "Session controls" });
   const actionError = h("p", { class: "action-error", role: "alert", hidden: true });
   const result = h("section", { class: "result", hidden: true, "aria-live": "polite" });
+  const hold = holdPanel(sessionId, (next) => setSession(next));
   const numbers = {
     theta: h("dd", { class: "big-number" }),
     thetaHat: h("dd", { class: "big-number" }),
@@ -94,6 +98,7 @@ export async function render(view, [id], app) {
       h("div", { class: "progress" }, progressText, progressBar, progressNote),
       controls,
       actionError,
+      hold.element,
     ),
     result,
     deviceSetup,
@@ -106,6 +111,7 @@ export async function render(view, [id], app) {
       h("div", {}, h("dt", {}, "Optimizer"), numbers.mode),
     ),
     h("div", { class: "live-grid" }, chartsRoot, view3dPanel(sessionId)),
+    notesPanel(sessionId),
     dialog,
   ]);
 
@@ -126,9 +132,14 @@ export async function render(view, [id], app) {
     progressText.textContent = `Reach ${scored} of ${session.iterations}`;
     progressBar.value = scored;
     progressBar.setAttribute("aria-valuetext", `${scored} of ${session.iterations} reaches`);
-    progressNote.textContent = discarded
-      ? `${discarded} reach${discarded === 1 ? " was" : "es were"} too slow, discarded and repeated.`
-      : "";
+    progressNote.textContent = [
+      discarded
+        ? `${scored} scored, ${discarded} repeated (failed reaches are repeated at the same θ).`
+        : "",
+      state === "paused" && session.pause_reason ? `Paused: ${session.pause_reason}.` : "",
+    ]
+      .filter(Boolean)
+      .join(" ");
     const last = iterations.at(-1);
     const lastScored = iterations.findLast((it) => !it.discarded);
     numbers.theta.textContent = ENDED.has(state) ? "—" : theta(session.theta);
@@ -136,6 +147,7 @@ export async function render(view, [id], app) {
     numbers.score.textContent = lastScored ? number(lastScored.score) : "—";
     numbers.mode.textContent = last?.mode ? MODE_WORDS[last.mode] : "—";
     showControls(state);
+    hold.show(session);
     showResult();
   }
 
@@ -175,7 +187,7 @@ export async function render(view, [id], app) {
 
   function showResult() {
     result.hidden = !ENDED.has(session.state);
-    if (!result.hidden) showOutcome(result, session);
+    if (!result.hidden) showOutcome(result, session, setSession);
   }
 
   let frame = null;

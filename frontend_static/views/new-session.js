@@ -97,6 +97,11 @@ export async function render(view, [id]) {
     step: "any",
     placeholder: "real time",
   });
+  const stopWhenConfident = h("input", {
+    type: "checkbox",
+    id: "stop-when-confident",
+    checked: true,
+  });
   const last = patient.personalized_theta;
   const startChoice = choices({
     name: "start_theta",
@@ -107,8 +112,8 @@ export async function render(view, [id]) {
         value: "last",
         label:
           last === null
-            ? "The patient’s last personalized θ (none yet)"
-            : `The patient’s last personalized θ, ${theta(last)}`,
+            ? "The patient’s accepted θ (none yet)"
+            : `The patient’s accepted θ, ${theta(last)}, confirming it`,
         disabled: last === null,
       },
       { value: "1.0", label: "θ 1.0", hint: "(no synergy personalization yet)" },
@@ -146,8 +151,18 @@ export async function render(view, [id]) {
           name: "iterations",
           label: "Number of reaches",
           control: iterations,
-          hint: "Scored reaches to do, 1 to 1000 (discarded reaches are repeated).",
+          hint: "Scored reaches to do, 1 to 1000 (failed reaches are repeated).",
         }),
+        h(
+          "div",
+          { class: "field checkbox" },
+          stopWhenConfident,
+          h(
+            "label",
+            { for: "stop-when-confident" },
+            "Stop when confident: end early once the result is confident",
+          ),
+        ),
         simulatedOnly,
         startChoice,
       ),
@@ -175,7 +190,7 @@ export async function render(view, [id]) {
     const errors = new Map();
     const task = radio("task");
     const { personalizer, overrides } = tuning.read(errors);
-    const body = { task, personalizer };
+    const body = { task, personalizer, stop_when_confident: stopWhenConfident.checked };
     if (Object.keys(overrides).length) body.personalizer_settings = overrides;
     const n = numberValue(iterations);
     if (n === null || !Number.isInteger(n) || n < 1 || n > 1000) {

@@ -1,8 +1,8 @@
-// A patient's page: the record, the personalized θ over sessions, every session with its
-// reports and exports.
+// A patient's page: the record, the accepted θ and every session's result over sessions,
+// every session with its result, the decision on it, its reports and exports.
 
 import * as api from "../api.js";
-import { axis, COLORS, createChart, safeBounds } from "../charts.js";
+import { axis, COLORS, createChart, safeBounds, uPlot } from "../charts.js";
 import { h, heading } from "../dom.js";
 import { describe } from "../errors.js";
 import {
@@ -15,13 +15,12 @@ import {
   THETA_MIN,
   theta,
 } from "../format.js";
+import { reachCount, VERDICT } from "./session-outcome.js";
 
 export async function render(view, [id], app) {
   const [patient, sessions] = await Promise.all([api.getPatient(id), api.listSessions(id)]);
   const newestFirst = [...sessions].sort((a, b) => b.id - a.id);
-  const finished = sessions
-    .filter((s) => s.personalized_theta !== null)
-    .sort((a, b) => a.id - b.id);
+  const ended = sessions.filter((s) => s.result !== null).sort((a, b) => a.id - b.id);
   const downloadError = h("p", { class: "action-error", role: "alert", hidden: true });
 
   function downloadButton(label, report, { name = label } = {}) {
@@ -69,13 +68,17 @@ export async function render(view, [id], app) {
     {
       class: "chart",
       dataset: { chart: "personalized" },
-      "aria-label": "Personalized θ of each finished session",
+      "aria-label": "Each session's result and the accepted θ",
     },
     h(
       "figcaption",
       {},
-      h("span", { class: "chart-title" }, "Personalized θ over sessions"),
-      h("span", { class: "hint" }, " filled: converged, open: not converged"),
+      h("span", { class: "chart-title" }, "Results over sessions"),
+      h(
+        "span",
+        { class: "hint" },
+        " line: accepted θ · filled: converged · open: not converged or not found · grey: rejected",
+      ),
     ),
     h("div", { class: "chart-body" }),
   );
@@ -121,21 +124,18 @@ export async function render(view, [id], app) {
           "p",
           { class: "hint" },
           patient.personalized_theta === null
-            ? "No finished session yet: a new session starts from θ 1.0."
-            : "From the latest finished session; a new session starts here by default.",
+            ? "No accepted result yet: a new session starts from θ 1.0."
+            : `Accepted from session ${patient.personalized_session_id}; a new session starts ` +
+                "here and confirms or refines it.",
         ),
       ),
     ),
     h(
       "section",
       { class: "panel" },
-      finished.length
+      ended.length
         ? chartFigure
-        : h(
-            "p",
-            { class: "muted" },
-            "The personalized θ of each finished session will be plotted here.",
-          ),
+        : h("p", { class: "muted" }, "The result of each ended session will be plotted here."),
     ),
     h(
       "section",
@@ -147,7 +147,7 @@ export async function render(view, [id], app) {
     ),
   );
 
-  if (!finished.length) return null;
+  if (!ended.length) return null;
   const chart = createChart(
     chartFigure,
     {
@@ -156,39 +156,68 @@ export async function render(view, [id], app) {
         y: { range: [THETA_MIN - 0.1, THETA_MAX + 0.1] },
       },
       axes: [
-        axis("Finished session", {
+        axis("Session", {
           splits: (u) => u.data[0],
-          values: (_u, splits) => splits.map((i) => `#${finished[i - 1]?.id ?? ""}`),
+          values: (_u, splits) => splits.map((i) => `#${ended[i - 1]?.id ?? ""}`),
         }),
         axis("θ"),
       ],
       series: [
         { label: "Session" },
         {
-          label: "Converged",
+          label: "Accepted θ",
           stroke: COLORS.primary,
           width: 2,
+          paths: uPlot.paths.stepped({ align: 1 }),
+          points: { show: false },
+        },
+        {
+          label: "Converged",
+          stroke: COLORS.primary,
+          width: 0,
+          paths: () => null,
           points: { show: true, size: 12, fill: COLORS.primary },
         },
         {
-          label: "Not converged",
+          label: "Not converged or not found",
           stroke: COLORS.secondary,
           width: 0,
           paths: () => null,
           points: { show: true, size: 12, fill: "#fff", width: 3 },
+        },
+        {
+          label: "Rejected",
+          stroke: "#8a949e",
+          width: 0,
+          paths: () => null,
+          points: { show: true, size: 12, fill: "#d5dade", width: 2 },
         },
       ],
       hooks: { draw: [safeBounds(THETA_MIN, THETA_MAX)] },
     },
     200,
   );
+  let accepted = null;
+  const acceptedSoFar = ended.map((s) => {
+    if (s.accepted) accepted = s.personalized_theta;
+    return accepted;
+  });
+  const shown = (s, keep) => (keep(s) ? s.result.theta : null);
   chart.setData([
-    finished.map((_s, i) => i + 1),
-    finished.map((s) => (s.converged ? s.personalized_theta : null)),
-    finished.map((s) => (s.converged ? null : s.personalized_theta)),
+    ended.map((_s, i) => i + 1),
+    acceptedSoFar,
+    ended.map((s) => shown(s, (x) => x.accepted !== false && x.result.verdict === "converged")),
+    ended.map((s) => shown(s, (x) => x.accepted !== false && x.result.verdict !== "converged")),
+    ended.map((s) => shown(s, (x) => x.accepted === false)),
   ]);
   return () => chart.destroy();
 }
+
+const DECISION_WORDS = {
+  true: "accepted",
+  false: "rejected",
+  null: "awaiting a decision",
+};
 
 function item(label, value, cls) {
   return h("div", { class: cls }, h("dt", {}, label), h("dd", {}, value));
@@ -214,11 +243,9 @@ function sessionsTable(sessions, app, downloadButton) {
             "Task",
             "Reaches",
             "State",
-            "Personalized θ",
+            "Result",
             "Reports",
-          ].map((label) =>
-            h("th", { scope: "col", class: label === "Personalized θ" ? "num" : null }, label),
-          ),
+          ].map((label) => h("th", { scope: "col", class: label === "Result" ? "num" : null }, label)),
         ),
       ),
       h(
@@ -246,7 +273,11 @@ function sessionsTable(sessions, app, downloadButton) {
               h("br"),
               h("span", { class: "hint" }, s.personalizer),
             ),
-            h("td", {}, `${Math.max(0, s.iteration - 1)} of ${s.iterations}`),
+            h(
+              "td",
+              {},
+              s.result ? reachCount(s.result) : `${Math.max(0, s.iteration - 1)} of ${s.iterations}`,
+            ),
             h(
               "td",
               {},
@@ -255,12 +286,22 @@ function sessionsTable(sessions, app, downloadButton) {
             h(
               "td",
               { class: "num" },
-              h("span", { class: "theta" }, theta(s.personalized_theta)),
-              s.converged === null
-                ? null
+              s.result === null
+                ? "—"
                 : [
+                    h("span", { class: "theta" }, theta(s.result.theta)),
                     h("br"),
-                    h("span", { class: "hint" }, s.converged ? "converged" : "not converged"),
+                    h(
+                      "span",
+                      { class: `verdict-chip ${s.result.verdict}` },
+                      VERDICT[s.result.verdict][0],
+                    ),
+                    h("br"),
+                    h(
+                      "span",
+                      { class: "hint decision" },
+                      s.state === "finished" ? DECISION_WORDS[String(s.accepted)] : "stopped early",
+                    ),
                   ],
             ),
             h(

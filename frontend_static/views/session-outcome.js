@@ -1,36 +1,158 @@
-// How a session ended, shown big on the live view (the personalized θ and its convergence
-// verdict, or why there is none), and the confirmation before stopping one.
+// How a session ended, shown big on the live view: its result with the interval and the
+// verdict in plain words, and the clinician's decision on it (accept, another θ, reject);
+// and the confirmation before stopping one.
 
+import * as api from "../api.js";
 import { h, replace } from "../dom.js";
+import { describe } from "../errors.js";
 import { theta } from "../format.js";
 
-const VERDICT = {
-  true: [
-    "✓ Converged",
-    "The estimate settled over the last reaches. This θ is now the patient’s personalized synergy.",
-  ],
-  false: [
+export const VERDICT = {
+  converged: ["✓ Converged", "The estimate settled and its 95 % interval is narrow."],
+  "not-converged": [
     "⚠ Not converged",
-    "The estimate was still moving at the end. This θ is recorded; consider a further session " +
-      "starting from it.",
+    "The session did not settle on a confident θ. Consider a longer session before accepting it.",
+  ],
+  "not-found": [
+    "✗ Not found",
+    "The data do not show a best θ inside what was tried. Check the task and the patient’s " +
+      "set-up, then run another session.",
   ],
 };
 
-/** Fill `panel` for an ended `session` (finished, stopped or failed). */
-export function showOutcome(panel, session) {
+const END_WORDS = {
+  planned: "the planned reaches were done",
+  confident: "the result was confident, so it stopped early",
+  stopped: "a clinician stopped it",
+  "too-many-failed-reaches": "too many reaches failed",
+};
+
+/** "150 scored, 4 repeated". */
+export function reachCount(result) {
+  const repeated = result.repeated_reaches ? `, ${result.repeated_reaches} repeated` : "";
+  return `${result.scored_reaches} scored${repeated}`;
+}
+
+function evidence(session) {
+  const result = session.result;
+  const [verdict, meaning] = VERDICT[result.verdict];
+  const interval =
+    result.lower === null
+      ? "No interval: this personalizer reports no uncertainty."
+      : `95 % interval ${theta(result.lower)} – ${theta(result.upper)}`;
+  return [
+    h("p", { class: "personalized", id: "result-theta" }, `θ = ${theta(result.theta)}`),
+    h("p", { class: "interval" }, interval),
+    h("p", { class: `verdict ${result.verdict}` }, verdict),
+    h("p", { class: "hint" }, `${meaning} (${result.reason})`),
+    h(
+      "p",
+      { class: "hint reach-count" },
+      `${reachCount(result)} · ended because ${END_WORDS[session.end_reason]}`,
+    ),
+  ];
+}
+
+/** Accept (the recommendation or a θ inside the range applied) or reject a finished result;
+ * `decided` gets the session as the server returns it. */
+function decision(session, decided) {
+  const result = session.result;
+  const [low, high] = result.applied_range ?? [null, null];
+  const error = h("p", { class: "action-error", role: "alert", hidden: true });
+  const inRange = low !== null && low <= result.theta && result.theta <= high;
+  const other = h("input", {
+    type: "number",
+    id: "accept-theta",
+    step: "0.001",
+    min: low === null ? undefined : low.toFixed(3),
+    max: high === null ? undefined : high.toFixed(3),
+    value: inRange ? theta(result.theta) : "",
+  });
+  async function decide(call) {
+    error.hidden = true;
+    try {
+      decided(await call());
+    } catch (failure) {
+      if (failure.status === 401) return;
+      error.textContent = describe(failure, { thing: "session", action: "decide" });
+      error.hidden = false;
+    }
+  }
+  return h(
+    "div",
+    { class: "decide", role: "group", "aria-label": "Decide on the result" },
+    h(
+      "p",
+      {},
+      "Nothing changes for the patient until you decide: an accepted θ becomes their " +
+        "personalized synergy and the start of their next session.",
+    ),
+    h(
+      "div",
+      { class: "actions" },
+      inRange
+        ? h(
+            "button",
+            {
+              type: "button",
+              class: "button big primary",
+              onclick: () => decide(() => api.acceptResult(session.id)),
+            },
+            `Accept θ = ${theta(result.theta)}`,
+          )
+        : null,
+      h(
+        "button",
+        {
+          type: "button",
+          class: "button big secondary",
+          onclick: () => decide(() => api.rejectResult(session.id)),
+        },
+        "Reject",
+      ),
+    ),
+    low === null
+      ? null
+      : h(
+          "div",
+          { class: "accept-other" },
+          h("label", { for: "accept-theta" }, `Or accept another θ (${theta(low)} to ${theta(high)})`),
+          other,
+          h(
+            "button",
+            {
+              type: "button",
+              class: "button secondary",
+              onclick: () => decide(() => api.acceptResult(session.id, Number(other.value))),
+            },
+            "Accept this θ",
+          ),
+        ),
+    error,
+  );
+}
+
+const DECIDED = {
+  true: (s) => `✓ Accepted: θ ${theta(s.personalized_theta)} is now the patient’s personalized synergy.`,
+  false: () => "Rejected: the result stays on this session; the patient’s θ is unchanged.",
+};
+
+/** Fill `panel` for an ended `session` (finished, stopped or failed); `decided` gets the
+ * session after the clinician accepts or rejects its result. */
+export function showOutcome(panel, session, decided) {
   panel.className = `result panel ${session.state}`;
   if (session.state === "finished") {
-    const [verdict, meaning] = VERDICT[Boolean(session.converged)];
     replace(
       panel,
-      h("h2", {}, "Personalized synergy"),
-      h(
-        "p",
-        { class: "personalized", id: "personalized-theta" },
-        `θ = ${theta(session.personalized_theta)}`,
-      ),
-      h("p", { class: `verdict ${session.converged ? "converged" : "not-converged"}` }, verdict),
-      h("p", { class: "hint" }, meaning),
+      h("h2", {}, "Result of this session"),
+      evidence(session),
+      session.accepted === null
+        ? decision(session, decided)
+        : h(
+            "p",
+            { class: `decision ${session.accepted ? "accepted" : "rejected"}` },
+            DECIDED[session.accepted](session),
+          ),
     );
   } else if (session.state === "stopped") {
     replace(
@@ -39,9 +161,10 @@ export function showOutcome(panel, session) {
       h(
         "p",
         {},
-        "It was stopped before the end: no personalized θ was recorded. " +
-          "The reaches done so far are kept.",
+        "It was stopped before the end, so its result cannot be accepted. The reaches done so " +
+          "far are kept; what they showed:",
       ),
+      session.result?.scored_reaches ? evidence(session) : null,
     );
   } else {
     replace(
@@ -70,7 +193,7 @@ export function stopDialog(confirm) {
     h(
       "p",
       { id: "stop-text" },
-      "The reaches done so far are kept, but no personalized θ will be recorded. " +
+      "The reaches done so far are kept, but its result cannot become the patient’s θ. " +
         "A stopped session cannot be resumed.",
     ),
     h("div", { class: "actions" }, keep, stop),

@@ -67,8 +67,15 @@ def test_admins_create_clinicians_and_clinicians_cannot(client, auth):
     assert refused.status_code == 403
 
 
-def test_simulated_session_runs_to_the_end_and_personalizes_the_patient(client, auth, patient):
-    body = {"task": "simulated", "subject": "B", "seed": 4, "speed": 1000, "iterations": 40}
+def test_simulated_session_runs_to_the_end_with_a_result_for_the_clinician(client, auth, patient):
+    body = {
+        "task": "simulated",
+        "subject": "B",
+        "seed": 4,
+        "speed": 1000,
+        "iterations": 40,
+        "stop_when_confident": False,
+    }
     created = client.post(f"/api/patients/{patient['id']}/sessions", json=body, headers=auth)
     assert created.status_code == 201
     session = created.json()
@@ -79,14 +86,13 @@ def test_simulated_session_runs_to_the_end_and_personalizes_the_patient(client, 
     rows = client.get(f"/api/sessions/{session['id']}/iterations", headers=auth).json()
     assert [r["index"] for r in rows] == list(range(1, 41))
     assert all(0.8 <= r["theta"] <= 2.4 for r in rows)
-    assert done["personalized_theta"] == pytest.approx(rows[-1]["theta_hat"])
-    assert isinstance(done["converged"], bool)
+    assert done["end_reason"] == "planned" and done["accepted"] is None
+    assert done["result"]["theta"] == pytest.approx(rows[-1]["theta_hat"])
+    assert done["result"]["verdict"] in ("converged", "not-converged", "not-found")
+    assert done["converged"] == (done["result"]["verdict"] == "converged")
+    assert done["personalized_theta"] is None  # not the patient's until a clinician accepts
     again = client.get(f"/api/patients/{patient['id']}", headers=auth).json()
-    assert again["personalized_theta"] == done["personalized_theta"]
-    follow_up = client.post(
-        f"/api/patients/{patient['id']}/sessions", json={"task": "connected"}, headers=auth
-    ).json()
-    assert follow_up["start_theta"] == done["personalized_theta"]  # starts where it ended
+    assert again["personalized_theta"] is None
 
 
 def test_lifecycle_in_the_wrong_state_is_409_with_the_state(client, auth, patient):

@@ -49,7 +49,8 @@ def test_a_bad_reach_is_refused_and_changes_nothing(client, auth, patient, body,
 
 def test_a_device_token_of_another_session_is_refused(client, auth, patient):
     _, device = connected_session(client, auth, patient)
-    second, _ = connected_session(client, auth, patient)
+    other = client.post("/api/patients", json={"code": "P-002"}, headers=auth).json()
+    second, _ = connected_session(client, auth, other)
     before = snapshot(client, auth, second)
     r = client.post(
         f"/api/sessions/{second}/reaches", json={"iteration": 1, "score": 100.0}, headers=device

@@ -41,7 +41,9 @@ def finish(device: subprocess.Popen[str]) -> str:
 
 def test_a_killed_server_loses_and_repeats_nothing(live_server):
     clinic = live_server.clinic()
-    crashed, token = clinic.connected_session("CRASH-001", ITERATIONS, start_theta=1.0)
+    crashed, token = clinic.connected_session(
+        "CRASH-001", ITERATIONS, start_theta=1.0, stop_when_confident=False
+    )
     devices = [start_device(live_server, crashed, token, "--pace", PACE_S)]
     try:
         reached = wait_for(
@@ -54,7 +56,9 @@ def test_a_killed_server_loses_and_repeats_nothing(live_server):
         live_server.start()
         # Meanwhile, the same patient (seed) and personalizer in a session never interrupted.
         clinic = live_server.clinic()  # the first client's connection died with the server
-        reference, token = clinic.connected_session("CRASH-002", ITERATIONS, start_theta=1.0)
+        reference, token = clinic.connected_session(
+            "CRASH-002", ITERATIONS, start_theta=1.0, stop_when_confident=False
+        )
         devices.append(start_device(live_server, reference, token))
         out = finish(devices[0])
         finish(devices[1])
@@ -73,7 +77,4 @@ def test_a_killed_server_loses_and_repeats_nothing(live_server):
     expected = clinic.iterations(reference)
     assert [r["theta"] for r in rows] == [r["theta"] for r in expected]
     assert [r["score"] for r in rows] == [r["score"] for r in expected]
-    assert (
-        clinic.session(crashed)["personalized_theta"]
-        == (clinic.session(reference)["personalized_theta"])
-    )
+    assert clinic.session(crashed)["result"] == clinic.session(reference)["result"]

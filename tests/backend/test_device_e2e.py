@@ -18,7 +18,9 @@ ITERATIONS = 150
 
 def test_the_reference_device_plays_a_whole_session(live_server):
     clinic = live_server.clinic()
-    session_id, token = clinic.connected_session("E2E-001", ITERATIONS, start_theta=1.0)
+    session_id, token = clinic.connected_session(
+        "E2E-001", ITERATIONS, start_theta=1.0, stop_when_confident=False
+    )
 
     done = subprocess.run(
         device_command(live_server, session_id, "--subject", "B", "--seed", "7"),
@@ -45,17 +47,20 @@ def test_the_reference_device_plays_a_whole_session(live_server):
     session = clinic.session(session_id)
     assert session["state"] == "finished"
     assert session["iteration"] == ITERATIONS + 1
-    assert session["personalized_theta"] == pytest.approx(rows[-1]["theta_hat"])
-    assert session["converged"] in (True, False)
+    assert session["result"]["theta"] == pytest.approx(rows[-1]["theta_hat"])
+    assert session["end_reason"] == "planned" and session["personalized_theta"] is None
+    accepted = clinic.call("POST", f"/api/sessions/{session_id}/accept", json={})
+    assert accepted["personalized_theta"] == session["result"]["theta"]
     patient = clinic.call("GET", f"/api/patients/{session['patient_id']}")
-    assert patient["personalized_theta"] == session["personalized_theta"]
+    assert patient["personalized_theta"] == accepted["personalized_theta"]
+    assert patient["personalized_session_id"] == session_id
     # And in the database file itself: one personalized synergy, for this session.
     engine = storage.make_engine(live_server.database_url)
     with storage.make_sessionmaker(engine)() as db:
         synergies = db.scalars(select(PersonalizedSynergy)).all()
     engine.dispose()
     assert [(s.session_id, s.theta) for s in synergies] == [
-        (session_id, session["personalized_theta"])
+        (session_id, accepted["personalized_theta"])
     ]
 
 

@@ -18,7 +18,14 @@ from backend.reports import export
 from personalizer import GreyBoxPatient, task
 from storage import TaskKind
 
-SIMULATED = {"task": "simulated", "subject": "A", "seed": 1, "speed": 1000, "iterations": 60}
+SIMULATED = {
+    "task": "simulated",
+    "subject": "A",
+    "seed": 1,
+    "speed": 1000,
+    "iterations": 60,
+    "stop_when_confident": False,
+}
 
 
 def poppler(tool: str) -> str:
@@ -41,6 +48,11 @@ def pdf_text(pdf: bytes, tmp_path) -> str:
         capture_output=True,
         text=True,
     ).stdout
+
+
+def flat(words: str) -> str:
+    """Text with its layout's runs of white space folded, for phrases that span table cells."""
+    return " ".join(words.split())
 
 
 def render_pages(pdf: bytes, folder) -> tuple[int, list]:
@@ -85,6 +97,16 @@ def finished(client, auth, patient) -> dict:
 
 
 @pytest.fixture
+def accepted(client, auth, finished) -> dict:
+    """`finished`, its result accepted by the admin, with a clinician's note."""
+    note = {"text": "Patient tired after reach 40."}
+    assert client.post(f"/api/sessions/{finished['id']}/notes", json=note, headers=auth).is_success
+    response = client.post(f"/api/sessions/{finished['id']}/accept", json={}, headers=auth)
+    assert response.status_code == 200, response.text
+    return response.json()
+
+
+@pytest.fixture
 def with_discards(client, auth, patient) -> dict:
     """A connected session of 12 scored reaches; reaches 3, 7 and 8 took over 3 s."""
     session_id = create_session(client, auth, patient, {"task": "connected", "iterations": 12})
@@ -125,7 +147,7 @@ def parse_cell(name: str, cell: str):
         return None
     if name in ("personalizer_state", "task_state", "trajectory"):
         return json.loads(cell)
-    if name == "discarded":
+    if name in ("discarded", "held"):
         return {"true": True, "false": False}[cell]
     if name in ("id", "session_id", "index"):
         return int(cell)
@@ -144,31 +166,41 @@ def same(exported, stored) -> None:
         assert exported == stored
 
 
-def test_session_pdf_states_patient_theta_and_reaches_and_renders_every_page(
+def test_session_pdf_states_the_result_awaiting_a_decision_then_accepted(
     client, auth, finished, tmp_path
 ):
     response = client.get(f"/api/sessions/{finished['id']}/report.pdf", headers=auth)
     assert response.status_code == 200 and response.headers["content-type"] == "application/pdf"
     words = pdf_text(response.content, tmp_path)
     assert "P-001" in words
-    assert f"Personalized θ = {finished['personalized_theta']:.3f}" in words
-    assert "60 scored reaches, 0 discarded (60 in all)" in words
+    theta = finished["result"]["theta"]
+    assert f"Recommended θ = {theta:.3f}: awaiting a clinician's decision" in words
+    assert "60 scored" in words and "Personalized θ =" not in words
+    assert "the planned reaches were done" in words
+    client.post(f"/api/sessions/{finished['id']}/notes", json={"text": "Good day."}, headers=auth)
+    client.post(f"/api/sessions/{finished['id']}/accept", json={}, headers=auth)
+    response = client.get(f"/api/sessions/{finished['id']}/report.pdf", headers=auth)
+    words = pdf_text(response.content, tmp_path)
+    assert f"Personalized θ = {theta:.3f}, accepted by Administrator" in words
+    assert "Good day." in words and "Decision" in words
     assert "Fitted preference map" in words and "delta method" in words
     pages, pngs = render_pages(response.content, tmp_path / "pages")
     assert pages >= 2 and len(pngs) == pages
 
 
 def test_patient_pdf_lists_sessions_and_the_latest_summary(
-    client, auth, patient, finished, tmp_path
+    client, auth, patient, accepted, tmp_path
 ):
     create_session(client, auth, patient, SIMULATED)  # created, never run
     response = client.get(f"/api/patients/{patient['id']}/report.pdf", headers=auth)
     assert response.status_code == 200
-    words = pdf_text(response.content, tmp_path)
+    words = flat(pdf_text(response.content, tmp_path))
     assert "Patient report — P-001" in words
-    assert f"{finished['personalized_theta']:.3f}" in words
-    assert f"Latest session: #{finished['id']}" in words and "2 (1 finished)" in words
-    assert "60 of 60" in words and "0 of 60" in words  # both sessions are listed
+    theta = accepted["personalized_theta"]
+    assert f"Personalized θ now {theta:.3f}, accepted from session #{accepted['id']}" in words
+    assert f"Latest session: #{accepted['id']}" in words and "2 (1 finished)" in words
+    assert "60 scored" in words and "0 so far" in words  # both sessions are listed
+    assert f"Personalized θ = {theta:.3f}, accepted by Administrator" in words  # page 2 agrees
     pages, pngs = render_pages(response.content, tmp_path / "pages")
     assert len(pngs) == pages >= 1
 
@@ -185,7 +217,8 @@ def test_csv_round_trips_every_stored_column_bit_identically(client, auth, finis
             same(parse_cell(name, row[name]), value)
 
 
-def test_json_round_trips_and_is_enough_to_rerun_the_simulated_session(client, auth, finished, db):
+def test_json_round_trips_and_is_enough_to_rerun_the_simulated_session(client, auth, accepted, db):
+    finished = accepted
     document = client.get(f"/api/sessions/{finished['id']}/export.json", headers=auth).json()
     stored = storage.list_iterations(db, finished["id"])
     for row, original in zip(document["iterations"], stored, strict=True):
@@ -196,6 +229,8 @@ def test_json_round_trips_and_is_enough_to_rerun_the_simulated_session(client, a
     assert "device_token_hash" not in session
     assert document["patient"] == {"id": finished["patient_id"], "code": "P-001"}
     assert document["personalized_synergy"]["theta"] == finished["personalized_theta"]
+    assert document["result"]["theta"] == finished["result"]["theta"]
+    assert [n["text"] for n in document["notes"]] == ["Patient tired after reach 40."]
 
     # Re-run: the personalizer from its kind and full settings, the patient from subject + seed.
     algorithm, _ = personalizer.TUNINGS[session["personalizer_kind"]]
@@ -237,10 +272,11 @@ def test_discarded_reaches_are_exported_and_listed_in_the_report(
     pdf = client.get(f"/api/sessions/{session_id}/report.pdf", headers=auth)
     assert pdf.status_code == 200
     words = pdf_text(pdf.content, tmp_path)
-    assert "12 scored reaches, 3 discarded (15 in all)" in words
-    assert "3 reaches were discarded" in words
-    discarded_table = words[words.index("Discarded reaches") :]
+    assert "12 scored, 3 repeated" in words
+    assert "3 reaches failed" in words
+    discarded_table = words[words.index("Failed reaches") :]
     assert all(f" {i} " in discarded_table for i in (3, 7, 8)) and "3.40" in discarded_table
+    assert discarded_table.count("too slow (3.40 s)") == 3
 
 
 def test_a_session_with_no_iteration_exports_and_reports(client, auth, patient, tmp_path):

@@ -200,6 +200,7 @@ def test_a_simulated_session_end_to_end(page, server, watch):
     page.get_by_label("Number of reaches").fill("60")
     page.get_by_label("Seed").fill("4")
     page.get_by_label("Speed, reaches per second").fill("10")
+    page.get_by_label(re.compile("^Stop when confident")).uncheck()
     screenshot(page, "05-new-session")
     page.get_by_role("button", name="Create session").click()
 
@@ -246,9 +247,12 @@ def test_a_simulated_session_end_to_end(page, server, watch):
     page.get_by_role("button", name="Resume").click()
     expect(state).to_have_text("Running")
     expect(state).to_have_text("Finished", timeout=20_000)
-    result = page.locator("#personalized-theta")
+    result = page.locator("#result-theta")
     expect(result).to_have_text(re.compile(r"^θ = \d\.\d{3}$"))
-    expect(page.locator(".verdict")).to_have_text(re.compile("Converged|Not converged"))
+    expect(page.locator(".verdict")).to_have_text(re.compile("Converged|Not converged|Not found"))
+    expect(page.locator(".interval")).to_have_text(
+        re.compile(r"95 % interval \d\.\d{3} – \d\.\d{3}")
+    )
     expect(page.locator(".progress-text")).to_have_text("Reach 60 of 60")
 
     session_id = int(re.search(r"#/sessions/(\d+)", page.url).group(1))
@@ -258,19 +262,28 @@ def test_a_simulated_session_end_to_end(page, server, watch):
     for chart in ("score", "theta", "estimates", "mode"):
         assert points(page, chart) == len(rows), f"{chart}: a gap or a repeat after reconnecting"
     finished = api.get(f"/api/sessions/{session_id}").json()
-    assert result.text_content() == f"θ = {finished['personalized_theta']:.3f}"
+    assert result.text_content() == f"θ = {finished['result']['theta']:.3f}"
+    assert finished["personalized_theta"] is None  # nothing is the patient's until accepted
     screenshot(page, "09-live-finished")
+    page.get_by_role("button", name=f"Accept θ = {finished['result']['theta']:.3f}").click()
+    expect(page.locator(".decision.accepted")).to_contain_text("is now the patient’s")
+    finished = api.get(f"/api/sessions/{session_id}").json()
+    assert finished["accepted"] is True
+    assert finished["personalized_theta"] == finished["result"]["theta"]
+    screenshot(page, "09b-live-accepted")
 
     page.get_by_role("link", name="Back to the patient").click()
     expect(page.get_by_role("heading", name="Patient P-LIVE")).to_be_visible()
     row = page.locator(f"tr[data-session='{session_id}']")
     expect(row).to_contain_text("Finished")
     expect(row).to_contain_text(f"{finished['personalized_theta']:.3f}")
-    expect(row).to_contain_text("60 of 60")
+    expect(row).to_contain_text("60 scored")
+    expect(row).to_contain_text("accepted")
     expect(page.locator(".current-theta .personalized")).to_have_text(
         f"{finished['personalized_theta']:.3f}"
     )
     assert points(page, "personalized") == 1
+    expect(page.locator(".current-theta")).to_contain_text(f"Accepted from session {session_id}")
     screenshot(page, "10-patient-page")
 
     pdf = row.get_by_role("button", name=f"Session {session_id} report (PDF)")
@@ -375,3 +388,41 @@ def test_custom_subject_problems_are_shown_next_to_the_parameters(page, server, 
     dialog.get_by_role("button", name="Stop the session").click()
     expect(page.locator(".state-badge")).to_have_text("Stopped")
     expect(page.locator(".result")).to_contain_text("no personalized θ was recorded")
+
+
+def test_hold_release_notes_and_reject_on_the_live_page(page, server, watch):
+    api = server.api()
+    patient = api.post("/api/patients", json={"code": "P-HOLD"}).json()
+    body = {"task": "simulated", "subject": "B", "seed": 3, "speed": 8, "iterations": 40}
+    session = api.post(f"/api/patients/{patient['id']}/sessions", json=body).json()
+    sign_in(page, server)
+    page.goto(f"{server.url}/#/sessions/{session['id']}")
+    page.get_by_role("button", name="Start").click()
+    wait_for_points(page, "score", 3)
+
+    page.get_by_label("or at (0.8 to 2.4)").fill("1.6")
+    page.get_by_role("button", name="Hold there").click()
+    expect(page.locator("#held-status")).to_have_text(re.compile(r"^θ held at 1\.600"))
+    assert api.get(f"/api/sessions/{session['id']}").json()["held_theta"] == 1.6
+    page.get_by_label("Add a note").fill("Held θ while the socket was adjusted.")
+    page.get_by_role("button", name="Add note").click()
+    notes = page.locator("ol.notes li")
+    expect(notes).to_have_count(1)
+    expect(notes.first).to_contain_text("Held θ while the socket was adjusted.")
+    expect(notes.first).to_contain_text("Administrator")
+    screenshot(page, "16-live-held-with-note")
+    wait_for_points(page, "score", points(page, "score") + 4)
+    page.get_by_role("button", name="Release θ").click()
+    expect(page.get_by_role("button", name=re.compile(r"^Hold θ at "))).to_be_visible()
+
+    expect(page.locator(".state-badge")).to_have_text("Finished", timeout=30_000)
+    rows = api.get(f"/api/sessions/{session['id']}/iterations").json()
+    held = [r["theta"] for r in rows if r["held"]]
+    assert held and held[-1] == 1.6
+    page.get_by_role("button", name="Reject").click()
+    expect(page.locator(".decision.rejected")).to_contain_text("the patient’s θ is unchanged")
+    screenshot(page, "17-live-rejected")
+    assert api.get(f"/api/sessions/{session['id']}").json()["accepted"] is False
+    assert api.get(f"/api/patients/{patient['id']}").json()["personalized_theta"] is None
+    page.goto(f"{server.url}/#/patients/{patient['id']}")
+    expect(page.locator(f"tr[data-session='{session['id']}']")).to_contain_text("rejected")

@@ -150,18 +150,19 @@ def patient(db: Session, clinician: storage.Clinician) -> storage.Patient:
     return patient
 
 
-NewSession = Callable[[], storage.FittingSession]
+NewSession = Callable[..., storage.FittingSession]
 Reach = Callable[..., storage.Iteration]
 
 
 @pytest.fixture
 def new_session(db: Session, patient: storage.Patient, clinician: storage.Clinician) -> NewSession:
-    """Make (and flush, not commit) a simulated session for `patient`, in state `created`."""
+    """Make (and flush, not commit) a simulated session for `patient` (or the patient with
+    the given id), in state `created`."""
 
-    def make() -> storage.FittingSession:
+    def make(patient_id: int | None = None) -> storage.FittingSession:
         return storage.create_session(
             db,
-            patient.id,
+            patient.id if patient_id is None else patient_id,
             clinician.id,
             task_kind=storage.TaskKind.simulated,
             personalizer_kind="greybox",

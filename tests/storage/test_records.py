@@ -2,11 +2,19 @@
 
 import pytest
 from argon2 import PasswordHasher
-from sqlalchemy import delete
+from sqlalchemy import delete, update
 from sqlalchemy.exc import IntegrityError
 
 import storage
-from storage import AlreadyExists, NotFound, PatientHasSessions, Role, SessionState, WrongState
+from storage import (
+    AlreadyExists,
+    EndReason,
+    NotFound,
+    PatientHasSessions,
+    Role,
+    SessionState,
+    WrongState,
+)
 
 
 @pytest.fixture
@@ -71,23 +79,25 @@ def test_a_patient_without_sessions_can_be_deleted(db, clinician):
         storage.get_patient(db, patient.id)
 
 
+RESULT = {"theta": 1.62, "sd": 0.03, "verdict": "converged", "applied_range": [1.5, 1.7]}
+
+
 def test_a_session_goes_created_running_paused_running_finished(db, patient, new_session):
     session = new_session()
     assert (session.state, session.next_iteration, session.start_theta) == ("created", 1, 1.0)
     storage.start_session(db, session.id)
-    storage.pause_session(db, session.id)
+    storage.pause_session(db, session.id, "the service was shut down")
+    assert session.pause_reason == "the service was shut down"
     storage.resume_session(db, session.id)
-    synergy = storage.finish_session(
-        db, session.id, personalized_theta=1.62, converged=True, evidence={"last_25_mean": 88.0}
-    )
+    assert session.pause_reason is None
+    storage.finish_session(db, session.id, end_reason=EndReason.planned, result=RESULT)
     db.commit()
     db.expunge_all()
     session = storage.get_session(db, session.id)
     assert session.state is SessionState.finished
-    assert (session.personalized_theta, session.converged) == (1.62, True)
+    assert (session.result, session.end_reason, session.accepted) == (RESULT, "planned", None)
     assert session.started_at <= session.ended_at
-    assert [s.id for s in storage.personalized_synergies(db, patient.id)] == [synergy.id]
-    assert storage.latest_personalized_theta(db, patient.id) == 1.62
+    assert storage.accepted_synergy(db, patient.id) is None  # a result alone is not the θ
     with pytest.raises(WrongState):
         storage.stop_session(db, session.id)
 
@@ -110,18 +120,95 @@ def test_transitions_out_of_order_are_refused(db, new_session, done, refused):
         refused(db, session.id)
 
 
-def test_a_stopped_session_leaves_no_personalized_synergy(db, patient, running_session):
-    storage.stop_session(db, running_session.id)
+def test_a_stopped_session_keeps_its_result_and_cannot_be_accepted(
+    db, patient, clinician, running_session
+):
+    storage.stop_session(db, running_session.id, result=RESULT)
     with pytest.raises(WrongState):
-        storage.finish_session(
-            db, running_session.id, personalized_theta=1.5, converged=False, evidence={}
-        )
+        storage.finish_session(db, running_session.id, end_reason=EndReason.planned, result={})
+    with pytest.raises(WrongState):
+        storage.accept_result(db, running_session.id, clinician.id, 1.62)
     db.commit()
-    assert storage.latest_personalized_theta(db, patient.id) is None
+    assert running_session.end_reason == "stopped" and running_session.result == RESULT
+    assert storage.accepted_synergy(db, patient.id) is None
 
 
-def test_a_failed_session_says_why_and_restart_finds_only_live_ones(db, new_session):
-    failed, live = new_session(), new_session()
+def test_a_result_is_accepted_or_rejected_once_and_the_newest_accepted_is_the_patients(
+    db, patient, clinician, new_session
+):
+    thetas = []
+    for theta in (1.4, 1.7, 1.9):
+        session = new_session()
+        storage.start_session(db, session.id)
+        storage.finish_session(
+            db, session.id, end_reason=EndReason.confident, result={**RESULT, "theta": theta}
+        )
+        thetas.append((session.id, theta))
+    (first, theta_1), (second, _), (third, theta_3) = thetas
+    storage.accept_result(db, first, clinician.id, theta_1)
+    storage.reject_result(db, second, clinician.id)
+    db.commit()
+    assert storage.accepted_synergy(db, patient.id).theta == theta_1
+    for decide in (
+        lambda: storage.accept_result(db, second, clinician.id, 1.7),
+        lambda: storage.reject_result(db, first, clinician.id),
+    ):
+        with pytest.raises(storage.AlreadyDecided):
+            decide()
+    storage.accept_result(db, third, clinician.id, theta_3 - 0.05)  # the clinician's own θ
+    db.commit()
+    newest = storage.accepted_synergy(db, patient.id)
+    assert (newest.session_id, newest.theta, newest.accepted_by_id) == (
+        third,
+        theta_3 - 0.05,
+        clinician.id,
+    )
+    assert [s.session_id for s in storage.personalized_synergies(db, patient.id)] == [first, third]
+    assert storage.get_session(db, second).accepted is False
+
+
+def test_one_live_session_per_patient_even_past_the_check(db, clinician, patient, new_session):
+    first, second = new_session(), new_session()
+    storage.start_session(db, first.id)
+    db.commit()
+    with pytest.raises(storage.AnotherSessionLive) as refused:
+        storage.start_session(db, second.id)
+    assert refused.value.other_session_id == first.id
+    # The database itself refuses a second live session (two processes racing past the check).
+    with pytest.raises(IntegrityError):
+        db.execute(
+            update(storage.FittingSession)
+            .where(storage.FittingSession.id == second.id)
+            .values(state=SessionState.paused)
+        )
+    db.rollback()
+    other = storage.create_patient(db, "P-002", clinician.id)
+    storage.start_session(db, new_session(other.id).id)  # another patient's is fine
+    storage.stop_session(db, first.id)
+    storage.start_session(db, second.id)  # and so is the next one once the first ended
+    db.commit()
+
+
+def test_hold_only_while_live(db, new_session, running_session):
+    assert storage.hold_theta(db, running_session.id, 1.6).held_theta == 1.6
+    assert storage.hold_theta(db, running_session.id, None).held_theta is None
+    with pytest.raises(WrongState):
+        storage.hold_theta(db, new_session().id, 1.6)
+
+
+def test_notes_are_kept_in_order_with_their_author(db, clinician, running_session):
+    storage.add_note(db, running_session.id, clinician.id, "socket rubbing at the elbow")
+    storage.add_note(db, running_session.id, clinician.id, "refitted; better")
+    db.commit()
+    notes = storage.list_notes(db, running_session.id)
+    assert [n.text for n in notes] == ["socket rubbing at the elbow", "refitted; better"]
+    assert {n.clinician_id for n in notes} == {clinician.id}
+    assert notes[0].at <= notes[1].at
+
+
+def test_a_failed_session_says_why_and_restart_finds_only_live_ones(db, clinician, new_session):
+    other = storage.create_patient(db, "P-002", clinician.id)
+    failed, live = new_session(), new_session(other.id)
     storage.start_session(db, failed.id)
     storage.start_session(db, live.id)
     storage.fail_session(db, failed.id, "task source lost")
