@@ -1,11 +1,12 @@
 """Migrations build exactly the models' schema, on SQLite and PostgreSQL, both ways."""
 
 import argparse
+from datetime import UTC, datetime
 from pathlib import Path
 
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
-from sqlalchemy import CheckConstraint, Engine, inspect
+from sqlalchemy import CheckConstraint, Engine, inspect, text
 
 import storage
 from storage import cli
@@ -74,3 +75,76 @@ def test_db_upgrade_defaults_to_a_sqlite_file_in_data(tmp_path: Path, monkeypatc
 def test_upgrade_is_idempotent(engine):
     upgrade(engine)
     assert schema_differences(engine) == []
+
+
+def test_0003_keeps_converged_synergies_and_leaves_unconverged_ones_for_a_decision(database_url):
+    """Issue 11: an earlier version made every finished session's θ the patient's; after the
+    migration only the converged ones stay accepted, the others wait for a clinician."""
+    engine = storage.make_engine(database_url)
+    try:
+        upgrade(engine, "0002")
+        now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
+        with engine.begin() as db:
+            db.execute(
+                text(
+                    "INSERT INTO clinicians (id, email, display_name, password_hash, role, "
+                    "active, created_at) VALUES (1, 'a@b.c', 'A', 'x', 'admin', true, :now)"
+                ),
+                {"now": now},
+            )
+            db.execute(
+                text(
+                    "INSERT INTO patients (id, code, created_by_id, created_at) "
+                    "VALUES (1, 'P-1', 1, :now)"
+                ),
+                {"now": now},
+            )
+            for session_id, state, theta, converged in (
+                (1, "finished", 1.62, True),
+                (2, "finished", 2.045, False),
+                (3, "stopped", None, None),
+            ):
+                db.execute(
+                    text(
+                        "INSERT INTO fitting_sessions (id, patient_id, clinician_id, task_kind, "
+                        "personalizer_kind, personalizer_settings, start_theta, "
+                        "planned_iterations, state, created_at, next_iteration, theta, "
+                        "theta_hat, personalizer_state, personalized_theta, converged) VALUES "
+                        "(:id, 1, 1, 'connected', 'bayes-quadratic', '{}', 1.0, 40, :state, "
+                        ":now, 41, 1.0, 1.0, '{}', :theta, :converged)"
+                    ),
+                    {
+                        "id": session_id,
+                        "state": state,
+                        "now": now,
+                        "theta": theta,
+                        "converged": converged,
+                    },
+                )
+                if theta is not None:
+                    db.execute(
+                        text(
+                            "INSERT INTO personalized_synergies (patient_id, session_id, theta, "
+                            "converged, evidence, created_at) VALUES "
+                            "(1, :id, :theta, :converged, '{\"spread\": 0.01}', :now)"
+                        ),
+                        {"id": session_id, "theta": theta, "converged": converged, "now": now},
+                    )
+        upgrade(engine)
+        with storage.make_sessionmaker(engine)() as db:
+            converged, unconverged, stopped = (storage.get_session(db, i) for i in (1, 2, 3))
+            assert (converged.accepted, converged.end_reason, converged.result["theta"]) == (
+                True,
+                "planned",
+                1.62,
+            )
+            assert converged.result["verdict"] == "converged"
+            assert converged.result["evidence"] == {"spread": 0.01}
+            assert (unconverged.accepted, unconverged.result["verdict"]) == (None, "not-converged")
+            assert (stopped.end_reason, stopped.result) == ("stopped", None)
+            synergy = storage.accepted_synergy(db, 1)
+            assert (synergy.session_id, synergy.theta, synergy.accepted_by_id) == (1, 1.62, None)
+            assert [s.session_id for s in storage.personalized_synergies(db, 1)] == [1]
+        assert schema_differences(engine) == []
+    finally:
+        engine.dispose()
