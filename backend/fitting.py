@@ -277,9 +277,13 @@ def session_result(db: Session, session: FittingSession) -> dict[str, Any]:
     """The session's result from its scored reaches, with the counts it rests on."""
     p = personalizer.from_state(session.personalizer_state)
     theta_hats, sds, applied, scores = scored_rows(db, session.id)
-    found = verdict.assess(theta_hats, sds, applied, scores, probe_amplitude=probe_amplitude(p))
+    probe = probe_amplitude(p)
+    found = verdict.assess(theta_hats, sds, applied, scores, probe_amplitude=probe)
+    tried = found.applied_range
     return {
         **dataclasses.asdict(found),
+        "acceptable": tried is not None
+        and tried[0] - probe - verdict.EDGE_TOLERANCE <= found.theta <= tried[1] + probe,
         "rule": verdict.RULE,
         "scored_reaches": len(theta_hats),
         "repeated_reaches": session.next_iteration - 1 - len(theta_hats),
@@ -317,13 +321,17 @@ def accept(db: Session, session: FittingSession, clinician_id: int, body: Accept
     if result.get("applied_range") is None:
         raise InvalidDecision("the session has no scored reach: there is no θ to accept")
     low, high = result["applied_range"]
-    theta = result["theta"] if body.theta is None else body.theta
-    if not low <= theta <= high:
-        chosen = "the recommendation" if body.theta is None else "theta"
+    if body.theta is None and not result.get("acceptable", True):
         raise InvalidDecision(
-            f"{chosen} {theta:.3f} lies outside the synergies the session applied "
+            f"the recommendation {result['theta']:.3f} lies outside the synergies the session "
+            f"applied ({low:.3f} to {high:.3f}): accept a θ inside that range"
+        )
+    if body.theta is not None and not low <= body.theta <= high:
+        raise InvalidDecision(
+            f"theta {body.theta:.3f} lies outside the synergies the session applied "
             f"({low:.3f} to {high:.3f}): accept a θ inside that range"
         )
+    theta = result["theta"] if body.theta is None else body.theta
     storage.accept_result(db, session.id, clinician_id, theta)
     storage.audit(
         db,

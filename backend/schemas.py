@@ -157,6 +157,9 @@ class ResultOut(Out):
     """Why, in plain words."""
     applied_range: tuple[float, float] | None = None
     """The lowest and highest θ applied on a scored reach: where an accepted θ may lie."""
+    acceptable: bool = False
+    """Whether the recommendation itself may be accepted: it lies within the applied range,
+    widened by the personalizer's probe amplitude (a θ the patient effectively tried)."""
     scored_reaches: int = 0
     repeated_reaches: int = 0
     """Failed (discarded) reaches, each repeated at the same θ."""

@@ -60,13 +60,14 @@ function decision(session, decided) {
   const [low, high] = result.applied_range ?? [null, null];
   const error = h("p", { class: "action-error", role: "alert", hidden: true });
   const inRange = low !== null && low <= result.theta && result.theta <= high;
+  const acceptable = result.acceptable;
   const other = h("input", {
     type: "number",
     id: "accept-theta",
     step: "0.001",
     min: low === null ? undefined : low.toFixed(3),
     max: high === null ? undefined : high.toFixed(3),
-    value: inRange ? theta(result.theta) : "",
+    value: inRange ? theta(result.theta) : theta(Math.min(Math.max(result.theta, low), high)),
   });
   async function decide(call) {
     error.hidden = true;
@@ -90,7 +91,7 @@ function decision(session, decided) {
     h(
       "div",
       { class: "actions" },
-      inRange
+      acceptable
         ? h(
             "button",
             {

@@ -79,7 +79,7 @@ def server(tmp_path_factory) -> Iterator[Server]:
             stderr=subprocess.STDOUT,
         )
     url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 90  # a hang guard: start-up on a busy shared machine is slow
     while True:
         if process.poll() is not None:
             pytest.fail(f"synergyfit serve exited with {process.returncode}:\n{log.read_text()}")
@@ -90,7 +90,7 @@ def server(tmp_path_factory) -> Iterator[Server]:
             pass
         if time.monotonic() > deadline:
             process.kill()
-            pytest.fail(f"synergyfit serve did not answer in 30 s:\n{log.read_text()}")
+            pytest.fail(f"synergyfit serve did not answer in 90 s:\n{log.read_text()}")
         time.sleep(0.1)
     yield Server(url, process, log, viser_port)
     process.terminate()

@@ -250,8 +250,9 @@ def test_a_simulated_session_end_to_end(page, server, watch):
     result = page.locator("#result-theta")
     expect(result).to_have_text(re.compile(r"^θ = \d\.\d{3}$"))
     expect(page.locator(".verdict")).to_have_text(re.compile("Converged|Not converged|Not found"))
+    # grey-box (the tuning chosen above) reports no uncertainty, and the panel says so
     expect(page.locator(".interval")).to_have_text(
-        re.compile(r"95 % interval \d\.\d{3} – \d\.\d{3}")
+        "No interval: this personalizer reports no uncertainty."
     )
     expect(page.locator(".progress-text")).to_have_text("Reach 60 of 60")
 

@@ -134,12 +134,31 @@ def _move_results() -> None:
             sa.select(synergies.c.session_id, synergies.c.evidence)
         )
     }
+    iterations = sa.table(
+        "iterations",
+        sa.column("session_id", sa.Integer()),
+        sa.column("theta", sa.Float()),
+        sa.column("discarded", sa.Boolean()),
+    )
+    applied = {
+        session_id: (low, high)
+        for session_id, low, high in connection.execute(
+            sa.select(
+                iterations.c.session_id,
+                sa.func.min(iterations.c.theta),
+                sa.func.max(iterations.c.theta),
+            )
+            .where(iterations.c.discarded.is_(False))
+            .group_by(iterations.c.session_id)
+        )
+    }
     rows = connection.execute(
         sa.select(sessions.c.id, sessions.c.personalized_theta, sessions.c.converged).where(
             sessions.c.state == "finished"
         )
     ).all()
     for session_id, theta, converged in rows:
+        tried = applied.get(session_id)
         result = {
             "theta": theta,
             "sd": None,
@@ -147,6 +166,8 @@ def _move_results() -> None:
             "upper": None,
             "verdict": "converged" if converged else "not-converged",
             "reason": "recorded by an earlier version, which reported no interval",
+            "applied_range": list(tried) if tried else None,
+            "acceptable": tried is not None,
             "evidence": evidence.get(session_id) or {},
         }
         connection.execute(
