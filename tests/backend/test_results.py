@@ -121,9 +121,11 @@ def test_a_result_is_the_patients_only_when_accepted_and_a_rejected_one_never(se
         first["id"],
     )
 
-    # A later session starts there, and its result, even rejected, changes nothing.
-    second = run_simulated(clinic, patient, subject="A", seed=4, iterations=30)
+    # A later session starts there; its unconverged result replaces nothing, rejected or not.
+    second = run_simulated(clinic, patient, subject="A", seed=4, iterations=12)
     assert second["start_theta"] == chosen and second["prior_session_id"] == first["id"]
+    assert second["result"]["verdict"] != "converged" and second["accepted"] is None
+    assert clinic.call("GET", f"/api/patients/{patient['id']}")["personalized_theta"] == chosen
     rejected = clinic.call("POST", f"/api/sessions/{second['id']}/reject")
     assert rejected["accepted"] is False and rejected["personalized_theta"] is None
     assert clinic.call("GET", f"/api/patients/{patient['id']}")["personalized_theta"] == chosen
