@@ -202,7 +202,7 @@ def after_reach(db: Session, session: FittingSession, p: base.Personalizer, row:
         end_after_reach(db, session, EndReason.planned)
     elif session.stop_when_confident and may_be_confident(p):
         rows = scored_rows(db, session.id)
-        if verdict.stop_now(*rows, probe_amplitude=probe_amplitude(p)):
+        if verdict.stop_now(*rows, probe_amplitude=probe_amplitude(session)):
             end_after_reach(db, session, EndReason.confident)
 
 
@@ -257,9 +257,10 @@ def pause_for_failures(db: Session, session: FittingSession) -> None:
     db.refresh(session)
 
 
-def probe_amplitude(p: base.Personalizer) -> float:
-    """How far the personalizer's own probe moves θ from θ̂ (0 without a probe)."""
-    return getattr(p.settings, "dither_amplitude", 0.0)
+def probe_amplitude(session: FittingSession) -> float:
+    """How far the personalizer's own probe moves θ from θ̂ (0 without a probe), from the
+    stored settings alone (a result must not need the personalizer rebuilt)."""
+    return session.personalizer_settings.get("dither_amplitude", 0.0)
 
 
 def scored_rows(db: Session, session_id: int) -> list[list[Any]]:
@@ -275,9 +276,8 @@ def scored_rows(db: Session, session_id: int) -> list[list[Any]]:
 
 def session_result(db: Session, session: FittingSession) -> dict[str, Any]:
     """The session's result from its scored reaches, with the counts it rests on."""
-    p = personalizer.from_state(session.personalizer_state)
     theta_hats, sds, applied, scores = scored_rows(db, session.id)
-    probe = probe_amplitude(p)
+    probe = probe_amplitude(session)
     found = verdict.assess(theta_hats, sds, applied, scores, probe_amplitude=probe)
     tried = found.applied_range
     return {
