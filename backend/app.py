@@ -15,6 +15,7 @@ from backend import errors
 from backend.routes import (
     auth,
     events,
+    fhir,
     health,
     patients,
     personalizers,
@@ -96,6 +97,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     errors.install(app)
     for module in (health, auth, patients, personalizers, sessions, task, events, view, reports):
         app.include_router(module.router)
+    app.include_router(fhir.router)
     if (STATIC / "index.html").exists():
         app.mount("/", StaticFiles(directory=STATIC, html=True), name="dashboard")
     return app

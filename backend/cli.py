@@ -14,6 +14,7 @@ SUBCOMMANDS = {
     "serve": ("backend.serve", "run the SynergyFit service"),
     "device": ("backend.device", "the reference connected device"),
     "report": ("backend.reports.cli", "a session's or patient's PDF"),
+    "export-fhir": ("backend.fhir.cli", "a patient's record as a FHIR R4 Bundle"),
     "db": ("storage.cli", "database migrations"),
     "benchmark": ("personalizer.benchmark", "closed-loop sessions on simulated patients"),
     "kinematic": ("personalizer.kinematic_map", "the kinematic patient's θ → score map, sessions"),

@@ -33,6 +33,8 @@ class Settings(BaseSettings):
     demo: bool = False
     """Create a demo clinician, patient and running simulated session at start-up."""
     clinic_name: str = "SynergyFit clinic"
+    fhir_patient_system: str = "urn:synergyfit:patient-code"
+    """The FHIR identifier system of patient codes: a URI the clinic owns (docs/fhir.md)."""
 
     def signing_key(self) -> str:
         if self.secret_key is not None:

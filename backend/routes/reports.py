@@ -16,13 +16,13 @@ router = APIRouter(prefix="/api", tags=["reports"])
 PDF, CSV, JSON = "application/pdf", "text/csv; charset=utf-8", "application/json"
 
 
-def _provenance(settings: SettingsDep, clinician: Clinician) -> data.Provenance:
+def provenance(settings: SettingsDep, clinician: Clinician) -> data.Provenance:
     return data.Provenance(
         clinic=settings.clinic_name, generated_by=f"{clinician.display_name} ({clinician.email})"
     )
 
 
-def _document(body: str | bytes, media_type: str, filename: str) -> Response:
+def document(body: str | bytes, media_type: str, filename: str) -> Response:
     disposition = {"Content-Disposition": f'attachment; filename="{filename}"'}
     return Response(body, media_type=media_type, headers=disposition)
 
@@ -30,7 +30,7 @@ def _document(body: str | bytes, media_type: str, filename: str) -> Response:
 def _session_export(
     session_id: int, what: str, clinician: Clinician, db: DbDep, settings: SettingsDep
 ) -> Response:
-    report = data.session_report(db, session_id, _provenance(settings, clinician))
+    report = data.session_report(db, session_id, provenance(settings, clinician))
     render, media_type, suffix = {
         "csv": (export.session_csv, CSV, "csv"),
         "json": (export.session_json, JSON, "json"),
@@ -46,7 +46,7 @@ def _session_export(
         detail={"format": what, "of": "session"},
     )
     db.commit()
-    return _document(body, media_type, f"synergyfit-session-{session_id}.{suffix}")
+    return document(body, media_type, f"synergyfit-session-{session_id}.{suffix}")
 
 
 @router.get(
@@ -95,9 +95,9 @@ def patient_report(
 ) -> Response:
     """The patient's sessions, personalized θ over time, and the latest session's summary."""
     patient = storage.get_patient(db, patient_id)
-    body = patient_pdf.render(data.patient_report(db, patient, _provenance(settings, clinician)))
+    body = patient_pdf.render(data.patient_report(db, patient, provenance(settings, clinician)))
     storage.audit(
         db, "export", clinician.id, patient_id=patient.id, detail={"format": "pdf", "of": "patient"}
     )
     db.commit()
-    return _document(body, PDF, f"synergyfit-patient-{patient.id}.pdf")
+    return document(body, PDF, f"synergyfit-patient-{patient.id}.pdf")
