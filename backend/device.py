@@ -43,32 +43,49 @@ class DeviceError(RuntimeError):
 class Reach:
     iteration: int
     theta: float
-    score: float
-    message: str
+    body: dict[str, Any]
+    """The reach message, as JSON."""
+    message: str = field(init=False)
     """Exactly what was sent, so a resend is byte for byte the same."""
-    before: dict[str, Any]
-    """The patient's state before this reach: redo it from here if the server changes θ."""
     sent_at: float = 0.0
     round_trip_s: float | None = None
 
+    def __post_init__(self) -> None:
+        self.message = json.dumps(self.body)
 
-@dataclass
-class ReferenceDevice:
-    patient: GreyBoxPatient
+
+@dataclass(kw_only=True)
+class DeviceLink:
+    """The device's half of the protocol over the task WebSocket, whatever makes the reaches.
+
+    A subclass says how a new reach is made (`new_reach`); it may undo one that the server
+    wants again at another θ (`redo`) and hear every answer (`heard`). The rest, exactly once
+    and reconnecting, is here: `synergyfit device` and `synergyfit lsl-bridge` share it.
+    """
+
     on_reach: Callable[[Reach], None] = lambda reach: None
     """Called once per acknowledged reach (with its round trip)."""
     say: Callable[[str], None] = lambda text: None
     """Told about reconnects, resends and pauses."""
-    pace_s: float = 0.0
-    """Seconds between receiving θ and reaching (a real reach takes 1–2 s)."""
     acknowledged: list[Reach] = field(default_factory=list)
     pending: Reach | None = None
     connections: int = 0
     resends: int = 0
     heard_at: float = 0.0
-    """Event-loop time the server was last heard from."""
+    """Event-loop time the server was last heard from, or a reach was ready for it: a lost
+    connection counts towards `max_wait_s` from there."""
 
-    def reach(self, iteration: int, theta: float) -> Reach:
+    async def new_reach(self, iteration: int, theta: float) -> dict[str, Any]:
+        """The message of a new reach for `iteration` at `theta`."""
+        raise NotImplementedError
+
+    def redo(self, reach: Reach) -> None:
+        """The server wants `reach`'s iteration again at another θ: it is about to be made anew."""
+
+    def heard(self, answer: dict[str, Any]) -> None:
+        """Each message from the server: `next`, or an error naming the session's state."""
+
+    async def reach(self, iteration: int, theta: float) -> Reach:
         """The reach for `iteration` at `theta`: the one already sent if the server lacks it."""
         pending = self.pending
         if pending is not None and iteration < pending.iteration:
@@ -78,11 +95,8 @@ class ReferenceDevice:
                 self.resends += 1
                 self.say(f"resending reach {iteration}: the server did not record it")
                 return pending
-            self.patient = GreyBoxPatient.from_state(pending.before)  # θ changed: reach again
-        before = self.patient.state
-        score = min(max(float(self.patient.reach(theta)), 0.0), SCORE_MAX)
-        message = json.dumps({"iteration": iteration, "score": score})
-        self.pending = Reach(iteration, theta, score, message, before)
+            self.redo(pending)
+        self.pending = Reach(iteration, theta, await self.new_reach(iteration, theta))
         return self.pending
 
     def acknowledge(self, iteration: int, now: float) -> None:
@@ -101,15 +115,15 @@ class ReferenceDevice:
             self.heard_at = loop.time()
             if answer["type"] == "error":
                 if answer.get("state") in ENDED + WAITING:
+                    self.heard(answer)
                     return answer["state"]
                 raise DeviceError(f"server refused: {answer['status']} {answer['detail']}")
             self.acknowledge(answer["iteration"], self.heard_at)
+            self.heard(answer)
             if answer["state"] != "running":
                 return answer["state"]
-            if self.pace_s:
-                await asyncio.sleep(self.pace_s)
-            reach = self.reach(answer["iteration"], answer["theta"])
-            reach.sent_at = loop.time()
+            reach = await self.reach(answer["iteration"], answer["theta"])
+            self.heard_at = reach.sent_at = loop.time()
             await ws.send(reach.message)
 
     async def play(self, url: str, max_wait_s: float = 60.0, poll_s: float = 1.0) -> str:
@@ -138,6 +152,27 @@ class ReferenceDevice:
                 delay = min(2 * delay, 2.0)
 
 
+@dataclass
+class ReferenceDevice(DeviceLink):
+    """A seeded simulated patient playing the device (`synergyfit device`)."""
+
+    patient: GreyBoxPatient
+    pace_s: float = 0.0
+    """Seconds between receiving θ and reaching (a real reach takes 1–2 s)."""
+    before: dict[str, Any] | None = None
+    """The patient's state before the pending reach: redo it from there if θ changes."""
+
+    async def new_reach(self, iteration: int, theta: float) -> dict[str, Any]:
+        if self.pace_s:
+            await asyncio.sleep(self.pace_s)
+        self.before = self.patient.state
+        score = min(max(float(self.patient.reach(theta)), 0.0), SCORE_MAX)
+        return {"iteration": iteration, "score": score}
+
+    def redo(self, reach: Reach) -> None:
+        self.patient = GreyBoxPatient.from_state(self.before)
+
+
 def task_url(base: str, session_id: int, token: str) -> str:
     """ws(s)://…/api/sessions/{id}/task?token=… from the server's http(s) URL."""
     parts = urlsplit(base)
@@ -154,12 +189,14 @@ def device(args: argparse.Namespace) -> int:
     print(f"subject {args.subject}, seed {seed}, session {args.session} at {args.url}")
 
     def show(reach: Reach) -> None:
-        print(f"{reach.iteration:4d}  θ = {reach.theta:.4f}  J = {reach.score:7.2f}", flush=True)
+        score = reach.body["score"]
+        print(f"{reach.iteration:4d}  θ = {reach.theta:.4f}  J = {score:7.2f}", flush=True)
 
     def say(text: str) -> None:
         print(f"      {text}", flush=True)
 
-    player = ReferenceDevice(GreyBoxPatient(SUBJECTS[args.subject], seed), show, say, args.pace)
+    patient = GreyBoxPatient(SUBJECTS[args.subject], seed)
+    player = ReferenceDevice(patient, pace_s=args.pace, on_reach=show, say=say)
     try:
         state = asyncio.run(
             player.play(task_url(args.url, args.session, args.token), args.max_wait)
@@ -171,7 +208,7 @@ def device(args: argparse.Namespace) -> int:
     print(
         f"session {state}: {len(player.acknowledged)} reaches acknowledged, "
         f"{max(player.connections - 1, 0)} reconnects, {player.resends} resent"
-        + (f"; last θ {last.theta:.4f}, J {last.score:.2f}" if last else "")
+        + (f"; last θ {last.theta:.4f}, J {last.body['score']:.2f}" if last else "")
     )
     return 0
 

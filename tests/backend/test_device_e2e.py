@@ -1,6 +1,7 @@
 """End to end: `synergyfit serve` and `synergyfit device` as real processes, one whole
 connected session; and the device's own exactly-once bookkeeping."""
 
+import asyncio
 import subprocess
 
 import pytest
@@ -68,17 +69,17 @@ def test_a_resend_is_the_same_message_and_the_patient_reaches_once():
     """An unacknowledged reach is sent again byte for byte; a reach for a new θ is redone from
     the patient's state before it: either way the scores are an uninterrupted patient's."""
     device = ReferenceDevice(GreyBoxPatient(SUBJECTS["A"], seed=3))
-    first = device.reach(1, 1.0)
-    assert device.reach(1, 1.0) is first  # answer lost, the server still expects 1
+    first = asyncio.run(device.reach(1, 1.0))
+    assert asyncio.run(device.reach(1, 1.0)) is first  # answer lost, the server still expects 1
     device.acknowledge(2, now=first.sent_at)
     assert device.acknowledged == [first] and device.pending is None
-    device.reach(2, 1.05)
-    redone = device.reach(2, 1.1)  # the server now wants 2 at another θ: redo it from before
+    asyncio.run(device.reach(2, 1.05))
+    redone = asyncio.run(device.reach(2, 1.1))  # wanted again at another θ: redo it from before
     assert device.resends == 1
 
     uninterrupted = GreyBoxPatient(SUBJECTS["A"], seed=3)
     expected = [min(max(uninterrupted.reach(t), 0.0), SCORE_MAX) for t in (1.0, 1.1)]
-    assert [first.score, redone.score] == expected
+    assert [first.body["score"], redone.body["score"]] == expected
     assert redone.message == f'{{"iteration": 2, "score": {expected[1]}}}'
     assert device.patient.state == uninterrupted.state  # as if it had reached at 1.0, 1.1 only
 
