@@ -13,6 +13,7 @@ from collections.abc import Sequence
 SUBCOMMANDS = {
     "serve": ("backend.serve", "run the SynergyFit service"),
     "device": ("backend.device", "the reference connected device"),
+    "lsl-bridge": ("backend.lsl_bridge", "a connected session over Lab Streaming Layer"),
     "report": ("backend.reports.cli", "a session's or patient's PDF"),
     "export-fhir": ("backend.fhir.cli", "a patient's record as a FHIR R4 Bundle"),
     "db": ("storage.cli", "database migrations"),

@@ -182,9 +182,6 @@ def task_url(base: str, session_id: int, token: str) -> str:
 
 
 def device(args: argparse.Namespace) -> int:
-    if not args.token:
-        print("synergyfit device: give --token=T or $SYNERGYFIT_DEVICE_TOKEN", file=sys.stderr)
-        return 2
     seed = args.seed if args.seed is not None else random.SystemRandom().randrange(2**31)
     print(f"subject {args.subject}, seed {seed}, session {args.session} at {args.url}")
 
@@ -213,19 +210,26 @@ def device(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
+def add_connection_arguments(parser: argparse.ArgumentParser) -> None:
+    """Where the device connects, and how long it keeps trying (any `DeviceLink` command)."""
+    token = os.environ.get("SYNERGYFIT_DEVICE_TOKEN")
     parser.add_argument("--url", required=True, help="the server, e.g. http://127.0.0.1:8000")
     parser.add_argument("--session", type=int, required=True, help="the connected session's id")
     parser.add_argument(
         "--token",
-        default=os.environ.get("SYNERGYFIT_DEVICE_TOKEN"),
+        default=token,
+        required=not token,
         help="its device token (default $SYNERGYFIT_DEVICE_TOKEN, which keeps it out of `ps`;"
         " write --token=T, as a token may begin with '-')",
     )
-    parser.add_argument("--subject", choices=sorted(SUBJECTS), default="A")
-    parser.add_argument("--seed", type=int, help="the patient's noise seed (default: drawn)")
-    parser.add_argument("--pace", type=float, default=0.0, help="seconds per reach (default 0)")
     parser.add_argument(
         "--max-wait", type=float, default=60.0, help="give up after this long without a server"
     )
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_connection_arguments(parser)
+    parser.add_argument("--subject", choices=sorted(SUBJECTS), default="A")
+    parser.add_argument("--seed", type=int, help="the patient's noise seed (default: drawn)")
+    parser.add_argument("--pace", type=float, default=0.0, help="seconds per reach (default 0)")
     parser.set_defaults(handler=device)

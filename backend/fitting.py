@@ -158,6 +158,7 @@ def apply_reach(
         held=session.held_theta is not None,
         task_state=task_state,
         trajectory=reach.trajectory.model_dump(exclude_none=True) if reach.trajectory else None,
+        lsl_clock=reach.lsl_clock.model_dump() if reach.lsl_clock else None,
     )
     if row.discarded:  # repeated at the same θ; the personalizer does not see it
         row.theta_hat = session.theta_hat

@@ -245,6 +245,8 @@ class IterationOut(Out):
     discard_reason: str | None
     """Why a failed reach was repeated: the miss, the time, or both (null when scored)."""
     received_at: datetime
+    lsl_clock: dict[str, float] | None
+    """The reach on LSL's clocks, when it came through `synergyfit lsl-bridge`."""
 
     @classmethod
     def from_row(cls, row: Iteration) -> Self:
@@ -310,6 +312,17 @@ class TrajectoryIn(Strict):
         return self
 
 
+class LslClockIn(Strict):
+    """When a reach bridged from Lab Streaming Layer happened, on LSL's clocks (docs/lsl.md)."""
+
+    timestamp_s: float
+    """The sample's LSL timestamp, on the sender's clock (its `local_clock()`), s."""
+    offset_s: float
+    """The bridge's `time_correction()` for the sender: timestamp + offset is on its clock."""
+    received_s: float
+    """The bridge's `local_clock()` when the sample arrived, s."""
+
+
 class ReachIn(Strict):
     """One reach result from a device: the score, or the end error and time it is scored from.
 
@@ -333,6 +346,8 @@ class ReachIn(Strict):
     reach_time_s: Annotated[float | None, Field(gt=0, le=600)] = None
     discarded: bool = False
     trajectory: TrajectoryIn | None = None
+    lsl_clock: LslClockIn | None = None
+    """Set by `synergyfit lsl-bridge`: the reach on LSL's clocks."""
 
     @model_validator(mode="after")
     def _score_or_measurements(self) -> Self:

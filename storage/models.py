@@ -220,6 +220,7 @@ class Iteration(Base):
     personalizer_state: Mapped[Json]  # after the update
     task_state: Mapped[Json | None]  # after the reach
     trajectory: Mapped[Json | list[Any] | None] = mapped_column(JSON)  # whatever the task sent
+    lsl_clock: Mapped[Json | None]  # the reach on LSL's clocks (synergyfit lsl-bridge)
     received_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 

@@ -30,7 +30,7 @@ FORMAT = "synergyfit.session-export"
 FORMAT_VERSION = 1
 ITERATION_FIELDS = tuple(a.key for a in inspect(Iteration).column_attrs)
 """The CSV's columns, in the table's order."""
-_NESTED = ("personalizer_state", "task_state", "trajectory")
+_NESTED = ("personalizer_state", "task_state", "trajectory", "lsl_clock")
 _PRIVATE = ("device_token_hash",)
 
 

@@ -145,7 +145,7 @@ def parse_cell(name: str, cell: str):
     """The inverse of the CSV's encoding (backend.reports.export)."""
     if cell == "":
         return None
-    if name in ("personalizer_state", "task_state", "trajectory"):
+    if name in ("personalizer_state", "task_state", "trajectory", "lsl_clock"):
         return json.loads(cell)
     if name in ("discarded", "held"):
         return {"true": True, "false": False}[cell]

@@ -1,0 +1,25 @@
+"""Iterations keep when a reach bridged from Lab Streaming Layer happened (issue 16).
+
+Revision ID: 0003
+Revises: 0002
+"""
+
+from collections.abc import Sequence
+
+import sqlalchemy as sa
+from alembic import op
+
+revision: str = "0003"
+down_revision: str | None = "0002"
+branch_labels: str | Sequence[str] | None = None
+depends_on: str | Sequence[str] | None = None
+
+
+def upgrade() -> None:
+    with op.batch_alter_table("iterations") as batch:
+        batch.add_column(sa.Column("lsl_clock", sa.JSON(), nullable=True))
+
+
+def downgrade() -> None:
+    with op.batch_alter_table("iterations") as batch:
+        batch.drop_column("lsl_clock")
