@@ -6,7 +6,9 @@ else the default SQLite file) and audits the export like the service does, with 
 """
 
 import argparse
+import dataclasses
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from sqlalchemy.exc import OperationalError
@@ -25,35 +27,58 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(handler=report)
 
 
-def _render(db: Session, args: argparse.Namespace, clinic: str) -> tuple[bytes, int, int | None]:
-    """(the PDF, its patient's id, its session's id or None for a patient report)."""
+@dataclasses.dataclass(frozen=True)
+class Exported:
+    """A document built from the shell, and what it is of."""
+
+    body: bytes
+    format: str
+    patient_id: int
+    session_id: int | None = None
+    """None for a patient's export."""
+
+
+def _render(db: Session, args: argparse.Namespace, settings: Settings) -> Exported:
     from backend.reports import data, patient_pdf, session_pdf  # matplotlib: not for --help
 
-    provenance = data.Provenance(clinic, "synergyfit report (command line)")
+    provenance = data.Provenance(settings.clinic_name, "synergyfit report (command line)")
     if args.session is not None:
         found = data.session_report(db, args.session, provenance)
-        return session_pdf.render(found), found.patient.id, found.session.id
+        return Exported(session_pdf.render(found), "pdf", found.patient.id, found.session.id)
     patient = storage.get_patient_by_code(db, args.patient)
-    return patient_pdf.render(data.patient_report(db, patient, provenance)), patient.id, None
+    body = patient_pdf.render(data.patient_report(db, patient, provenance))
+    return Exported(body, "pdf", patient.id)
 
 
-def report(args: argparse.Namespace) -> int:
+def export_from_shell(
+    args: argparse.Namespace, build: Callable[[Session, argparse.Namespace, Settings], Exported]
+) -> int:
+    """Build an export from the database into `args.out` and audit it as the service does,
+    with no clinician: the command line is the system acting."""
     settings = Settings(**({"database_url": args.database_url} if args.database_url else {}))
     engine = storage.make_engine(settings.database_url)
     try:
         with storage.make_sessionmaker(engine)() as db:
-            body, patient_id, session_id = _render(db, args, settings.clinic_name)
-            args.out.write_bytes(body)
-            of = "patient" if session_id is None else "session"
-            detail = {"format": "pdf", "of": of, "via": "command line"}
+            exported = build(db, args, settings)
+            args.out.write_bytes(exported.body)
+            of = "patient" if exported.session_id is None else "session"
             storage.audit(
-                db, "export", None, patient_id=patient_id, session_id=session_id, detail=detail
+                db,
+                "export",
+                None,
+                patient_id=exported.patient_id,
+                session_id=exported.session_id,
+                detail={"format": exported.format, "of": of, "via": "command line"},
             )
             db.commit()
     except (storage.NotFound, OperationalError) as error:
-        print(f"synergyfit report: {error}", file=sys.stderr)
+        print(f"synergyfit {args.command}: {error}", file=sys.stderr)
         return 1
     finally:
         engine.dispose()
     print(f"wrote {args.out}")
     return 0
+
+
+def report(args: argparse.Namespace) -> int:
+    return export_from_shell(args, _render)

@@ -5,6 +5,7 @@ request, after the bundle is built.
 """
 
 from fastapi import APIRouter, Response
+from fhir.resources.R4B.bundle import Bundle
 
 import storage
 from backend.deps import ClinicianDep, DbDep, SettingsDep
@@ -15,6 +16,23 @@ router = APIRouter(prefix="/api", tags=["FHIR"])
 FHIR = {200: {"content": {bundle.MEDIA_TYPE: {}}}}
 
 
+def _answer(
+    db: DbDep, clinician: ClinicianDep, exported: Bundle, patient_id: int, session_id: int | None
+) -> Response:
+    of = "patient" if session_id is None else "session"
+    storage.audit(
+        db,
+        "export",
+        clinician.id,
+        patient_id=patient_id,
+        session_id=session_id,
+        detail={"format": "fhir", "of": of},
+    )
+    db.commit()
+    filename = f"synergyfit-{of}-{session_id or patient_id}.fhir.json"
+    return document(exported.model_dump_json(), bundle.MEDIA_TYPE, filename)
+
+
 @router.get("/patients/{patient_id}/fhir", response_class=Response, responses=FHIR)
 def patient_fhir(
     patient_id: int, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
@@ -22,16 +40,8 @@ def patient_fhir(
     """Patient, prosthesis, every session (Procedure), its scores, accepted θ and report."""
     patient = storage.get_patient(db, patient_id)
     found = record.patient_record(db, patient, provenance(settings, clinician))
-    body = bundle.patient_bundle(found, settings.fhir_patient_system).model_dump_json()
-    storage.audit(
-        db,
-        "export",
-        clinician.id,
-        patient_id=patient.id,
-        detail={"format": "fhir", "of": "patient"},
-    )
-    db.commit()
-    return document(body, bundle.MEDIA_TYPE, f"synergyfit-patient-{patient.id}.fhir.json")
+    exported = bundle.patient_bundle(found, settings.fhir_patient_system)
+    return _answer(db, clinician, exported, patient.id, None)
 
 
 @router.get("/sessions/{session_id}/fhir", response_class=Response, responses=FHIR)
@@ -40,14 +50,5 @@ def session_fhir(
 ) -> Response:
     """One session as a Bundle, with the patient and prosthesis it refers to."""
     found = record.session_record(db, session_id, provenance(settings, clinician))
-    body = bundle.session_bundle(found, settings.fhir_patient_system).model_dump_json()
-    storage.audit(
-        db,
-        "export",
-        clinician.id,
-        patient_id=found.report.patient.id,
-        session_id=session_id,
-        detail={"format": "fhir", "of": "session"},
-    )
-    db.commit()
-    return document(body, bundle.MEDIA_TYPE, f"synergyfit-session-{session_id}.fhir.json")
+    exported = bundle.session_bundle(found, settings.fhir_patient_system)
+    return _answer(db, clinician, exported, found.report.patient.id, session_id)

@@ -7,6 +7,7 @@ from collections.abc import Iterator
 import pytest
 from fastapi.testclient import TestClient
 
+import storage
 from backend.app import create_app
 from backend.localserver import LocalServer, synergyfit_command
 from backend.settings import Settings
@@ -52,6 +53,15 @@ def patient(client, auth) -> dict:
     )
     assert response.status_code == 201, response.text
     return response.json()
+
+
+@pytest.fixture
+def db(client, settings):
+    """A database session on the app's SQLite file, to read what the routes stored."""
+    engine = storage.make_engine(settings.database_url)
+    with storage.make_sessionmaker(engine)() as session:
+        yield session
+    engine.dispose()
 
 
 # --- a real `synergyfit serve` process and the reference device (end-to-end and crash tests) ---

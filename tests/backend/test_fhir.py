@@ -24,14 +24,6 @@ def settings(settings):
     return settings.model_copy(update={"fhir_patient_system": SYSTEM})
 
 
-@pytest.fixture
-def db(client, settings):
-    engine = storage.make_engine(settings.database_url)
-    with storage.make_sessionmaker(engine)() as session:
-        yield session
-    engine.dispose()
-
-
 def play_connected(client, auth, patient, slow: tuple[int, ...]) -> int:
     """A connected session of 12 scored reaches over REST; the `slow` ones took 3.4 s."""
     session_id = create_session(client, auth, patient, {"task": "connected", "iterations": 12})

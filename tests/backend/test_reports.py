@@ -127,14 +127,6 @@ def with_discards(client, auth, patient) -> dict:
     return client.get(f"/api/sessions/{session_id}", headers=auth).json()
 
 
-@pytest.fixture
-def db(client, settings):
-    engine = storage.make_engine(settings.database_url)
-    with storage.make_sessionmaker(engine)() as session:
-        yield session
-    engine.dispose()
-
-
 def exports(session_id: int) -> list[str]:
     return [
         f"/api/sessions/{session_id}/{name}" for name in ("export.csv", "export.json", "report.pdf")
