@@ -12,16 +12,12 @@ from sqlalchemy.orm import Session
 
 import storage
 from backend.reports import data, session_pdf
-from personalizer import task
 from storage import Clinician, Patient
-
-Z_95 = 1.959964
-"""The two-sided 95 % quantile of the normal distribution."""
 
 
 @dataclasses.dataclass(frozen=True)
 class Result:
-    """A session's personalized θ with its uncertainty, as the clinician accepted it."""
+    """The θ accepted from a session, with the uncertainty of the session's result."""
 
     theta: float
     sd: float | None
@@ -29,6 +25,8 @@ class Result:
     upper: float | None
     verdict: str
     """converged, not-converged or not-found."""
+    reason: str
+    """The verdict in a clinician's words."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,24 +55,25 @@ class PatientRecord:
 
 
 def accepted_result(report: data.SessionReport) -> Result | None:
-    """The session's personalized θ and its 95 % interval (θ̂ ± 1.96 sd of the last scored
-    reach, within the safe range), if the session finished with one."""
+    """The θ a clinician accepted from this session, with its result's sd, 95 % interval and
+    verdict; None unless the session's result became the patient's personalized θ."""
     if report.synergy is None:
         return None
-    sd = report.scored[-1].uncertainty if report.scored else None
-    theta = report.synergy.theta
-    lower, upper = (
-        (task.clamp_theta(theta - Z_95 * sd), task.clamp_theta(theta + Z_95 * sd))
-        if sd is not None
-        else (None, None)
+    found = report.result
+    return Result(
+        report.synergy.theta,
+        found["sd"],
+        found["lower"],
+        found["upper"],
+        found["verdict"],
+        found["reason"],
     )
-    verdict = "converged" if report.synergy.converged else "not-converged"
-    return Result(theta, sd, lower, upper, verdict)
 
 
 def session_notes(db: Session, report: data.SessionReport) -> list[Note]:
     """The clinicians' notes on the session, oldest first."""
-    return []
+    authors = {c: storage.get_clinician(db, c) for c in {n.clinician_id for n, _ in report.notes}}
+    return [Note(n.text, authors[n.clinician_id], n.at) for n, _ in report.notes]
 
 
 def session_record(db: Session, session_id: int, provenance: data.Provenance) -> SessionRecord:

@@ -90,10 +90,10 @@ def procedure(
 ) -> Procedure:
     """The fitting session: who, when, in which state, on which device, and its notes."""
     session = record.report.session
-    reason = session.failure if session.state == SessionState.failed else None
+    reason = session.failure if session.state == SessionState.failed else session.end_reason
     return Procedure(
         status=PROCEDURE_STATUS[session.state],
-        statusReason={"text": reason} if reason else None,
+        statusReason={"text": str(reason)} if reason else None,
         code=codes.concept("synergy-fitting"),
         subject=subject,
         performedPeriod=_period(session),
@@ -139,6 +139,7 @@ def theta_observation(
         valueQuantity=codes.dimensionless(result.theta),
         component=components or None,
         interpretation=[codes.concept(result.verdict)],
+        note=[{"text": result.reason}],
         method={"coding": [method], "text": method["display"]},
     )
 
@@ -147,30 +148,24 @@ def score_observations(
     record: SessionRecord, subject: Reference, procedure: Reference
 ) -> list[Observation]:
     """The session's summary: mean score at its start and end, reaches scored and discarded."""
-    session, evidence = record.report.session, record.report.evidence
+    report = record.report
     common = {
-        "status": "final" if session.state in ENDED else "preliminary",
+        "status": "final" if report.session.state in ENDED else "preliminary",
         "category": codes.procedure_category(),
         "subject": subject,
         "partOf": [procedure],
-        "effectivePeriod": _period(session),
+        "effectivePeriod": _period(report.session),
     }
-    found = [
-        Observation(code=codes.concept(code), valueQuantity=codes.score(evidence[key]), **common)
-        for code, key in (
-            ("score-mean-first-10", "mean_score_first_10"),
-            ("score-mean-last-10", "mean_score_last_10"),
-        )
-        if evidence[key] is not None
+    means = zip(("score-mean-first-10", "score-mean-last-10"), report.mean_scores, strict=True)
+    counts = (("scored-reaches", len(report.scored)), ("discarded-reaches", len(report.discarded)))
+    return [
+        Observation(code=codes.concept(code), valueQuantity=codes.score(mean), **common)
+        for code, mean in means
+        if mean is not None
+    ] + [
+        Observation(code=codes.concept(code), valueInteger=count, **common)
+        for code, count in counts
     ]
-    found += [
-        Observation(code=codes.concept(code), valueInteger=evidence[key], **common)
-        for code, key in (
-            ("scored-reaches", "scored_reaches"),
-            ("discarded-reaches", "discarded_reaches"),
-        )
-    ]
-    return found
 
 
 def report_document(

@@ -14,6 +14,7 @@ from fhir.resources.R4B.bundle import Bundle
 
 import storage
 from backend import cli
+from tests.backend.conftest import sign_in
 from tests.backend.test_reports import SIMULATED, create_session, pdf_text, wait_until_finished
 
 SYSTEM = "https://clinic.example/fhir/patient-code"
@@ -46,16 +47,30 @@ def play_connected(client, auth, patient, slow: tuple[int, ...]) -> int:
     return session_id
 
 
+def call(client, method: str, path: str, headers: dict, **body: Any) -> dict:
+    response = client.request(method, path, headers=headers, **body)
+    assert response.status_code in (200, 201), response.text
+    return response.json()
+
+
 @pytest.fixture
 def sessions(client, auth, patient) -> list[dict[str, Any]]:
-    """P-001's sessions, oldest first: a simulated one run to its finish, a connected one
-    with three discarded reaches, and one created but never started."""
+    """P-001's sessions, oldest first: a simulated one run to its finish, its result accepted
+    and two clinicians' notes on it; a connected one with three discarded reaches, its result
+    rejected; and one created but never started."""
     simulated = create_session(client, auth, patient, SIMULATED)
-    client.post(f"/api/sessions/{simulated}/start", headers=auth)
+    call(client, "POST", f"/api/sessions/{simulated}/start", auth)
     wait_until_finished(client, auth, simulated)
-    play_connected(client, auth, patient, slow=(3, 7, 8))
+    second = {"email": "two@clinic.example", "display_name": "Dr Two", "password": "x" * 12}
+    call(client, "POST", "/api/clinicians", auth, json=second)
+    notes = [(auth, "Tired after reach 40"), (sign_in(client, second["email"], "x" * 12), "ok")]
+    for author, text in notes:
+        call(client, "POST", f"/api/sessions/{simulated}/notes", author, json={"text": text})
+    call(client, "POST", f"/api/sessions/{simulated}/accept", auth, json={})
+    connected = play_connected(client, auth, patient, slow=(3, 7, 8))
+    call(client, "POST", f"/api/sessions/{connected}/reject", auth)
     create_session(client, auth, patient, SIMULATED)
-    found = client.get(f"/api/patients/{patient['id']}/sessions", headers=auth).json()
+    found = call(client, "GET", f"/api/patients/{patient['id']}/sessions", auth)
     return sorted(found, key=lambda s: s["id"])
 
 
@@ -109,13 +124,13 @@ def test_the_patient_bundle_round_trips_every_session(
     assert response.headers["content-type"] == "application/fhir+json"
     bundle, resources = parsed(response.content)
     counts = Counter(r.get_resource_type() for r in resources.values())
-    # 2 finished sessions × (θ + 4 summaries) + the created one's 2 reach counts.
+    # 2 ended sessions × 4 summaries, 1 accepted θ, the created session's 2 reach counts.
     assert counts == {
         "Patient": 1,
         "Device": 1,
-        "Practitioner": 1,
+        "Practitioner": 2,
         "Procedure": 3,
-        "Observation": 12,
+        "Observation": 11,
         "DocumentReference": 3,
     }
 
@@ -127,17 +142,20 @@ def test_the_patient_bundle_round_trips_every_session(
     assert [(p.type.coding[0].code, number(p.valueQuantity[0])) for p in device.property] == [
         ("forearm-length", 36.0)
     ]
-    [(clinician_url, clinician)] = of_type(resources, "Practitioner").items()
-    assert clinician.telecom[0].value == "admin@clinic.example"
+    practitioners = of_type(resources, "Practitioner").items()
+    clinicians = {c.telecom[0].value: url for url, c in practitioners}
+    assert set(clinicians) == {"admin@clinic.example", "two@clinic.example"}
+    by_name = {c.name[0].text: url for url, c in practitioners}
 
     procedures = list(of_type(resources, "Procedure").items())
     observations = of_type(resources, "Observation").items()
     documents = of_type(resources, "DocumentReference").values()
+    accepted = call(client, "GET", f"/api/patients/{patient['id']}", auth)
     for session, (procedure_url, procedure) in zip(sessions, procedures, strict=True):
         assert procedure.subject.reference == subject_url
-        assert procedure.performer[0].actor.reference == clinician_url
+        assert procedure.performer[0].actor.reference == clinicians["admin@clinic.example"]
         assert procedure.focalDevice[0].manipulated.reference == f"urn:uuid:{device.id}"
-        rows = client.get(f"/api/sessions/{session['id']}/iterations", headers=auth).json()
+        rows = call(client, "GET", f"/api/sessions/{session['id']}/iterations", auth)
         urls = {coded(o): url for url, o in observations if o.partOf[0].reference == procedure_url}
         mine = {code: resources[url] for code, url in urls.items()}
         [document] = [d for d in documents if d.context.related[0].reference == procedure_url]
@@ -147,6 +165,7 @@ def test_the_patient_bundle_round_trips_every_session(
             assert mine["scored-reaches"].status == "preliminary"
             continue
         assert procedure.status == "completed"
+        assert procedure.statusReason.text == session["end_reason"]
         period = procedure.performedPeriod
         assert period.start == datetime.fromisoformat(session["started_at"])
         assert period.end == datetime.fromisoformat(session["ended_at"])
@@ -158,34 +177,40 @@ def test_the_patient_bundle_round_trips_every_session(
         assert mine["scored-reaches"].valueInteger == len(scores)
         assert mine["discarded-reaches"].valueInteger == len(rows) - len(scores)
 
-        theta = mine["synergy-theta"]
-        assert theta.status == "final"
-        assert number(theta.valueQuantity) == session["personalized_theta"]
-        assert (theta.valueQuantity.system, theta.valueQuantity.code) == (
-            "http://unitsofmeasure.org",
-            "1",
-        )
-        parts = {c.code.coding[0].code: number(c.valueQuantity) for c in theta.component}
-        sd = rows[-1]["uncertainty"]
-        assert parts["theta-sd"] == sd
-        assert parts["theta-lower-95"] < number(theta.valueQuantity) < parts["theta-upper-95"]
-        assert parts["theta-upper-95"] - parts["theta-lower-95"] <= 2 * 1.96 * sd + 1e-12
-        assert parts["theta-lower-95"] >= 0.8 and parts["theta-upper-95"] <= 2.4
-        assert theta.interpretation[0].coding[0].code == (
-            "converged" if session["converged"] else "not-converged"
-        )
-        method = theta.method.coding[0]
-        assert (method.code, method.version) == (session["personalizer"], version("synergyfit"))
-        summaries = {url for code, url in urls.items() if code != "synergy-theta"}
-        assert {d.reference for d in theta.derivedFrom} == summaries
-
         attachment = document.content[0].attachment  # base64 in the JSON, decoded by the model
         pdf = attachment.data
         assert pdf.startswith(b"%PDF") and attachment.size == len(pdf)
         assert attachment.hash == hashlib.sha1(pdf).digest()
         assert document.docStatus == "final" and document.type.coding[0].code == "28570-0"
-        words = pdf_text(pdf, tmp_path)
-        assert "P-001" in words and f"{session['personalized_theta']:.3f}" in words
+        assert "P-001" in pdf_text(pdf, tmp_path)
+        if session["accepted"] is False:  # rejected: its result is not the patient's θ
+            assert "synergy-theta" not in mine and procedure.note is None
+            continue
+
+        notes = call(client, "GET", f"/api/sessions/{session['id']}/notes", auth)
+        assert [(n.text, n.time, n.authorReference.reference) for n in procedure.note] == [
+            (n["text"], datetime.fromisoformat(n["at"]), by_name[n["author"]]) for n in notes
+        ]
+        assert len(notes) == 2
+        theta, result = mine["synergy-theta"], session["result"]
+        assert theta.status == "final"
+        assert number(theta.valueQuantity) == accepted["personalized_theta"] == result["theta"]
+        assert (theta.valueQuantity.system, theta.valueQuantity.code) == (
+            "http://unitsofmeasure.org",
+            "1",
+        )
+        parts = {c.code.coding[0].code: number(c.valueQuantity) for c in theta.component}
+        assert parts == {
+            "theta-sd": result["sd"],
+            "theta-lower-95": result["lower"],
+            "theta-upper-95": result["upper"],
+        }
+        assert theta.interpretation[0].coding[0].code == result["verdict"]
+        assert theta.note[0].text == result["reason"]
+        method = theta.method.coding[0]
+        assert (method.code, method.version) == (session["personalizer"], version("synergyfit"))
+        summaries = {url for code, url in urls.items() if code != "synergy-theta"}
+        assert {d.reference for d in theta.derivedFrom} == summaries
     assert bundle.timestamp is not None
 
 
@@ -203,7 +228,7 @@ def test_a_session_bundle_holds_that_session_and_whom_it_refers_to(client, auth,
         "Device": 1,
         "Practitioner": 1,
         "Procedure": 1,
-        "Observation": 5,
+        "Observation": 4,  # its result is undecided: no personalized θ
         "DocumentReference": 1,
     }
     [subject] = of_type(resources, "Patient").values()
