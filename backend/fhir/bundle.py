@@ -53,9 +53,7 @@ def _session(
         for o in resources.score_observations(record, subject, procedure)
     ]
     if record.accepted is not None:
-        observation = resources.theta_observation(
-            record, record.accepted, subject, procedure, scores
-        )
+        observation = resources.theta_observation(record, subject, procedure, scores)
         entries.add("session/theta", report.session.id, observation)
     entries.add(
         "session/report", report.session.id, resources.report_document(record, subject, procedure)

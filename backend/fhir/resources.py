@@ -17,7 +17,7 @@ from fhir.resources.R4B.practitioner import Practitioner
 from fhir.resources.R4B.procedure import Procedure
 
 from backend.fhir import codes
-from backend.fhir.record import Note, Result, SessionRecord
+from backend.fhir.record import Note, SessionRecord
 from storage import Clinician, FittingSession, SessionState
 from storage import Patient as PatientRow
 
@@ -105,13 +105,12 @@ def procedure(
 
 def theta_observation(
     record: SessionRecord,
-    result: Result,
     subject: Reference,
     procedure: Reference,
     derived_from: list[Reference],
 ) -> Observation:
-    """The accepted personalized θ: value, 95 % interval, and how it was found."""
-    session = record.report.session
+    """The accepted personalized θ (`record.accepted`): value, 95 % interval, how it was found."""
+    session, result = record.report.session, record.accepted
     components = [
         {"code": codes.concept(code), "valueQuantity": codes.dimensionless(value)}
         for code, value in (

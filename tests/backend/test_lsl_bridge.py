@@ -1,5 +1,6 @@
 """The LSL bridge end to end (issue 16): `synergyfit serve` and `synergyfit lsl-bridge` as real
-processes, this test as the VR application on real LSL streams, all on loopback.
+processes, this test as the VR application on real LSL streams, all on loopback. The bridge is
+killed twice and the server once during a 150-reach session.
 
 liblsl reads its configuration once per process, from $LSLAPICFG: the file below keeps
 discovery on this machine (queries to 127.0.0.1 only) and in a session of this test run's own,
@@ -66,7 +67,7 @@ class Bridges:
             "--stream",
             stream,
             "--max-wait",
-            "30",
+            "120",  # outlasts a server restart
         ]
         self.env = {**os.environ, "SYNERGYFIT_DEVICE_TOKEN": token}
         self.folder = folder
@@ -165,7 +166,7 @@ class VrApplication:
         raise AssertionError(f"session not over after {deadline_s} s, at iteration {self.last}")
 
 
-def test_a_bridged_session_loses_and_repeats_nothing_across_bridge_restarts(
+def test_a_bridged_session_loses_and_repeats_nothing_across_restarts(
     lsl_config, live_server, tmp_path
 ):
     clinic = live_server.clinic()
@@ -174,6 +175,7 @@ def test_a_bridged_session_loses_and_repeats_nothing_across_bridge_restarts(
     vr = VrApplication(stream)
     bridges = Bridges(live_server.url, session_id, token, stream, tmp_path)
     expected_at: dict[int, int] = {}  # bridge number → the iteration it should resume at
+    restarted: list[int] = []
 
     def on_new_iteration(iteration: int, theta: float) -> bool:
         if iteration == 5:  # a malformed sample first: no end error, no score
@@ -192,6 +194,10 @@ def test_a_bridged_session_loses_and_repeats_nothing_across_bridge_restarts(
             expected_at[2] = 110
             bridges.start()
             return False
+        if iteration == 130 and not restarted:
+            live_server.kill()  # the server crashes; the bridge finds out when it sends 130
+            live_server.start()
+            restarted.append(iteration)
         return True
 
     try:
@@ -211,7 +217,8 @@ def test_a_bridged_session_loses_and_repeats_nothing_across_bridge_restarts(
         assert f"server expects iteration {expected_at[n]} (running)" in out, out
     assert "ignored a malformed reach for iteration 5" in outputs[0][0]
     assert "ignored a reach for iteration 27: expecting 20" in outputs[0][0]
-    assert f"session finished: {ITERATIONS - 109} reaches forwarded" in outputs[2][0]
+    last = f"session finished: {ITERATIONS - 109} reaches forwarded, 1 reconnects, 1 resent"
+    assert last in outputs[2][0]  # reach 130, sent to the dead server, then to the new one
 
     rows = clinic.iterations(session_id)
     assert [r["index"] for r in rows] == list(range(1, ITERATIONS + 1))  # none lost, none twice
