@@ -11,7 +11,9 @@ publishes the current command again every `repeat_s` while it waits for a reach,
 application keeps its last result until a command for a later iteration arrives. A command
 for the iteration it has already answered means "not received: send the same result again".
 The bridge forwards one result per iteration, the first for the iteration the server expects,
-and ignores the others (repeats, stale or malformed samples), saying so.
+and ignores the others: silently a repeat of the reach it just had acknowledged (the
+application saw the command repeated while its patient reached), saying so for anything else
+(stale or future iterations, malformed samples).
 
 Clocks: each forwarded reach carries its LSL timestamp (the sender's clock), the bridge's
 `time_correction()` for the sender and the bridge's `local_clock()` at arrival; the server
@@ -129,6 +131,8 @@ class LslBridge(DeviceLink):
                 self.publish()
                 continue
             received = pylsl.local_clock()
+            if sample[0] == iteration - 1:  # a repeat of the reach just acknowledged: harmless
+                continue
             if sample[0] != iteration:
                 self.say(f"ignored a reach for iteration {sample[0]:g}: expecting {iteration}")
                 continue

@@ -153,6 +153,8 @@ class VrApplication:
             if command is None:
                 bridges.check()
                 continue
+            while (newer := self.inlet.pull_sample(timeout=0.0)[0]) is not None:
+                command = newer  # act on the latest: older ones queued while the patient reached
             iteration, theta, state = int(command[0]), command[1], STATES[int(command[2])]
             if state in ("finished", "stopped", "failed"):
                 return state
@@ -217,6 +219,7 @@ def test_a_bridged_session_loses_and_repeats_nothing_across_restarts(
         assert f"server expects iteration {expected_at[n]} (running)" in out, out
     assert "ignored a malformed reach for iteration 5" in outputs[0][0]
     assert "ignored a reach for iteration 27: expecting 20" in outputs[0][0]
+    assert sum(out.count("ignored") for out, _ in outputs) == 2  # repeats pass without a word
     last = f"session finished: {ITERATIONS - 109} reaches forwarded, 1 reconnects, 1 resent"
     assert last in outputs[2][0]  # reach 130, sent to the dead server, then to the new one
 
@@ -236,7 +239,9 @@ def test_a_bridged_session_loses_and_repeats_nothing_across_restarts(
         clock = row["lsl_clock"]
         assert clock["timestamp_s"] == timestamp
         assert abs(clock["offset_s"]) < 0.01  # one machine, one clock
-        assert 0 <= clock["received_s"] - (timestamp + clock["offset_s"]) < 10
+        in_transit_s = clock["received_s"] - (timestamp + clock["offset_s"])
+        assert in_transit_s >= 0
+        assert i == 60 or in_transit_s < 10  # 60 waited for the next bridge, then came again
     assert clinic.session(session_id)["state"] == "finished"
 
 
