@@ -52,7 +52,7 @@ def _session(
         entries.add(f"session/{o.code.coding[0].code}", report.session.id, o)
         for o in resources.score_observations(record, subject, procedure)
     ]
-    if record.accepted is not None:
+    if record.accepted_theta is not None:
         observation = resources.theta_observation(record, subject, procedure, scores)
         entries.add("session/theta", report.session.id, observation)
     entries.add(

@@ -1,8 +1,8 @@
 """What a FHIR export states, gathered from storage: the reports' data plus the session's
 accepted result, its notes and its PDF.
 
-`accepted_result` and `session_notes` are the only places that know where a session's
-accepted θ and its notes are stored.
+`accepted_theta` and `session_notes` are the only places that know where a session's accepted
+θ and its notes are stored; the θ's interval and verdict are the session's `result`.
 """
 
 import dataclasses
@@ -16,20 +16,6 @@ from storage import Clinician, Patient
 
 
 @dataclasses.dataclass(frozen=True)
-class Result:
-    """The θ accepted from a session, with the uncertainty of the session's result."""
-
-    theta: float
-    sd: float | None
-    lower: float | None
-    upper: float | None
-    verdict: str
-    """converged, not-converged or not-found."""
-    reason: str
-    """The verdict in a clinician's words."""
-
-
-@dataclasses.dataclass(frozen=True)
 class Note:
     text: str
     author: Clinician
@@ -39,7 +25,7 @@ class Note:
 @dataclasses.dataclass(frozen=True)
 class SessionRecord:
     report: data.SessionReport
-    accepted: Result | None
+    accepted_theta: float | None
     """None unless this session's result became the patient's personalized θ."""
     notes: list[Note]
     pdf: bytes
@@ -54,20 +40,10 @@ class PatientRecord:
     """Oldest first."""
 
 
-def accepted_result(report: data.SessionReport) -> Result | None:
-    """The θ a clinician accepted from this session, with its result's sd, 95 % interval and
-    verdict; None unless the session's result became the patient's personalized θ."""
-    if report.synergy is None:
-        return None
-    found = report.result
-    return Result(
-        report.synergy.theta,
-        found["sd"],
-        found["lower"],
-        found["upper"],
-        found["verdict"],
-        found["reason"],
-    )
+def accepted_theta(report: data.SessionReport) -> float | None:
+    """The θ a clinician accepted from this session (its result's, or one they chose inside
+    the range the session applied); None unless it became the patient's personalized θ."""
+    return report.synergy.theta if report.synergy is not None else None
 
 
 def session_notes(db: Session, report: data.SessionReport) -> list[Note]:
@@ -80,7 +56,7 @@ def session_record(db: Session, session_id: int, provenance: data.Provenance) ->
     """Raises `storage.NotFound` for an unknown session."""
     report = data.session_report(db, session_id, provenance)
     return SessionRecord(
-        report, accepted_result(report), session_notes(db, report), session_pdf.render(report)
+        report, accepted_theta(report), session_notes(db, report), session_pdf.render(report)
     )
 
 

@@ -109,14 +109,15 @@ def theta_observation(
     procedure: Reference,
     derived_from: list[Reference],
 ) -> Observation:
-    """The accepted personalized θ (`record.accepted`): value, 95 % interval, how it was found."""
-    session, result = record.report.session, record.accepted
+    """The accepted personalized θ (`record.accepted_theta`), with the 95 % interval and the
+    verdict of the session's result, and how it was found."""
+    session, result = record.report.session, record.report.result
     components = [
         {"code": codes.concept(code), "valueQuantity": codes.dimensionless(value)}
         for code, value in (
-            ("theta-sd", result.sd),
-            ("theta-lower-95", result.lower),
-            ("theta-upper-95", result.upper),
+            ("theta-sd", result["sd"]),
+            ("theta-lower-95", result["lower"]),
+            ("theta-upper-95", result["upper"]),
         )
         if value is not None
     ]
@@ -135,10 +136,10 @@ def theta_observation(
         partOf=[procedure],
         derivedFrom=derived_from or None,
         effectiveDateTime=session.ended_at,
-        valueQuantity=codes.dimensionless(result.theta),
+        valueQuantity=codes.dimensionless(record.accepted_theta),
         component=components or None,
-        interpretation=[codes.concept(result.verdict)],
-        note=[{"text": result.reason}],
+        interpretation=[codes.concept(result["verdict"])],
+        note=[{"text": result["reason"]}],
         method={"coding": [method], "text": method["display"]},
     )
 

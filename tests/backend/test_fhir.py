@@ -125,14 +125,9 @@ def test_the_patient_bundle_round_trips_every_session(
     bundle, resources = parsed(response.content)
     counts = Counter(r.get_resource_type() for r in resources.values())
     # 2 ended sessions × 4 summaries, 1 accepted θ, the created session's 2 reach counts.
-    assert counts == {
-        "Patient": 1,
-        "Device": 1,
-        "Practitioner": 2,
-        "Procedure": 3,
-        "Observation": 11,
-        "DocumentReference": 3,
-    }
+    assert counts == dict(
+        Patient=1, Device=1, Practitioner=2, Procedure=3, Observation=11, DocumentReference=3
+    )
 
     [(subject_url, subject)] = of_type(resources, "Patient").items()
     assert [(i.system, i.value) for i in subject.identifier] == [(SYSTEM, "P-001")]
@@ -223,14 +218,10 @@ def test_a_session_bundle_holds_that_session_and_whom_it_refers_to(client, auth,
     assert response.status_code == 200
     _, resources = parsed(response.content)
     counts = Counter(r.get_resource_type() for r in resources.values())
-    assert counts == {
-        "Patient": 1,
-        "Device": 1,
-        "Practitioner": 1,
-        "Procedure": 1,
-        "Observation": 4,  # its result is undecided: no personalized θ
-        "DocumentReference": 1,
-    }
+    # Its result is undecided: 4 summaries, no personalized θ.
+    assert counts == dict(
+        Patient=1, Device=1, Practitioner=1, Procedure=1, Observation=4, DocumentReference=1
+    )
     [subject] = of_type(resources, "Patient").values()
     assert subject.name[0].text == "Ada Example"
     [device] = of_type(resources, "Device").values()
