@@ -11,7 +11,7 @@ from fastapi.staticfiles import StaticFiles
 from sqlalchemy.orm import Session
 
 import storage
-from backend import errors
+from backend import docs, errors
 from backend.routes import (
     auth,
     events,
@@ -92,9 +92,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         summary="Fit a synergistic prosthetic elbow to a patient, reach by reach.",
         version="0.1.0",
         lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,
     )
     app.dependency_overrides[get_settings] = lambda: settings
     errors.install(app)
+    docs.install(app)
     for module in (health, auth, patients, personalizers, sessions, task, events, view, reports):
         app.include_router(module.router)
     app.include_router(fhir.router)

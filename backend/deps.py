@@ -3,12 +3,13 @@
 from collections.abc import Iterator
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, status
+from fastapi import Depends, status
 from fastapi.security import OAuth2PasswordBearer
 from sqlalchemy.orm import Session
 from starlette.requests import HTTPConnection
 
 import storage
+from backend.errors import ApiError
 from backend.runner import SessionRunner
 from backend.security import InvalidToken, token_clinician_id
 from backend.settings import Settings, get_settings
@@ -40,15 +41,17 @@ def clinician_for_token(db: Session, settings: Settings, token: str) -> Clinicia
     try:
         clinician_id = token_clinician_id(token, settings.signing_key())
         clinician = storage.get_clinician(db, clinician_id)
-    except (InvalidToken, storage.NotFound) as error:
-        raise unauthorized(str(error)) from None
+    except InvalidToken as error:
+        raise unauthorized(error.code, str(error)) from None
+    except storage.NotFound:
+        raise unauthorized("sign-in-invalid", "no such clinician") from None
     if not clinician.active:
-        raise unauthorized("this account is deactivated")
+        raise unauthorized("account-deactivated", "this account is deactivated")
     return clinician
 
 
-def unauthorized(detail: str) -> HTTPException:
-    return HTTPException(status.HTTP_401_UNAUTHORIZED, detail, {"WWW-Authenticate": "Bearer"})
+def unauthorized(code: str, detail: str) -> ApiError:
+    return ApiError(status.HTTP_401_UNAUTHORIZED, code, detail, {"WWW-Authenticate": "Bearer"})
 
 
 def current_clinician(
@@ -62,7 +65,7 @@ ClinicianDep = Annotated[Clinician, Depends(current_clinician)]
 
 def current_admin(clinician: ClinicianDep) -> Clinician:
     if clinician.role != Role.admin:
-        raise HTTPException(status.HTTP_403_FORBIDDEN, "only an admin can do this")
+        raise ApiError(status.HTTP_403_FORBIDDEN, "admin-only", "only an admin can do this")
     return clinician
 
 

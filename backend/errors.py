@@ -1,57 +1,102 @@
-"""Domain errors (raised by `storage` and `fitting`) turned into HTTP answers at the edge.
+"""Every refusal the API gives, in one shape: ``{"code", "detail", …}``.
 
-Every answer says what was wrong in words, and for lifecycle and ordering conflicts carries
-what the client needs to recover: the session's state, or the iteration expected next.
+`code` is stable and machine-readable (clients switch on it); `detail` says what was wrong
+in words, for people and logs, and may be reworded at any time. Lifecycle and ordering
+conflicts also carry what the client needs to recover: the session's state, or the
+iteration expected next. Domain errors (raised by `storage` and `fitting`, which know
+nothing of HTTP) get their status and code here; the routes raise `ApiError`.
 """
 
 from typing import Any
 
-from fastapi import FastAPI, Request, status
+from fastapi import FastAPI, HTTPException, Request, status
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import storage
 from backend.fitting import InvalidDecision, InvalidSettings
 
-_STATUS = {
-    storage.NotFound: status.HTTP_404_NOT_FOUND,
-    storage.AlreadyExists: status.HTTP_409_CONFLICT,
-    storage.PatientHasSessions: status.HTTP_409_CONFLICT,
-    storage.WrongState: status.HTTP_409_CONFLICT,
-    storage.IterationOutOfOrder: status.HTTP_409_CONFLICT,
-    storage.DuplicateIteration: status.HTTP_409_CONFLICT,
-    storage.AnotherSessionLive: status.HTTP_409_CONFLICT,
-    storage.AlreadyDecided: status.HTTP_409_CONFLICT,
-    InvalidSettings: status.HTTP_422_UNPROCESSABLE_CONTENT,
-    InvalidDecision: status.HTTP_422_UNPROCESSABLE_CONTENT,
+_DOMAIN: dict[type[Exception], tuple[int, str]] = {
+    storage.NotFound: (status.HTTP_404_NOT_FOUND, "not-found"),
+    storage.AlreadyExists: (status.HTTP_409_CONFLICT, "already-exists"),
+    storage.PatientHasSessions: (status.HTTP_409_CONFLICT, "patient-has-sessions"),
+    storage.WrongState: (status.HTTP_409_CONFLICT, "wrong-state"),
+    storage.IterationOutOfOrder: (status.HTTP_409_CONFLICT, "iteration-out-of-order"),
+    storage.DuplicateIteration: (status.HTTP_409_CONFLICT, "duplicate-iteration"),
+    storage.AnotherSessionLive: (status.HTTP_409_CONFLICT, "another-session-live"),
+    storage.AlreadyDecided: (status.HTTP_409_CONFLICT, "already-decided"),
+    InvalidSettings: (status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-settings"),
+    InvalidDecision: (status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-decision"),
 }
 
+_BY_STATUS = {
+    status.HTTP_401_UNAUTHORIZED: "not-signed-in",
+    status.HTTP_403_FORBIDDEN: "forbidden",
+    status.HTTP_404_NOT_FOUND: "not-found",
+    status.HTTP_405_METHOD_NOT_ALLOWED: "method-not-allowed",
+}
+"""Codes of the refusals FastAPI and Starlette raise themselves (no route, no token)."""
 
-def domain_error_body(error: Exception) -> tuple[int, dict[str, Any]]:
-    body: dict[str, Any] = {"detail": str(error)}
+
+class ApiError(HTTPException):
+    """A refusal raised by a route, with its stable `code` and any extra fields."""
+
+    def __init__(
+        self,
+        status_code: int,
+        code: str,
+        detail: str,
+        headers: dict[str, str] | None = None,
+        **extra: Any,
+    ) -> None:
+        super().__init__(status_code, detail, headers)
+        self.code = code
+        self.extra = extra
+
+
+def error_body(error: Exception) -> tuple[int, dict[str, Any]]:
+    """(HTTP status, body) of a domain error or an HTTP refusal; the WebSocket routes send
+    the same body in their error messages."""
+    if isinstance(error, StarletteHTTPException):
+        code = getattr(error, "code", None) or _BY_STATUS.get(error.status_code, "refused")
+        return error.status_code, {
+            "code": code,
+            "detail": error.detail,
+            **getattr(error, "extra", {}),
+        }
+    status_code, code = next(
+        (answer for kind, answer in _DOMAIN.items() if isinstance(error, kind)),
+        (status.HTTP_400_BAD_REQUEST, "refused"),
+    )
+    body: dict[str, Any] = {"code": code, "detail": str(error)}
+    if isinstance(error, storage.NotFound):
+        body["kind"] = error.kind
     if isinstance(error, storage.WrongState):
         body["state"] = str(error.state)
     if isinstance(error, storage.IterationOutOfOrder):
         body["expected_iteration"] = error.expected
     if isinstance(error, storage.AnotherSessionLive):
         body["other_session_id"] = error.other_session_id
-    code = next((c for kind, c in _STATUS.items() if isinstance(error, kind)), 400)
-    return code, body
+    return status_code, body
 
 
 async def _handle(request: Request, error: Exception) -> JSONResponse:
-    code, body = domain_error_body(error)
-    return JSONResponse(body, status_code=code)
+    status_code, body = error_body(error)
+    return JSONResponse(body, status_code=status_code, headers=getattr(error, "headers", None))
 
 
 async def _invalid_request(request: Request, error: RequestValidationError) -> JSONResponse:
     """422 naming each field and its problem; the offending input is not echoed back (it may
     be a NaN, which JSON cannot carry, or a password)."""
     detail = [{"loc": list(e["loc"]), "msg": e["msg"], "type": e["type"]} for e in error.errors()]
-    return JSONResponse({"detail": detail}, status_code=status.HTTP_422_UNPROCESSABLE_CONTENT)
+    return JSONResponse(
+        {"code": "invalid-input", "detail": detail},
+        status_code=status.HTTP_422_UNPROCESSABLE_CONTENT,
+    )
 
 
 def install(app: FastAPI) -> None:
-    for kind in _STATUS:
+    for kind in (*_DOMAIN, StarletteHTTPException):
         app.add_exception_handler(kind, _handle)
     app.add_exception_handler(RequestValidationError, _invalid_request)

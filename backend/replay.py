@@ -9,7 +9,7 @@ own client page, which needs no server to play.
 import numpy as np
 import viser
 
-from backend.scene import ArmScene, arm_of, iteration_view
+from backend.scene import ArmScene, arm_of, frame_camera, iteration_view
 from personalizer.kinematic import SHOULDER
 from storage import FittingSession, Iteration
 
@@ -21,6 +21,7 @@ PAUSE_S = 0.4
 def replay_html(session: FittingSession, rows: list[Iteration], title: str) -> str:
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     try:
+        frame_camera(server)
         scene = ArmScene(server.scene, f"/session/{session.id}", arm_of(session.subject), title)
         recording = server.get_scene_serializer()
         for row in rows:

@@ -33,6 +33,7 @@ from personalizer.kinematic import (
     COMPLETION_RADIUS_M,
     END_TARGET,
     SHOULDER,
+    SIDE_X,
     START_TARGET,
     Arm,
     elbow_position,
@@ -43,7 +44,11 @@ from storage import FittingSession, Iteration
 
 FPS = 30
 SKIN, PROSTHESIS, HAND = (222, 184, 160), (90, 110, 130), (40, 50, 60)
+TORSO, SEAT = (120, 130, 150), (80, 80, 90)
 RED, BLUE, PATH = (220, 40, 40), (40, 90, 220), (255, 170, 0)
+BACKGROUND = (232, 238, 243)
+"""A pale blue-grey behind the scene: the arm reads against it, and so does any pixel that
+is not scene (tests/frontend/test_view3d.py tells the two apart by colour)."""
 
 
 def _wxyz_from_z_to(direction: np.ndarray) -> np.ndarray:
@@ -72,10 +77,9 @@ class ArmScene:
         self.title = title
         self.scene = scene
         scene.set_up_direction("+y")
-        scene.add_box(
-            f"{root}/torso", (120, 130, 150), (0.34, 0.55, 0.2), position=(0.0, 0.95, -0.02)
-        )
-        scene.add_box(f"{root}/seat", (80, 80, 90), (0.5, 0.06, 0.45), position=(0.0, 0.47, 0.0))
+        scene.set_background_image(np.full((2, 2, 3), BACKGROUND, dtype=np.uint8), format="png")
+        scene.add_box(f"{root}/torso", TORSO, (0.34, 0.55, 0.2), position=(0.0, 0.95, -0.02))
+        scene.add_box(f"{root}/seat", SEAT, (0.5, 0.06, 0.45), position=(0.0, 0.47, 0.0))
         scene.add_icosphere(f"{root}/head", 0.1, (222, 184, 160), position=(0.0, 1.42, 0.0))
         scene.add_icosphere(f"{root}/targets/start", 0.02, RED, position=START_TARGET)
         scene.add_icosphere(f"{root}/targets/end", 0.02, BLUE, position=END_TARGET)
@@ -98,7 +102,10 @@ class ArmScene:
         self.path = scene.add_line_segments(
             f"{root}/path", np.zeros((1, 2, 3)), PATH, thickness=0.004
         )
-        self.label = scene.add_label(f"{root}/label", title, position=(0.18, 1.55, 0.3))
+        # Under the reach, in front of the knees: read with the arm, never over it.
+        self.label = scene.add_label(
+            f"{root}/label", title, position=(SIDE_X, 0.72, 0.4), font_screen_scale=1.4
+        )
         self.rest()
 
     def rest(self) -> None:
@@ -136,6 +143,16 @@ class ArmScene:
             self.end_error.points = _ring(END_TARGET, max(error, 0.1) / 100)
 
 
+def frame_camera(server: viser.ViserServer) -> None:
+    """Everyone looks at the arm from its side, across the sagittal plane, close enough that
+    the shoulder, the hand path and both targets fill the view."""
+    camera = server.initial_camera
+    camera.position = (SIDE_X + 1.5, 1.2, 0.32)
+    camera.look_at = (SIDE_X - 0.05, 1.0, 0.14)
+    camera.up = (0.0, 1.0, 0.0)
+    camera.fov = np.radians(45.0)  # viser's 75° would show the whole room
+
+
 class SceneView:
     """The viser server and the scenes of everyone watching a session."""
 
@@ -147,12 +164,13 @@ class SceneView:
         self._scenes: dict[int, dict[int, tuple[viser.ClientHandle, ArmScene]]] = defaultdict(dict)
         self._generation: dict[int, int] = defaultdict(int)
         self._lock = threading.Lock()
-        # Everyone looks at the arm from its side, across the sagittal plane.
-        camera = self.server.initial_camera
-        camera.position, camera.look_at, camera.up = (1.4, 1.25, 0.32), (0.1, 1.0, 0.25), (0, 1, 0)
+        frame_camera(self.server)
+        # A clinician watches the arm: viser's developer panel (connection, scene tree,
+        # dev settings) starts folded to its title bar.
         self.server.gui.configure_theme(
-            control_layout="collapsible", show_logo=False, show_share_button=False
+            control_width="small", show_logo=False, show_share_button=False
         )
+        self.server.gui.main_panel.minimize()
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
 

@@ -11,9 +11,10 @@ from backend.settings import Settings
 
 
 class RedactTokens(logging.Filter):
-    """Access-log lines carry WebSocket URLs with ``?token=``: never let a token reach a log."""
+    """Access-log lines carry WebSocket URLs with ``?token=`` and replay links with
+    ``?link=``: never let a token reach a log."""
 
-    _token = re.compile(r"(token=)[^&\s\"]+")
+    _token = re.compile(r"((?:token|link)=)[^&\s\"]+")
 
     def filter(self, record: logging.LogRecord) -> bool:
         if record.args:

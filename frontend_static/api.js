@@ -20,11 +20,17 @@ export class ApiError extends Error {
   get detail() {
     return this.body?.detail;
   }
+
+  /** The server's stable, machine-readable reason ("sign-in-expired", "already-exists"…):
+   * what the dashboard switches on. The detail's wording may change; the code does not. */
+  get code() {
+    return this.body?.code ?? null;
+  }
 }
 
 let signedOutHandler = () => {};
 
-/** `handler(reason)` runs when the server refuses the token; reason is the server's detail. */
+/** `handler(code)` runs when the server refuses the token; `code` says why. */
 export function onSignedOut(handler) {
   signedOutHandler = handler;
 }
@@ -37,10 +43,10 @@ export function signOut() {
   sessionStorage.removeItem(TOKEN_KEY);
 }
 
-/** The server refused the token (`detail` says why): drop it and leave for the sign-in page. */
-export function refused(detail) {
+/** The server refused the token (`code` says why): drop it and leave for the sign-in page. */
+export function refused(code) {
   signOut();
-  signedOutHandler(detail);
+  signedOutHandler(code);
 }
 
 async function request(method, path, { json, form, authenticated = true, blob = false } = {}) {
@@ -72,7 +78,7 @@ async function request(method, path, { json, form, authenticated = true, blob = 
   }
   if (!response.ok) {
     const error = new ApiError(response.status, parsed, path);
-    if (response.status === 401 && authenticated) refused(error.detail);
+    if (response.status === 401 && authenticated) refused(error.code);
     throw error;
   }
   return parsed;
@@ -120,8 +126,10 @@ export const releaseTheta = (id) => request("POST", `/api/sessions/${id}/release
 export const listNotes = (id) => request("GET", `/api/sessions/${id}/notes`);
 export const addNote = (id, text) => request("POST", `/api/sessions/${id}/notes`, { json: { text } });
 export const listPersonalizers = () => request("GET", "/api/personalizers");
-/** The session's 3D view (lead's viser work): 404 until it is wired. */
+/** The address of the session's live 3D view (a viser page, embedded in a frame). */
 export const getView = (id) => request("GET", `/api/sessions/${id}/view`);
+/** A short-lived signed link to the session's replay, to open in a new tab. */
+export const replayLink = (id) => request("POST", `/api/sessions/${id}/replay-link`);
 
 /** The WebSocket URL of a session's live events, after iteration `since`. */
 export function eventsUrl(sessionId, since) {

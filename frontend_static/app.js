@@ -70,7 +70,7 @@ function toSignIn(message, { comeBack = true } = {}) {
   app.go("#/signin");
 }
 
-api.onSignedOut((detail) => toSignIn(signedOutMessage(detail)));
+api.onSignedOut((code) => toSignIn(signedOutMessage(code)));
 
 document.getElementById("sign-out").addEventListener("click", () => {
   api.signOut();

@@ -1,5 +1,6 @@
-// A uPlot chart that fills its figure's width, follows resizes, and tells how many points it
-// holds (figure's data-points, for tests and assistive summaries).
+// A uPlot chart that fills its figure's width, follows resizes, shows the values under the
+// pointer in its legend, and tells how many points it holds (figure's data-points, for tests
+// and assistive summaries); and the same numbers as a table, for those who cannot see it.
 
 import uPlot from "./vendor/uPlot-1.6.32.esm.js";
 
@@ -84,7 +85,8 @@ export function createChart(figure, options, height = 220) {
   const width = () => Math.max(280, Math.floor(body.clientWidth || figure.clientWidth || 600));
   const emptyData = options.series.map(() => []);
   const plot = new uPlot(
-    { ...options, width: width(), height, legend: { live: false, ...(options.legend ?? {}) } },
+    // The legend shows the values under the pointer (hover values).
+    { ...options, width: width(), height, legend: { live: true, ...(options.legend ?? {}) } },
     emptyData,
     body,
   );
@@ -103,6 +105,45 @@ export function createChart(figure, options, height = 220) {
     destroy() {
       resize.disconnect();
       plot.destroy();
+    },
+  };
+}
+
+/**
+ * The numbers behind a chart as a table, folded under the chart: `columns` are
+ * [heading, (row) → text] pairs. Returns {element, update(rows)}.
+ */
+export function dataTable(caption, columns) {
+  const body = document.createElement("tbody");
+  const table = document.createElement("table");
+  table.className = "table data-table";
+  const head = table.createTHead().insertRow();
+  for (const [label] of columns) {
+    const th = document.createElement("th");
+    th.scope = "col";
+    th.textContent = label;
+    head.append(th);
+  }
+  table.createCaption().textContent = caption;
+  table.append(body);
+  const details = document.createElement("details");
+  details.className = "data";
+  const summary = document.createElement("summary");
+  summary.textContent = `${caption}: the numbers as a table`;
+  const wrap = document.createElement("div");
+  wrap.className = "table-wrap";
+  wrap.append(table);
+  details.append(summary, wrap);
+  return {
+    element: details,
+    update(rows) {
+      body.replaceChildren(
+        ...rows.map((row) => {
+          const tr = document.createElement("tr");
+          for (const [, value] of columns) tr.insertCell().textContent = value(row);
+          return tr;
+        }),
+      );
     },
   };
 }

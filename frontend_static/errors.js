@@ -1,4 +1,6 @@
 // API errors in words a clinician understands, and 422 validation errors mapped to form fields.
+// Every choice here is made on the error's `code` (or its status), never on the server's
+// wording: the detail is only shown, as a last resort, when no code is known.
 
 import { ApiError } from "./api.js";
 import { STATE_WORDS } from "./format.js";
@@ -16,11 +18,14 @@ export function describe(error, context = {}) {
   if (!(error instanceof ApiError)) {
     return "Something went wrong in the dashboard. Reload the page; if it happens again, tell your IT contact.";
   }
-  const { status, detail } = error;
+  const { status, detail, code } = error;
   if (status === 0) {
     return "Cannot reach the SynergyFit server. Check that it is running and that this computer is connected to it, then try again.";
   }
-  if (status === 401) return signedOutMessage(detail);
+  if (code === "wrong-credentials") {
+    return "The email or password is not right. Check them and try again.";
+  }
+  if (status === 401) return signedOutMessage(code);
   if (status === 403) return "Your account is not allowed to do this. Ask an administrator.";
   if (status === 404) {
     const thing = context.thing ?? "item";
@@ -28,7 +33,7 @@ export function describe(error, context = {}) {
   }
   if (status === 409) return conflict(error, context);
   if (status === 422) return invalid(error);
-  if (status === 429) return tooManyAttempts(detail);
+  if (code === "too-many-sign-ins") return tooManyAttempts(error.body.retry_after_s);
   if (status >= 500) {
     return `The server ran into a problem (error ${status}). Try again; if it keeps happening, tell your IT contact.`;
   }
@@ -37,11 +42,10 @@ export function describe(error, context = {}) {
     : `The server refused this (error ${status}).`;
 }
 
-export function signedOutMessage(detail) {
-  if (typeof detail === "string" && detail.includes("expired")) {
-    return "Your sign-in has expired. Please sign in again.";
-  }
-  if (typeof detail === "string" && detail.includes("deactivated")) {
+/** Why the clinician is back at the sign-in page, from the refusal's code. */
+export function signedOutMessage(code) {
+  if (code === "sign-in-expired") return "Your sign-in has expired. Please sign in again.";
+  if (code === "account-deactivated") {
     return "This account has been deactivated. Ask an administrator.";
   }
   return "You are no longer signed in. Please sign in again.";
@@ -54,16 +58,16 @@ function conflict(error, context) {
     const done = ACTION_WORDS[context.action] ?? "changed";
     return `The session is ${now} now, so it cannot be ${done}. The screen shows its current state.`;
   }
-  const detail = String(error.detail ?? "");
-  const code = detail.match(/patient with code '(.*)' exists/);
-  if (code) return `A patient with code ${code[1]} already exists. Choose another code.`;
-  return sentence(detail || "This conflicts with the current state. Reload and try again.");
+  if (error.code === "already-exists" && context.thing === "patient" && context.value) {
+    return `A patient with code ${context.value} already exists. Choose another code.`;
+  }
+  if (error.code === "already-exists") return "This is already taken. Choose another.";
+  return sentence(error.detail || "This conflicts with the current state. Reload and try again.");
 }
 
 function invalid(error) {
   const detail = error.detail;
-  if (typeof detail === "string")
-    return sentence(detail.replace(/^personalizer settings: /, "Personalizer settings: "));
+  if (error.code === "invalid-settings") return sentence(detail);
   const items = relevant(Array.isArray(detail) ? detail : []);
   const parts = items.map((item) => `${fieldLabel(path(item))}: ${fieldMessage(item)}`);
   return parts.length
@@ -71,8 +75,7 @@ function invalid(error) {
     : "Some values need correcting.";
 }
 
-function tooManyAttempts(detail) {
-  const seconds = Number(String(detail ?? "").match(/(\d+) s/)?.[1]);
+function tooManyAttempts(seconds) {
   if (!seconds) return "Too many failed sign-ins. Wait a few minutes, then try again.";
   const wait = seconds >= 90 ? `about ${Math.ceil(seconds / 60)} minutes` : `${seconds} seconds`;
   return `Too many failed sign-ins. Wait ${wait}, then try again.`;

@@ -79,7 +79,7 @@ export class SessionStream {
     socket.onclose = (close) => {
       this.socket = null;
       if (this.closed) return;
-      if (close.code === BAD_TOKEN) return api.refused(refusal?.detail);
+      if (close.code === BAD_TOKEN) return api.refused(refusal?.code);
       if (close.code === NOT_FOUND) return this.handlers.notFound?.();
       const delay =
         close.code === FELL_BEHIND ? 0 : RETRY_MS[Math.min(this.attempt, RETRY_MS.length - 1)];

@@ -24,6 +24,36 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
 - ``bo`` / ``bo-limited``: Bayesian optimisation (GP-UCB), free / at the 0.1 step limit.
 """
 
+PLAIN_WORDS: dict[str, tuple[str, str]] = {
+    "bayes-quadratic": (
+        "Preference curve",
+        "Learns how the patient's score changes with θ from every reach and moves toward the "
+        "best, at most 0.1 a reach.",
+    ),
+    "grey-box": (
+        "Paper's method, tuned",
+        "The published method: a small wiggle around θ shows which way the score improves; "
+        "our tuning.",
+    ),
+    "paper": (
+        "Paper's method, as published",
+        "The same method with the settings printed in the paper, to compare with the study.",
+    ),
+    "black-box": (
+        "Earlier method",
+        "The older method the paper compares against; slower to find the best θ.",
+    ),
+    "bo": (
+        "Bayesian optimisation, free steps",
+        "A research reference: may jump anywhere in the safe range between two reaches.",
+    ),
+    "bo-limited": (
+        "Bayesian optimisation, small steps",
+        "The research reference, kept to steps of at most 0.1 a reach.",
+    ),
+}
+"""What the dashboard calls each personalizer, and what it does in one line, for a clinician."""
+
 DEFAULT = "bayes-quadratic"
 """The product's default: on the held-out population at the subjects' own noise it ends 92 %
 of sessions within ±0.1 of θ* (grey-box: 14 %); README, "What the paper's claims came to"."""

@@ -2,11 +2,12 @@
 
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, HTTPException, Request, status
+from fastapi import APIRouter, Depends, Request, status
 from fastapi.security import OAuth2PasswordRequestForm
 
 import storage
 from backend.deps import AdminDep, ClinicianDep, DbDep, SettingsDep
+from backend.errors import ApiError
 from backend.schemas import ClinicianIn, ClinicianOut, Token
 from backend.security import issue_token
 from storage import Role
@@ -24,15 +25,18 @@ def sign_in(
     limiter = request.app.state.sign_in_limiter
     key = f"{form.username.strip().lower()}|{request.client.host if request.client else ''}"
     if (wait := limiter.retry_after(key)) > 0:
-        raise HTTPException(
+        seconds = int(wait) + 1
+        raise ApiError(
             status.HTTP_429_TOO_MANY_REQUESTS,
-            f"too many failed sign-ins: try again in {wait:.0f} s",
-            {"Retry-After": str(int(wait) + 1)},
+            "too-many-sign-ins",
+            f"too many failed sign-ins: try again in {seconds} s",
+            {"Retry-After": str(seconds)},
+            retry_after_s=seconds,
         )
     clinician = storage.authenticate(db, form.username, form.password)
     if clinician is None:
         limiter.failed(key)
-        raise HTTPException(status.HTTP_401_UNAUTHORIZED, "wrong email or password")
+        raise ApiError(status.HTTP_401_UNAUTHORIZED, "wrong-credentials", "wrong email or password")
     limiter.succeeded(key)
     storage.audit(db, "sign-in", clinician.id)
     db.commit()

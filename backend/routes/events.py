@@ -8,6 +8,7 @@ from fastapi.concurrency import run_in_threadpool
 
 import storage
 from backend.deps import RunnerDep, SettingsDep, clinician_for_token
+from backend.errors import error_body
 from backend.schemas import IterationOut
 
 router = APIRouter(prefix="/api/sessions", tags=["live events"])
@@ -42,15 +43,9 @@ async def events(
         try:
             first = await run_in_threadpool(snapshot)
         except (HTTPException, storage.NotFound) as error:
-            code = 4401 if isinstance(error, HTTPException) else 4404
-            await websocket.send_json(
-                {
-                    "type": "error",
-                    "status": code - 4000,
-                    "detail": getattr(error, "detail", str(error)),
-                }
-            )
-            await websocket.close(code=code)
+            status_code, body = error_body(error)
+            await websocket.send_json({"type": "error", "status": status_code, **body})
+            await websocket.close(code=4000 + status_code)
             return
         await websocket.send_json(first)
         seen = max([since] + [row["index"] for row in first["iterations"]])

@@ -35,6 +35,10 @@ class SettingOut(BaseModel):
 
 class PersonalizerOut(BaseModel):
     name: str
+    label: str
+    """What a clinician reads: a human name."""
+    description: str
+    """What it does, in one line."""
     algorithm: str
     """The algorithm behind the tuning (``grey-box``, ``black-box``)."""
     default: bool
@@ -70,8 +74,14 @@ def describe(name: str) -> PersonalizerOut:
                 nullable=nullable,
             )
         )
+    label, description = registry.PLAIN_WORDS[name]
     return PersonalizerOut(
-        name=name, algorithm=algorithm.kind, default=name == registry.DEFAULT, settings=rows
+        name=name,
+        label=label,
+        description=description,
+        algorithm=algorithm.kind,
+        default=name == registry.DEFAULT,
+        settings=rows,
     )
 
 

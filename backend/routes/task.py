@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 import storage
 from backend import fitting
 from backend.deps import DbDep, RunnerDep, unauthorized
-from backend.errors import domain_error_body
+from backend.errors import error_body
 from backend.schemas import ReachAnswer, ReachIn
 
 router = APIRouter(prefix="/api/sessions", tags=["connected task"])
@@ -26,9 +26,9 @@ bearer = HTTPBearer(auto_error=False)
 
 def check_device_token(db: Session, session_id: int, token: str | None) -> None:
     if not token:
-        raise unauthorized("a device token is required")
+        raise unauthorized("device-token-missing", "a device token is required")
     if not storage.device_token_matches(storage.get_session(db, session_id), token):
-        raise unauthorized("not a device token of this session")
+        raise unauthorized("device-token-wrong", "not a device token of this session")
 
 
 def device(
@@ -93,10 +93,7 @@ async def task_socket(websocket: WebSocket, session_id: int, runner: RunnerDep) 
 async def _send_error(websocket: WebSocket, error: Exception) -> None:
     if isinstance(error, ValidationError):
         detail = json.loads(error.json(include_url=False, include_input=False))
-        body = {"status": 422, "detail": detail}
-    elif isinstance(error, HTTPException):
-        body = {"status": error.status_code, "detail": error.detail}
+        status_code, body = 422, {"code": "invalid-input", "detail": detail}
     else:
-        status_code, body = domain_error_body(error)
-        body = {"status": status_code, **body}
-    await websocket.send_json({"type": "error", **body})
+        status_code, body = error_body(error)
+    await websocket.send_json({"type": "error", "status": status_code, **body})

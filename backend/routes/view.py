@@ -1,20 +1,38 @@
-"""The 3D view of a session: the live viewer's address, and a self-contained replay."""
+"""The 3D view of a session: the live viewer's address, and a replay behind a signed link.
 
-from fastapi import APIRouter, Request
+The replay opens in its own browser tab, which cannot send the dashboard's bearer header: a
+signed-in clinician asks for a link (``POST …/replay-link``), valid for a few minutes and for
+this session's replay only, and the tab opens it.
+"""
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query, Request, status
 from fastapi.responses import HTMLResponse
 from pydantic import BaseModel
 
 import storage
-from backend.deps import ClinicianDep, DbDep
+from backend.deps import ClinicianDep, DbDep, SettingsDep
+from backend.errors import ApiError
 from backend.replay import replay_html
+from backend.security import InvalidToken, issue_link, link_clinician_id
 
 router = APIRouter(prefix="/api/sessions", tags=["3D view"])
+
+REPLAY_LINK_MINUTES = 5
 
 
 class View(BaseModel):
     url: str
     """The viser page showing this session (embed it in an iframe)."""
     port: int
+
+
+class Link(BaseModel):
+    url: str
+    """A path on this server that opens without a bearer header until it expires."""
+    expires_in: int
+    """Seconds."""
 
 
 @router.get("/{session_id}/view")
@@ -26,16 +44,35 @@ def view(session_id: int, request: Request, clinician: ClinicianDep, db: DbDep) 
     return View(url=f"http://{host}:{scene.port}/?websocket={socket}", port=scene.port)
 
 
+@router.post("/{session_id}/replay-link")
+def replay_link(session_id: int, clinician: ClinicianDep, db: DbDep, settings: SettingsDep) -> Link:
+    storage.get_session(db, session_id)
+    token = issue_link(
+        "replay", session_id, clinician.id, settings.signing_key(), REPLAY_LINK_MINUTES
+    )
+    return Link(
+        url=f"/api/sessions/{session_id}/replay?link={token}",
+        expires_in=REPLAY_LINK_MINUTES * 60,
+    )
+
+
 @router.get("/{session_id}/replay", response_class=HTMLResponse)
-def replay(session_id: int, clinician: ClinicianDep, db: DbDep) -> HTMLResponse:
-    """Every stored reach of the session animated from its trajectory, in one HTML file."""
+def replay(
+    session_id: int, db: DbDep, settings: SettingsDep, link: Annotated[str, Query()] = ""
+) -> HTMLResponse:
+    """Every stored reach of the session animated from its trajectory, in one HTML file;
+    ``link``: the token of a link from ``POST …/replay-link``."""
+    try:
+        clinician_id = link_clinician_id(link, "replay", session_id, settings.signing_key())
+    except InvalidToken as error:
+        raise ApiError(status.HTTP_401_UNAUTHORIZED, error.code, str(error)) from None
     session = storage.get_session(db, session_id)
     patient = storage.get_patient(db, session.patient_id)
     rows = list(storage.list_iterations(db, session_id))
     storage.audit(
         db,
         "export",
-        clinician.id,
+        clinician_id,
         patient_id=patient.id,
         session_id=session_id,
         detail={"format": "replay.html"},

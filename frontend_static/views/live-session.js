@@ -1,6 +1,6 @@
 // The live session: its state in big letters, reach n of N, the controls (holding θ too), the
-// live charts, the 3D view beside them, the clinicians' notes, and the result with its verdict
-// for the clinician to accept or reject when it ends.
+// 3D view, the live charts, the clinicians' notes, and the result with its verdict for the
+// clinician to accept or reject when it ends.
 
 import * as api from "../api.js";
 import { append, h, heading, replace } from "../dom.js";
@@ -23,15 +23,34 @@ const ACTIONS = {
 const ACTION_LABELS = { start: "Start", pause: "Pause", resume: "Resume", stop: "Stop…" };
 const STREAM_WORDS = {
   connecting: "Connecting to the live data…",
-  live: "Live",
+  live: "Live data",
   reconnecting: "Connection lost: reconnecting…",
   ended: "Session ended",
 };
 
+/** [status, words] of a connected session's device, from the session's state, whether the
+ * device is connected now, and how many reaches it has sent (a device that sent some and is
+ * gone was lost; one that never connected was not seen yet). */
+export function deviceStatus(state, connected, reaches) {
+  if (connected && state === "created") return ["ready", "Device ready: press Start"];
+  if (connected && state === "paused") return ["ready", "Device ready: press Resume"];
+  if (connected) return ["running", "Device connected: reaches arriving"];
+  if (reaches > 0 || state === "running") {
+    return reaches > 0
+      ? ["lost", "Device lost: waiting for it to reconnect…"]
+      : ["not-seen", "Device not connected yet: the session waits for it"];
+  }
+  return ["not-seen", "Device not connected yet: set it up below"];
+}
+
 export async function render(view, [id], app) {
   const sessionId = Number(id);
   let session = await api.getSession(sessionId);
-  const patient = await api.getPatient(session.patient_id);
+  const [patient, personalizers] = await Promise.all([
+    api.getPatient(session.patient_id),
+    api.listPersonalizers(),
+  ]);
+  const method = personalizers.find((p) => p.name === session.personalizer);
   let iterations = [];
   let busy = false;
 
@@ -81,7 +100,7 @@ export async function render(view, [id], app) {
         h(
           "p",
           { class: "subtitle" },
-          `${TASK_WORDS[session.task]} · personalizer ${session.personalizer} · started at θ ${theta(session.start_theta)} · created ${dateTime(session.created_at)}`,
+          `${TASK_WORDS[session.task]} · ${method?.label ?? session.personalizer} · started at θ ${theta(session.start_theta)} · created ${dateTime(session.created_at)}`,
         ),
       ),
       h(
@@ -106,11 +125,18 @@ export async function render(view, [id], app) {
       "dl",
       { class: "now" },
       h("div", {}, h("dt", {}, "θ for the next reach"), numbers.theta),
-      h("div", {}, h("dt", {}, "Estimated best θ̂"), numbers.thetaHat),
-      h("div", {}, h("dt", {}, "Last score"), numbers.score),
-      h("div", {}, h("dt", {}, "Optimizer"), numbers.mode),
+      h("div", {}, h("dt", {}, "Best θ so far"), numbers.thetaHat),
+      h(
+        "div",
+        {},
+        h("dt", {}, "Last score"),
+        numbers.score,
+        h("dd", { class: "hint" }, "Higher is better: closer and faster (0–200)."),
+      ),
+      h("div", {}, h("dt", {}, "The method is"), numbers.mode),
     ),
-    h("div", { class: "live-grid" }, chartsRoot, view3dPanel(sessionId)),
+    view3dPanel(sessionId),
+    chartsRoot,
     notesPanel(sessionId),
     dialog,
   ]);
@@ -122,10 +148,10 @@ export async function render(view, [id], app) {
     stateBadge.dataset.state = state;
     if (deviceSetup) {
       deviceSetup.hidden = ENDED.has(state);
-      const connected = session.device_connected;
       device.hidden = ENDED.has(state);
-      device.dataset.connected = String(connected);
-      device.textContent = connected ? "Device connected" : "Waiting for the device to connect";
+      const [status, words] = deviceStatus(state, session.device_connected, iterations.length);
+      device.dataset.device = status;
+      device.textContent = words;
     }
     const scored = iterations.filter((it) => !it.discarded).length;
     const discarded = iterations.length - scored;

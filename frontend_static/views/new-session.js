@@ -1,6 +1,6 @@
-// A new fitting session for a patient: the task (simulated person A/B or custom parameters,
-// simulated arm, connected device), the personalizer and its settings (its defaults shown),
-// iterations, seed, speed, and where θ starts.
+// A new fitting session for a patient, asking first what a clinician decides: where the
+// reaches come from, how many, and where θ starts. The method (personalizer) and its
+// settings, and a simulation's seed, are under "Advanced", their defaults filled in.
 
 import * as api from "../api.js";
 import { h, heading } from "../dom.js";
@@ -41,36 +41,36 @@ export async function render(view, [id]) {
   // --- task ---------------------------------------------------------------------------
   const taskChoice = choices({
     name: "task",
-    legend: "Task",
+    legend: "Where the reaches come from",
     value: "simulated",
     onchange: showTask,
     options: [
       {
+        value: "connected",
+        label: "The patient, on a connected device",
+        hint: "(a VR application or device sends each reach)",
+      },
+      {
         value: "simulated",
-        label: "Simulated person",
-        hint: "(the grey-box model: subject A, B or your own parameters)",
+        label: "A simulated person",
+        hint: "(to practise or demonstrate: a model of a study participant)",
       },
       {
         value: "kinematic",
-        label: "Simulated arm",
-        hint: "(a two-link arm with this patient’s segment lengths)",
-      },
-      {
-        value: "connected",
-        label: "Connected device",
-        hint: "(a VR application or device sends each reach)",
+        label: "A simulated arm",
+        hint: "(a moving model arm with this patient’s segment lengths, shown in 3D)",
       },
     ],
   });
   const subjectChoice = choices({
     name: "subject",
-    legend: "Simulated person",
+    legend: "Which simulated person",
     value: "A",
     onchange: showTask,
     options: [
-      { value: "A", label: "Subject A", hint: "(from the paper)" },
-      { value: "B", label: "Subject B", hint: "(from the paper)" },
-      { value: "custom", label: "Custom parameters" },
+      { value: "A", label: "Study participant A", hint: "(modelled from the published study)" },
+      { value: "B", label: "Study participant B", hint: "(a harder one to fit)" },
+      { value: "custom", label: "Your own model", hint: "(research: enter its parameters)" },
     ],
   });
   const custom = subjectFields();
@@ -103,10 +103,12 @@ export async function render(view, [id]) {
     checked: true,
   });
   const last = patient.personalized_theta;
+  const otherTheta = input({ type: "number", min: "0.8", max: "2.4", step: "0.01", value: "1.0" });
   const startChoice = choices({
     name: "start_theta",
     legend: "Start from",
     value: last === null ? "1.0" : "last",
+    onchange: showTask,
     options: [
       {
         value: "last",
@@ -116,26 +118,37 @@ export async function render(view, [id]) {
             : `The patient’s accepted θ, ${theta(last)}, confirming it`,
         disabled: last === null,
       },
-      { value: "1.0", label: "θ 1.0", hint: "(no synergy personalization yet)" },
+      { value: "1.0", label: "θ 1.0", hint: "(the elbow moves as fast as the shoulder)" },
+      { value: "other", label: "Another θ" },
     ],
   });
-  const simulatedOnly = h(
-    "div",
-    { class: "row" },
-    field({
-      name: "seed",
-      label: "Seed",
-      control: seed,
-      hint: "Empty: a random seed (stored with the session).",
-    }),
-    field({
-      name: "speed",
-      label: "Speed, reaches per second",
-      control: speed,
-      hint: "Empty: real time (one reach every 2–2.5 s).",
-    }),
-  );
+  const otherThetaField = field({
+    name: "start_theta",
+    label: "Start θ",
+    control: otherTheta,
+    hint: "Within the safe range, 0.8 to 2.4.",
+  });
+  const speedField = field({
+    name: "speed",
+    label: "Speed, reaches per second",
+    control: speed,
+    hint: "Empty: real time (one reach every 2–2.5 s).",
+  });
+  const seedField = field({
+    name: "seed",
+    label: "Seed",
+    control: seed,
+    hint: "The same seed replays the same simulated person exactly. Empty: a random one.",
+  });
   const tuning = personalizerFields(personalizers);
+
+  const advanced = h(
+    "details",
+    { class: "advanced" },
+    h("summary", {}, "Advanced: the method and its settings"),
+    tuning.element,
+    seedField,
+  );
 
   const submit = h("button", { type: "submit", class: "button primary big" }, "Create session");
   form.append(
@@ -151,7 +164,9 @@ export async function render(view, [id]) {
           name: "iterations",
           label: "Number of reaches",
           control: iterations,
-          hint: "Scored reaches to do, 1 to 1000 (failed reaches are repeated).",
+          hint:
+            "1 to 1000. A reach takes 2–2.5 s: 150 reaches, with rests, take 30 to 60 minutes. " +
+            "A failed reach is repeated.",
         }),
         h(
           "div",
@@ -163,11 +178,12 @@ export async function render(view, [id]) {
             "Stop when confident: end early once the result is confident",
           ),
         ),
-        simulatedOnly,
+        speedField,
         startChoice,
+        otherThetaField,
       ),
     ),
-    tuning.element,
+    advanced,
     h(
       "div",
       { class: "actions" },
@@ -182,7 +198,9 @@ export async function render(view, [id]) {
     custom.element.hidden = !(task === "simulated" && radio("subject") === "custom");
     kinematicNote.hidden = task !== "kinematic";
     connectedNote.hidden = task !== "connected";
-    simulatedOnly.hidden = task === "connected";
+    speedField.hidden = task === "connected";
+    seedField.hidden = task === "connected";
+    otherThetaField.hidden = radio("start_theta") !== "other";
   }
 
   /** The request body and the problems found before sending it. */
@@ -210,15 +228,28 @@ export async function render(view, [id]) {
       body.subject = radio("subject") === "custom" ? custom.read(errors) : radio("subject");
     }
     if (radio("start_theta") === "1.0") body.start_theta = 1.0;
+    if (radio("start_theta") === "other") {
+      const start = numberValue(otherTheta);
+      if (start === null || !(start >= 0.8 && start <= 2.4)) {
+        errors.set("start_theta", "A θ from 0.8 to 2.4.");
+      } else body.start_theta = start;
+    }
+    if ([...errors.keys()].some((k) => k === "seed" || k.startsWith("personalizer_settings."))) {
+      advanced.open = true;
+    }
     return { body, errors };
   }
 
   function refused(error) {
-    if (error.status === 422 && typeof error.detail === "string") {
+    if (error.code === "invalid-settings") {
+      advanced.open = true;
       tuning.refused(describe(error));
       showErrors(form, new Map(), [], "The personalizer settings were not accepted: see below.");
     } else if (error.status === 422) {
       const { byField, rest } = fieldErrors(error, FIELDS);
+      if ([...byField.keys()].some((k) => k === "seed" || k.startsWith("personalizer"))) {
+        advanced.open = true;
+      }
       showErrors(form, custom.place(byField), rest.map(symbols));
     } else {
       showErrors(form, new Map(), [], describe(error, { thing: "patient" }));

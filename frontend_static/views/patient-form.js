@@ -159,8 +159,9 @@ function form(view, app, patient) {
       if (error.status === 422) {
         const { byField, rest } = fieldErrors(error, FIELDS, PATTERNS);
         showErrors(element, byField, rest);
-      } else if (error.status === 409 && !editing) {
-        showErrors(element, new Map([["code", describe(error)]]));
+      } else if (error.code === "already-exists" && !editing) {
+        const taken = describe(error, { thing: "patient", value: body().code });
+        showErrors(element, new Map([["code", taken]]));
       } else if (error.status !== 401) {
         showErrors(element, new Map(), [], describe(error, { thing: "patient" }));
       }

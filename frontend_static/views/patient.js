@@ -2,12 +2,13 @@
 // every session with its result, the decision on it, its reports and exports.
 
 import * as api from "../api.js";
-import { axis, COLORS, createChart, safeBounds, uPlot } from "../charts.js";
+import { axis, COLORS, createChart, dataTable, safeBounds, uPlot } from "../charts.js";
 import { h, heading } from "../dom.js";
 import { describe } from "../errors.js";
 import {
   dateTime,
   number,
+  parseTime,
   SIDE_WORDS,
   stateWord,
   TASK_WORDS,
@@ -18,7 +19,12 @@ import {
 import { reachCount, VERDICT } from "./session-outcome.js";
 
 export async function render(view, [id], app) {
-  const [patient, sessions] = await Promise.all([api.getPatient(id), api.listSessions(id)]);
+  const [patient, sessions, personalizers] = await Promise.all([
+    api.getPatient(id),
+    api.listSessions(id),
+    api.listPersonalizers(),
+  ]);
+  const methods = new Map(personalizers.map((p) => [p.name, p.label]));
   const newestFirst = [...sessions].sort((a, b) => b.id - a.id);
   const ended = sessions.filter((s) => s.result !== null).sort((a, b) => a.id - b.id);
   const downloadError = h("p", { class: "action-error", role: "alert", hidden: true });
@@ -63,6 +69,15 @@ export async function render(view, [id], app) {
     patient.notes ? item("Notes", patient.notes, "notes") : null,
   );
 
+  const resultsTable = dataTable("Results over sessions", [
+    ["Date", (s) => dateTime(s.ended_at ?? s.created_at)],
+    ["Session", (s) => String(s.id)],
+    ["Result θ", (s) => theta(s.result.theta)],
+    ["Interval", (s) => `${theta(s.result.lower)} to ${theta(s.result.upper)}`],
+    ["Verdict", (s) => VERDICT[s.result.verdict]?.[0] ?? s.result.verdict],
+    ["Decision", (s) => DECISION_WORDS[s.accepted]],
+  ]);
+  resultsTable.update(ended);
   const chartFigure = h(
     "figure",
     {
@@ -134,7 +149,7 @@ export async function render(view, [id], app) {
       "section",
       { class: "panel" },
       ended.length
-        ? chartFigure
+        ? [chartFigure, resultsTable.element]
         : h("p", { class: "muted" }, "The result of each ended session will be plotted here."),
     ),
     h(
@@ -142,7 +157,7 @@ export async function render(view, [id], app) {
       { class: "panel", "aria-labelledby": "sessions-title" },
       h("h2", { id: "sessions-title" }, "Sessions"),
       sessions.length
-        ? sessionsTable(newestFirst, app, downloadButton)
+        ? sessionsTable(newestFirst, app, downloadButton, methods)
         : h("p", { class: "muted" }, "No sessions yet. Start one with “New session”."),
     ),
   );
@@ -156,14 +171,22 @@ export async function render(view, [id], app) {
         y: { range: [THETA_MIN - 0.1, THETA_MAX + 0.1] },
       },
       axes: [
-        axis("Session", {
+        axis("Session, by date", {
           splits: (u) => u.data[0],
-          values: (_u, splits) => splits.map((i) => `#${ended[i - 1]?.id ?? ""}`),
+          values: (_u, splits) => splits.map((i) => sessionDay(ended[i - 1])),
         }),
         axis("θ"),
       ],
+      // The legend's marks as the points are drawn (filled, open, grey), not uPlot's squares.
+      legend: {
+        markers: {
+          fill: (_u, i) => [null, "transparent", COLORS.primary, "#fff", "#d5dade"][i],
+          stroke: (_u, i) => [null, COLORS.primary, COLORS.primary, COLORS.secondary, "#8a949e"][i],
+          width: 3,
+        },
+      },
       series: [
-        { label: "Session" },
+        { label: "Session", value: (_u, i) => (i ? sessionDay(ended[i - 1], true) : "—") },
         {
           label: "Accepted θ",
           stroke: COLORS.primary,
@@ -219,11 +242,19 @@ const DECISION_WORDS = {
   null: "awaiting a decision",
 };
 
+/** "12 Mar" (in full "12 Mar 2026, 14:05 · session 7") for a session on the chart. */
+function sessionDay(session, full = false) {
+  if (!session) return "";
+  const when = session.ended_at ?? session.created_at;
+  if (full) return `${dateTime(when)} · session ${session.id}`;
+  return parseTime(when).toLocaleDateString(undefined, { day: "numeric", month: "short" });
+}
+
 function item(label, value, cls) {
   return h("div", { class: cls }, h("dt", {}, label), h("dd", {}, value));
 }
 
-function sessionsTable(sessions, app, downloadButton) {
+function sessionsTable(sessions, app, downloadButton, methods) {
   return h(
     "div",
     { class: "table-wrap" },
@@ -271,7 +302,7 @@ function sessionsTable(sessions, app, downloadButton) {
               {},
               TASK_WORDS[s.task] ?? s.task,
               h("br"),
-              h("span", { class: "hint" }, s.personalizer),
+              h("span", { class: "hint" }, methods.get(s.personalizer) ?? s.personalizer),
             ),
             h(
               "td",

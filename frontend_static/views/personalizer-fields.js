@@ -1,5 +1,7 @@
-// The personalizer and its settings, for the new-session form: each tuning's defaults are
-// filled in, and only the values a clinician changed are sent.
+// The method (personalizer) and its settings, for the new-session form's "Advanced" part:
+// each named by its human label with a one-line description (both from the registry, via
+// GET /api/personalizers); each tuning's defaults are filled in, and only the values a
+// clinician changed are sent.
 
 import { h, replace } from "../dom.js";
 import { field, input, numberValue, select } from "../forms.js";
@@ -50,16 +52,17 @@ function fixedSetting(name, label, setting) {
 export function personalizerFields(personalizers) {
   const chosen = personalizers.find((p) => p.default) ?? personalizers[0];
   const chooser = select(
-    personalizers.map((p) => [p.name, p.default ? `${p.name} (default)` : p.name]),
+    personalizers.map((p) => [p.name, p.default ? `${p.label} (recommended)` : p.label]),
     chosen.name,
   );
+  const description = h("p", { class: "hint method-description", "aria-live": "polite" });
   const body = h("div", { class: "settings-grid" });
-  const details = h("details", {}, h("summary", {}, "Settings (the defaults are filled in)"), body);
   const error = h("p", { class: "field-error", role: "alert", hidden: true });
   const inputs = new Map();
 
   function show() {
     const tuning = personalizers.find((p) => p.name === chooser.value);
+    description.textContent = tuning.description;
     inputs.clear();
     replace(
       body,
@@ -101,22 +104,22 @@ export function personalizerFields(personalizers) {
         errors.set(key, "Enter a whole number.");
       } else overrides[name] = value;
     }
-    if ([...errors.keys()].some((k) => k.startsWith("personalizer_settings."))) details.open = true;
     return { personalizer: chooser.value, overrides };
   }
 
   function refused(message) {
     error.textContent = message;
     error.hidden = false;
-    details.open = true;
   }
 
   const element = h(
     "fieldset",
     { class: "personalizer" },
-    h("legend", {}, "Personalizer and its settings"),
-    field({ name: "personalizer", label: "Personalizer", control: chooser }),
-    details,
+    h("legend", {}, "How θ is searched for"),
+    field({ name: "personalizer", label: "Method", control: chooser }),
+    description,
+    h("p", { class: "hint" }, "Its settings (the defaults are filled in):"),
+    body,
     error,
   );
   return { element, read, refused };

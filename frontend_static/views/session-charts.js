@@ -7,12 +7,13 @@ import {
   COLORS,
   compactValues,
   createChart,
+  dataTable,
   safeBounds,
   uPlot,
   WHOLE_STEPS,
 } from "../charts.js";
 import { h } from "../dom.js";
-import { MODE_WORDS, THETA_MAX, THETA_MIN } from "../format.js";
+import { MODE_WORDS, number, THETA_MAX, THETA_MIN, theta } from "../format.js";
 
 // In the order of personalizer.base.MODES (their integer codes).
 const MODES = ["init", "gradient", "newton", "explore", "exploit"];
@@ -61,16 +62,32 @@ export function sessionCharts(root, planned) {
   };
   const xAxis = axis("Reach", { size: 44, incrs: WHOLE_STEPS });
   const figures = {
-    score: figure("score", "Score", `each reach, and the mean of the last ${MOVING_AVERAGE}`),
+    score: figure(
+      "score",
+      "Score of each reach",
+      `higher is better: the hand ended closer to the target, sooner (0–200). Line: the mean of the last ${MOVING_AVERAGE}.`,
+    ),
     theta: figure(
       "theta",
       "Synergy θ",
-      `applied, the estimated best θ̂ (thin dashes: ± its uncertainty), red dashes: the safe range ${THETA_MIN}–${THETA_MAX}`,
+      `the θ each reach used, and the best θ estimated so far (thin dashes: how sure), inside the safe range ${THETA_MIN}–${THETA_MAX} (red dashes)`,
     ),
-    estimates: figure("estimates", "Estimates", "gradient (left axis) and curvature (right axis)"),
-    mode: figure("mode", "Optimizer mode", "what the personalizer did at each reach"),
+    estimates: figure(
+      "estimates",
+      "Which way the score improves",
+      "slope of the score against θ (left axis; above 0: a larger θ scores better) and its bend (right axis)",
+    ),
+    mode: figure("mode", "What the method did", "at each reach"),
   };
-  root.append(...Object.values(figures));
+  const table = dataTable("Reaches", [
+    ["Reach", (it) => String(it.index)],
+    ["θ used", (it) => theta(it.theta)],
+    ["Best θ so far", (it) => theta(it.theta_hat)],
+    ["Score", (it) => (it.discarded ? "discarded (too slow)" : number(it.score))],
+    ["End error, cm", (it) => number(it.end_error_cm)],
+    ["Reach time, s", (it) => number(it.reach_time_s, 2)],
+  ]);
+  root.append(...Object.values(figures), table.element);
 
   const charts = {
     score: createChart(figures.score, {
@@ -93,10 +110,10 @@ export function sessionCharts(root, planned) {
       axes: [xAxis, axis("θ")],
       series: [
         { label: "Reach" },
-        { label: "θ applied", stroke: COLORS.muted, width: 1.5 },
-        { label: "θ̂ estimate", stroke: COLORS.primary, width: 3.5 },
-        { label: "θ̂ + 1 sd", stroke: COLORS.primary, width: 1, dash: [4, 4], spanGaps: true },
-        { label: "θ̂ − 1 sd", stroke: COLORS.primary, width: 1, dash: [4, 4], spanGaps: true },
+        { label: "θ used", stroke: COLORS.muted, width: 1.5 },
+        { label: "Best θ so far", stroke: COLORS.primary, width: 3.5 },
+        { label: "+ 1 sd", stroke: COLORS.primary, width: 1, dash: [4, 4], spanGaps: true },
+        { label: "− 1 sd", stroke: COLORS.primary, width: 1, dash: [4, 4], spanGaps: true },
       ],
       hooks: { draw: [safeBounds(THETA_MIN, THETA_MAX)] },
     }),
@@ -104,8 +121,8 @@ export function sessionCharts(root, planned) {
       scales: { x, g: { auto: true }, c: { auto: true } },
       axes: [
         xAxis,
-        axis("Gradient", { scale: "g", stroke: COLORS.primary, size: 64, values: compactValues }),
-        axis("Curvature", {
+        axis("Slope", { scale: "g", stroke: COLORS.primary, size: 64, values: compactValues }),
+        axis("Bend", {
           scale: "c",
           side: 1,
           stroke: COLORS.violet,
@@ -116,9 +133,9 @@ export function sessionCharts(root, planned) {
       ],
       series: [
         { label: "Reach" },
-        { label: "Gradient", scale: "g", stroke: COLORS.primary, width: 2.5, spanGaps: true },
+        { label: "Slope", scale: "g", stroke: COLORS.primary, width: 2.5, spanGaps: true },
         {
-          label: "Curvature",
+          label: "Bend",
           scale: "c",
           stroke: COLORS.violet,
           width: 2.5,
@@ -174,6 +191,7 @@ export function sessionCharts(root, planned) {
         index,
         iterations.map((it) => (it.mode ? MODES.indexOf(it.mode) : null)),
       ]);
+      table.update(iterations);
     },
     destroy() {
       for (const chart of Object.values(charts)) chart.destroy();

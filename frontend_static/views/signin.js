@@ -35,11 +35,7 @@ export function render(view, _params, app) {
       await api.signIn(email.value.trim(), password.value);
       await app.signedIn();
     } catch (error) {
-      const message =
-        error.status === 401
-          ? "The email or password is not right. Check them and try again."
-          : describe(error);
-      showFormError(form, message);
+      showFormError(form, describe(error));
       password.value = "";
       password.focus();
       submit.disabled = false;

@@ -1,22 +1,27 @@
-// ==== 3D VIEW PANEL (viser) — to be wired by the lead =====================================
-//
-// The live session view puts this panel beside its charts. It asks the server where the
-// session's 3D scene is (GET /api/sessions/{id}/view) and embeds that page in an iframe.
-// Until the route exists (404), the panel says "3D view unavailable".
-//
-// Assumed answer: {"url": "<address of the viser page for this session>"}. If the field gets
-// another name, change VIEW_URL_FIELD; nothing else here depends on it.
+// The session's 3D view: viser's page for this session (the seated arm, both targets, the
+// latest reach), embedded large, full screen on request; and the replay of every stored
+// reach, opened in a new tab from a short-lived signed link (a tab cannot send our token).
 
 import * as api from "../api.js";
 import { h, replace } from "../dom.js";
-
-const VIEW_URL_FIELD = "url";
+import { describe } from "../errors.js";
 
 export function view3dPanel(sessionId) {
   const body = h(
     "div",
     { class: "view3d-body" },
-    h("p", { class: "muted" }, "Looking for the 3D view…"),
+    h("p", { class: "muted" }, "Opening the 3D view…"),
+  );
+  const problem = h("p", { class: "action-error", role: "alert", hidden: true });
+  const fullScreen = h(
+    "button",
+    { type: "button", class: "button secondary small", disabled: true },
+    "Full screen",
+  );
+  const replay = h(
+    "button",
+    { type: "button", class: "button secondary small" },
+    "Replay every reach (new tab)",
   );
   const panel = h(
     "section",
@@ -25,23 +30,51 @@ export function view3dPanel(sessionId) {
       "aria-labelledby": `view3d-title-${sessionId}`,
       dataset: { panel: "view3d" },
     },
-    h("h2", { id: `view3d-title-${sessionId}` }, "3D view"),
+    h(
+      "div",
+      { class: "panel-head" },
+      h("h2", { id: `view3d-title-${sessionId}` }, "3D view"),
+      h("div", { class: "actions" }, fullScreen, replay),
+    ),
+    h(
+      "p",
+      { class: "hint" },
+      "The patient seen from the side: red start target, blue end target (the ring is the 5 cm " +
+        "finish zone), the hand’s path of the latest reach in orange. Drag to turn the view.",
+    ),
     body,
+    problem,
   );
+
+  fullScreen.addEventListener("click", () => body.requestFullscreen?.());
+  replay.addEventListener("click", async () => {
+    problem.hidden = true;
+    replay.disabled = true;
+    try {
+      const link = await api.replayLink(sessionId);
+      window.open(link.url, "_blank", "noopener");
+    } catch (error) {
+      if (error.status === 401) return;
+      problem.textContent = `The replay could not be opened. ${describe(error, { thing: "session" })}`;
+      problem.hidden = false;
+    } finally {
+      replay.disabled = false;
+    }
+  });
+
   api
     .getView(sessionId)
     .then((answer) => {
-      const url = answer?.[VIEW_URL_FIELD];
-      if (!url) throw new Error("no view URL");
       replace(
         body,
         h("iframe", {
-          src: url,
-          title: "3D view of the arm, the targets and the latest reach",
+          src: answer.url,
+          title: "3D view of the patient’s arm, the targets and the latest reach",
           class: "view3d-frame",
-          loading: "lazy",
+          allow: "fullscreen",
         }),
       );
+      fullScreen.disabled = false;
     })
     .catch((error) => {
       if (error?.status === 401) return;
@@ -51,7 +84,7 @@ export function view3dPanel(sessionId) {
           "p",
           { class: "view3d-unavailable", role: "status" },
           "3D view unavailable",
-          h("span", { class: "hint" }, "The charts show everything the session has measured."),
+          h("span", { class: "hint" }, describe(error, { thing: "session" })),
         ),
       );
     });

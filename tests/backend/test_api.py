@@ -38,13 +38,13 @@ def test_sign_in_wrong_password_then_rate_limited(client, settings):
         r = client.post(
             "/api/auth/token", data={"username": "admin@clinic.example", "password": "wrong"}
         )
-        assert r.status_code == 401 and r.json()["detail"] == "wrong email or password"
+        assert r.status_code == 401 and r.json()["code"] == "wrong-credentials"
     r = client.post(
         "/api/auth/token",
         data={"username": "admin@clinic.example", "password": "correct horse battery"},
     )
-    assert r.status_code == 429 and "try again" in r.json()["detail"]
-    assert int(r.headers["Retry-After"]) > 0
+    assert r.status_code == 429 and r.json()["code"] == "too-many-sign-ins"
+    assert r.json()["retry_after_s"] == int(r.headers["Retry-After"]) > 0
 
 
 def test_patients_round_trip(client, auth, patient):
@@ -55,7 +55,8 @@ def test_patients_round_trip(client, auth, patient):
     )
     assert changed.status_code == 200 and changed.json()["notes"] == "left side"
     duplicate = client.post("/api/patients", json={"code": "P-001"}, headers=auth)
-    assert duplicate.status_code == 409 and "P-001" in duplicate.json()["detail"]
+    assert duplicate.status_code == 409 and duplicate.json()["code"] == "already-exists"
+    assert "P-001" in duplicate.json()["detail"]
 
 
 def test_admins_create_clinicians_and_clinicians_cannot(client, auth):
@@ -64,7 +65,7 @@ def test_admins_create_clinicians_and_clinicians_cannot(client, auth):
     clinician = sign_in(client, "dr@clinic.example", "a long password")
     other = {**body, "email": "other@clinic.example"}
     refused = client.post("/api/clinicians", json=other, headers=clinician)
-    assert refused.status_code == 403
+    assert refused.status_code == 403 and refused.json()["code"] == "admin-only"
 
 
 def test_simulated_session_runs_to_the_end_with_a_result_for_the_clinician(client, auth, patient):
@@ -100,7 +101,8 @@ def test_lifecycle_in_the_wrong_state_is_409_with_the_state(client, auth, patien
         f"/api/patients/{patient['id']}/sessions", json={"task": "connected"}, headers=auth
     ).json()["id"]
     r = client.post(f"/api/sessions/{session_id}/pause", headers=auth)
-    assert r.status_code == 409 and r.json()["state"] == "created"
+    assert r.status_code == 409 and r.json()["code"] == "wrong-state"
+    assert r.json()["state"] == "created"
     for action, state in (
         ("start", "running"),
         ("pause", "paused"),

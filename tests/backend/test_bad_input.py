@@ -55,7 +55,8 @@ def test_a_device_token_of_another_session_is_refused(client, auth, patient):
     r = client.post(
         f"/api/sessions/{second}/reaches", json={"iteration": 1, "score": 100.0}, headers=device
     )
-    assert r.status_code == 401 and "not a device token of this session" in r.json()["detail"]
+    assert r.status_code == 401 and r.json()["code"] == "device-token-wrong"
+    assert "not a device token of this session" in r.json()["detail"]
     assert snapshot(client, auth, second) == before
 
 
@@ -71,10 +72,11 @@ def test_an_expired_sign_in_is_refused_with_the_reason(client, settings):
     claims = {"sub": "1", "exp": datetime.now(UTC) - timedelta(minutes=1)}
     expired = jwt.encode(claims, settings.signing_key(), algorithm="HS256")
     r = client.get("/api/patients", headers={"Authorization": f"Bearer {expired}"})
-    assert r.status_code == 401 and "expired" in r.json()["detail"]
+    assert r.status_code == 401 and r.json()["code"] == "sign-in-expired"
+    assert "expired" in r.json()["detail"]
     forged = jwt.encode({**claims, "exp": datetime.now(UTC) + timedelta(hours=1)}, "not the key")
     r = client.get("/api/patients", headers={"Authorization": f"Bearer {forged}"})
-    assert r.status_code == 401 and "not a valid" in r.json()["detail"]
+    assert r.status_code == 401 and r.json()["code"] == "sign-in-invalid"
 
 
 @pytest.mark.parametrize(
@@ -92,7 +94,10 @@ def test_unknown_ids(client, auth, method, path, status):
     r = getattr(client, method)(path, headers=auth, **({"json": body} if body else {}))
     assert r.status_code == status
     if status == 404:
+        assert r.json()["code"] == "not-found" and r.json()["kind"] in ("patient", "session")
         assert "no " in r.json()["detail"] and "999" in r.json()["detail"]
+    else:
+        assert r.json()["code"] == "invalid-input"
 
 
 @pytest.mark.parametrize(
@@ -118,6 +123,7 @@ def test_unknown_ids(client, auth, method, path, status):
 def test_a_bad_new_session_is_refused_and_creates_nothing(client, auth, patient, body, phrase):
     r = client.post(f"/api/patients/{patient['id']}/sessions", json=body, headers=auth)
     assert r.status_code == 422 and phrase in r.text
+    assert r.json()["code"] in ("invalid-input", "invalid-settings")
     assert client.get(f"/api/patients/{patient['id']}/sessions", headers=auth).json() == []
 
 
@@ -136,6 +142,14 @@ def test_a_bad_patient_names_its_field(client, auth, body, field):
     assert client.get("/api/patients", headers=auth).json() == []
 
 
+def refusal(path: str) -> str:
+    """The code of an anonymous request's 401: devices use a device token, and the replay
+    opens in a tab from a signed link instead of a bearer header."""
+    if "/reaches" in path:
+        return "device-token-missing"
+    return "link-invalid" if path.endswith("/replay") else "not-signed-in"
+
+
 def test_every_route_with_patient_data_refuses_an_anonymous_request(client):
     open_routes = {"/api/health", "/api/auth/token"}
     checked = 0
@@ -146,6 +160,7 @@ def test_every_route_with_patient_data_refuses_an_anonymous_request(client):
         for method in operations:
             r = client.request(method, concrete)
             assert r.status_code == 401, (method, path, r.status_code)
+            assert r.json()["code"] == refusal(path), (method, path)
             checked += 1
     assert checked >= 15
 
@@ -153,4 +168,5 @@ def test_every_route_with_patient_data_refuses_an_anonymous_request(client):
 def test_the_event_stream_refuses_an_anonymous_watcher(client, auth, patient):
     session_id, _ = connected_session(client, auth, patient)
     with client.websocket_connect(f"/api/sessions/{session_id}/events") as ws:
-        assert ws.receive_json()["status"] == 401
+        refusal = ws.receive_json()
+        assert refusal["status"] == 401 and refusal["code"] == "sign-in-invalid"

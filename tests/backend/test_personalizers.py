@@ -29,3 +29,13 @@ def test_every_tuning_is_listed_default_first_with_its_settings(client, auth):
 
 def test_needs_a_signed_in_clinician(client):
     assert client.get("/api/personalizers").status_code == 401
+
+
+def test_each_tuning_has_a_human_name_and_a_one_line_description(client, auth):
+    assert set(registry.PLAIN_WORDS) == set(personalizer.TUNINGS)  # a new tuning needs words
+    tunings = client.get("/api/personalizers", headers=auth).json()
+    labels = [t["label"] for t in tunings]
+    assert len(set(labels)) == len(labels)
+    for tuning in tunings:
+        assert tuning["label"] and "-" not in tuning["label"].split()[0], tuning
+        assert 20 < len(tuning["description"]) <= 120 and "\n" not in tuning["description"]

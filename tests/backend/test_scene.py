@@ -8,6 +8,7 @@ import pytest
 from PIL import Image
 
 from backend.scene import _wxyz_from_z_to
+from backend.security import issue_link
 from tests.browser import launch
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"
@@ -43,14 +44,27 @@ def test_a_view_url_needs_a_signed_in_clinician_and_is_per_session(client, auth,
     assert scene.view_key(session["id"]) != scene.view_key(session["id"] + 1)
 
 
-def test_replay_is_a_self_contained_viser_page(client, auth, patient):
+def test_replay_opens_from_a_short_lived_signed_link_as_one_page(client, auth, patient, settings):
     session = kinematic_session(client, auth, patient, speed=200)
     while client.get(f"/api/sessions/{session['id']}", headers=auth).json()["iteration"] < 4:
         time.sleep(0.02)
     client.post(f"/api/sessions/{session['id']}/pause", headers=auth)
-    replay = client.get(f"/api/sessions/{session['id']}/replay", headers=auth)
+    replay_path = f"/api/sessions/{session['id']}/replay"
+    assert client.get(replay_path, headers=auth).json()["code"] == "link-invalid"  # no header
+    link = client.post(f"/api/sessions/{session['id']}/replay-link", headers=auth).json()
+    assert link["url"].startswith(f"{replay_path}?link=") and link["expires_in"] == 300
+    replay = client.get(link["url"])
     assert replay.status_code == 200 and "text/html" in replay.headers["content-type"]
     assert "__VISER_EMBED_DATA__" in replay.text and len(replay.text) > 50_000
+
+    token = link["url"].split("link=")[1]
+    other = client.get(f"/api/sessions/{session['id'] + 1}/replay?link={token}")
+    assert other.status_code == 401 and other.json()["code"] == "link-invalid"
+    as_sign_in = client.get("/api/patients", headers={"Authorization": f"Bearer {token}"})
+    assert as_sign_in.status_code == 401  # a link is never a sign-in
+    expired = issue_link("replay", session["id"], 1, settings.signing_key(), minutes=-1)
+    gone = client.get(f"{replay_path}?link={expired}")
+    assert gone.status_code == 401 and gone.json()["code"] == "link-expired"
 
 
 def screenshot(page, path: Path) -> np.ndarray:

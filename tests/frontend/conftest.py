@@ -186,16 +186,18 @@ def page(request, context, watch, server) -> Iterator[object]:
             if not watch.allowed(message.text, url):
                 watch.console_errors.append(f"{message.text} ({url})")
 
-    # The 3D view's own page (viser, the lead's; tested in tests/backend/test_scene.py) is
-    # replaced by a stand-in: in headless Chromium its WebGL runs on SwiftShader, which
-    # freezes the page for ~12 s while it compiles shaders. The dashboard's part — asking
-    # the API for the view's URL and embedding exactly that URL — is what these tests check.
-    page.route(
-        f"http://127.0.0.1:{server.viser_port}/**",
-        lambda route: route.fulfill(
-            content_type="text/html", body="<!doctype html><title>3D view</title><p>3D view</p>"
-        ),
-    )
+    # The 3D view's own page (viser) is replaced by a stand-in in every test but those that
+    # ask for `real_3d_view` (tests/frontend/test_view3d.py): in headless Chromium its WebGL
+    # runs on SwiftShader, which keeps a core busy for ~10 s per page while it compiles
+    # shaders. The other tests check the dashboard around the view, not the view.
+    if "real_3d_view" not in request.fixturenames:
+        page.route(
+            f"http://127.0.0.1:{server.viser_port}/**",
+            lambda route: route.fulfill(
+                content_type="text/html",
+                body="<!doctype html><title>3D view</title><p>3D view</p>",
+            ),
+        )
     page.on("console", console)
     page.on("pageerror", lambda error: watch.console_errors.append(f"uncaught: {error}"))
     page.on(
@@ -209,9 +211,25 @@ def page(request, context, watch, server) -> Iterator[object]:
     assert watch.console_errors == [], "the browser console shows errors"
 
 
+@pytest.fixture
+def real_3d_view() -> None:
+    """Ask for it to have the page load viser's real 3D view instead of the stand-in."""
+
+
 def screenshot(page, name: str) -> Path:
     """Save a full-page screenshot in artifacts/screenshots/ (gitignored)."""
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
     path = SCREENSHOTS / f"{name}.png"
     page.screenshot(path=str(path), full_page=True)
+    return path
+
+
+def element_screenshot(page, locator, name: str) -> Path:
+    """Save a screenshot of the part of the page an element covers (a frame, a chart) in
+    artifacts/screenshots/; clipped from the page, so a frame that keeps redrawing (the 3D
+    view) need not hold still first."""
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    path = SCREENSHOTS / f"{name}.png"
+    locator.evaluate("element => element.scrollIntoView({block: 'center'})")
+    page.screenshot(path=str(path), clip=locator.bounding_box())
     return path

@@ -41,10 +41,6 @@ def wait_for_points(page, chart: str, at_least: int, timeout_s: float = 15) -> i
     return n
 
 
-def api_has(server, path: str) -> bool:
-    return path in server.api().get("/openapi.json").json()["paths"]
-
-
 def test_sign_in_wrong_password_expired_token_and_sign_out(page, server, watch):
     watch.allow_http_errors.append((401, r"/api/(auth/token|auth/me)"))
     page.goto(f"{server.url}/")
@@ -162,10 +158,6 @@ def test_patient_form_shows_each_problem_next_to_its_field(page, server, watch):
 
 
 def test_a_simulated_session_end_to_end(page, server, watch):
-    view_route = api_has(server, "/api/sessions/{session_id}/view")
-    if not view_route:  # the lead's 3D view, to come
-        watch.allow_http_errors.append((404, r"/api/sessions/\d+/view$"))
-
     # The event stream goes through a proxy the test can cut, as a network drop would.
     sockets, cut = [], threading.Event()
 
@@ -187,16 +179,21 @@ def test_a_simulated_session_end_to_end(page, server, watch):
     page.get_by_role("link", name="New session").click()
 
     expect(page.get_by_role("heading", name="New session for P-LIVE")).to_be_visible()
-    expect(page.get_by_label("Simulated person")).to_be_checked()
+    expect(page.get_by_label("A simulated person")).to_be_checked()
     tunings = {t["name"]: t for t in server.api().get("/api/personalizers").json()}
-    chooser = page.get_by_label("Personalizer", exact=True)
-    expect(chooser).to_have_value(next(n for n, t in tunings.items() if t["default"]))
-    page.get_by_text("Settings (the defaults are filled in)").click()
+    chooser = page.get_by_label("Method", exact=True)
+    expect(chooser).to_be_hidden()  # the method is detail: under "Advanced"
+    page.get_by_text("Advanced: the method and its settings").click()
+    default = next(t for t in tunings.values() if t["default"])
+    expect(chooser).to_have_value(default["name"])
+    expect(chooser.locator("option:checked")).to_have_text(f"{default['label']} (recommended)")
+    expect(page.locator(".method-description")).to_have_text(default["description"])
     for name in ("paper", "grey-box"):  # each tuning's own defaults are filled in
         chooser.select_option(name)
+        expect(page.locator(".method-description")).to_have_text(tunings[name]["description"])
         gain = next(s for s in tunings[name]["settings"] if s["name"] == "optimizer_gain")
         expect(page.get_by_label("optimizer gain")).to_have_value(str(gain["default"]))
-    page.get_by_role("radio", name=re.compile("^Subject A")).check()
+    page.get_by_role("radio", name=re.compile("^Study participant A")).check()
     page.get_by_label("Number of reaches").fill("60")
     page.get_by_label("Seed").fill("4")
     page.get_by_label("Speed, reaches per second").fill("10")
@@ -206,14 +203,11 @@ def test_a_simulated_session_end_to_end(page, server, watch):
 
     state = page.locator(".state-badge")
     expect(state).to_have_text("Ready to start")
-    expect(page.locator(".stream-status")).to_have_text("Live")
+    expect(page.locator(".stream-status")).to_have_text("Live data")
     view3d = page.locator("[data-panel='view3d']")
-    if view_route:
-        expect(view3d.locator("iframe")).to_have_attribute(
-            "src", re.compile(r"^http://127\.0\.0\.1:")
-        )
-    else:
-        expect(view3d).to_contain_text("3D view unavailable")
+    expect(view3d.locator("iframe")).to_have_attribute(
+        "src", re.compile(rf"^http://127\.0\.0\.1:{server.viser_port}/\?websocket=ws://")
+    )
     assert points(page, "score") == 0
     screenshot(page, "06-live-created")
 
@@ -232,7 +226,7 @@ def test_a_simulated_session_end_to_end(page, server, watch):
     time.sleep(0.6)  # the session goes on meanwhile
     cut.clear()
     sockets[-1][0].close(code=4000, reason="test: network back")
-    expect(page.locator(".stream-status")).to_have_text("Live")
+    expect(page.locator(".stream-status")).to_have_text("Live data")
 
     wait_for_points(page, "score", 15)
     page.get_by_role("button", name="Pause").click()
@@ -288,15 +282,10 @@ def test_a_simulated_session_end_to_end(page, server, watch):
     screenshot(page, "10-patient-page")
 
     pdf = row.get_by_role("button", name=f"Session {session_id} report (PDF)")
-    if api_has(server, "/api/sessions/{session_id}/report.pdf"):
-        with page.expect_download() as download:
-            pdf.click()
-        assert download.value.suggested_filename.endswith(f"session-{session_id}.pdf")
-        assert Path(download.value.path()).read_bytes()[:5] == b"%PDF-"
-    else:  # the reports issue has not landed: the link is there and says so when used
-        watch.allow_http_errors.append((404, r"/report\.pdf$"))
+    with page.expect_download() as download:
         pdf.click()
-        expect(page.get_by_role("alert")).to_contain_text("not available on this server yet")
+    assert download.value.suggested_filename.endswith(f"session-{session_id}.pdf")
+    assert Path(download.value.path()).read_bytes()[:5] == b"%PDF-"
 
     page.get_by_role("link", name="Patients", exact=True).first.click()
     page.get_by_label("Search patients").fill("live")
@@ -309,34 +298,41 @@ def test_a_simulated_session_end_to_end(page, server, watch):
 
 @pytest.mark.parametrize("viewport", [{"width": 820, "height": 1180}])
 def test_a_connected_session_at_tablet_width(page, server, watch, viewport):
-    if not api_has(server, "/api/sessions/{session_id}/view"):
-        watch.allow_http_errors.append((404, r"/api/sessions/\d+/view$"))
     page.set_viewport_size(viewport)
     patient = server.api().post("/api/patients", json={"code": "P-VR"}).json()
     sign_in(page, server)
     page.goto(f"{server.url}/#/patients/{patient['id']}/sessions/new")
-    page.get_by_label("Connected device").check()
-    page.get_by_label("Personalizer", exact=True).select_option("grey-box")
+    page.get_by_label("The patient, on a connected device").check()
+    page.get_by_text("Advanced: the method and its settings").click()
+    page.get_by_label("Method", exact=True).select_option("grey-box")
     expect(page.get_by_label("Seed")).to_be_hidden()
     page.get_by_label("Number of reaches").fill("3")
     page.get_by_role("button", name="Create session").click()
 
     expect(page.locator(".state-badge")).to_have_text("Ready to start")
     device = page.locator(".device-indicator")
-    expect(device).to_have_text("Waiting for the device to connect")
+    expect(device).to_have_text("Device not connected yet: set it up below")
     token = page.get_by_label("Device token").input_value()
     url = page.get_by_label("The device connects to (WebSocket)").input_value()
     assert url.startswith("ws://127.0.0.1:") and url.endswith(f"?token={token}")
     screenshot(page, "12-connected-tablet")
 
-    page.get_by_role("button", name="Start").click()
-    expect(page.locator(".state-badge")).to_have_text("Running")
-    with connect(url) as vr:
+    with connect(url) as vr:  # connected before Start: ready, and the page says what to do
         assert json.loads(vr.recv())["iteration"] == 1
-        expect(device).to_have_text("Device connected")
-        for i in (1, 2, 3):
+        expect(device).to_have_text("Device ready: press Start")
+        page.get_by_role("button", name="Start").click()
+        expect(page.locator(".state-badge")).to_have_text("Running")
+        expect(device).to_have_text("Device connected: reaches arriving")
+        for i in (1, 2):
             vr.send(json.dumps({"iteration": i, "end_error_cm": 1.5, "reach_time_s": 1.1}))
             assert json.loads(vr.recv())["iteration"] == i + 1
+    expect(device).to_have_text("Device lost: waiting for it to reconnect…")
+    screenshot(page, "12b-connected-device-lost-tablet")
+    with connect(url) as vr:  # back, at the reach it was expected to send
+        assert json.loads(vr.recv())["iteration"] == 3
+        expect(device).to_have_text("Device connected: reaches arriving")
+        vr.send(json.dumps({"iteration": 3, "end_error_cm": 1.5, "reach_time_s": 1.1}))
+        assert json.loads(vr.recv())["iteration"] == 4
         expect(page.locator(".state-badge")).to_have_text("Finished")
     assert points(page, "score") == 3
     screenshot(page, "13-connected-finished-tablet")
@@ -348,12 +344,12 @@ def test_a_connected_session_at_tablet_width(page, server, watch, viewport):
 
 def test_custom_subject_problems_are_shown_next_to_the_parameters(page, server, watch):
     watch.allow_http_errors.append((422, r"/api/patients/\d+/sessions$"))  # on purpose
-    watch.allow_http_errors.append((404, r"/api/sessions/\d+/view$"))
     patient = server.api().post("/api/patients", json={"code": "P-CUSTOM"}).json()
     sign_in(page, server)
     page.goto(f"{server.url}/#/patients/{patient['id']}/sessions/new")
-    page.get_by_label("Custom parameters").check()
-    page.get_by_label("Personalizer", exact=True).select_option("grey-box")
+    page.get_by_label("Your own model").check()
+    page.get_by_text("Advanced: the method and its settings").click()
+    page.get_by_label("Method", exact=True).select_option("grey-box")
     lam = page.get_by_label("λ: the preference map")
     expect(lam).to_have_value("-158.15 529.18 -293.34")  # starts from subject A
 

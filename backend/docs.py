@@ -1,0 +1,55 @@
+"""The API's documentation pages (Swagger UI at /docs, ReDoc at /redoc) that load with no
+internet: their scripts and styles are the copies the `fastapi-offline` package ships
+(MIT, like Swagger UI and ReDoc themselves), served from this server. The pages carry no
+inline script: Swagger UI starts from ``frontend_static/docs/swagger-init.js``.
+"""
+
+from pathlib import Path
+
+import fastapi_offline
+from fastapi import APIRouter, FastAPI
+from fastapi.responses import HTMLResponse
+from fastapi.staticfiles import StaticFiles
+
+ASSETS = Path(fastapi_offline.__file__).parent / "static"
+ASSETS_URL = "/docs-assets"
+
+router = APIRouter(include_in_schema=False)
+
+
+def _page(title: str, head: str, body: str) -> HTMLResponse:
+    return HTMLResponse(
+        "<!doctype html>\n"
+        '<html lang="en"><head><meta charset="utf-8">'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">'
+        f"<title>{title}</title>"
+        f'<link rel="icon" href="{ASSETS_URL}/favicon.png">{head}</head>'
+        f"<body>{body}</body></html>"
+    )
+
+
+@router.get("/docs")
+def swagger_ui() -> HTMLResponse:
+    return _page(
+        "SynergyFit API",
+        f'<link rel="stylesheet" href="{ASSETS_URL}/swagger-ui.css">',
+        '<div id="swagger-ui"></div>'
+        f'<script src="{ASSETS_URL}/swagger-ui-bundle.js"></script>'
+        '<script src="/docs/swagger-init.js"></script>',
+    )
+
+
+@router.get("/redoc")
+def redoc() -> HTMLResponse:
+    return _page(
+        "SynergyFit API (ReDoc)",
+        "",
+        f'<redoc spec-url="/openapi.json"></redoc><script src="{ASSETS_URL}/redoc.standalone.js">'
+        "</script>",
+    )
+
+
+def install(app: FastAPI) -> None:
+    """Call on an app made with ``docs_url=None, redoc_url=None``."""
+    app.include_router(router)
+    app.mount(ASSETS_URL, StaticFiles(directory=ASSETS), name="docs-assets")
