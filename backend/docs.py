@@ -1,7 +1,9 @@
 """The API's documentation pages (Swagger UI at /docs, ReDoc at /redoc) that load with no
 internet: their scripts and styles are the copies the `fastapi-offline` package ships
 (MIT, like Swagger UI and ReDoc themselves), served from this server. The pages carry no
-inline script: Swagger UI starts from ``frontend_static/docs/swagger-init.js``.
+inline script (Swagger UI starts from ``frontend_static/docs/swagger-init.js``), and their
+Content-Security-Policy keeps every load on this server: ReDoc's sidebar asks for its
+maker's logo from a CDN, which the browser refuses instead of sending.
 """
 
 from pathlib import Path
@@ -17,6 +19,14 @@ ASSETS_URL = "/docs-assets"
 router = APIRouter(include_in_schema=False)
 
 
+ONLY_THIS_SERVER = (
+    "default-src 'self'; img-src 'self' data:; style-src 'self' 'unsafe-inline'; "
+    "worker-src 'self' blob:; object-src 'none'; base-uri 'self'; frame-ancestors 'self'"
+)
+"""The documentation scripts set styles inline and ReDoc may run its search in a blob
+worker; nothing is loaded from anywhere else."""
+
+
 def _page(title: str, head: str, body: str) -> HTMLResponse:
     return HTMLResponse(
         "<!doctype html>\n"
@@ -24,7 +34,8 @@ def _page(title: str, head: str, body: str) -> HTMLResponse:
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
         f"<title>{title}</title>"
         f'<link rel="icon" href="{ASSETS_URL}/favicon.png">{head}</head>'
-        f"<body>{body}</body></html>"
+        f"<body>{body}</body></html>",
+        headers={"Content-Security-Policy": ONLY_THIS_SERVER},
     )
 
 

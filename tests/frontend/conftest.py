@@ -125,12 +125,21 @@ class Watch:
     console_errors: list[str] = field(default_factory=list)
     outside_requests: list[str] = field(default_factory=list)
     allow_http_errors: list[tuple[int, str]] = field(default_factory=list)
+    allow_refused_by_csp: list[str] = field(default_factory=list)
+    """URL regexes of loads the page's Content-Security-Policy refuses on purpose."""
 
     def allowed(self, text: str, url: str) -> bool:
         status = re.search(r"status of (\d+)", text)
-        return bool(status) and any(
-            int(status.group(1)) == code and re.search(pattern, url)
-            for code, pattern in self.allow_http_errors
+        refused = re.search(r"Refused to load .*'(https?://[^']+)'.*Content Security Policy", text)
+        return (
+            bool(status)
+            and any(
+                int(status.group(1)) == code and re.search(pattern, url)
+                for code, pattern in self.allow_http_errors
+            )
+        ) or (
+            bool(refused)
+            and any(re.search(pattern, refused.group(1)) for pattern in self.allow_refused_by_csp)
         )
 
 

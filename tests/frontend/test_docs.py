@@ -14,7 +14,10 @@ def test_swagger_ui_loads_from_this_server_only(page, server):
     screenshot(page, "30-docs-swagger")
 
 
-def test_redoc_loads_from_this_server_only(page, server):
+def test_redoc_loads_from_this_server_only(page, server, watch):
+    # ReDoc's sidebar asks for its maker's logo from a CDN: the page's policy refuses it
+    # (a console message), so no request is sent
+    watch.allow_refused_by_csp.append(r"^https://cdn\.redoc\.ly/redoc/logo-mini\.svg$")
     page.goto(f"{server.url}/redoc")
     expect(page.get_by_role("heading", name="SynergyFit", exact=False).first).to_be_visible()
     expect(page.get_by_text("/api/auth/token").first).to_be_attached()
