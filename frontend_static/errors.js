@@ -62,6 +62,12 @@ function conflict(error, context) {
     return `A patient with code ${context.value} already exists. Choose another code.`;
   }
   if (error.code === "already-exists") return "This is already taken. Choose another.";
+  if (error.code === "another-session-live") {
+    return `Session ${error.body.other_session_id} of this patient is running or paused: stop or finish it first.`;
+  }
+  if (error.code === "already-decided") {
+    return "This result was already accepted or rejected. The screen shows the decision.";
+  }
   return sentence(error.detail || "This conflicts with the current state. Reload and try again.");
 }
 
