@@ -1,9 +1,11 @@
-"""A session's raw data: CSV of every iteration, JSON of the session and every iteration.
+"""A session's raw data: CSV of every reach, JSON of the session and every iteration.
 
-Both carry every stored column of every iteration, discarded reaches included, and round-trip
-exactly: floats are written as Python's shortest repr, which parses back to the same IEEE
-double. In the CSV an empty cell is a NULL, booleans are ``true``/``false`` and the nested
-columns (``personalizer_state``, ``task_state``, ``trajectory``) are compact JSON.
+The CSV is what a spreadsheet opens cleanly: one row a reach (discarded ones included), every
+scalar column, round-tripping exactly (floats as Python's shortest repr, which parses back to
+the same IEEE double; an empty cell is a NULL; booleans are ``true``/``false``). The nested
+columns (``personalizer_state``, ``task_state``, ``trajectory``: kilobytes a row, a
+trajectory near a spreadsheet's 32,767-character cell limit) are in the JSON only, which
+carries every stored column of every iteration.
 
 The JSON also holds the session row (all settings, the seed, the full subject parameters and
 the final personalizer and task state), the patient's id and code, the clinician and the
@@ -28,9 +30,9 @@ from storage import FittingSession, Iteration
 
 FORMAT = "synergyfit.session-export"
 FORMAT_VERSION = 1
-ITERATION_FIELDS = tuple(a.key for a in inspect(Iteration).column_attrs)
-"""The CSV's columns, in the table's order."""
 _NESTED = ("personalizer_state", "task_state", "trajectory", "lsl_clock")
+CSV_FIELDS = tuple(a.key for a in inspect(Iteration).column_attrs if a.key not in _NESTED)
+"""The CSV's columns: the scalar ones, in the table's order."""
 _PRIVATE = ("device_token_hash",)
 
 
@@ -51,11 +53,9 @@ def _dumps(value: object, **kwargs: Any) -> str:
     return json.dumps(value, default=_json_default, allow_nan=False, ensure_ascii=False, **kwargs)
 
 
-def _cell(name: str, value: object) -> str:
+def _cell(value: object) -> str:
     if value is None:
         return ""
-    if name in _NESTED:
-        return _dumps(value, separators=(",", ":"))
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
@@ -68,10 +68,10 @@ def _cell(name: str, value: object) -> str:
 def session_csv(report: SessionReport) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(ITERATION_FIELDS)
+    writer.writerow(CSV_FIELDS)
     for row in report.iterations:
         values = columns(row)
-        writer.writerow([_cell(name, values[name]) for name in ITERATION_FIELDS])
+        writer.writerow([_cell(values[name]) for name in CSV_FIELDS])
     return out.getvalue()
 
 

@@ -2,7 +2,6 @@
 
 import csv
 import io
-import json
 import os
 import shutil
 import subprocess
@@ -137,8 +136,6 @@ def parse_cell(name: str, cell: str):
     """The inverse of the CSV's encoding (backend.reports.export)."""
     if cell == "":
         return None
-    if name in ("personalizer_state", "task_state", "trajectory", "lsl_clock"):
-        return json.loads(cell)
     if name in ("discarded", "held"):
         return {"true": True, "false": False}[cell]
     if name in ("id", "session_id", "index"):
@@ -197,16 +194,19 @@ def test_patient_pdf_lists_sessions_and_the_latest_summary(
     assert len(pngs) == pages >= 1
 
 
-def test_csv_round_trips_every_stored_column_bit_identically(client, auth, finished, db):
+def test_csv_is_one_row_a_reach_of_scalar_columns_that_round_trip(client, auth, finished, db):
     response = client.get(f"/api/sessions/{finished['id']}/export.csv", headers=auth)
     assert response.headers["content-type"].startswith("text/csv")
     rows = list(csv.DictReader(io.StringIO(response.text)))
     stored = storage.list_iterations(db, finished["id"])
     assert len(rows) == len(stored) == 60
-    assert tuple(rows[0]) == export.ITERATION_FIELDS
+    nested = {"personalizer_state", "task_state", "trajectory", "lsl_clock"}  # in the JSON only
+    assert set(rows[0]) == set(export.columns(stored[0])) - nested
+    assert max(len(cell) for row in rows for cell in row.values()) < 40  # no blobs
     for row, original in zip(rows, stored, strict=True):
         for name, value in export.columns(original).items():
-            same(parse_cell(name, row[name]), value)
+            if name not in nested:
+                same(parse_cell(name, row[name]), value)
 
 
 def test_json_round_trips_and_is_enough_to_rerun_the_simulated_session(client, auth, accepted, db):
@@ -275,7 +275,7 @@ def test_a_session_with_no_iteration_exports_and_reports(client, auth, patient, 
     session_id = create_session(client, auth, patient, SIMULATED)
     csv_text, json_doc, pdf = (client.get(url, headers=auth) for url in exports(session_id))
     assert csv_text.status_code == json_doc.status_code == pdf.status_code == 200
-    assert csv_text.text == ",".join(export.ITERATION_FIELDS) + "\n"
+    assert csv_text.text == ",".join(export.CSV_FIELDS) + "\n"
     assert json_doc.json()["iterations"] == [] and json_doc.json()["personalized_synergy"] is None
     assert "No reach was recorded" in pdf_text(pdf.content, tmp_path)
     patient_pdf = client.get(f"/api/patients/{patient['id']}/report.pdf", headers=auth)
