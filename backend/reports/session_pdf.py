@@ -1,13 +1,23 @@
 """The session report: who, when, what was run, what it found, and the evidence for it.
 
-Pages: the session and its result with the personalizer's settings; θ and score over the
-reaches; the fitted preference map; the discarded reaches (listed, never dropped silently).
+The first page is the clinician's: the session, its result (θ, interval, verdict, what to do,
+the decision), the notes and a signature line. Then θ and score over the reaches and the
+failed reaches (listed, never dropped silently); the technical detail (the personalizer's
+settings, the fitted preference map and its statistics) is an appendix.
 """
 
 from collections.abc import Sequence
 
 from reportlab.lib.units import mm
-from reportlab.platypus import CondPageBreak, Flowable, KeepTogether, Spacer
+from reportlab.platypus import (
+    CondPageBreak,
+    Flowable,
+    KeepTogether,
+    PageBreak,
+    Spacer,
+    Table,
+    TableStyle,
+)
 
 from backend.reports import figures, layout
 from backend.reports.data import SessionReport
@@ -109,6 +119,30 @@ def _discarded(report: SessionReport) -> list[Flowable]:
     ]
 
 
+def _signature() -> Flowable:
+    """Lines for the reviewing clinician's name, the date and a signature."""
+    line = ""
+    signature = Table(
+        [
+            [text("Reviewed by", "cell"), line, text("Date", "cell"), line],
+            [text("Signature", "cell"), line, "", ""],
+        ],
+        colWidths=(28 * mm, 70 * mm, 14 * mm, 42 * mm),
+        rowHeights=(11 * mm, 11 * mm),
+        hAlign="LEFT",
+    )
+    signature.setStyle(
+        TableStyle(
+            [
+                ("VALIGN", (0, 0), (-1, -1), "BOTTOM"),
+                ("LINEBELOW", (1, 0), (1, 1), 0.6, layout.GRID),
+                ("LINEBELOW", (3, 0), (3, 0), 0.6, layout.GRID),
+            ]
+        )
+    )
+    return signature
+
+
 def story(report: SessionReport) -> list[Flowable]:
     parts = [
         text(f"Fitting session report — patient {report.patient.code}", "title"),
@@ -118,23 +152,27 @@ def story(report: SessionReport) -> list[Flowable]:
         *result(report),
         heading("Notes"),
         *notes(report),
-        heading("Personalizer settings"),
-        _settings(report),
+        KeepTogether([heading("Review"), _signature()]),
+        PageBreak(),
     ]
     if report.iterations:
         parts += [
-            CondPageBreak(120 * mm),
             heading("Over the session"),
             layout.FigureSlot(figures.theta_figure(report)),
             layout.FigureSlot(figures.score_figure(report)),
             text("θ is kept inside the safe bounds [0.8, 2.4] (shaded outside them).", "small"),
-            CondPageBreak(150 * mm),
-            heading("Fitted preference map"),
-            *_map(report),
         ]
     else:
         parts += [heading("Over the session"), text("No reach was recorded: nothing to plot.")]
-    parts.append(KeepTogether([heading("Failed reaches"), *_discarded(report)]))
+    parts += [
+        KeepTogether([heading("Failed reaches"), *_discarded(report)]),
+        PageBreak(),
+        text("Appendix: technical detail", "title"),
+        heading("Personalizer settings"),
+        _settings(report),
+    ]
+    if report.iterations:
+        parts += [CondPageBreak(150 * mm), heading("Fitted preference map"), *_map(report)]
     return parts
 
 

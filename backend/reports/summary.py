@@ -6,6 +6,7 @@ from reportlab.platypus import Flowable
 
 from backend.reports.data import SessionReport
 from backend.reports.layout import key_values, text
+from personalizer import registry
 from personalizer.preference_map import PreferenceMap
 from storage import EndReason, FittingSession, SessionState, TaskKind
 
@@ -71,7 +72,13 @@ def optimum(fitted: PreferenceMap | None) -> str:
         )
     low, high = fitted.theta_star_interval
     level = f"{fitted.confidence:.0%}"
-    return f"{fitted.theta_star:.3f} ({level} interval {low:.3f} – {high:.3f}, delta method)"
+    return f"{fitted.theta_star:.3f} ({level} interval {low:.3f} – {high:.3f})"
+
+
+def method_label(name: str) -> str:
+    """A personalizer's human name (registry.PLAIN_WORDS), its registry name beside it."""
+    label = registry.PLAIN_WORDS.get(name, (name,))[0]
+    return f"{label} ({name})" if label != name else name
 
 
 def facts(report: SessionReport) -> Flowable:
@@ -86,7 +93,7 @@ def facts(report: SessionReport) -> Flowable:
             ("Started – ended", span(s)),
             ("Duration", how_long(report.duration)),
             ("Task", task_description(s)),
-            ("Personalizer", f"{s.personalizer_kind}; θ̂ at the start {s.start_theta:.3f}"),
+            ("Method", f"{method_label(s.personalizer_kind)}; started at θ {s.start_theta:.3f}"),
             ("Planned reaches", str(s.planned_iterations)),
         ]
     )
@@ -144,7 +151,7 @@ def result(report: SessionReport) -> list[Flowable]:
         ("Reaches", reach_count(found)),
         ("Mean score, first 10", number(first)),
         ("Mean score, last 10", number(last)),
-        ("Fitted map optimum θ*", optimum(report.preference_map)),
+        ("Best θ of the fitted curve", optimum(report.preference_map)),
     ]
     if found.get("applied_range"):
         low, high = found["applied_range"]

@@ -38,11 +38,13 @@ def poppler(tool: str) -> str:
     return path
 
 
-def pdf_text(pdf: bytes, tmp_path) -> str:
+def pdf_text(pdf: bytes, tmp_path, pages: tuple[int, int] | None = None) -> str:
+    """The text of a PDF, or of its pages `pages` (first, last; numbered from 1)."""
     path = tmp_path / "report.pdf"
     path.write_bytes(pdf)
+    only = ["-f", str(pages[0]), "-l", str(pages[1])] if pages else []
     return subprocess.run(
-        [poppler("pdftotext"), "-layout", str(path), "-"],
+        [poppler("pdftotext"), "-layout", *only, str(path), "-"],
         check=True,
         capture_output=True,
         text=True,
@@ -174,7 +176,16 @@ def test_session_pdf_states_the_result_awaiting_a_decision_then_accepted(
     assert "Good day." in words and "Decision" in words
     assert "Fitted preference map" in words and "delta method" in words
     pages, pngs = render_pages(response.content, tmp_path / "pages")
-    assert pages >= 2 and len(pngs) == pages
+    assert pages >= 3 and len(pngs) == pages
+
+    # the first page is the clinician's; the technical detail is the appendix's
+    first = flat(pdf_text(response.content, tmp_path, pages=(1, 1)))
+    assert f"Personalized θ = {theta:.3f}" in first and "What to do" in first
+    assert "Good day." in first and "Reviewed by" in first and "Signature" in first
+    for jargon in ("dither_amplitude", "omega_o", "delta method", "σ̂²", "Coefficients λ0"):
+        assert jargon not in first, jargon
+    appendix = flat(pdf_text(response.content, tmp_path, pages=(pages - 1, pages)))
+    assert "Appendix: technical detail" in appendix and "dither_amplitude" in appendix
 
 
 def test_patient_pdf_lists_sessions_and_the_latest_summary(

@@ -282,7 +282,7 @@ def test_a_simulated_session_end_to_end(page, server, watch):
     screenshot(page, "10-patient-page")
 
     pdf = row.get_by_role("button", name=f"Session {session_id} report (PDF)")
-    with page.expect_download() as download:
+    with page.expect_download(timeout=60_000) as download:  # plots take a while on a busy CI
         pdf.click()
     assert download.value.suggested_filename.endswith(f"session-{session_id}.pdf")
     assert Path(download.value.path()).read_bytes()[:5] == b"%PDF-"
