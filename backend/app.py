@@ -13,6 +13,7 @@ from sqlalchemy.orm import Session
 import storage
 from backend import docs, errors
 from backend.routes import (
+    admin,
     auth,
     events,
     fhir,
@@ -98,7 +99,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.dependency_overrides[get_settings] = lambda: settings
     errors.install(app)
     docs.install(app)
-    for module in (health, auth, patients, personalizers, sessions, task, events, view, reports):
+    for module in (
+        health,
+        auth,
+        admin,
+        patients,
+        personalizers,
+        sessions,
+        task,
+        events,
+        view,
+        reports,
+    ):
         app.include_router(module.router)
     app.include_router(fhir.router)
     if (STATIC / "index.html").exists():

@@ -14,6 +14,7 @@ from storage.clinicians import (
     create_clinician,
     get_clinician,
     get_clinician_by_email,
+    list_clinicians,
     set_password,
 )
 from storage.db import DEFAULT_DATABASE_URL, make_engine, make_sessionmaker
@@ -122,6 +123,7 @@ __all__ = [
     "get_session",
     "hold_theta",
     "issue_device_token",
+    "list_clinicians",
     "list_iterations",
     "list_notes",
     "list_patients",

@@ -1,6 +1,7 @@
 """The audit log: who did what to which patient or session, and when."""
 
 from collections.abc import Sequence
+from datetime import datetime
 from typing import Any
 
 from sqlalchemy import select
@@ -31,11 +32,38 @@ def audit(
 
 
 def audit_log(
-    db: Session, *, patient_id: int | None = None, session_id: int | None = None
+    db: Session,
+    *,
+    patient_id: int | None = None,
+    session_id: int | None = None,
+    clinician_id: int | None = None,
+    action: str | None = None,
+    since: datetime | None = None,
+    until: datetime | None = None,
+    newest_first: bool = False,
+    limit: int | None = None,
 ) -> Sequence[AuditEntry]:
-    query = select(AuditEntry).order_by(AuditEntry.at, AuditEntry.id)
-    if patient_id is not None:
-        query = query.where(AuditEntry.patient_id == patient_id)
-    if session_id is not None:
-        query = query.where(AuditEntry.session_id == session_id)
-    return db.scalars(query).all()
+    """Entries matching every filter given (`since` inclusive, `until` exclusive), oldest
+    first unless `newest_first`; at most `limit` of them."""
+    order = (
+        (AuditEntry.at.desc(), AuditEntry.id.desc())
+        if newest_first
+        else (
+            AuditEntry.at,
+            AuditEntry.id,
+        )
+    )
+    query = select(AuditEntry).order_by(*order)
+    for column, value in (
+        (AuditEntry.patient_id, patient_id),
+        (AuditEntry.session_id, session_id),
+        (AuditEntry.clinician_id, clinician_id),
+        (AuditEntry.action, action),
+    ):
+        if value is not None:
+            query = query.where(column == value)
+    if since is not None:
+        query = query.where(AuditEntry.at >= since)
+    if until is not None:
+        query = query.where(AuditEntry.at < until)
+    return db.scalars(query.limit(limit)).all()

@@ -4,6 +4,7 @@ Like every function in `storage` except `record_iteration`, these add and flush 
 commit: the use case that calls them commits once.
 """
 
+from collections.abc import Sequence
 from functools import cache
 
 from argon2 import PasswordHasher
@@ -52,6 +53,10 @@ def get_clinician(db: Session, clinician_id: int) -> Clinician:
 
 def get_clinician_by_email(db: Session, email: str) -> Clinician | None:
     return db.scalars(select(Clinician).where(Clinician.email == _normalise(email))).first()
+
+
+def list_clinicians(db: Session) -> Sequence[Clinician]:
+    return db.scalars(select(Clinician).order_by(Clinician.display_name, Clinician.id)).all()
 
 
 def count_clinicians(db: Session) -> int:
