@@ -97,6 +97,22 @@ export async function signIn(email, password) {
 
 export const me = () => request("GET", "/api/auth/me");
 
+// --- administration (admins only) ---------------------------------------------------------
+
+export const listClinicians = () => request("GET", "/api/clinicians");
+export const createClinician = (fields) => request("POST", "/api/clinicians", { json: fields });
+export const changeClinician = (id, fields) =>
+  request("PATCH", `/api/clinicians/${id}`, { json: fields });
+export const resetPassword = (id, password) =>
+  request("POST", `/api/clinicians/${id}/password`, { json: { password } });
+/** `filters`: {clinician_id, action, patient_id, since, until} (empty ones left out). */
+export function auditLog(filters) {
+  const query = new URLSearchParams(
+    Object.entries(filters).filter(([, value]) => value !== "" && value !== null),
+  );
+  return request("GET", `/api/audit?${query}`);
+}
+
 // --- patients -----------------------------------------------------------------------------
 
 export const listPatients = () => request("GET", "/api/patients");

@@ -6,6 +6,8 @@
 import * as api from "./api.js";
 import { h, replace } from "./dom.js";
 import { describe, signedOutMessage } from "./errors.js";
+import * as audit from "./views/audit.js";
+import * as clinicians from "./views/clinicians.js";
 import * as liveSession from "./views/live-session.js";
 import * as newSession from "./views/new-session.js";
 import * as patientForm from "./views/patient-form.js";
@@ -22,6 +24,8 @@ const ROUTES = [
   [/^#\/patients\/(\d+)\/edit$/, patientForm.renderEdit, { thing: "patient" }],
   [/^#\/patients\/(\d+)\/sessions\/new$/, newSession.render, { thing: "patient" }],
   [/^#\/sessions\/(\d+)$/, liveSession.render, { thing: "session" }],
+  [/^#\/clinicians$/, clinicians.render],
+  [/^#\/audit$/, audit.render],
 ];
 const HOME = "#/patients";
 
@@ -56,6 +60,9 @@ function showClinician() {
   const signedIn = Boolean(app.clinician);
   document.getElementById("who").hidden = !signedIn;
   document.getElementById("nav").hidden = !signedIn;
+  for (const link of document.querySelectorAll("[data-admin]")) {
+    link.hidden = app.clinician?.role !== "admin";
+  }
   document.getElementById("who-name").textContent = signedIn
     ? `${app.clinician.display_name} (${app.clinician.email})`
     : "";

@@ -1,0 +1,68 @@
+"""The administration screens (issue 15), for admins: clinicians and the audit log."""
+
+import httpx
+from playwright.sync_api import expect
+
+from tests.frontend.conftest import screenshot
+from tests.frontend.test_dashboard import sign_in
+
+
+def signs_in(server, email: str, password: str) -> bool:
+    answer = httpx.post(
+        f"{server.url}/api/auth/token", data={"username": email, "password": password}
+    )
+    return answer.status_code == 200
+
+
+def test_an_admin_adds_deactivates_and_resets_a_clinician(page, server, watch):
+    sign_in(page, server)
+    page.get_by_role("link", name="Clinicians").click()
+    expect(page.get_by_role("heading", name="Clinicians")).to_be_visible()
+    page.get_by_label("Name").fill("Dr Ada Grey")
+    page.get_by_label("Email").fill("ada@clinic.example")
+    page.get_by_label("First password").fill("first password 1")
+    page.get_by_role("button", name="Add clinician").click()
+    expect(page.locator("p.count")).to_have_text("Dr Ada Grey can now sign in.")
+    row = page.locator("tr", has_text="ada@clinic.example")
+    expect(row).to_contain_text("Active")
+    assert signs_in(server, "ada@clinic.example", "first password 1")
+
+    row.get_by_role("button", name="Deactivate").click()
+    expect(row).to_contain_text("Deactivated")
+    assert not signs_in(server, "ada@clinic.example", "first password 1")
+    row.get_by_role("button", name="Reactivate").click()
+    expect(row).to_contain_text("Active")
+    row.get_by_label("New password for Dr Ada Grey").fill("second password 2")
+    row.get_by_role("button", name="Set").click()
+    expect(page.locator("p.count")).to_contain_text("A new password is set for Dr Ada Grey")
+    assert signs_in(server, "ada@clinic.example", "second password 2")
+    expect(page.locator("tr", has_text="(you)")).to_contain_text("Not your own account")
+    screenshot(page, "50-clinicians")
+
+    page.get_by_role("link", name="Audit log").click()
+    expect(page.get_by_role("heading", name="Audit log")).to_be_visible()
+    page.get_by_label("What").select_option(label="Set a new password")
+    rows = page.locator("table.audit tbody tr")
+    expect(rows).to_have_count(1)
+    expect(rows.first).to_contain_text("Administrator")
+    page.get_by_label("What").select_option(label="Anything")
+    page.get_by_label("Who").select_option(label="Dr Ada Grey")
+    expect(rows.first).to_contain_text("Signed in")
+    expect(page.locator("table.audit")).not_to_contain_text("Set a new password")
+    screenshot(page, "51-audit-log")
+
+
+def test_a_clinician_sees_no_administration(page, server, watch):
+    watch.allow_http_errors.append((403, r"/api/clinicians$"))
+    server.api().post(
+        "/api/clinicians",
+        json={"email": "bo@clinic.example", "display_name": "Bo", "password": "bo's password"},
+    ).raise_for_status()
+    page.goto(f"{server.url}/#/patients")
+    page.get_by_label("Email").fill("bo@clinic.example")
+    page.get_by_label("Password").fill("bo's password")
+    page.get_by_role("button", name="Sign in").click()
+    expect(page.get_by_role("heading", name="Patients")).to_be_visible()
+    expect(page.get_by_role("link", name="Clinicians")).to_be_hidden()
+    page.goto(f"{server.url}/#/clinicians")
+    expect(page.get_by_role("alert")).to_contain_text("Your account is not allowed to do this")
