@@ -3,8 +3,9 @@
 import secrets
 from functools import cache
 from pathlib import Path
+from zoneinfo import ZoneInfo
 
-from pydantic import SecretStr
+from pydantic import SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 import storage
@@ -35,6 +36,17 @@ class Settings(BaseSettings):
     clinic_name: str = "SynergyFit clinic"
     fhir_patient_system: str = "urn:synergyfit:patient-code"
     """The FHIR identifier system of patient codes: a URI the clinic owns (docs/fhir.md)."""
+    clinic_timezone: str = "UTC"
+    """An IANA zone (``Europe/Berlin``): the reports' times, and the dashboard's."""
+
+    @field_validator("clinic_timezone")
+    @classmethod
+    def _known_zone(cls, name: str) -> str:
+        ZoneInfo(name)  # an unknown zone stops the start-up, with its name
+        return name
+
+    def zone(self) -> ZoneInfo:
+        return ZoneInfo(self.clinic_timezone)
 
     def signing_key(self) -> str:
         if self.secret_key is not None:

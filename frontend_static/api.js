@@ -96,6 +96,8 @@ export async function signIn(email, password) {
 }
 
 export const me = () => request("GET", "/api/auth/me");
+/** The clinic's name and time zone. */
+export const clinic = () => request("GET", "/api/clinic");
 
 // --- administration (admins only) ---------------------------------------------------------
 

@@ -6,6 +6,7 @@
 import * as api from "./api.js";
 import { h, replace } from "./dom.js";
 import { describe, signedOutMessage } from "./errors.js";
+import { useClinicZone } from "./format.js";
 import * as audit from "./views/audit.js";
 import * as clinicians from "./views/clinicians.js";
 import * as liveSession from "./views/live-session.js";
@@ -48,13 +49,21 @@ const app = {
     return text;
   },
   async signedIn() {
-    app.clinician = await api.me();
-    showClinician();
+    await whoAndWhere();
     const next = returnTo && returnTo !== "#/signin" ? returnTo : HOME;
     returnTo = null;
     app.go(next);
   },
 };
+
+/** The signed-in clinician, and the clinic's time zone every time is shown in. */
+async function whoAndWhere() {
+  const [clinician, clinic] = await Promise.all([api.me(), api.clinic()]);
+  app.clinician = clinician;
+  useClinicZone(clinic.timezone);
+  document.getElementById("clinic-zone").textContent = `Times: ${clinic.timezone}`;
+  showClinician();
+}
 
 function showClinician() {
   const signedIn = Boolean(app.clinician);
@@ -132,10 +141,7 @@ async function route() {
   const [pattern, render, options = {}] = found;
   if (!options.public && !api.token()) return toSignIn(notice);
   try {
-    if (!options.public && !app.clinician) {
-      app.clinician = await api.me();
-      showClinician();
-    }
+    if (!options.public && !app.clinician) await whoAndWhere();
     const done = (await render(view, hash.match(pattern).slice(1), app)) ?? null;
     if (ticket !== navigation) done?.();
     else cleanup = done;

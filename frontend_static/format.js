@@ -37,13 +37,19 @@ export function number(value, digits = 1) {
   return value === null || value === undefined ? "—" : Number(value).toFixed(digits);
 }
 
-const DATE_TIME = new Intl.DateTimeFormat(undefined, {
+const DATE_TIME_PARTS = {
   year: "numeric",
   month: "short",
   day: "numeric",
   hour: "2-digit",
   minute: "2-digit",
-});
+};
+let DATE_TIME = new Intl.DateTimeFormat(undefined, DATE_TIME_PARTS);
+
+/** Show every time in the clinic's time zone (GET /api/clinic), as its reports do. */
+export function useClinicZone(timeZone) {
+  DATE_TIME = new Intl.DateTimeFormat(undefined, { ...DATE_TIME_PARTS, timeZone });
+}
 
 /** Server timestamps are UTC; some come without a zone marker. */
 export function parseTime(text) {

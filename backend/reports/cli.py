@@ -41,7 +41,9 @@ class Exported:
 def _render(db: Session, args: argparse.Namespace, settings: Settings) -> Exported:
     from backend.reports import data, patient_pdf, session_pdf  # matplotlib: not for --help
 
-    provenance = data.Provenance(settings.clinic_name, "synergyfit report (command line)")
+    provenance = data.Provenance(
+        settings.clinic_name, "synergyfit report (command line)", zone=settings.zone()
+    )
     if args.session is not None:
         found = data.session_report(db, args.session, provenance)
         return Exported(session_pdf.render(found), "pdf", found.patient.id, found.session.id)

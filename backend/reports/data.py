@@ -7,7 +7,7 @@ the reaches so far; the clinician's decision on it; and the θ accepted from it,
 
 import dataclasses
 from collections.abc import Sequence
-from datetime import datetime, timedelta
+from datetime import UTC, datetime, timedelta, tzinfo
 from functools import cached_property
 from typing import Any
 
@@ -38,6 +38,14 @@ class Provenance:
     clinic: str
     generated_by: str
     generated_at: datetime = dataclasses.field(default_factory=utcnow)
+    zone: tzinfo = UTC
+    """The clinic's time zone: every time in the report is in it, its name beside it."""
+
+    def at(self, moment: datetime | None, seconds: bool = True) -> str:
+        if moment is None:
+            return "—"
+        local = moment.astimezone(self.zone)
+        return f"{local:%Y-%m-%d %H:%M{':%S' if seconds else ''}} {local:%Z}"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -163,7 +163,9 @@ def build(story: list[Flowable], title: str, subject: str, provenance: Provenanc
         canvas.drawString(MARGIN, top, provenance.clinic)
         canvas.drawRightString(A4[0] - MARGIN, top, f"{title} · {subject}")
         canvas.line(MARGIN, top - 2 * mm, A4[0] - MARGIN, top - 2 * mm)
-        made = f"{provenance.generated_at:%Y-%m-%d %H:%M} UTC by {provenance.generated_by}"
+        made = (
+            f"{provenance.at(provenance.generated_at, seconds=False)} by {provenance.generated_by}"
+        )
         canvas.drawString(MARGIN, MARGIN / 2, f"SynergyFit {title.lower()} · generated {made}")
         canvas.restoreState()
 

@@ -6,7 +6,7 @@ from reportlab.platypus import CondPageBreak, Flowable
 from backend.reports import figures, layout
 from backend.reports.data import PatientReport
 from backend.reports.layout import TEXT_WIDTH, key_values, table, text
-from backend.reports.summary import facts, heading, reach_count, result, when
+from backend.reports.summary import facts, heading, reach_count, result
 
 
 def _patient(report: PatientReport) -> Flowable:
@@ -23,12 +23,12 @@ def _patient(report: PatientReport) -> Flowable:
             ("Clinic", report.provenance.clinic),
             ("Patient code", p.code),
             ("Side, segments", ", ".join(v for v in (p.side, body) if v) or "—"),
-            ("Record created", when(p.created_at)),
+            ("Record created", report.provenance.at(p.created_at)),
             ("Sessions", f"{len(report.sessions)} ({finished} finished)"),
             (
                 "Personalized θ now",
                 f"{latest.theta:.3f}, accepted from session #{latest.session_id} "
-                f"({when(latest.created_at)})"
+                f"({report.provenance.at(latest.created_at)})"
                 if latest
                 else "none yet: no result has been accepted",
             ),
@@ -46,7 +46,7 @@ def _sessions(report: PatientReport) -> Flowable:
         rows.append(
             (
                 str(s.id),
-                f"{s.created_at:%Y-%m-%d %H:%M}",
+                report.provenance.at(s.created_at, seconds=False),
                 report.clinicians[s.clinician_id].display_name,
                 f"{s.task_kind}, {s.personalizer_kind}",
                 str(s.state),

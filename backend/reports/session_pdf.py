@@ -22,7 +22,7 @@ from reportlab.platypus import (
 from backend.reports import figures, layout
 from backend.reports.data import SessionReport
 from backend.reports.layout import key_values, table, text
-from backend.reports.summary import facts, heading, notes, number, optimum, result, when
+from backend.reports.summary import facts, heading, notes, number, optimum, result
 from backend.schemas import discard_reason
 from personalizer import THETA_MAX, THETA_MIN
 
@@ -104,7 +104,7 @@ def _discarded(report: SessionReport) -> list[Flowable]:
             number(r.reach_time_s, 2),
             number(r.end_error_cm, 2),
             discard_reason(r.end_error_cm, r.reach_time_s),
-            when(r.received_at),
+            report.provenance.at(r.received_at),
         )
         for r in report.discarded
     ]

@@ -1,18 +1,14 @@
 """A session in words: its identity card and its result, for the session and patient reports."""
 
-from datetime import datetime, timedelta
+from datetime import timedelta
 
 from reportlab.platypus import Flowable
 
-from backend.reports.data import SessionReport
+from backend.reports.data import Provenance, SessionReport
 from backend.reports.layout import key_values, text
 from personalizer import registry
 from personalizer.preference_map import PreferenceMap
 from storage import EndReason, FittingSession, SessionState, TaskKind
-
-
-def when(moment: datetime | None) -> str:
-    return f"{moment:%Y-%m-%d %H:%M:%S} UTC" if moment else "—"
 
 
 def how_long(span: timedelta | None) -> str:
@@ -26,10 +22,11 @@ def number(value: float | None, digits: int = 1) -> str:
     return "—" if value is None else f"{value:.{digits}f}"
 
 
-def span(session: FittingSession) -> str:
+def span(session: FittingSession, clock: Provenance) -> str:
     if session.started_at is None:
         return "not started"
-    return f"{when(session.started_at)} – {when(session.ended_at) if session.ended_at else 'open'}"
+    ended = clock.at(session.ended_at) if session.ended_at else "open"
+    return f"{clock.at(session.started_at)} – {ended}"
 
 
 _NOT_FINISHED = {
@@ -83,14 +80,14 @@ def method_label(name: str) -> str:
 
 def facts(report: SessionReport) -> Flowable:
     """Who, when and what."""
-    s, clinician = report.session, report.clinician
+    s, clinician, clock = report.session, report.clinician, report.provenance
     return key_values(
         [
             ("Clinic", report.provenance.clinic),
             ("Clinician", f"{clinician.display_name} ({clinician.email})"),
             ("Patient code", report.patient.code),
-            ("Session", f"#{s.id}, created {when(s.created_at)}, now {s.state}"),
-            ("Started – ended", span(s)),
+            ("Session", f"#{s.id}, created {clock.at(s.created_at)}, now {s.state}"),
+            ("Started – ended", span(s, clock)),
             ("Duration", how_long(report.duration)),
             ("Task", task_description(s)),
             ("Method", f"{method_label(s.personalizer_kind)}; started at θ {s.start_theta:.3f}"),
@@ -162,7 +159,7 @@ def result(report: SessionReport) -> list[Flowable]:
     if s.accepted is not None and report.decided_by is not None:
         verb = "accepted" if s.accepted else "rejected"
         who = report.decided_by.display_name
-        rows.append(("Decision", f"{verb} by {who}, {when(s.decided_at)}"))
+        rows.append(("Decision", f"{verb} by {who}, {report.provenance.at(s.decided_at)}"))
     return [text(headline(report), "result"), key_values(rows)]
 
 
@@ -177,4 +174,5 @@ END_WORDS = {
 def notes(report: SessionReport) -> list[Flowable]:
     if not report.notes:
         return [text("No notes.")]
-    return [key_values([(f"{when(n.at)}, {author}", n.text) for n, author in report.notes])]
+    clock = report.provenance
+    return [key_values([(f"{clock.at(n.at)}, {author}", n.text) for n, author in report.notes])]

@@ -1,6 +1,8 @@
 from fastapi import APIRouter
 from pydantic import BaseModel
 
+from backend.deps import ClinicianDep, SettingsDep
+
 router = APIRouter(prefix="/api", tags=["health"])
 
 
@@ -8,7 +10,19 @@ class Health(BaseModel):
     status: str = "ok"
 
 
+class Clinic(BaseModel):
+    name: str
+    timezone: str
+    """IANA zone of the clinic's times (reports, dashboard)."""
+
+
 @router.get("/health")
 def health() -> Health:
     """Liveness, for load balancers and compose; no patient data, no sign-in."""
     return Health()
+
+
+@router.get("/clinic")
+def clinic(clinician: ClinicianDep, settings: SettingsDep) -> Clinic:
+    """The clinic's name and time zone, for the dashboard."""
+    return Clinic(name=settings.clinic_name, timezone=settings.clinic_timezone)

@@ -18,7 +18,9 @@ PDF, CSV, JSON = "application/pdf", "text/csv; charset=utf-8", "application/json
 
 def provenance(settings: SettingsDep, clinician: Clinician) -> data.Provenance:
     return data.Provenance(
-        clinic=settings.clinic_name, generated_by=f"{clinician.display_name} ({clinician.email})"
+        clinic=settings.clinic_name,
+        generated_by=f"{clinician.display_name} ({clinician.email})",
+        zone=settings.zone(),
     )
 
 

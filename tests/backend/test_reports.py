@@ -6,14 +6,15 @@ import os
 import shutil
 import subprocess
 import time
-from datetime import datetime
+from datetime import UTC, datetime
+from zoneinfo import ZoneInfo
 
 import pytest
 
 import personalizer
 import storage
 from backend import cli, tasks
-from backend.reports import export
+from backend.reports import data, export
 from personalizer import GreyBoxPatient, task
 from storage import TaskKind
 
@@ -333,3 +334,15 @@ def test_command_line_writes_session_and_patient_reports(
     assert cli.main(["report", "--patient", "nobody", "--out", str(tmp_path / "x.pdf"), *url]) == 1
     via = [e.detail.get("via") for e in storage.audit_log(db) if e.action == "export"]
     assert via == ["command line", "command line"]
+
+
+def test_reports_give_times_in_the_clinic_time_zone(client, auth, finished, settings, tmp_path):
+    settings.clinic_timezone = "Pacific/Auckland"  # the app reads its settings per request
+    clinic = client.get("/api/clinic", headers=auth).json()
+    assert clinic == {"name": settings.clinic_name, "timezone": "Pacific/Auckland"}
+    words = pdf_text(
+        client.get(f"/api/sessions/{finished['id']}/report.pdf", headers=auth).content, tmp_path
+    )
+    assert "NZDT" in words and "UTC" not in words  # December: New Zealand daylight time
+    stamp = data.Provenance("c", "g", zone=ZoneInfo("Pacific/Auckland"))
+    assert stamp.at(datetime(2026, 12, 16, 9, 0, tzinfo=UTC)) == "2026-12-16 22:00:00 NZDT"

@@ -27,6 +27,7 @@ SCREENSHOTS = ROOT / "artifacts" / "screenshots"
 ADMIN_EMAIL = "admin@clinic.example"
 ADMIN_PASSWORD = "correct horse battery"
 SECRET_KEY = "frontend-test-signing-key-long-enough-for-hs256"
+CLINIC_ZONE = "Europe/Berlin"
 LOOPBACK = {"127.0.0.1", "localhost", "::1", "[::1]"}
 
 
@@ -67,6 +68,7 @@ def server(tmp_path_factory) -> Iterator[Server]:
         "SYNERGYFIT_ADMIN_EMAIL": ADMIN_EMAIL,
         "SYNERGYFIT_ADMIN_PASSWORD": ADMIN_PASSWORD,
         "SYNERGYFIT_SECRET_KEY": SECRET_KEY,
+        "SYNERGYFIT_CLINIC_TIMEZONE": CLINIC_ZONE,
         "SYNERGYFIT_LOG_LEVEL": "WARNING",
     }
     log = data / "server.log"

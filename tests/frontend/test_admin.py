@@ -3,7 +3,7 @@
 import httpx
 from playwright.sync_api import expect
 
-from tests.frontend.conftest import screenshot
+from tests.frontend.conftest import CLINIC_ZONE, screenshot
 from tests.frontend.test_dashboard import sign_in
 
 
@@ -16,6 +16,7 @@ def signs_in(server, email: str, password: str) -> bool:
 
 def test_an_admin_adds_deactivates_and_resets_a_clinician(page, server, watch):
     sign_in(page, server)
+    expect(page.locator("#clinic-zone")).to_have_text(f"Times: {CLINIC_ZONE}")
     page.get_by_role("link", name="Clinicians").click()
     expect(page.get_by_role("heading", name="Clinicians")).to_be_visible()
     page.get_by_label("Name").fill("Dr Ada Grey")
