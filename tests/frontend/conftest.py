@@ -227,11 +227,12 @@ def real_3d_view() -> None:
     """Ask for it to have the page load viser's real 3D view instead of the stand-in."""
 
 
-def screenshot(page, name: str) -> Path:
-    """Save a full-page screenshot in artifacts/screenshots/ (gitignored)."""
+def screenshot(page, name: str, full_page: bool = True) -> Path:
+    """Save a screenshot (of the whole page, or of what the window shows) in
+    artifacts/screenshots/ (gitignored)."""
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
     path = SCREENSHOTS / f"{name}.png"
-    page.screenshot(path=str(path), full_page=True)
+    page.screenshot(path=str(path), full_page=full_page)
     return path
 
 

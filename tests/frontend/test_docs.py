@@ -21,4 +21,4 @@ def test_redoc_loads_from_this_server_only(page, server, watch):
     page.goto(f"{server.url}/redoc")
     expect(page.get_by_role("heading", name="SynergyFit", exact=False).first).to_be_visible()
     expect(page.get_by_text("/api/auth/token").first).to_be_attached()
-    screenshot(page, "31-docs-redoc")
+    screenshot(page, "31-docs-redoc", full_page=False)  # the whole reference is very long
