@@ -58,8 +58,9 @@ const app = {
 
 /** The signed-in clinician, and the clinic's time zone every time is shown in. */
 async function whoAndWhere() {
-  const [clinician, clinic] = await Promise.all([api.me(), api.clinic()]);
-  app.clinician = clinician;
+  // one after the other: a refused sign-in is handled once, by the first
+  app.clinician = await api.me();
+  const clinic = await api.clinic();
   useClinicZone(clinic.timezone);
   document.getElementById("clinic-zone").textContent = `Times: ${clinic.timezone}`;
   showClinician();
