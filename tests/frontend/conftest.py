@@ -130,6 +130,9 @@ class Watch:
     allow_refused_by_csp: list[str] = field(default_factory=list)
     """URL regexes of loads the page's Content-Security-Policy refuses on purpose."""
 
+    def refused_by_csp(self, url: str) -> bool:
+        return any(re.search(pattern, url) for pattern in self.allow_refused_by_csp)
+
     def allowed(self, text: str, url: str) -> bool:
         status = re.search(r"status of (\d+)", text)
         refused = re.search(r"Refused to load .*'(https?://[^']+)'.*Content Security Policy", text)
@@ -139,10 +142,7 @@ class Watch:
                 int(status.group(1)) == code and re.search(pattern, url)
                 for code, pattern in self.allow_http_errors
             )
-        ) or (
-            bool(refused)
-            and any(re.search(pattern, refused.group(1)) for pattern in self.allow_refused_by_csp)
-        )
+        ) or (bool(refused) and self.refused_by_csp(refused.group(1)))
 
 
 def _outside(url: str) -> bool:
@@ -170,10 +170,14 @@ def context(browser, watch) -> Iterator[object]:
             route.fallback()
 
     context.route("**/*", guard)
-    context.on(
-        "request",
-        lambda request: _outside(request.url) and watch.outside_requests.append(request.url),
-    )
+
+    def seen(request) -> None:
+        # A load the page's policy refuses is reported too, though it never reaches the
+        # network; the route above still catches any that would.
+        if _outside(request.url) and not watch.refused_by_csp(request.url):
+            watch.outside_requests.append(request.url)
+
+    context.on("request", seen)
     yield context
     context.close()
 

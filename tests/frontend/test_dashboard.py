@@ -384,7 +384,7 @@ def test_custom_subject_problems_are_shown_next_to_the_parameters(page, server, 
     stop.click()
     dialog.get_by_role("button", name="Stop the session").click()
     expect(page.locator(".state-badge")).to_have_text("Stopped")
-    expect(page.locator(".result")).to_contain_text("no personalized θ was recorded")
+    expect(page.locator(".result")).to_contain_text("its result cannot be accepted")
 
 
 def test_hold_release_notes_and_reject_on_the_live_page(page, server, watch):

@@ -28,12 +28,13 @@ def paused_kinematic_session(server, code: str) -> int:
     return session["id"]
 
 
-NOTICE_HEIGHT = 200
-"""Pixels at the frame's top that viser's software-rendering notice may cover."""
+NOTICE = (200, 340)
+"""Height and width of the frame's top-left corner that viser's software-rendering notice
+covers (20 em wide, at 1 em from the corner)."""
 
 
 def near(pixels: np.ndarray, colour, tolerance: float) -> np.ndarray:
-    return np.linalg.norm(pixels - np.array(colour), axis=2) <= tolerance
+    return np.linalg.norm(pixels - np.array(colour), axis=-1) <= tolerance
 
 
 def shares(pixels: np.ndarray) -> dict[str, float]:
@@ -56,7 +57,9 @@ def look_at_the_frame(page, frame_element, name: str) -> dict[str, float]:
     while True:
         path = element_screenshot(page, frame_element, name)
         pixels = np.asarray(Image.open(path).convert("RGB"), dtype=float)
-        seen = shares(pixels[NOTICE_HEIGHT:]) | {"corner": shares(pixels[:NOTICE_HEIGHT])}
+        outside_notice = np.ones(pixels.shape[:2], dtype=bool)
+        outside_notice[: NOTICE[0], : NOTICE[1]] = False
+        seen = shares(pixels[outside_notice])
         if seen["skin"] > 0.004 and seen["blue target"] > 0.0002:
             return seen
         assert time.monotonic() < deadline, seen
