@@ -135,7 +135,7 @@ class Watch:
 
     def allowed(self, text: str, url: str) -> bool:
         status = re.search(r"status of (\d+)", text)
-        refused = re.search(r"Refused to load .*'(https?://[^']+)'.*Content Security Policy", text)
+        refused = re.search(r"'(https?://[^']+)'.*Content Security Policy", text)
         return (
             bool(status)
             and any(
