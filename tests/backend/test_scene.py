@@ -68,7 +68,9 @@ def test_replay_opens_from_a_short_lived_signed_link_as_one_page(client, auth, p
 
 
 def screenshot(page, path: Path) -> np.ndarray:
-    page.screenshot(path=str(path))
+    # software WebGL redraws the moving arm slowly on a busy machine (30 s was too short at a
+    # load average of 15)
+    page.screenshot(path=str(path), timeout=90_000)
     return np.asarray(Image.open(path).convert("RGB"), dtype=int)
 
 
