@@ -2,9 +2,14 @@
 #
 #   docker compose up                                         SQLite in the synergyfit-data volume
 #   docker compose --profile postgres up postgres synergyfit-postgres     PostgreSQL (multi-clinic)
+#   docker compose --profile postgres up       the same, with a second process: synergyfit-postgres-2
 #
 # http://localhost:8000/ is the dashboard (API under /api, OpenAPI at /docs), :8080 the 3D view;
-# the PostgreSQL variant is on :8001 and :8081, so both can run side by side. The first start
+# the PostgreSQL variant is on :8001 and :8081, so both can run side by side. Its second process
+# (:8002, 3D view :8082) serves the same clinics from the same database: a device or dashboard
+# may use either, live events cross between them (PostgreSQL LISTEN/NOTIFY), and each
+# simulated session is driven by one of them, the other taking over within 5 s if it dies.
+# Both share the data volume, hence the key that signs sign-ins. The first start
 # prints demo credentials (`docker compose logs`); SYNERGYFIT_ADMIN_EMAIL and
 # SYNERGYFIT_ADMIN_PASSWORD in the environment or an .env file create a real first admin instead.
 
@@ -69,6 +74,22 @@ services:
       - synergyfit-postgres-data:/app/data
     depends_on:
       postgres:
+        condition: service_healthy
+
+  synergyfit-postgres-2:
+    <<: *synergyfit
+    profiles: [postgres]
+    ports:
+      - "8002:8000"
+      - "8082:8082"
+    environment:
+      <<: *admin
+      SYNERGYFIT_DATABASE_URL: postgresql://synergyfit:${POSTGRES_PASSWORD:-synergyfit}@postgres:5432/synergyfit
+      SYNERGYFIT_VISER_PORT: "8082"
+    volumes:
+      - synergyfit-postgres-data:/app/data  # the same signing key as the first process
+    depends_on:
+      synergyfit-postgres:  # started once the first has made the key and migrated
         condition: service_healthy
 
 volumes:

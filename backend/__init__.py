@@ -1,4 +1,4 @@
-"""The SynergyFit service: settings, routes, session runner, task sources, live events, reports.
+"""The SynergyFit service: settings, routes, the live path of a reach, simulations, events, reports.
 
 Depends on `storage` and `personalizer`; neither of them depends on it.
 """

@@ -1,7 +1,8 @@
-"""The FastAPI application: its lifespan owns the engine, the session runner, the sign-in
-limiter; routes under /api, the dashboard's static files at /."""
+"""The FastAPI application: its lifespan owns the engine, the live path and its fan-out, the
+simulations, the 3D view, the sign-in limiter; routes under /api, the dashboard at /."""
 
 import asyncio
+import gc
 import logging
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -12,6 +13,10 @@ from sqlalchemy.orm import Session
 
 import storage
 from backend import errors
+from backend.events import Dashboards, parse_event
+from backend.fanout import Fanout, ThreadSubscriber
+from backend.live import Live
+from backend.presence import Presence
 from backend.routes import (
     auth,
     events,
@@ -24,10 +29,10 @@ from backend.routes import (
     task,
     view,
 )
-from backend.runner import SessionRunner
-from backend.scene import SceneView, session_info
+from backend.scene import SceneView
 from backend.security import SignInLimiter
 from backend.settings import Settings, get_settings
+from backend.simulations import Simulations
 
 log = logging.getLogger(__name__)
 STATIC = Path(__file__).resolve().parent.parent / "frontend_static"
@@ -49,11 +54,6 @@ def bootstrap_admin(db: Session, settings: Settings) -> None:
     log.info("created the first admin, %s", admin.email)
 
 
-def _with_db(app: FastAPI, query, *args):
-    with app.state.sessions() as db:
-        return query(db, *args)
-
-
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
 
@@ -67,23 +67,40 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.sign_in_limiter = SignInLimiter(
             settings.sign_in_attempts, settings.sign_in_window_s
         )
-        app.state.runner = SessionRunner(app.state.sessions, asyncio.get_running_loop())
+        fanout = Fanout(cross_process=storage.notify.crosses_processes(engine))
+        app.state.live = Live(app.state.sessions, fanout, Presence())
+        app.state.dashboards = Dashboards(asyncio.get_running_loop())
+        fanout.subscribe(app.state.dashboards)
         app.state.scene = SceneView(
-            settings.host,
-            settings.viser_port,
-            settings.signing_key(),
-            lambda session_id: _with_db(app, session_info, session_id),
+            settings.host, settings.viser_port, settings.signing_key(), app.state.sessions
         )
-        app.state.runner.on_iteration.append(app.state.scene.recorded)
-        await app.state.runner.start()
+        scene_feed = ThreadSubscriber("3d-scene", app.state.scene.recorded, keep_up=True)
+        fanout.subscribe(scene_feed)
+        listener = None
+        if fanout.cross_process:  # every process's events, this one's too, in commit order
+            listener = storage.notify.Listener(
+                engine,
+                lambda text: fanout.publish(parse_event(text)),
+                app.state.dashboards.drop_all,
+            )
+            await asyncio.to_thread(listener.start)
+        app.state.simulations = Simulations(app.state.sessions, app.state.live)
+        await app.state.simulations.start()
         if settings.demo:
             from backend import demo
 
             await asyncio.to_thread(demo.prepare, app, settings)
+        # What start-up made lives as long as the process: keep it out of the collector's
+        # full passes, which would otherwise walk it again every few hundred reaches.
+        gc.collect()
+        gc.freeze()
         try:
             yield
         finally:
-            await app.state.runner.stop()
+            await app.state.simulations.stop()
+            if listener is not None:
+                await asyncio.to_thread(listener.stop)
+            scene_feed.close()
             app.state.scene.stop()
             engine.dispose()
 

@@ -68,7 +68,7 @@ def prepare(app: FastAPI, settings: Settings) -> None:
         elif (session := open_sessions[0]).state == SessionState.paused:
             storage.resume_session(db, session.id)
         db.commit()
-        app.state.runner.changed(db, session)
+        app.state.simulations.wake(session.id)
     url = f"http://{settings.host}:{settings.port}/"
     print(f"\nSynergyFit is running at {url}", flush=True)
     if credentials:

@@ -9,9 +9,12 @@ from sqlalchemy.orm import Session
 from starlette.requests import HTTPConnection
 
 import storage
-from backend.runner import SessionRunner
+from backend.events import Dashboards
+from backend.live import Live
+from backend.presence import Presence
 from backend.security import InvalidToken, token_clinician_id
 from backend.settings import Settings, get_settings
+from backend.simulations import Simulations
 from storage import Clinician, Role
 
 oauth2 = OAuth2PasswordBearer(tokenUrl="/api/auth/token")
@@ -28,11 +31,26 @@ def get_db(connection: HTTPConnection) -> Iterator[Session]:
 DbDep = Annotated[Session, Depends(get_db)]
 
 
-def get_runner(connection: HTTPConnection) -> SessionRunner:
-    return connection.app.state.runner
+def get_live(connection: HTTPConnection) -> Live:
+    return connection.app.state.live
 
 
-RunnerDep = Annotated[SessionRunner, Depends(get_runner)]
+def get_presence(connection: HTTPConnection) -> Presence:
+    return connection.app.state.live.presence
+
+
+def get_dashboards(connection: HTTPConnection) -> Dashboards:
+    return connection.app.state.dashboards
+
+
+def get_simulations(connection: HTTPConnection) -> Simulations:
+    return connection.app.state.simulations
+
+
+LiveDep = Annotated[Live, Depends(get_live)]
+SimulationsDep = Annotated[Simulations, Depends(get_simulations)]
+PresenceDep = Annotated[Presence, Depends(get_presence)]
+DashboardsDep = Annotated[Dashboards, Depends(get_dashboards)]
 
 
 def clinician_for_token(db: Session, settings: Settings, token: str) -> Clinician:

@@ -1,19 +1,42 @@
 """Live events for dashboards: every committed iteration and state change, per session.
 
-Publishing never waits for a watcher: each watcher has a bounded queue, and one that falls
-`QUEUE_LIMIT` events behind is dropped (its stream closes); it reconnects with ``since`` and
-catches up from storage. So a slow watcher cannot slow a session, and none misses an event.
-Publishers may be worker threads (the routes and reach handling run there): `publish` hands
-the event to the event loop thread-safely.
+An event's JSON is built once (`iteration_event`, `session_event`), inside the transaction
+that commits the change; `Dashboards` is the fan-out's subscriber that hands it to each
+dashboard watching that session. Handing over never waits for a watcher: each watcher has a
+bounded queue, and one that falls `QUEUE_LIMIT` events behind is dropped (its stream closes);
+it reconnects with ``since`` and catches up from storage. So a slow watcher cannot slow a
+session, and none misses an event.
 """
 
 import asyncio
+import json
 from collections import defaultdict
+from collections.abc import Mapping
 from typing import Any
+
+from backend.fanout import Event
+from backend.schemas import IterationOut, SessionOut
 
 QUEUE_LIMIT = 1000
 
-Event = dict[str, Any]
+
+def iteration_event(row: Mapping[str, Any], session: SessionOut) -> Event:
+    """``{"type": "iteration", "iteration", "session"}`` for a just-recorded reach."""
+    iteration = IterationOut.model_validate(row).model_dump_json()
+    text = f'{{"type":"iteration","iteration":{iteration},"session":{session.model_dump_json()}}}'
+    return Event(session.id, text, row["index"])
+
+
+def session_event(session: SessionOut) -> Event:
+    """``{"type": "session", "session"}`` for a change of the session's state."""
+    return Event(session.id, f'{{"type":"session","session":{session.model_dump_json()}}}')
+
+
+def parse_event(text: str) -> Event:
+    """An event from its JSON (what another process announced)."""
+    body = json.loads(text)
+    index = body["iteration"]["index"] if body["type"] == "iteration" else None
+    return Event(body["session"]["id"], text, index)
 
 
 class Watcher:
@@ -22,7 +45,12 @@ class Watcher:
         self.dropped = False
 
 
-class EventBus:
+class Dashboards:
+    """The fan-out's subscriber for dashboards: per session, the watchers' queues.
+
+    The watchers live on the event loop; `offer` (any thread) passes each event there.
+    """
+
     def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
         self._loop = loop
         self._watchers: dict[int, set[Watcher]] = defaultdict(set)
@@ -38,21 +66,32 @@ class EventBus:
         if not self._watchers[session_id]:
             del self._watchers[session_id]
 
-    def watching(self, session_id: int) -> bool:
-        """Whether anyone watches (any thread; a watcher arriving just after a False reads
-        the event's iteration in its snapshot instead)."""
-        return bool(self._watchers.get(session_id))
+    def offer(self, event: Event) -> bool:
+        # A watcher arriving just after this check reads the event in its snapshot instead.
+        if self._watchers.get(event.session_id):
+            self._loop.call_soon_threadsafe(self._deliver, event)
+        return True
 
-    def publish(self, session_id: int, event: Event) -> None:
-        """From any thread."""
-        self._loop.call_soon_threadsafe(self._deliver, session_id, event)
+    def drop_all(self) -> None:
+        """Close every stream (from any thread): events may have been missed, so each
+        dashboard reconnects with ``since`` and catches up from storage."""
+        self._loop.call_soon_threadsafe(self._drop_all)
 
-    def _deliver(self, session_id: int, event: Event) -> None:
-        for watcher in list(self._watchers.get(session_id, ())):
+    def _drop_all(self) -> None:
+        for session_id, watchers in list(self._watchers.items()):
+            for watcher in list(watchers):
+                self._drop(session_id, watcher)
+
+    def _deliver(self, event: Event) -> None:
+        for watcher in list(self._watchers.get(event.session_id, ())):
             try:
                 watcher.queue.put_nowait(event)
             except asyncio.QueueFull:
-                watcher.dropped = True
-                self.unwatch(session_id, watcher)
-                watcher.queue.get_nowait()  # make room for the end-of-stream mark
-                watcher.queue.put_nowait(None)
+                self._drop(event.session_id, watcher)
+
+    def _drop(self, session_id: int, watcher: Watcher) -> None:
+        watcher.dropped = True
+        self.unwatch(session_id, watcher)
+        if watcher.queue.full():
+            watcher.queue.get_nowait()  # make room for the end-of-stream mark
+        watcher.queue.put_nowait(None)

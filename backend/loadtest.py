@@ -1,28 +1,39 @@
-"""`synergyfit loadtest`: many reference devices against a real server, then every row checked.
+"""`synergyfit loadtest`: many reference devices against real servers, then every row checked.
 
 Starts `synergyfit serve` on a free loopback port with a fresh SQLite file in a temporary
-folder, gives each device a patient and a started connected session, and runs the devices
-concurrently in this process (asyncio; `backend.device.ReferenceDevice`, the reference device
-itself). Each sends its next reach as soon as it has θ, or after `--pace` seconds as a patient
-would (then the devices start at random offsets within one pace: patients are not in step).
+folder, or, with ``--processes N`` (or ``--database postgresql``), N server processes over
+one throw-away PostgreSQL database (`backend.localpostgres`). Gives each device a patient
+and a started connected session, and runs the devices concurrently in this process
+(asyncio; `backend.device.ReferenceDevice`, the reference device itself), device i on
+process i mod N. Each sends its next reach as soon as it has θ, or after `--pace` seconds as
+a patient would (then the devices start at random offsets within one pace: patients are not
+in step). ``--watch K`` puts a dashboard on the first K sessions, each on the process after
+its device's (so with N > 1 every event it gets crossed processes), and checks that each saw
+every iteration once, in order.
 
 Prints reaches per second, the round trip (reach sent → next θ received) at p50 and p99, and
-the server's CPU time per reach; then reads the database file directly: every session must
-hold iterations 1..R exactly once, every acknowledged one among them, and be finished.
-Loopback only, bounded by `--timeout`; the server is stopped at the end whatever happens.
+the servers' CPU time per reach (all server processes together, the database not included);
+then reads the database directly: every session must hold iterations 1..R exactly once,
+every acknowledged one among them, and be finished. Loopback only, bounded by `--timeout`;
+the servers are stopped at the end whatever happens.
 """
 
 import argparse
 import asyncio
+import contextlib
+import json
 import os
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from collections.abc import Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from sqlalchemy import bindparam, text
+from websockets.asyncio.client import connect
+from websockets.exceptions import ConnectionClosed
 
 import storage
 from backend.device import ReferenceDevice, task_url
@@ -73,8 +84,47 @@ def check_database(url: str, acknowledged: dict[int, list[int]], reaches: int) -
     )
 
 
+@dataclass
+class Dashboard:
+    """A clinician's live view of one session: the iteration indices it was shown."""
+
+    url: str
+    session_id: int
+    token: str
+    seen: list[int] = field(default_factory=list)
+    reconnects: int = 0
+
+    async def watch(self) -> None:
+        """Follow the session's event stream until it finishes (reconnecting with ``since``
+        when dropped, as the dashboard does)."""
+        base = self.url.replace("http://", "ws://")
+        while True:
+            since = self.seen[-1] if self.seen else 0
+            address = f"{base}/api/sessions/{self.session_id}/events?since={since}"
+            try:
+                async with connect(f"{address}&token={self.token}", max_size=2**24) as ws:
+                    async for text_ in ws:
+                        event = json.loads(text_)
+                        if event["type"] == "snapshot":
+                            self.seen += [i["index"] for i in event["iterations"]]
+                        elif event["type"] == "iteration":
+                            self.seen.append(event["iteration"]["index"])
+                        if event.get("session", {}).get("state") == "finished":
+                            return
+            except ConnectionClosed:
+                pass
+            self.reconnects += 1
+
+    def in_order_without_gaps(self, reaches: int) -> bool:
+        return self.seen == list(range(1, reaches + 1))
+
+
 async def run_devices(
-    url: str, sessions: list[tuple[int, str]], pace_s: float, timeout_s: float
+    urls: list[str],
+    sessions: list[tuple[int, str]],
+    pace_s: float,
+    timeout_s: float,
+    dashboards: list[Dashboard],
 ) -> tuple[list[ReferenceDevice], float]:
     devices = [
         ReferenceDevice(GreyBoxPatient(SUBJECTS["AB"[i % 2]], seed=i), pace_s=pace_s)
@@ -82,19 +132,25 @@ async def run_devices(
     ]
     starts = np.random.default_rng(0).uniform(0, pace_s, len(sessions))
 
-    async def play(device: ReferenceDevice, session_id: int, token: str, start_s: float) -> None:
+    async def play(device: ReferenceDevice, url: str, session: tuple[int, str], start_s: float):
         await asyncio.sleep(start_s)  # patients do not all reach in step
-        await device.play(task_url(url, session_id, token), max_wait_s=10)
+        await device.play(task_url(url, *session), max_wait_s=10)
 
     started = time.perf_counter()
     async with asyncio.timeout(timeout_s):
+        watching = [asyncio.create_task(d.watch()) for d in dashboards]
+        await asyncio.sleep(0.2 if dashboards else 0)  # the dashboards are open before
         await asyncio.gather(
             *(
-                play(d, session_id, token, start_s)
-                for d, (session_id, token), start_s in zip(devices, sessions, starts, strict=True)
+                play(device, urls[i % len(urls)], session, start_s)
+                for i, (device, session, start_s) in enumerate(
+                    zip(devices, sessions, starts, strict=True)
+                )
             )
         )
-    return devices, time.perf_counter() - started
+        wall_s = time.perf_counter() - started
+        await asyncio.gather(*watching)
+    return devices, wall_s
 
 
 def cpu_seconds(pid: int) -> float:
@@ -115,14 +171,39 @@ def print_figures(devices: list[ReferenceDevice], wall_s: float, server_cpu_s: f
         f" round trip p50 {p50:.1f} ms, p99 {p99:.1f} ms, max {round_trips_ms.max():.0f} ms"
     )
     cpu_ms = 1000 * server_cpu_s / reaches
-    print(f"server CPU {cpu_ms:.1f} ms per reach: at most {1000 / cpu_ms:.0f} reaches/s per core")
+    print(f"server CPU {cpu_ms:.2f} ms per reach: at most {1000 / cpu_ms:.0f} reaches/s per core")
+
+
+@contextlib.contextmanager
+def database(kind: str, root: Path) -> Iterator[str | None]:
+    """None for a SQLite file per server folder; else a fresh throw-away PostgreSQL's URL."""
+    if kind == "sqlite":
+        yield None
+        return
+    from backend.localpostgres import PostgresServer
+
+    server = PostgresServer()
+    try:
+        server.start()
+        yield server.create_database()
+    finally:
+        server.stop()
 
 
 def loadtest(args: argparse.Namespace) -> int:
-    with tempfile.TemporaryDirectory(prefix="synergyfit-loadtest-") as root:
-        server = LocalServer(Path(root)).start()
+    kind = "postgresql" if args.processes > 1 else args.database
+    with (
+        tempfile.TemporaryDirectory(prefix="synergyfit-loadtest-") as folder,
+        database(kind, Path(folder)) as url,
+    ):
+        root = Path(folder)
+        servers = [
+            LocalServer(root, database_url=url, name=f"server-{k}") for k in range(args.processes)
+        ]
         try:
-            clinic = server.clinic()
+            for server in servers:  # one after the other: the first makes the signing key
+                server.start()
+            clinic = servers[0].clinic()
             sessions = [
                 clinic.connected_session(
                     f"LOAD-{i:04d}",
@@ -132,33 +213,49 @@ def loadtest(args: argparse.Namespace) -> int:
                 )
                 for i in range(args.sessions)
             ]
+            token = clinic.http.headers["Authorization"].split()[1]
             clinic.close()
+            dashboards = [
+                Dashboard(servers[(i + 1) % len(servers)].url, sessions[i][0], token)
+                for i in range(min(args.watch, args.sessions))
+            ]
             print(
-                f"{args.sessions} connected sessions × {args.reaches} reaches on {server.url}"
-                f" (SQLite; pace {args.pace} s; personalizer {args.personalizer or 'default'})",
+                f"{args.sessions} connected sessions × {args.reaches} reaches on"
+                f" {len(servers)} server process(es) over {kind}"
+                f" (pace {args.pace} s; personalizer {args.personalizer or 'default'};"
+                f" {len(dashboards)} dashboards watching)",
                 flush=True,
             )
-            cpu_before = cpu_seconds(server.process.pid)
+            pids = [s.process.pid for s in servers]
+            cpu_before = sum(map(cpu_seconds, pids))
             devices, wall_s = asyncio.run(
-                run_devices(server.url, sessions, args.pace, args.timeout)
+                run_devices([s.url for s in servers], sessions, args.pace, args.timeout, dashboards)
             )
-            server_cpu_s = cpu_seconds(server.process.pid) - cpu_before
+            server_cpu_s = sum(map(cpu_seconds, pids)) - cpu_before
         except TimeoutError:
             print(f"loadtest: not done after {args.timeout:.0f} s", file=sys.stderr)
             return 1
         finally:
-            server.stop()
+            for server in servers:
+                server.stop()
         print_figures(devices, wall_s, server_cpu_s)
         acknowledged = {
             session_id: [r.iteration for r in d.acknowledged]
             for d, (session_id, _) in zip(devices, sessions, strict=True)
         }
-        check = check_database(server.database_url, acknowledged, args.reaches)
+        check = check_database(servers[0].database_url, acknowledged, args.reaches)
     print(
         f"database: {check.rows} rows, {check.lost} lost, {check.duplicated} duplicated,"
         f" {check.gaps} sessions with gaps, {check.unfinished} unfinished"
     )
-    return 0 if check.lost == check.duplicated == check.gaps == check.unfinished == 0 else 1
+    watched_ok = sum(d.in_order_without_gaps(args.reaches) for d in dashboards)
+    if dashboards:
+        print(
+            f"dashboards: {watched_ok} of {len(dashboards)} saw every iteration once, in order"
+            f" ({sum(d.reconnects for d in dashboards)} reconnects)"
+        )
+    clean = check.lost == check.duplicated == check.gaps == check.unfinished == 0
+    return 0 if clean and watched_ok == len(dashboards) else 1
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -168,6 +265,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--pace", type=float, default=0.0, help="seconds each device waits before a reach"
     )
     parser.add_argument("--personalizer", help="default: the product's default")
+    parser.add_argument(
+        "--processes",
+        type=int,
+        default=1,
+        choices=range(1, 17),
+        metavar="P",
+        help="server processes (more than one: over PostgreSQL)",
+    )
+    parser.add_argument("--database", choices=("sqlite", "postgresql"), default="sqlite")
+    parser.add_argument(
+        "--watch", type=int, default=0, metavar="K", help="dashboards watching the first K"
+    )
     parser.add_argument(
         "--timeout", type=float, default=600.0, help="give up after this many seconds"
     )

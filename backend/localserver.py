@@ -34,20 +34,28 @@ def free_port() -> int:
 
 
 class LocalServer:
-    """`synergyfit serve` on 127.0.0.1 with a SQLite file and data folder under `root`."""
+    """`synergyfit serve` on 127.0.0.1 with a SQLite file and data folder under `root`, or
+    on `database_url` (several servers on one PostgreSQL database share `root`'s data folder,
+    so they sign with the same key: start them one after the other)."""
 
-    def __init__(self, root: Path, port: int | None = None, log_level: str = "WARNING") -> None:
+    def __init__(
+        self,
+        root: Path,
+        port: int | None = None,
+        log_level: str = "WARNING",
+        database_url: str | None = None,
+        name: str = "server",
+    ) -> None:
         self.root = root
         self.port = port or free_port()
         self.viser_port = free_port()
-        self.database = root / "synergyfit.db"
-        self.database_url = f"sqlite:///{self.database}"
+        self.database_url = database_url or f"sqlite:///{root / 'synergyfit.db'}"
         self.url = f"http://127.0.0.1:{self.port}"
-        self.log = root / "server.log"
+        self.log = root / f"{name}.log"
         self.log_level = log_level
         self.process: subprocess.Popen[bytes] | None = None
 
-    def start(self, timeout_s: float = 60.0) -> Self:
+    def start(self, timeout_s: float = 120.0) -> Self:
         """Start the process and wait until /api/health answers."""
         env = {
             **os.environ,

@@ -18,6 +18,7 @@ reported end error around the end target.
 
 import hashlib
 import hmac
+import json
 import threading
 import time
 from collections import defaultdict
@@ -26,9 +27,10 @@ from urllib.parse import urlsplit
 
 import numpy as np
 import viser
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, sessionmaker
 
 import storage
+from backend.fanout import Event
 from personalizer.kinematic import (
     COMPLETION_RADIUS_M,
     END_TARGET,
@@ -139,9 +141,9 @@ class ArmScene:
 class SceneView:
     """The viser server and the scenes of everyone watching a session."""
 
-    def __init__(self, host: str, port: int, key: str, session_info) -> None:
+    def __init__(self, host: str, port: int, key: str, sessions: sessionmaker[Session]) -> None:
         self._key = key.encode()
-        self._session_info = session_info  # session id -> (Arm, title, latest iteration dict)
+        self._sessions = sessions
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.port = self.server.get_port()  # viser moves to the next free port silently
         self._scenes: dict[int, dict[int, tuple[viser.ClientHandle, ArmScene]]] = defaultdict(dict)
@@ -177,7 +179,8 @@ class SceneView:
         if session_id is None:
             client.add_notification("No session", "Open the 3D view from the dashboard.")
             return
-        info = self._session_info(session_id)
+        with self._sessions() as db:
+            info = session_info(db, session_id)
         if info is None:
             client.add_notification("No session", f"Session {session_id} does not exist.")
             return
@@ -236,14 +239,21 @@ class SceneView:
                 with client.atomic():
                     scene.rest()
 
-    def recorded(self, session: FittingSession, row: Iteration) -> None:
-        """A runner hook: show a just-recorded reach, at its speed or the session's."""
-        if not self.watchers(session.id):
+    def recorded(self, event: Event) -> None:
+        """The scene's fan-out handler (its own thread): show a just-recorded reach to its
+        watchers, at its speed or the session's; its trajectory is read from storage."""
+        if event.index is None or not self.watchers(event.session_id):
             return
-        duration = row.reach_time_s or 1.0
-        if session.speed:
-            duration = min(duration, 0.8 / session.speed)
-        self.reach(session.id, iteration_view(row), duration)
+        with self._sessions() as db:
+            row = storage.get_iteration(db, event.session_id, event.index)
+            if row is None:
+                return
+            view, reach_time_s = iteration_view(row), row.reach_time_s
+        speed = json.loads(event.text)["session"]["speed"]
+        duration = reach_time_s or 1.0
+        if speed:
+            duration = min(duration, 0.8 / speed)
+        self.reach(event.session_id, view, duration)
 
     def stop(self) -> None:
         self.server.stop()

@@ -14,7 +14,7 @@ from typing import Any
 from backend.schemas import ReachIn, SubjectIn
 from personalizer import SUBJECTS, GreyBoxPatient, Subject
 from personalizer.kinematic import Arm, KinematicPatient
-from storage import FittingSession, Patient, TaskKind
+from storage import Patient, TaskKind
 
 REAL_TIME_PERIOD_S = {TaskKind.simulated: 2.0, TaskKind.kinematic: 2.5}
 """Seconds between reaches of a simulated session without a speed: a reach and a return."""
@@ -52,15 +52,16 @@ def initial_task_state(
     return None
 
 
-def simulated_reach(session: FittingSession) -> tuple[ReachIn, dict[str, Any]]:
-    """The next reach of a simulated session at its θ, and the task's state after it."""
-    index = session.next_iteration
-    if session.task_kind == TaskKind.simulated:
-        patient = GreyBoxPatient.from_state(session.task_state)
-        score = patient.reach(session.theta)
+def simulated_reach(
+    kind: TaskKind, task_state: dict[str, Any], theta: float, index: int
+) -> tuple[ReachIn, dict[str, Any]]:
+    """Reach `index` of a simulated session at `theta`, and the task's state after it."""
+    if kind == TaskKind.simulated:
+        patient = GreyBoxPatient.from_state(task_state)
+        score = patient.reach(theta)
         return ReachIn(iteration=index, score=min(max(score, 0.0), 200.02)), patient.state
-    person = KinematicPatient.from_state(session.task_state)
-    reach = person.reach(session.theta, trajectory=True)
+    person = KinematicPatient.from_state(task_state)
+    reach = person.reach(theta, trajectory=True)
     message = ReachIn(
         iteration=index,
         end_error_cm=reach.end_error_cm,

@@ -273,12 +273,18 @@ class Personalizer:
     @property
     def state(self) -> dict[str, Any]:
         """A JSON-serialisable snapshot; `from_state` resumes it bit-identically."""
-        fields = {f.name: getattr(self._state, f.name) for f in dataclasses.fields(self._state)}
         return {
             "kind": self.kind,
             "settings": dataclasses.asdict(self.settings),
-            **{k: v if isinstance(v, int) else v[0].tolist() for k, v in fields.items()},
+            **self.changing_state,
         }
+
+    @property
+    def changing_state(self) -> dict[str, Any]:
+        """`state` without kind and settings: what changes from one reach to the next (what
+        a caller that keeps kind and settings itself stores per reach)."""
+        fields = {f.name: getattr(self._state, f.name) for f in dataclasses.fields(self._state)}
+        return {k: v if isinstance(v, int) else v[0].tolist() for k, v in fields.items()}
 
     @classmethod
     def from_state(cls, state: dict[str, Any]) -> Self:

@@ -213,9 +213,9 @@ class BayesOptPersonalizer(base.Personalizer):
         return state.theta
 
     @property
-    def state(self) -> dict[str, Any]:
-        """A JSON-serialisable snapshot: the observations, not the posterior they give."""
-        full = super().state
+    def changing_state(self) -> dict[str, Any]:
+        """The observations, not the posterior they give."""
+        full = super().changing_state
         return {k: v for k, v in full.items() if k not in _REPLAYED}
 
     @classmethod

@@ -44,6 +44,7 @@ from storage.models import (
     Side,
     TaskKind,
 )
+from storage.notify import announce
 from storage.patients import (
     create_patient,
     delete_patient,
@@ -61,6 +62,7 @@ from storage.results import (
     reject_result,
 )
 from storage.sessions import (
+    claim_simulations,
     create_session,
     device_token_matches,
     fail_session,
@@ -71,6 +73,9 @@ from storage.sessions import (
     list_sessions,
     live_session_of,
     pause_session,
+    read_session,
+    release_leases,
+    renew_leases,
     resume_session,
     start_session,
     stop_session,
@@ -103,9 +108,11 @@ __all__ = [
     "accepted_synergy",
     "accepted_theta_of",
     "add_note",
+    "announce",
     "audit",
     "audit_log",
     "authenticate",
+    "claim_simulations",
     "count_clinicians",
     "create_clinician",
     "create_patient",
@@ -131,8 +138,11 @@ __all__ = [
     "make_sessionmaker",
     "pause_session",
     "personalized_synergies",
+    "read_session",
     "record_iteration",
     "reject_result",
+    "release_leases",
+    "renew_leases",
     "resume_session",
     "set_password",
     "start_session",

@@ -1,12 +1,14 @@
 """Iterations: one row per reach, written together with the session's new state."""
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
-from sqlalchemy import select, update
+from sqlalchemy import bindparam, insert, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from storage import notify
 from storage.errors import (
     DuplicateIteration,
     IterationOutOfOrder,
@@ -15,6 +17,7 @@ from storage.errors import (
     WrongState,
 )
 from storage.models import FittingSession, Iteration, SessionState
+from storage.types import EncodedJSON
 
 _FLOATS = (
     "theta",
@@ -28,18 +31,46 @@ _FLOATS = (
     "uncertainty",
 )
 
+_sessions = FittingSession.__table__
+_MOVE_ON = (
+    update(_sessions)
+    .where(
+        _sessions.c.id == bindparam("session_id"),
+        _sessions.c.state == SessionState.running,
+        _sessions.c.next_iteration == bindparam("index"),
+    )
+    .values(
+        next_iteration=bindparam("index") + 1,
+        theta=bindparam("next_theta"),
+        theta_hat=bindparam("next_theta_hat"),
+        personalizer_state=bindparam("next_personalizer_state", type_=EncodedJSON()),
+        task_state=bindparam("next_task_state", type_=EncodedJSON()),
+    )
+)
+_INSERT = insert(Iteration.__table__)
 
-def record_iteration(db: Session, iteration: Iteration, *, next_theta: float) -> Iteration:
+
+def record_iteration(
+    db: Session,
+    iteration: Mapping[str, Any],
+    *,
+    next_theta: float,
+    personalizer_state: str,
+    task_state: str | None = None,
+    announce: str | None = None,
+) -> None:
     """Store one reach and move the session on to the next, in one transaction, and commit.
 
     This is the one storage function that commits: the commit *is* the acknowledgement (only
     after it may θ go back to the task), and a refused write must leave nothing behind. Call
     it with nothing else pending in `db`.
 
-    The session row gets `next_iteration = index + 1`, `theta = next_theta` and the iteration's
-    `theta_hat`, `personalizer_state` and `task_state`, through an UPDATE conditioned on
+    `iteration` holds the row's column values. The session row gets `next_iteration = index +
+    1`, `theta = next_theta`, the iteration's `theta_hat`, and `personalizer_state` and
+    `task_state` (JSON text, encoded once by the caller), through an UPDATE conditioned on
     `state = running AND next_iteration = index`: of two writers of the same index, the second
-    waits for the first's commit, then matches no row and is refused.
+    waits for the first's commit, then matches no row and is refused. `announce` is a message
+    for the other server processes, delivered with the commit (`storage.notify`).
 
     Raises DuplicateIteration (index already stored; nothing written), IterationOutOfOrder
     (index ahead of the next expected), WrongState (session not running), NotFound,
@@ -47,58 +78,55 @@ def record_iteration(db: Session, iteration: Iteration, *, next_theta: float) ->
     """
     if db.new or db.dirty or db.deleted:
         raise ValueError("record_iteration commits: call it with nothing else pending")
+    index = iteration["index"]
     for name in _FLOATS:
-        value = getattr(iteration, name)
+        value = iteration.get(name)
         if value is not None and not math.isfinite(value):
-            raise ValueError(f"iteration {iteration.index}: {name} is {value}")
+            raise ValueError(f"iteration {index}: {name} is {value}")
     if not math.isfinite(next_theta):
-        raise ValueError(f"iteration {iteration.index}: next theta is {next_theta}")
+        raise ValueError(f"iteration {index}: next theta is {next_theta}")
+    connection = db.connection()
     try:
-        moved = db.execute(
-            update(FittingSession)
-            .where(
-                FittingSession.id == iteration.session_id,
-                FittingSession.state == SessionState.running,
-                FittingSession.next_iteration == iteration.index,
-            )
-            .values(
-                next_iteration=iteration.index + 1,
-                theta=next_theta,
-                theta_hat=iteration.theta_hat,
-                personalizer_state=iteration.personalizer_state,
-                task_state=iteration.task_state,
-            )
-            # the caller re-reads the row; evaluating the WHERE in Python is wasted work
-            .execution_options(synchronize_session=False)
+        moved = connection.execute(
+            _MOVE_ON,
+            {
+                "session_id": iteration["session_id"],
+                "index": index,
+                "next_theta": next_theta,
+                "next_theta_hat": iteration["theta_hat"],
+                "next_personalizer_state": personalizer_state,
+                "next_task_state": task_state,
+            },
         )
         if moved.rowcount != 1:
-            raise _refusal(db, iteration)
-        db.add(iteration)
+            raise _refusal(db, iteration["session_id"], index)
+        connection.execute(_INSERT, dict(iteration))
+        if announce is not None:
+            notify.announce(connection, announce)
         db.commit()
     except IntegrityError as error:
         db.rollback()
         # Only reachable if a row was written around this function; the unique constraint
         # still keeps the index single.
-        if get_iteration(db, iteration.session_id, iteration.index) is not None:
-            raise DuplicateIteration(iteration.session_id, iteration.index) from error
+        if get_iteration(db, iteration["session_id"], index) is not None:
+            raise DuplicateIteration(iteration["session_id"], index) from error
         raise
     except BaseException:
         db.rollback()
         raise
-    return iteration
 
 
-def _refusal(db: Session, iteration: Iteration) -> StorageError:
-    session = db.get(FittingSession, iteration.session_id, populate_existing=True)
+def _refusal(db: Session, session_id: int, index: int) -> StorageError:
+    session = db.get(FittingSession, session_id, populate_existing=True)
     if session is None:
-        return NotFound("session", iteration.session_id)
+        return NotFound("session", session_id)
     # A resent reach is a duplicate even after the session ended: the caller can still answer
     # it with what was stored.
-    if iteration.index < session.next_iteration:
-        return DuplicateIteration(iteration.session_id, iteration.index)
+    if index < session.next_iteration:
+        return DuplicateIteration(session_id, index)
     if session.state != SessionState.running:
-        return WrongState(iteration.session_id, session.state, "record an iteration")
-    return IterationOutOfOrder(iteration.session_id, iteration.index, session.next_iteration)
+        return WrongState(session_id, session.state, "record an iteration")
+    return IterationOutOfOrder(session_id, index, session.next_iteration)
 
 
 def get_iteration(db: Session, session_id: int, index: int) -> Iteration | None:

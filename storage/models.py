@@ -133,7 +133,13 @@ class FittingSession(Base):
     `next_iteration`, `theta`, `theta_hat`, `personalizer_state` and `task_state` are rewritten
     in the same transaction as each iteration row (`storage.record_iteration`), so resuming a
     session reads this one row: no replay, and nothing to derive from the iteration history.
-    At creation they hold the initial personalizer and task state.
+    At creation they hold the initial personalizer and task state. The personalizer's kind and
+    settings are the columns `personalizer_kind` and `personalizer_settings` only: the state
+    holds what changes from reach to reach, nothing else.
+
+    A simulated session is driven by one server process at a time: `driver` names it, and its
+    lease runs until `lease_expires_at` (renewed while it lives; another process takes an
+    expired one over).
     """
 
     __tablename__ = "fitting_sessions"
@@ -172,7 +178,7 @@ class FittingSession(Base):
     next_iteration: Mapped[int] = mapped_column(default=1)
     theta: Mapped[float]  # to apply on reach `next_iteration`
     theta_hat: Mapped[float]
-    personalizer_state: Mapped[Json]
+    personalizer_state: Mapped[Json]  # what changes per reach; kind and settings are columns
     task_state: Mapped[Json | None]  # simulated tasks; a connected device keeps its own
     stop_when_confident: Mapped[bool] = mapped_column(default=False)
     prior_session_id: Mapped[int | None] = mapped_column(ForeignKey("fitting_sessions.id"))
@@ -185,11 +191,15 @@ class FittingSession(Base):
     decided_by_id: Mapped[int | None] = mapped_column(ForeignKey("clinicians.id"))
     decided_at: Mapped[datetime | None]
     device_token_hash: Mapped[str | None] = mapped_column(String(64))  # sha256 hex
+    driver: Mapped[str | None] = mapped_column(String(64))  # the process driving a simulation
+    lease_expires_at: Mapped[datetime | None]
 
 
 class Iteration(Base):
-    """One reach. `index` counts every reach from 1, discarded ones included (they cost the
-    patient time too); the personalizer's own step counter lives in its state.
+    """One reach: what it measured and what changed at it. `index` counts every reach from 1,
+    discarded ones included (they cost the patient time too); the personalizer's own step
+    counter lives in its state, which only the session row holds (the state after the latest
+    reach: a copy per row would grow the storage with the square of the session's length).
 
     A discarded reach (over 3 s) is stored with `discarded` true, no estimates, and the
     personalizer state unchanged: θ does not move and the same θ is applied again.
@@ -217,8 +227,6 @@ class Iteration(Base):
     uncertainty: Mapped[float | None]  # sd of θ̂ (θ units), where the personalizer reports one
     mode: Mapped[str | None] = mapped_column(String(16))  # optimizer mode after the update
     held: Mapped[bool] = mapped_column(default=False)  # θ was held by a clinician
-    personalizer_state: Mapped[Json]  # after the update
-    task_state: Mapped[Json | None]  # after the reach
     trajectory: Mapped[Json | list[Any] | None] = mapped_column(JSON)  # whatever the task sent
     lsl_clock: Mapped[Json | None]  # the reach on LSL's clocks (synergyfit lsl-bridge)
     received_at: Mapped[datetime] = mapped_column(default=utcnow)

@@ -12,9 +12,10 @@ import hashlib
 import hmac
 import secrets
 from collections.abc import Sequence
+from datetime import timedelta
 from typing import Any
 
-from sqlalchemy import select, update
+from sqlalchemy import Row, Text, bindparam, cast, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -81,6 +82,24 @@ def get_session(db: Session, session_id: int) -> FittingSession:
     if session is None:
         raise NotFound("session", session_id)
     return session
+
+
+_sessions = FittingSession.__table__
+_ENCODED = ("personalizer_state", "task_state")
+_READ = select(
+    *(c for c in _sessions.c if c.name not in _ENCODED and c.name != "device_token_hash"),
+    *(cast(_sessions.c[name], Text).label(name) for name in _ENCODED),
+).where(_sessions.c.id == bindparam("session_id"))
+
+
+def read_session(db: Session, session_id: int) -> Row[Any]:
+    """A session row for the live path, read by Core (no ORM object to build and track),
+    with `personalizer_state` and `task_state` as their stored JSON text: a caller that holds
+    the state this text encodes need not decode it."""
+    row = db.connection().execute(_READ, {"session_id": session_id}).first()
+    if row is None:
+        raise NotFound("session", session_id)
+    return row
 
 
 def list_sessions(
@@ -251,3 +270,68 @@ def issue_device_token(db: Session, session_id: int) -> str:
 def device_token_matches(session: FittingSession, token: str) -> bool:
     expected = session.device_token_hash
     return expected is not None and hmac.compare_digest(expected, _digest(token))
+
+
+# --- leases: which server process drives each simulated session ---------------------------------
+
+_SIMULATED_RUNNING = (
+    FittingSession.state == SessionState.running,
+    FittingSession.task_kind != TaskKind.connected,
+)
+
+
+def claim_simulations(
+    db: Session, driver: str, lease_s: float, session_id: int | None = None
+) -> list[int]:
+    """Take the lease of running simulated sessions nobody drives (no lease, or an expired
+    one), or only of `session_id`; their ids. Commits.
+
+    Of two processes claiming at once, the database gives each session to one: the second
+    UPDATE waits for the first's row lock, then no longer matches.
+    """
+    now = utcnow()
+    query = (
+        update(FittingSession)
+        .where(
+            *_SIMULATED_RUNNING,
+            or_(FittingSession.driver.is_(None), FittingSession.lease_expires_at < now),
+        )
+        .values(driver=driver, lease_expires_at=now + timedelta(seconds=lease_s))
+        .returning(FittingSession.id)
+        .execution_options(synchronize_session=False)
+    )
+    if session_id is not None:
+        query = query.where(FittingSession.id == session_id)
+    claimed = list(db.scalars(query))
+    db.commit()
+    return claimed
+
+
+def renew_leases(db: Session, driver: str, lease_s: float) -> list[int]:
+    """Extend `driver`'s leases; the ids of the sessions it still holds. Commits."""
+    held = list(
+        db.scalars(
+            update(FittingSession)
+            .where(FittingSession.driver == driver)
+            .values(lease_expires_at=utcnow() + timedelta(seconds=lease_s))
+            .returning(FittingSession.id)
+            .execution_options(synchronize_session=False)
+        )
+    )
+    db.commit()
+    return held
+
+
+def release_leases(db: Session, driver: str, session_ids: Sequence[int] | None = None) -> None:
+    """Give up `driver`'s leases (of `session_ids`, else all): another process may take them
+    at once. Commits."""
+    query = (
+        update(FittingSession)
+        .where(FittingSession.driver == driver)
+        .values(driver=None, lease_expires_at=None)
+        .execution_options(synchronize_session=False)
+    )
+    if session_ids is not None:
+        query = query.where(FittingSession.id.in_(session_ids))
+    db.execute(query)
+    db.commit()

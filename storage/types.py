@@ -1,8 +1,10 @@
 """Column types that behave the same on SQLite and PostgreSQL."""
 
+from collections.abc import Callable
 from datetime import UTC, datetime
+from typing import Any
 
-from sqlalchemy import DateTime
+from sqlalchemy import JSON, DateTime
 from sqlalchemy.engine import Dialect
 from sqlalchemy.types import TypeDecorator
 
@@ -32,3 +34,24 @@ class UTCDateTime(TypeDecorator[datetime]):
         if value is None:
             return None
         return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
+
+
+class EncodedJSON(TypeDecorator[str]):
+    """A JSON value already encoded by the caller, written as its text (encoded once).
+
+    For writing into a `JSON` column: SQLite stores JSON as that text; PostgreSQL gets it
+    as a `json` parameter. Read such a column back as text with ``cast(column, Text)``.
+    """
+
+    impl = JSON
+    cache_ok = True
+
+    def bind_processor(self, dialect: Dialect) -> Callable[[str | None], Any] | None:
+        if dialect.name != "postgresql":
+            return None
+        from psycopg.types.json import Json
+
+        def as_is(text: str) -> str:
+            return text
+
+        return lambda text: None if text is None else Json(text, dumps=as_is)

@@ -7,7 +7,7 @@ from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
 from fastapi.concurrency import run_in_threadpool
 
 import storage
-from backend.deps import RunnerDep, SettingsDep, clinician_for_token
+from backend.deps import DashboardsDep, LiveDep, SettingsDep, clinician_for_token
 from backend.schemas import IterationOut
 
 router = APIRouter(prefix="/api/sessions", tags=["live events"])
@@ -18,14 +18,20 @@ FELL_BEHIND = 4000
 
 @router.websocket("/{session_id}/events")
 async def events(
-    websocket: WebSocket, session_id: int, runner: RunnerDep, settings: SettingsDep, since: int = 0
+    websocket: WebSocket,
+    session_id: int,
+    dashboards: DashboardsDep,
+    live: LiveDep,
+    settings: SettingsDep,
+    since: int = 0,
 ) -> None:
     """``?token=`` a clinician's bearer token; ``since``: the last iteration index already
     seen. Sends ``{"type": "snapshot", "session", "iterations"}`` (iterations after
     `since`), then ``{"type": "iteration", "iteration", "session"}`` and
-    ``{"type": "session", "session"}`` as they commit, with no gap and no repeat."""
+    ``{"type": "session", "session"}`` as they commit, with no gap and no repeat (a stream
+    that would have one closes with `FELL_BEHIND` instead)."""
     await websocket.accept()
-    watcher = runner.events.watch(session_id)  # before the snapshot: nothing falls between
+    watcher = dashboards.watch(session_id)  # before the snapshot: nothing falls between
 
     def snapshot() -> dict:
         with websocket.app.state.sessions() as db:
@@ -34,7 +40,7 @@ async def events(
             rows = [r for r in storage.list_iterations(db, session_id) if r.index > since]
             return {
                 "type": "snapshot",
-                "session": runner.session_out(db, session).model_dump(mode="json"),
+                "session": live.session_out(db, session).model_dump(mode="json"),
                 "iterations": [IterationOut.from_row(r).model_dump(mode="json") for r in rows],
             }
 
@@ -62,18 +68,21 @@ async def events(
                 getter.cancel()
                 return
             event = getter.result()
+            if event is not None and event.index is not None:
+                if event.index <= seen:
+                    continue
+                if event.index > seen + 1:  # one was missed (it arrived out of order)
+                    event = None
+                else:
+                    seen = event.index
             if event is None:
                 await websocket.close(code=FELL_BEHIND, reason="fell behind: reconnect with since")
                 return
-            if event["type"] == "iteration":
-                if event["iteration"]["index"] <= seen:
-                    continue
-                seen = event["iteration"]["index"]
-            await websocket.send_json(event)
+            await websocket.send_text(event.text)
     except WebSocketDisconnect:
         pass
     finally:
-        runner.events.unwatch(session_id, watcher)
+        dashboards.unwatch(session_id, watcher)
 
 
 async def _wait_closed(websocket: WebSocket) -> None:

@@ -6,7 +6,7 @@ from sqlalchemy.orm import Session
 
 import storage
 from backend import fitting
-from backend.deps import ClinicianDep, DbDep, RunnerDep
+from backend.deps import ClinicianDep, DbDep, LiveDep
 from backend.schemas import PatientFields, PatientIn, PatientOut, SessionIn, SessionOut
 from storage import FittingSession, Patient
 
@@ -68,18 +68,18 @@ def update_patient(
 
 @router.post("/{patient_id}/sessions", status_code=status.HTTP_201_CREATED)
 def create_session(
-    patient_id: int, body: SessionIn, clinician: ClinicianDep, db: DbDep, runner: RunnerDep
+    patient_id: int, body: SessionIn, clinician: ClinicianDep, db: DbDep, live: LiveDep
 ) -> SessionOut:
     patient = storage.get_patient(db, patient_id)
     session = fitting.create_session(db, patient, clinician.id, body)
     storage.audit(db, "create-session", clinician.id, patient_id=patient.id, session_id=session.id)
     db.commit()
-    return runner.session_out(db, session)
+    return live.session_out(db, session)
 
 
 @router.get("/{patient_id}/sessions")
 def list_sessions(
-    patient_id: int, clinician: ClinicianDep, db: DbDep, runner: RunnerDep
+    patient_id: int, clinician: ClinicianDep, db: DbDep, live: LiveDep
 ) -> list[SessionOut]:
     storage.get_patient(db, patient_id)
-    return [runner.session_out(db, s) for s in storage.list_sessions(db, patient_id=patient_id)]
+    return [live.session_out(db, s) for s in storage.list_sessions(db, patient_id=patient_id)]

@@ -7,19 +7,17 @@ from sqlalchemy.orm import Session
 
 import storage
 from backend import fitting
-from backend.deps import ClinicianDep, DbDep, RunnerDep
-from backend.runner import SessionRunner
+from backend.deps import ClinicianDep, DbDep, LiveDep, SimulationsDep
+from backend.live import Live
 from backend.schemas import AcceptIn, DeviceToken, HoldIn, IterationOut, NoteIn, NoteOut, SessionOut
-from storage import EndReason, FittingSession, SessionNote
+from storage import EndReason, FittingSession, SessionNote, SessionState, TaskKind
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
 
 
 @router.get("/{session_id}")
-def get_session(
-    session_id: int, clinician: ClinicianDep, db: DbDep, runner: RunnerDep
-) -> SessionOut:
-    return runner.session_out(db, storage.get_session(db, session_id))
+def get_session(session_id: int, clinician: ClinicianDep, db: DbDep, live: LiveDep) -> SessionOut:
+    return live.session_out(db, storage.get_session(db, session_id))
 
 
 @router.get("/{session_id}/iterations")
@@ -29,14 +27,22 @@ def list_iterations(session_id: int, clinician: ClinicianDep, db: DbDep) -> list
 
 
 def _lifecycle(action: str, change: Callable[[Session, int], FittingSession], doc: str) -> None:
-    def route(session_id: int, clinician: ClinicianDep, db: DbDep, runner: RunnerDep) -> SessionOut:
+    def route(
+        session_id: int,
+        clinician: ClinicianDep,
+        db: DbDep,
+        live: LiveDep,
+        simulations: SimulationsDep,
+    ) -> SessionOut:
         session = change(db, session_id)
         storage.audit(
             db, action, clinician.id, patient_id=session.patient_id, session_id=session.id
         )
         db.commit()
-        runner.changed(db, session)
-        return runner.session_out(db, session)
+        live.changed(db, session)
+        if session.task_kind != TaskKind.connected and session.state == SessionState.running:
+            simulations.wake(session.id)
+        return live.session_out(db, session)
 
     route.__name__ = f"{action}_session"
     route.__doc__ = doc
@@ -54,65 +60,59 @@ _lifecycle("resume", storage.resume_session, "Resume the session (409 with its s
 
 
 @router.post("/{session_id}/stop")
-def stop_session(
-    session_id: int, clinician: ClinicianDep, db: DbDep, runner: RunnerDep
-) -> SessionOut:
+def stop_session(session_id: int, clinician: ClinicianDep, db: DbDep, live: LiveDep) -> SessionOut:
     """Stop the session before its plan; its result (from the reaches so far) is kept on it,
     and cannot be accepted (409 with its state if it already ended)."""
     session = storage.get_session(db, session_id)
     session = fitting.end(db, session, EndReason.stopped, clinician.id)
-    runner.changed(db, session)
-    return runner.session_out(db, session)
+    live.changed(db, session)
+    return live.session_out(db, session)
 
 
 @router.post("/{session_id}/accept")
 def accept_result(
-    session_id: int, body: AcceptIn, clinician: ClinicianDep, db: DbDep, runner: RunnerDep
+    session_id: int, body: AcceptIn, clinician: ClinicianDep, db: DbDep, live: LiveDep
 ) -> SessionOut:
     """Make the finished session's result (or `theta`, inside the range of θ the session
     applied) the patient's personalized θ. 409 unless finished and undecided; 422 for a θ
     outside the applied range."""
     session = storage.get_session(db, session_id)
     fitting.accept(db, session, clinician.id, body)
-    runner.changed(db, session)
-    return runner.session_out(db, session)
+    live.changed(db, session)
+    return live.session_out(db, session)
 
 
 @router.post("/{session_id}/reject")
-def reject_result(
-    session_id: int, clinician: ClinicianDep, db: DbDep, runner: RunnerDep
-) -> SessionOut:
+def reject_result(session_id: int, clinician: ClinicianDep, db: DbDep, live: LiveDep) -> SessionOut:
     """Keep the finished session's result on the session only: it never becomes the patient's
     θ. 409 unless finished and undecided."""
     session = storage.reject_result(db, session_id, clinician.id)
     storage.audit(db, "reject", clinician.id, patient_id=session.patient_id, session_id=session.id)
     db.commit()
-    runner.changed(db, session)
-    return runner.session_out(db, session)
+    live.changed(db, session)
+    return live.session_out(db, session)
 
 
 @router.post("/{session_id}/hold")
 def hold_theta(
-    session_id: int, body: HoldIn, clinician: ClinicianDep, db: DbDep, runner: RunnerDep
+    session_id: int, body: HoldIn, clinician: ClinicianDep, db: DbDep, live: LiveDep
 ) -> SessionOut:
     """Hold θ at `theta` (absent: the θ about to be applied) while running or paused; θ
     moves there at ≤ 0.1 a reach, and the personalizer still learns from every held reach."""
     theta = body.theta
     if theta is None:
         theta = storage.get_session(db, session_id).theta
-    return _change_hold(db, runner, session_id, clinician.id, theta)
+    return _change_hold(db, live, session_id, clinician.id, theta)
 
 
 @router.post("/{session_id}/release")
-def release_theta(
-    session_id: int, clinician: ClinicianDep, db: DbDep, runner: RunnerDep
-) -> SessionOut:
+def release_theta(session_id: int, clinician: ClinicianDep, db: DbDep, live: LiveDep) -> SessionOut:
     """Return θ to the personalizer (at ≤ 0.1 a reach) while running or paused."""
-    return _change_hold(db, runner, session_id, clinician.id, None)
+    return _change_hold(db, live, session_id, clinician.id, None)
 
 
 def _change_hold(
-    db: Session, runner: SessionRunner, session_id: int, clinician_id: int, theta: float | None
+    db: Session, live: Live, session_id: int, clinician_id: int, theta: float | None
 ) -> SessionOut:
     session = storage.hold_theta(db, session_id, theta)
     storage.audit(
@@ -124,8 +124,8 @@ def _change_hold(
         detail={"theta": theta},
     )
     db.commit()
-    runner.publish(db, session)
-    return runner.session_out(db, session)
+    live.changed(db, session)
+    return live.session_out(db, session)
 
 
 def note_out(db: Session, note: SessionNote) -> NoteOut:

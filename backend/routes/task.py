@@ -8,7 +8,14 @@ Bearer`` or, for the WebSocket, ``?token=``), valid for this session's task endp
 import json
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, HTTPException, WebSocket, WebSocketDisconnect
+from fastapi import (
+    APIRouter,
+    BackgroundTasks,
+    Depends,
+    HTTPException,
+    WebSocket,
+    WebSocketDisconnect,
+)
 from fastapi.concurrency import run_in_threadpool
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from pydantic import ValidationError
@@ -16,7 +23,7 @@ from sqlalchemy.orm import Session
 
 import storage
 from backend import fitting
-from backend.deps import DbDep, RunnerDep, unauthorized
+from backend.deps import DbDep, LiveDep, unauthorized
 from backend.errors import domain_error_body
 from backend.schemas import ReachAnswer, ReachIn
 
@@ -41,9 +48,13 @@ def device(
 
 
 @router.post("/{session_id}/reaches", dependencies=[Depends(device)])
-def post_reach(session_id: int, reach: ReachIn, runner: RunnerDep) -> ReachAnswer:
+def post_reach(
+    session_id: int, reach: ReachIn, live: LiveDep, background: BackgroundTasks
+) -> ReachAnswer:
     """Record reach `iteration` and answer with the next iteration and θ (exactly once)."""
-    return runner.submit(session_id, reach)
+    recorded = live.record(session_id, reach)
+    background.add_task(live.publish, recorded)  # once the answer is sent
+    return recorded.answer
 
 
 @router.get("/{session_id}/reaches/next", dependencies=[Depends(device)])
@@ -54,7 +65,7 @@ def next_reach(session_id: int, db: DbDep) -> ReachAnswer:
 
 
 @router.websocket("/{session_id}/task")
-async def task_socket(websocket: WebSocket, session_id: int, runner: RunnerDep) -> None:
+async def task_socket(websocket: WebSocket, session_id: int, live: LiveDep) -> None:
     """On connect: the next iteration and θ; then one answer per reach message."""
     await websocket.accept()
     token = websocket.query_params.get("token")
@@ -72,22 +83,27 @@ async def task_socket(websocket: WebSocket, session_id: int, runner: RunnerDep) 
         await _send_error(websocket, error)
         await websocket.close(code=4401 if isinstance(error, HTTPException) else 4404)
         return
-    runner.device_connected(session_id, True)
+    await run_in_threadpool(live.device_connected, session_id, +1)
     try:
-        await websocket.send_json({"type": "next", **first.model_dump(mode="json")})
+        await websocket.send_text(_next(first))
         while True:
             text = await websocket.receive_text()
             try:
                 reach = ReachIn.model_validate_json(text)
-                answer = await run_in_threadpool(runner.submit, session_id, reach)
+                recorded = await run_in_threadpool(live.record, session_id, reach)
             except (ValidationError, storage.StorageError) as error:
                 await _send_error(websocket, error)
                 continue
-            await websocket.send_json({"type": "next", **answer.model_dump(mode="json")})
+            await websocket.send_text(_next(recorded.answer))
+            live.publish(recorded)  # after the answer, never before it
     except WebSocketDisconnect:
         pass
     finally:
-        await run_in_threadpool(runner.device_connected, session_id, False)
+        await run_in_threadpool(live.device_connected, session_id, -1)
+
+
+def _next(answer: ReachAnswer) -> str:
+    return f'{{"type":"next",{answer.model_dump_json()[1:]}'
 
 
 async def _send_error(websocket: WebSocket, error: Exception) -> None:

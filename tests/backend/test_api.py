@@ -203,7 +203,7 @@ def test_event_stream_snapshot_then_live_iterations_with_no_gap(client, auth, pa
         assert [i["index"] for i in ws.receive_json()["iterations"]] == [2]
 
 
-def test_a_restarted_service_resumes_a_running_simulated_session(settings, tmp_path):
+def test_a_cleanly_stopped_service_hands_its_simulated_session_to_the_next(settings, tmp_path):
     from fastapi.testclient import TestClient
 
     from backend.app import create_app
@@ -218,12 +218,12 @@ def test_a_restarted_service_resumes_a_running_simulated_session(settings, tmp_p
         first.post(f"/api/sessions/{session['id']}/start", headers=auth)
         while first.get(f"/api/sessions/{session['id']}", headers=auth).json()["iteration"] < 8:
             time.sleep(0.01)
-    # a clean shutdown paused it; resuming continues from the stored state
+    # a clean shutdown handed it over (it did not pause it): the next process drives it on
+    # from the stored state, with nobody resuming it
     with TestClient(create_app(settings)) as second:
         auth = sign_in(second)
-        paused = second.get(f"/api/sessions/{session['id']}", headers=auth).json()
-        assert paused["state"] == "paused" and paused["iteration"] >= 8
-        second.post(f"/api/sessions/{session['id']}/resume", headers=auth)
+        handed = second.get(f"/api/sessions/{session['id']}", headers=auth).json()
+        assert handed["state"] in ("running", "finished") and handed["iteration"] >= 8
         wait_for(second, auth, session["id"], "finished")
         resumed = [
             r["theta"]

@@ -89,12 +89,27 @@ def test_the_postgres_profile_points_a_service_at_postgresql(compose):
     assert variant["depends_on"]["postgres"]["condition"] == "service_healthy"
     assert "pg_isready" in services["postgres"]["healthcheck"]["test"]
     published = [
-        p["published"] for s in ("synergyfit", "synergyfit-postgres") for p in services[s]["ports"]
+        p["published"]
+        for s in ("synergyfit", "synergyfit-postgres", "synergyfit-postgres-2")
+        for p in services[s]["ports"]
     ]
     assert len(published) == len(set(published)), "both services can run side by side"
     # The 3D view's address names viser's own port, so it must be the same outside.
     viser = variant["environment"]["SYNERGYFIT_VISER_PORT"]
     assert (viser, int(viser)) in {(p["published"], p["target"]) for p in variant["ports"]}
+
+
+def test_the_postgres_profile_runs_two_processes_over_one_database(compose):
+    services = resolved(compose, "postgres")["services"]
+    first, second = services["synergyfit-postgres"], services["synergyfit-postgres-2"]
+    url = "SYNERGYFIT_DATABASE_URL"
+    assert second["environment"][url] == first["environment"][url]
+    assert second["profiles"] == ["postgres"]
+    # one data volume: one key signs the sign-ins both accept
+    assert [v["source"] for v in second["volumes"]] == [v["source"] for v in first["volumes"]]
+    assert second["depends_on"]["synergyfit-postgres"]["condition"] == "service_healthy"
+    viser = second["environment"]["SYNERGYFIT_VISER_PORT"]
+    assert (viser, int(viser)) in {(p["published"], p["target"]) for p in second["ports"]}
 
 
 def synergyfit_invocation(words: list[str]) -> list[str]:

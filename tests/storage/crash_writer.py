@@ -5,6 +5,7 @@ iteration, and prints each index on its own line once `record_iteration` has ret
 moment a device would be told). The parent kills it with SIGKILL at a random moment.
 """
 
+import json
 import sys
 import time
 
@@ -20,17 +21,21 @@ def main(url: str, session_id: int) -> None:
         print("ready", flush=True)
         deadline = time.monotonic() + 30  # never outlive a parent that failed to kill us
         while time.monotonic() < deadline:
-            row = storage.Iteration(
-                session_id=session_id,
-                index=index,
-                theta=1.0 + index / 1000,
-                theta_hat=1.0,
-                score=float(index),
-                personalizer_state={"kind": "crash-test", "step": index},
-                task_state={"step": index},
-                trajectory=TRAJECTORY,
+            row = {
+                "session_id": session_id,
+                "index": index,
+                "theta": 1.0 + index / 1000,
+                "theta_hat": 1.0,
+                "score": float(index),
+                "trajectory": TRAJECTORY,
+            }
+            storage.record_iteration(
+                db,
+                row,
+                next_theta=1.0 + (index + 1) / 1000,
+                personalizer_state=json.dumps({"kind": "crash-test", "step": index}),
+                task_state=json.dumps({"step": index}),
             )
-            storage.record_iteration(db, row, next_theta=1.0 + (index + 1) / 1000)
             print(index, flush=True)
             index += 1
 

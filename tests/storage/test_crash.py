@@ -83,5 +83,5 @@ def test_every_acknowledged_iteration_survives_sigkill_and_the_database_stays_so
         # No gap, no duplicate; the session row moved with exactly the rows that committed.
         assert indices == list(range(1, len(indices) + 1))
         assert session.next_iteration == len(indices) + 1
-        assert session.personalizer_state == rows[-1].personalizer_state
+        assert session.personalizer_state == {"kind": "crash-test", "step": len(indices)}
         assert session.theta == 1.0 + (len(indices) + 1) / 1000

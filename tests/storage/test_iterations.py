@@ -1,5 +1,6 @@
 """Recording iterations: one transaction with the session's state; refusals store nothing."""
 
+import json
 import math
 
 import pytest
@@ -10,12 +11,24 @@ import storage
 from storage import DuplicateIteration, Iteration, IterationOutOfOrder, WrongState
 
 
+def record(db, row, next_theta, personalizer_state=None):
+    """`storage.record_iteration` with made-up states that name the reach."""
+    i = row["index"]
+    storage.record_iteration(
+        db,
+        row,
+        next_theta=next_theta,
+        personalizer_state=json.dumps(personalizer_state or {"kind": "greybox", "step": i}),
+        task_state=json.dumps({"x": [i, -i]}),
+    )
+
+
 def stored(db, session_id):
     return [(i.index, i.score) for i in storage.list_iterations(db, session_id)]
 
 
 def test_record_iteration_moves_the_session_on_in_the_same_commit(db, running_session, reach):
-    storage.record_iteration(db, reach(running_session.id, 1), next_theta=1.25)
+    record(db, reach(running_session.id, 1), next_theta=1.25)
     db.expunge_all()  # read back what the database holds, not the objects in memory
     session = storage.get_session(db, running_session.id)
     assert (session.next_iteration, session.theta, session.theta_hat) == (2, 1.25, 1.0005)
@@ -27,9 +40,9 @@ def test_record_iteration_moves_the_session_on_in_the_same_commit(db, running_se
 
 
 def test_a_second_write_of_the_same_index_is_refused_and_stores_nothing(db, running_session, reach):
-    storage.record_iteration(db, reach(running_session.id, 1), next_theta=1.1)
+    record(db, reach(running_session.id, 1), next_theta=1.1)
     with pytest.raises(DuplicateIteration) as refused:
-        storage.record_iteration(db, reach(running_session.id, 1, score=5.0), next_theta=2.0)
+        record(db, reach(running_session.id, 1, score=5.0), next_theta=2.0)
     assert (refused.value.session_id, refused.value.index) == (running_session.id, 1)
     db.expunge_all()
     assert stored(db, running_session.id) == [(1, 101.0)]
@@ -43,16 +56,16 @@ def test_a_writer_with_a_stale_view_is_refused_by_the_database_state(
     with storage.make_sessionmaker(engine)() as other:
         stale = storage.get_session(other, running_session.id)
         assert stale.next_iteration == 1
-        storage.record_iteration(db, reach(running_session.id, 1), next_theta=1.1)
+        record(db, reach(running_session.id, 1), next_theta=1.1)
         with pytest.raises(DuplicateIteration):
-            storage.record_iteration(other, reach(running_session.id, 1), next_theta=1.2)
+            record(other, reach(running_session.id, 1), next_theta=1.2)
     assert stored(db, running_session.id) == [(1, 101.0)]
 
 
 def test_the_database_itself_refuses_a_duplicate_index(db, running_session, reach):
-    db.add(reach(running_session.id, 1))
+    db.add(Iteration(**reach(running_session.id, 1)))
     db.commit()
-    db.add(reach(running_session.id, 1))
+    db.add(Iteration(**reach(running_session.id, 1)))
     with pytest.raises(IntegrityError):
         db.commit()
     db.rollback()
@@ -61,14 +74,14 @@ def test_the_database_itself_refuses_a_duplicate_index(db, running_session, reac
 
 def test_an_index_ahead_of_the_next_expected_is_refused(db, running_session, reach):
     with pytest.raises(IterationOutOfOrder) as refused:
-        storage.record_iteration(db, reach(running_session.id, 2), next_theta=1.1)
+        record(db, reach(running_session.id, 2), next_theta=1.1)
     assert refused.value.expected == 1
     assert stored(db, running_session.id) == []
 
 
 def test_an_unknown_session_is_not_found(db, reach):
     with pytest.raises(storage.NotFound):
-        storage.record_iteration(db, reach(999, 1), next_theta=1.1)
+        record(db, reach(999, 1), next_theta=1.1)
 
 
 @pytest.mark.parametrize("state", ["created", "paused", "stopped"])
@@ -79,30 +92,30 @@ def test_only_a_running_session_records_iterations(db, new_session, reach, state
         {"paused": storage.pause_session, "stopped": storage.stop_session}[state](db, session.id)
     db.commit()
     with pytest.raises(WrongState):
-        storage.record_iteration(db, reach(session.id, 1), next_theta=1.1)
+        record(db, reach(session.id, 1), next_theta=1.1)
     assert stored(db, session.id) == []
 
 
 def test_a_resent_reach_after_the_session_ended_is_still_a_duplicate(db, running_session, reach):
-    storage.record_iteration(db, reach(running_session.id, 1), next_theta=1.1)
+    record(db, reach(running_session.id, 1), next_theta=1.1)
     storage.stop_session(db, running_session.id)
     db.commit()
     with pytest.raises(DuplicateIteration):
-        storage.record_iteration(db, reach(running_session.id, 1), next_theta=1.1)
+        record(db, reach(running_session.id, 1), next_theta=1.1)
 
 
 @pytest.mark.parametrize("field", ["score", "theta", "reach_time_s"])
 @pytest.mark.parametrize("value", [math.nan, math.inf])
 def test_non_finite_numbers_are_refused(db, running_session, reach, field, value):
     with pytest.raises(ValueError, match=field):
-        storage.record_iteration(db, reach(running_session.id, 1, **{field: value}), next_theta=1)
+        record(db, reach(running_session.id, 1, **{field: value}), next_theta=1)
     assert stored(db, running_session.id) == []
 
 
 def test_a_discarded_reach_is_stored_without_a_score_and_keeps_the_state(
     db, running_session, reach
 ):
-    storage.record_iteration(db, reach(running_session.id, 1), next_theta=1.1)
+    record(db, reach(running_session.id, 1), next_theta=1.1)
     discarded = reach(
         running_session.id,
         2,
@@ -113,9 +126,8 @@ def test_a_discarded_reach_is_stored_without_a_score_and_keeps_the_state(
         gradient=None,
         curvature=None,
         mode=None,
-        personalizer_state={"kind": "greybox", "step": 1},
     )
-    storage.record_iteration(db, discarded, next_theta=1.1)
+    record(db, discarded, next_theta=1.1, personalizer_state={"kind": "greybox", "step": 1})
     db.expunge_all()
     assert stored(db, running_session.id) == [(1, 101.0), (2, None)]
     assert storage.get_session(db, running_session.id).next_iteration == 3
@@ -124,7 +136,7 @@ def test_a_discarded_reach_is_stored_without_a_score_and_keeps_the_state(
 def test_a_missing_score_on_a_kept_reach_is_refused_by_the_database(db, running_session, reach):
     session_id = running_session.id
     with pytest.raises(IntegrityError):
-        storage.record_iteration(db, reach(session_id, 1, score=None), next_theta=1.1)
+        record(db, reach(session_id, 1, score=None), next_theta=1.1)
     db.expunge_all()
     assert stored(db, session_id) == []
     assert storage.get_session(db, session_id).next_iteration == 1
@@ -135,4 +147,4 @@ def test_record_iteration_refuses_to_commit_someone_elses_pending_changes(
 ):
     running_session.failure = "pending"
     with pytest.raises(ValueError, match="pending"):
-        storage.record_iteration(db, reach(running_session.id, 1), next_theta=1.1)
+        record(db, reach(running_session.id, 1), next_theta=1.1)

@@ -1,6 +1,7 @@
 """Resume: a session rebuilt from the stored rows alone continues exactly as if never stopped."""
 
 import gc
+import json
 
 import personalizer
 import storage
@@ -34,20 +35,24 @@ def run_from_database(url: str, session_id: int, reaches: int) -> None:
             score = patient.reach(theta)
             p.update(score)
             last = p.last
-            row = storage.Iteration(
-                session_id=session_id,
-                index=index,
-                theta=theta,
-                theta_hat=p.theta_hat,
-                score=score,
-                filtered_score=last.filtered_score,
-                gradient=last.gradient,
-                curvature=last.curvature,
-                mode=last.mode,
-                personalizer_state=p.state,
-                task_state=patient.state,
+            row = {
+                "session_id": session_id,
+                "index": index,
+                "theta": theta,
+                "theta_hat": p.theta_hat,
+                "score": score,
+                "filtered_score": last.filtered_score,
+                "gradient": last.gradient,
+                "curvature": last.curvature,
+                "mode": last.mode,
+            }
+            storage.record_iteration(
+                db,
+                row,
+                next_theta=p.theta,
+                personalizer_state=json.dumps(p.state),
+                task_state=json.dumps(patient.state),
             )
-            storage.record_iteration(db, row, next_theta=p.theta)
             index += 1
     engine.dispose()
 

@@ -1,0 +1,87 @@
+"""Messages between server processes over PostgreSQL's LISTEN/NOTIFY (nothing on SQLite).
+
+`announce` queues a message inside the caller's transaction: PostgreSQL delivers it when,
+and only if, that transaction commits, to every listening connection, in commit order. So a
+message about a stored reach is never seen before the reach is stored, is not lost once it
+is, and the messages of one session arrive in the order its reaches were stored, whichever
+process stored them. A `Listener` receives them on its own connection, in its own thread.
+"""
+
+import logging
+import threading
+from collections.abc import Callable
+
+from sqlalchemy import Connection, Engine, text
+from sqlalchemy.orm import Session
+
+log = logging.getLogger(__name__)
+
+CHANNEL = "synergyfit_events"
+MAX_PAYLOAD_BYTES = 7999
+"""PostgreSQL refuses a payload of 8000 bytes or more (and with it the whole transaction)."""
+
+_NOTIFY = text(f"SELECT pg_notify('{CHANNEL}', :payload)")
+
+
+def crosses_processes(engine: Engine) -> bool:
+    """Whether messages reach other processes: only PostgreSQL has LISTEN/NOTIFY."""
+    return engine.dialect.name == "postgresql"
+
+
+def announce(db: Session | Connection, payload: str) -> None:
+    """Deliver `payload` to every listener when the current transaction commits."""
+    connection = db.connection() if isinstance(db, Session) else db
+    if connection.dialect.name != "postgresql":
+        return
+    if len(payload.encode()) > MAX_PAYLOAD_BYTES:
+        raise ValueError(f"a message of {len(payload.encode())} bytes is too long to announce")
+    connection.execute(_NOTIFY, {"payload": payload})
+
+
+class Listener:
+    """Calls `deliver(payload)` for every announced message, in commit order, in a thread.
+
+    After a lost connection it reconnects, and calls `resync()` first: messages announced
+    while it was away are gone, so whoever relies on them must catch up from the tables.
+    """
+
+    def __init__(
+        self, engine: Engine, deliver: Callable[[str], None], resync: Callable[[], None]
+    ) -> None:
+        self._conninfo = engine.url.set(drivername="postgresql").render_as_string(
+            hide_password=False
+        )
+        self._deliver = deliver
+        self._resync = resync
+        self._stopping = threading.Event()
+        self._listening = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="notify-listener", daemon=True)
+
+    def start(self, timeout_s: float = 10.0) -> None:
+        """Start, and return once listening: nothing committed after this is missed."""
+        self._thread.start()
+        if not self._listening.wait(timeout_s):
+            raise RuntimeError("could not LISTEN on the database")
+
+    def stop(self) -> None:
+        self._stopping.set()
+        self._thread.join(timeout=5)
+
+    def _run(self) -> None:
+        import psycopg  # PostgreSQL's driver: only installed where PostgreSQL is used
+
+        first = True
+        while not self._stopping.is_set():
+            try:
+                with psycopg.connect(self._conninfo, autocommit=True) as connection:
+                    connection.execute(f"LISTEN {CHANNEL}")
+                    if not first:
+                        self._resync()
+                    first = False
+                    self._listening.set()
+                    while not self._stopping.is_set():
+                        for message in connection.notifies(timeout=0.5):
+                            self._deliver(message.payload)
+            except psycopg.OperationalError as error:
+                log.warning("lost the LISTEN connection (%s): reconnecting", error)
+                self._stopping.wait(0.5)

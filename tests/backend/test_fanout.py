@@ -1,0 +1,117 @@
+"""Fan-out (issue 13): the device's answer does not wait for anyone watching; events follow
+the commit, in order; a subscriber that falls behind is dropped, never waited for."""
+
+import json
+import threading
+import time
+
+import storage
+from backend.fanout import Event, Fanout, ThreadSubscriber
+from tests.backend.test_api import connected_session
+
+REACHES = 12
+HOLD_S = 5.0
+
+
+class Recorder:
+    """A subscriber's handler that keeps what it got; `hold` makes it stop (a slow one)."""
+
+    def __init__(self) -> None:
+        self.events: list[Event] = []
+        self.hold = threading.Event()
+        self.held = threading.Event()
+        """Set once the handler is stuck in `hold`."""
+        self.done = threading.Event()
+        self.expect: int | None = None
+
+    def __call__(self, event: Event) -> None:
+        if self.hold.is_set():
+            self.held.set()
+            give_up = time.monotonic() + HOLD_S  # a test that waited on it fails, not hangs
+            while self.hold.is_set() and time.monotonic() < give_up:
+                time.sleep(0.005)
+        self.events.append(event)
+        if self.expect is not None and len(self.events) >= self.expect:
+            self.done.set()
+
+
+def test_a_slow_subscriber_is_dropped_and_the_others_get_every_event_in_order():
+    fanout = Fanout()
+    slow, steady = Recorder(), Recorder()
+    slow.hold.set()
+    steady.expect = 50
+    stuck = ThreadSubscriber("slow", slow, limit=3)
+    watching = ThreadSubscriber("steady", steady, limit=100)
+    fanout.subscribe(stuck)
+    fanout.subscribe(watching)
+    longest = 0.0
+    for index in range(1, 51):
+        started = time.perf_counter()
+        fanout.publish(Event(7, f'{{"index": {index}}}', index))
+        longest = max(longest, time.perf_counter() - started)
+    assert steady.done.wait(5)
+    assert [e.index for e in steady.events] == list(range(1, 51))
+    assert stuck.dropped and not watching.dropped
+    assert longest < 0.05  # publishing never waited for the stuck one
+    slow.hold.clear()
+
+
+def test_a_view_that_keeps_up_forgets_its_backlog_and_goes_on_from_the_newest():
+    fanout = Fanout()
+    view = Recorder()
+    view.hold.set()
+    feed = ThreadSubscriber("scene", view, limit=2, keep_up=True)
+    fanout.subscribe(feed)
+    fanout.publish(Event(1, "{}", 1))
+    assert view.held.wait(5)  # event 1 is in the handler; 2..9 overflow its queue of 2
+    for index in range(2, 10):
+        fanout.publish(Event(1, "{}", index))
+    view.expect = 3
+    view.hold.clear()
+    assert view.done.wait(5)
+    # each time the queue was full it forgot what it held: 2-3, 4-5, 6-7
+    assert [e.index for e in view.events] == [1, 8, 9] and not feed.dropped and feed.skipped == 6
+    feed.close()
+
+
+def test_answers_do_not_wait_for_subscribers_and_events_follow_the_commit_in_order(
+    client, auth, patient, tmp_path
+):
+    session_id, device = connected_session(client, auth, patient, iterations=REACHES)
+    fanout = client.app.state.live.fanout
+    sessions = client.app.state.sessions
+    stored_at_event: list[bool] = []
+
+    def check_stored(event: Event) -> None:
+        if event.index is None:  # a change of the session alone (a device connected)
+            return
+        with sessions() as db:
+            stored_at_event.append(storage.get_iteration(db, session_id, event.index) is not None)
+
+    slow, steady = Recorder(), Recorder()
+    slow.hold.set()
+    steady.expect = REACHES
+    stuck = ThreadSubscriber("stuck", slow, limit=2)
+    watching = ThreadSubscriber("steady", lambda e: (check_stored(e), steady(e)), limit=100)
+    for subscriber in (stuck, watching):
+        fanout.subscribe(subscriber)
+    token = device["Authorization"].split()[1]
+    round_trips = []
+    with client.websocket_connect(f"/api/sessions/{session_id}/task?token={token}") as ws:
+        assert ws.receive_json()["iteration"] == 1
+        for index in range(1, REACHES + 1):
+            started = time.perf_counter()
+            ws.send_text(json.dumps({"iteration": index, "score": 100.0 + index}))
+            answer = ws.receive_json()
+            round_trips.append(time.perf_counter() - started)
+            assert answer["type"] == "next" and answer["iteration"] == index + 1
+    assert answer["state"] == "finished"
+    assert steady.done.wait(10)
+    iterations = [e.index for e in steady.events if e.index is not None]
+    assert iterations == list(range(1, REACHES + 1))  # every reach, in order
+    assert all(stored_at_event)  # an event is published only once its reach is committed
+    assert json.loads(steady.events[-1].text)["session"]["state"] == "finished"
+    assert stuck.dropped and slow.held.is_set()  # it fell behind at once and was dropped
+    assert max(round_trips) < HOLD_S / 2  # no answer waited for the stuck subscriber
+    slow.hold.clear()
+    fanout.unsubscribe(watching)
