@@ -61,7 +61,7 @@ def prepare(app: FastAPI, settings: Settings) -> None:
         open_sessions = storage.list_sessions(
             db, patient_id=patient.id, states=(SessionState.running, SessionState.paused)
         )
-        if not open_sessions:  # a new one; else go on with the one a shutdown paused
+        if not open_sessions:  # a new one; else go on with the open one
             body = SessionIn(task=TaskKind.kinematic, seed=1, speed=1.0)
             session = fitting.create_session(db, patient, clinician.id, body)
             storage.start_session(db, session.id)

@@ -11,20 +11,21 @@ session, and none misses an event.
 import asyncio
 import json
 from collections import defaultdict
-from collections.abc import Mapping
-from typing import Any
 
 from backend.fanout import Event
 from backend.schemas import IterationOut, SessionOut
+from storage import notify
 
 QUEUE_LIMIT = 1000
 
 
-def iteration_event(row: Mapping[str, Any], session: SessionOut) -> Event:
+def iteration_event(iteration: IterationOut, session: SessionOut) -> Event:
     """``{"type": "iteration", "iteration", "session"}`` for a just-recorded reach."""
-    iteration = IterationOut.model_validate(row).model_dump_json()
-    text = f'{{"type":"iteration","iteration":{iteration},"session":{session.model_dump_json()}}}'
-    return Event(session.id, text, row["index"])
+    text = (
+        f'{{"type":"iteration","iteration":{iteration.model_dump_json()},'
+        f'"session":{session.model_dump_json()}}}'
+    )
+    return Event(session.id, text, iteration.index)
 
 
 def session_event(session: SessionOut) -> Event:
@@ -32,11 +33,19 @@ def session_event(session: SessionOut) -> Event:
     return Event(session.id, f'{{"type":"session","session":{session.model_dump_json()}}}')
 
 
+def announcement(event: Event) -> str:
+    """What the other processes are told: the event, or, when it is too long for a
+    notification, that one of the session's events was missed."""
+    if len(event.text.encode()) <= notify.MAX_PAYLOAD_BYTES:
+        return event.text
+    return json.dumps({"type": "missed", "session": {"id": event.session_id}})
+
+
 def parse_event(text: str) -> Event:
-    """An event from its JSON (what another process announced)."""
+    """An event from its JSON (what a process announced)."""
     body = json.loads(text)
     index = body["iteration"]["index"] if body["type"] == "iteration" else None
-    return Event(body["session"]["id"], text, index)
+    return Event(body["session"]["id"], text, index, missed=body["type"] == "missed")
 
 
 class Watcher:
@@ -84,6 +93,9 @@ class Dashboards:
 
     def _deliver(self, event: Event) -> None:
         for watcher in list(self._watchers.get(event.session_id, ())):
+            if event.missed:  # it must catch up from storage
+                self._drop(event.session_id, watcher)
+                continue
             try:
                 watcher.queue.put_nowait(event)
             except asyncio.QueueFull:

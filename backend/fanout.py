@@ -28,6 +28,9 @@ class Event:
     """The JSON a dashboard is sent, encoded once."""
     index: int | None = None
     """The iteration it reports; None for a change of the session alone."""
+    missed: bool = False
+    """Only that an event of the session could not be passed on (too long to announce):
+    its watchers must catch up from storage."""
 
 
 class Subscriber(Protocol):

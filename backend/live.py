@@ -95,7 +95,7 @@ class Live:
 
     def _announced(self, db: Session, session: FittingSession) -> Event:
         event = events.session_event(self.session_out(db, session))
-        storage.announce(db, event.text)
+        storage.announce(db, events.announcement(event))
         db.commit()
         return event
 

@@ -33,8 +33,6 @@ def announce(db: Session | Connection, payload: str) -> None:
     connection = db.connection() if isinstance(db, Session) else db
     if connection.dialect.name != "postgresql":
         return
-    if len(payload.encode()) > MAX_PAYLOAD_BYTES:
-        raise ValueError(f"a message of {len(payload.encode())} bytes is too long to announce")
     connection.execute(_NOTIFY, {"payload": payload})
 
 

@@ -1,11 +1,13 @@
 """Fan-out (issue 13): the device's answer does not wait for anyone watching; events follow
 the commit, in order; a subscriber that falls behind is dropped, never waited for."""
 
+import asyncio
 import json
 import threading
 import time
 
 import storage
+from backend.events import Dashboards, Watcher, announcement, parse_event
 from backend.fanout import Event, Fanout, ThreadSubscriber
 from tests.backend.test_api import connected_session
 
@@ -115,3 +117,21 @@ def test_answers_do_not_wait_for_subscribers_and_events_follow_the_commit_in_ord
     assert max(round_trips) < HOLD_S / 2  # no answer waited for the stuck subscriber
     slow.hold.clear()
     fanout.unsubscribe(watching)
+
+
+def test_an_event_too_long_to_announce_makes_its_watchers_catch_up_from_storage():
+    long = Event(3, json.dumps({"type": "session", "session": {"id": 3, "note": "x" * 9000}}))
+    told = parse_event(announcement(long))
+    assert told.session_id == 3 and told.missed and len(announcement(long)) < 100
+    short = Event(3, json.dumps({"type": "session", "session": {"id": 3}}))
+    assert announcement(short) == short.text and not parse_event(short.text).missed
+
+    async def watch_it() -> Watcher:
+        dashboards = Dashboards(asyncio.get_running_loop())
+        watcher = dashboards.watch(3)
+        dashboards.offer(told)
+        await asyncio.sleep(0.01)
+        return watcher
+
+    watcher = asyncio.run(watch_it())
+    assert watcher.dropped and watcher.queue.get_nowait() is None  # its stream closes
