@@ -2,13 +2,16 @@
 
 import argparse
 from datetime import UTC, datetime
+from json import dumps, loads
 from pathlib import Path
 
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
 from sqlalchemy import CheckConstraint, Engine, inspect, text
 
+import personalizer
 import storage
+from personalizer import GreyBoxPersonalizer
 from storage import cli
 from storage.migrate import downgrade, upgrade
 from storage.models import Base
@@ -146,5 +149,77 @@ def test_0003_keeps_converged_synergies_and_leaves_unconverged_ones_for_a_decisi
             assert (synergy.session_id, synergy.theta, synergy.accepted_by_id) == (1, 1.62, None)
             assert [s.session_id for s in storage.personalized_synergies(db, 1)] == [1]
         assert schema_differences(engine) == []
+    finally:
+        engine.dispose()
+
+
+def test_0004_stores_the_personalizer_once_and_iterations_without_state_copies(database_url):
+    """Issue 13: kind and settings leave the stored state (the settings it ran with win over
+    a drifted column), iteration rows lose their state copies, and the session resumes."""
+    p = GreyBoxPersonalizer()
+    for score in (120.0, 131.0, 118.0):
+        p.update(score)
+    settings = loads(dumps(p.state["settings"]))  # as JSON holds them: lists, not tuples
+    engine = storage.make_engine(database_url)
+    try:
+        upgrade(engine, "0003")
+        now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
+        with engine.begin() as db:
+            db.execute(
+                text(
+                    "INSERT INTO clinicians (id, email, display_name, password_hash, role, "
+                    "active, created_at) VALUES (1, 'a@b.c', 'A', 'x', 'admin', true, :now)"
+                ),
+                {"now": now},
+            )
+            db.execute(
+                text(
+                    "INSERT INTO patients (id, code, created_by_id, created_at) "
+                    "VALUES (1, 'P-1', 1, :now)"
+                ),
+                {"now": now},
+            )
+            db.execute(
+                text(
+                    "INSERT INTO fitting_sessions (id, patient_id, clinician_id, task_kind, "
+                    "personalizer_kind, personalizer_settings, start_theta, planned_iterations, "
+                    "state, created_at, next_iteration, theta, theta_hat, personalizer_state, "
+                    "stop_when_confident) VALUES (1, 1, 1, 'connected', 'grey-box', "
+                    "'{\"drifted\": true}', 1.0, 40, 'running', :now, 4, :theta, :theta_hat, "
+                    ":state, false)"
+                ),
+                {"now": now, "theta": p.theta, "theta_hat": p.theta_hat, "state": dumps(p.state)},
+            )
+            db.execute(
+                text(
+                    'INSERT INTO iterations (session_id, "index", theta, theta_hat, score, '
+                    "discarded, held, personalizer_state, task_state, received_at) VALUES "
+                    "(1, 3, 1.0, 1.0, 118.0, false, false, :state, '{}', :now)"
+                ),
+                {"now": now, "state": dumps(p.state)},
+            )
+        upgrade(engine)
+        assert {c["name"] for c in inspect(engine).get_columns("iterations")}.isdisjoint(
+            {"personalizer_state", "task_state"}
+        )
+        with storage.make_sessionmaker(engine)() as db:
+            session = storage.get_session(db, 1)
+            assert session.personalizer_settings == settings
+            assert "kind" not in session.personalizer_state
+            assert "settings" not in session.personalizer_state
+            again = personalizer.from_state(
+                {"kind": p.kind, "settings": session.personalizer_settings}
+                | session.personalizer_state
+            )
+            assert (again.theta, again.theta_hat, again.iteration) == (
+                p.theta,
+                p.theta_hat,
+                p.iteration,
+            )
+        downgrade(engine, "0003")
+        with engine.connect() as db:
+            state = db.execute(text("SELECT personalizer_state FROM fitting_sessions")).scalar()
+        state = state if isinstance(state, dict) else loads(state)
+        assert (state["kind"], state["settings"]) == ("grey-box", settings)
     finally:
         engine.dispose()
