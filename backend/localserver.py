@@ -55,7 +55,7 @@ class LocalServer:
         self.log_level = log_level
         self.process: subprocess.Popen[bytes] | None = None
 
-    def start(self, timeout_s: float = 120.0) -> Self:
+    def start(self, timeout_s: float = 180.0) -> Self:
         """Start the process and wait until /api/health answers."""
         env = {
             **os.environ,
