@@ -153,7 +153,7 @@ def test_0003_keeps_converged_synergies_and_leaves_unconverged_ones_for_a_decisi
         engine.dispose()
 
 
-def test_0004_stores_the_personalizer_once_and_iterations_without_state_copies(database_url):
+def test_0005_stores_the_personalizer_once_and_iterations_without_state_copies(database_url):
     """Issue 13: kind and settings leave the stored state (the settings it ran with win over
     a drifted column), iteration rows lose their state copies, and the session resumes."""
     p = GreyBoxPersonalizer()

@@ -1,7 +1,7 @@
 """Leases: which server process drives each simulated session, and until when (issue 13).
 
-Revision ID: 0005_simulation_leases
-Revises: 0004_state_once
+Revision ID: 0006_simulation_leases
+Revises: 0005_state_once
 """
 
 from collections.abc import Sequence
@@ -9,8 +9,8 @@ from collections.abc import Sequence
 import sqlalchemy as sa
 from alembic import op
 
-revision: str = "0005_simulation_leases"
-down_revision: str | None = "0004_state_once"
+revision: str = "0006_simulation_leases"
+down_revision: str | None = "0005_state_once"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 

@@ -11,8 +11,8 @@ latest reach, which is all a resumed session reads.
 Downgrading puts kind and settings back into the state; the per-row copies are not recovered
 (each row gets an empty object), since only the latest state was ever read.
 
-Revision ID: 0004_state_once
-Revises: 0003
+Revision ID: 0005_state_once
+Revises: 0004
 """
 
 import json
@@ -21,8 +21,8 @@ from collections.abc import Sequence
 import sqlalchemy as sa
 from alembic import op
 
-revision: str = "0004_state_once"
-down_revision: str | None = "0003"
+revision: str = "0005_state_once"
+down_revision: str | None = "0004"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
