@@ -7,7 +7,7 @@ from pathlib import Path
 
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
-from sqlalchemy import CheckConstraint, Engine, inspect, text
+from sqlalchemy import CheckConstraint, Connection, Engine, inspect, text
 
 import personalizer
 import storage
@@ -80,6 +80,23 @@ def test_upgrade_is_idempotent(engine):
     assert schema_differences(engine) == []
 
 
+def add_clinician_and_patient(db: Connection, now: datetime) -> None:
+    """Clinician 1 and patient 1, written as SQL (the models may have moved on)."""
+    db.execute(
+        text(
+            "INSERT INTO clinicians (id, email, display_name, password_hash, role, "
+            "active, created_at) VALUES (1, 'a@b.c', 'A', 'x', 'admin', true, :now)"
+        ),
+        {"now": now},
+    )
+    db.execute(
+        text(
+            "INSERT INTO patients (id, code, created_by_id, created_at) VALUES (1, 'P-1', 1, :now)"
+        ),
+        {"now": now},
+    )
+
+
 def test_0003_keeps_converged_synergies_and_leaves_unconverged_ones_for_a_decision(database_url):
     """Issue 11: an earlier version made every finished session's θ the patient's; after the
     migration only the converged ones stay accepted, the others wait for a clinician."""
@@ -88,20 +105,7 @@ def test_0003_keeps_converged_synergies_and_leaves_unconverged_ones_for_a_decisi
         upgrade(engine, "0002")
         now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
         with engine.begin() as db:
-            db.execute(
-                text(
-                    "INSERT INTO clinicians (id, email, display_name, password_hash, role, "
-                    "active, created_at) VALUES (1, 'a@b.c', 'A', 'x', 'admin', true, :now)"
-                ),
-                {"now": now},
-            )
-            db.execute(
-                text(
-                    "INSERT INTO patients (id, code, created_by_id, created_at) "
-                    "VALUES (1, 'P-1', 1, :now)"
-                ),
-                {"now": now},
-            )
+            add_clinician_and_patient(db, now)
             for session_id, state, theta, converged in (
                 (1, "finished", 1.62, True),
                 (2, "finished", 2.045, False),
@@ -165,20 +169,7 @@ def test_0005_stores_the_personalizer_once_and_iterations_without_state_copies(d
         upgrade(engine, "0003")
         now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
         with engine.begin() as db:
-            db.execute(
-                text(
-                    "INSERT INTO clinicians (id, email, display_name, password_hash, role, "
-                    "active, created_at) VALUES (1, 'a@b.c', 'A', 'x', 'admin', true, :now)"
-                ),
-                {"now": now},
-            )
-            db.execute(
-                text(
-                    "INSERT INTO patients (id, code, created_by_id, created_at) "
-                    "VALUES (1, 'P-1', 1, :now)"
-                ),
-                {"now": now},
-            )
+            add_clinician_and_patient(db, now)
             db.execute(
                 text(
                     "INSERT INTO fitting_sessions (id, patient_id, clinician_id, task_kind, "
