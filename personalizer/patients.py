@@ -161,8 +161,7 @@ class GreyBoxPatient:
         if self._x is None:
             self._x = self._steady_state(u)
         x = self._x
-        noise = self._rng.standard_normal(len(self.subjects))
-        score = self._psi[:, 0] * x[:, 0] + self._psi[:, 1] * x[:, 1] + self._sigma * noise
+        score = self._psi[:, 0] * x[:, 0] + self._psi[:, 1] * x[:, 1] + self._noise()
         phi = self._phi
         self._x = np.stack(
             [
@@ -172,6 +171,10 @@ class GreyBoxPatient:
             axis=1,
         )
         return float(score[0]) if self.single else score
+
+    def _noise(self) -> np.ndarray:
+        """σ·v, this reach's variation for every person."""
+        return self._sigma * self._rng.standard_normal(len(self.subjects))
 
     @property
     def state(self) -> dict[str, Any]:
