@@ -4,7 +4,7 @@ The map is the mean score of an adapted person (θ_int = θ) over many reaches a
 grid over the safe range, discarded reaches counting 0. Its maximum (refined by a parabola
 through the best grid point and its neighbours) is the person's θ*. Sessions run every chosen
 personalizer on the person with different seeds and are summarised as in `benchmark`, with
-the map as the preference u(θ).
+the map as the preference u(θ), through the one closed-loop driver (`simulate.drive`).
 """
 
 import argparse
@@ -14,9 +14,11 @@ import sys
 import numpy as np
 from tqdm import tqdm
 
-from personalizer import benchmark, registry, task
+from personalizer import registry, task
+from personalizer.benchmark import tables
+from personalizer.benchmark.metrics import summarise
 from personalizer.kinematic import Arm, KinematicPatient
-from personalizer.simulate import Trajectory, run
+from personalizer.simulate import Batched, Trajectory, drive, scored_reach
 
 GRID = np.linspace(task.THETA_MIN, task.THETA_MAX, 33)
 PEOPLE = {
@@ -58,33 +60,28 @@ class ScoreMap:
         return np.interp(theta, GRID, self.mean)
 
 
-@dataclasses.dataclass(frozen=True)
-class _Sessions:
-    """What `benchmark.summarise` needs of the patients behind a set of sessions."""
+class Sessions:
+    """`seeds` kinematic patients of one arm as the closed loop's patients (one session each,
+    seed k), with the arm's measured map as the preference u(θ) and its θ*."""
 
-    score_map: ScoreMap
-    runs: int
+    def __init__(self, arm: Arm, score_map: ScoreMap, seeds: int) -> None:
+        self.people = [KinematicPatient(arm, seed) for seed in range(seeds)]
+        self.score_map = score_map
+        self.theta_star = np.full(seeds, score_map.theta_star)
 
-    @property
-    def theta_star(self) -> np.ndarray:
-        return np.full(self.runs, self.score_map.theta_star)
+    def reach(self, theta: np.ndarray) -> np.ndarray:
+        return np.array(
+            [scored_reach(p, float(t)) for p, t in zip(self.people, theta, strict=True)]
+        )
 
     def preference(self, theta: np.ndarray) -> np.ndarray:
         return self.score_map.preference(theta)
 
 
-def sessions(arm: Arm, name: str, seeds: int, iterations: int) -> Trajectory:
-    """`seeds` sessions of personalizer `name` on the person, stacked as (iterations, seeds)."""
+def sessions(arm: Arm, score_map: ScoreMap, name: str, seeds: int, iterations: int) -> Trajectory:
+    """`seeds` sessions of personalizer `name` on the person, (iterations, seeds)."""
     algorithm, settings = registry.TUNINGS[name]
-    runs = [
-        run(KinematicPatient(arm, seed), algorithm(settings), iterations) for seed in range(seeds)
-    ]
-    return Trajectory(
-        *(
-            np.stack([getattr(r, f.name) for r in runs], axis=1)
-            for f in dataclasses.fields(Trajectory)
-        )
-    )
+    return drive(Sessions(arm, score_map, seeds), Batched(algorithm, settings, seeds), iterations)
 
 
 def plot_maps(path: str, maps: dict[str, ScoreMap]) -> None:
@@ -133,18 +130,9 @@ def kinematic(args: argparse.Namespace) -> int:
         rows = []
         names = args.personalizers.split(",")
         for name in tqdm(names, desc="sessions", disable=None, file=sys.stderr):
-            traj = sessions(PEOPLE["default"], name, args.seeds, args.iterations)
-            patients = _Sessions(maps["default"], args.seeds)
-            rows.append(
-                benchmark.summarise(
-                    "kinematic (default arm)",
-                    name,
-                    patients,
-                    traj,
-                    registry.TUNINGS[name][1].theta_0,
-                )
-            )
-        print(benchmark.format_table(rows))
+            traj = sessions(PEOPLE["default"], maps["default"], name, args.seeds, args.iterations)
+            rows.append(summarise("kinematic (default arm)", name, traj))
+        print(tables.format_table(rows))
     return 0
 
 

@@ -6,19 +6,22 @@ the session's own evidence allows:
 - **not-found**: the data point outside what the session could learn. The estimate sits on
   the safe range's edge (the best θ may lie beyond it); or it lies outside the synergies the
   patient actually used, widened by at most the probe amplitude (a θ the patient never tried
-  is never recommended as found); or the scores, fitted by the preference map, have no
-  interior optimum (the map is not concave).
+  is never recommended as found); or the scores, fitted by the least-squares quadratic
+  (`preference_map`), have no interior optimum (the map is not concave).
 - **converged**: confident, not only settled. θ̂ has stayed within ±`SETTLE_TOLERANCE` of its
   final value over the last `WINDOW` scored reaches *and* the personalizer's own 95 % interval
   is no wider than ±`CONFIDENT_HALF_WIDTH`. A personalizer that reports no uncertainty can
   settle but never be confident.
 - **not-converged**: anything else (too few reaches, still moving, or still unsure).
 
-The thresholds are checked by their precision in the benchmark (of the sessions called
-converged, the share that end within ±0.1 of θ*), not chosen by taste.
+The thresholds are set by their precision (of the sessions called converged, the share that
+end within ±0.1 of θ*), measured by `synergyfit benchmark --verdict` on the tuning
+populations (README, "The verdict").
 
 The interval is θ̂ ± 1.96 sd (the posterior's sd as the personalizer reports it), cut to the
-safe range.
+safe range. The rules are evaluated for whole batches of sessions after every reach at once
+(`evidence`), which is what the benchmark and the stop rule use; `assess` reads the last
+reach of one session from it.
 """
 
 import dataclasses
@@ -27,7 +30,7 @@ from typing import Literal
 
 import numpy as np
 
-from personalizer import preference_map, task
+from personalizer import task
 
 WINDOW = 25
 """Scored reaches over which θ̂ must have settled."""
@@ -35,9 +38,13 @@ SETTLE_TOLERANCE = 0.05
 """θ units: how far θ̂ may wander in that window."""
 CONFIDENT_HALF_WIDTH = 0.1
 """θ units: the widest 95 % half-interval still called confident."""
+CONFIRM = 5
+"""Scored reaches in a row the verdict must have been `converged` before a session stops."""
 Z_95 = 1.959963984540054
 EDGE_TOLERANCE = 1e-6
 """θ units: θ̂ this close to its clipped edge (bound minus the probe) counts as on it."""
+MIN_FIT = 4
+"""Fewest scored reaches with a quadratic fit (`preference_map.MIN_REACHES`)."""
 
 RULE = (
     f"θ̂ within ±{SETTLE_TOLERANCE} of its final value over the last {WINDOW} scored reaches, "
@@ -45,6 +52,80 @@ RULE = (
 )
 
 Verdict = Literal["converged", "not-converged", "not-found"]
+VERDICTS: tuple[Verdict, ...] = ("not-converged", "converged", "not-found")
+"""The verdicts in the order of `Evidence.verdict`'s codes."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Evidence:
+    """Every rule's inputs after each scored reach: arrays (reaches, sessions)."""
+
+    theta: np.ndarray
+    """θ̂ cut to the safe range."""
+    sd: np.ndarray
+    """Reported sd of θ̂, NaN where none."""
+    lowest: np.ndarray
+    highest: np.ndarray
+    """The lowest and highest θ applied so far."""
+    on_edge: np.ndarray
+    untried: np.ndarray
+    """θ̂ outside [lowest − probe, highest + probe]."""
+    not_concave: np.ndarray
+    """The quadratic fitted to the scores so far has λ0 ≥ 0."""
+    spread: np.ndarray
+    """Largest |θ̂_k − θ̂| over the last `WINDOW` estimates; NaN before `WINDOW` reaches."""
+    verdict: np.ndarray
+    """Index into `VERDICTS`."""
+
+
+def _concavity(applied: np.ndarray, scores: np.ndarray) -> np.ndarray:
+    """λ0 of the least-squares quadratic through the (θ, J) pairs so far, after each reach
+    (NaN while it is not determined), from running sums of the normal equations."""
+    x = applied - (task.THETA_MIN + task.THETA_MAX) / 2  # centred: better conditioned
+    s = [np.cumsum(x**p, axis=0) for p in range(5)]
+    t = [np.cumsum(scores * x**p, axis=0) for p in range(3)]
+    # Cramer's rule for the x² coefficient of [[s4 s3 s2], [s3 s2 s1], [s2 s1 s0]]·λ = [t2 t1 t0]
+    det = s[4] * (s[2] * s[0] - s[1] ** 2) - s[3] * (s[3] * s[0] - s[1] * s[2])
+    det = det + s[2] * (s[3] * s[1] - s[2] ** 2)
+    num = t[2] * (s[2] * s[0] - s[1] ** 2) - s[3] * (t[1] * s[0] - s[1] * t[0])
+    num = num + s[2] * (t[1] * s[1] - s[2] * t[0])
+    count = np.arange(1, len(x) + 1)[:, None]
+    determined = (count >= MIN_FIT) & (det > 1e-12 * np.maximum(s[4] * s[2] * s[0], 1e-300))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(determined, num / det, np.nan)
+
+
+def evidence(
+    theta_hat: np.ndarray,
+    sd: np.ndarray,
+    applied: np.ndarray,
+    scores: np.ndarray,
+    *,
+    probe_amplitude: float,
+    theta_min: float = task.THETA_MIN,
+    theta_max: float = task.THETA_MAX,
+) -> Evidence:
+    """The rules after every scored reach of many sessions: arrays (reaches, sessions) of
+    θ̂ and its sd (NaN: none) after each reach, the θ applied on it and its score."""
+    theta_hat, sd, applied, scores = (
+        np.asarray(a, dtype=float) for a in (theta_hat, sd, applied, scores)
+    )
+    theta = np.clip(theta_hat, theta_min, theta_max)
+    lowest = np.minimum.accumulate(applied, axis=0)
+    highest = np.maximum.accumulate(applied, axis=0)
+    edge = probe_amplitude + EDGE_TOLERANCE
+    on_edge = (theta <= theta_min + edge) | (theta >= theta_max - edge)
+    untried = (theta < lowest - edge) | (theta > highest + edge)
+    not_concave = _concavity(applied, scores) >= 0
+    spread = np.full(theta.shape, np.nan)
+    if len(theta) >= WINDOW:
+        window = np.lib.stride_tricks.sliding_window_view(theta, WINDOW, axis=0)
+        spread[WINDOW - 1 :] = np.maximum(
+            window.max(axis=-1) - theta[WINDOW - 1 :], theta[WINDOW - 1 :] - window.min(axis=-1)
+        )
+    confident = (spread <= SETTLE_TOLERANCE) & (Z_95 * sd <= CONFIDENT_HALF_WIDTH)
+    verdict = np.where(on_edge | untried | not_concave, 2, np.where(confident, 1, 0))
+    return Evidence(theta, sd, lowest, highest, on_edge, untried, not_concave, spread, verdict)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,11 +148,34 @@ class Result:
     """Lowest and highest θ the session applied on a scored reach."""
 
 
-def spread(theta_hats: Sequence[float]) -> float | None:
-    if len(theta_hats) < WINDOW:
-        return None
-    window = np.asarray(theta_hats[-WINDOW:], dtype=float)
-    return float(np.abs(window - window[-1]).max())
+def _column(values: Sequence[float | None]) -> np.ndarray:
+    return np.array([np.nan if v is None else v for v in values], dtype=float)[:, None]
+
+
+def _reason(e: Evidence, theta_min: float, theta_max: float) -> str:
+    theta, sd, spread = float(e.theta[-1, 0]), float(e.sd[-1, 0]), float(e.spread[-1, 0])
+    if e.on_edge[-1, 0]:
+        limit = theta_min if theta - theta_min < theta_max - theta else theta_max
+        return f"the estimate is at the safe limit {limit:.2f}: the best θ may lie beyond"
+    if e.untried[-1, 0]:
+        return (
+            f"the estimate {theta:.3f} lies outside the synergies the patient used "
+            f"({e.lowest[-1, 0]:.3f}–{e.highest[-1, 0]:.3f})"
+        )
+    if e.not_concave[-1, 0]:
+        return "the scores show no best θ inside the range tried"
+    if np.isnan(spread):
+        return f"{len(e.theta)} scored reaches; at least {WINDOW} are needed"
+    if spread > SETTLE_TOLERANCE:
+        return f"the estimate moved by {spread:.3f} over the last {WINDOW} reaches"
+    if np.isnan(sd):
+        return "settled, but this personalizer reports no uncertainty"
+    if Z_95 * sd > CONFIDENT_HALF_WIDTH:
+        return (
+            f"settled, but the 95 % interval is ±{Z_95 * sd:.3f} (at most "
+            f"±{CONFIDENT_HALF_WIDTH} is confident)"
+        )
+    return f"settled within ±{SETTLE_TOLERANCE}, 95 % interval ±{Z_95 * sd:.3f}"
 
 
 def assess(
@@ -96,57 +200,39 @@ def assess(
         return Result(
             task.THETA_0, None, None, None, "not-converged", "no scored reaches", None, None
         )
-    theta = float(np.clip(theta_hats[-1], theta_min, theta_max))
-    sd = sds[-1]
+    e = evidence(
+        _column(theta_hats),
+        _column(sds),
+        _column(applied),
+        _column(scores),
+        probe_amplitude=probe_amplitude,
+        theta_min=theta_min,
+        theta_max=theta_max,
+    )
+    theta, sd = float(e.theta[-1, 0]), sds[-1]
     lower = upper = None
     if sd is not None:
-        lower = max(theta_min, theta - Z_95 * sd)
-        upper = min(theta_max, theta + Z_95 * sd)
-    tried = (float(min(applied)), float(max(applied)))
-    settled = spread(theta_hats)
-
-    def result(verdict: Verdict, reason: str) -> Result:
-        return Result(theta, sd, lower, upper, verdict, reason, settled, tried)
-
-    edge = probe_amplitude + EDGE_TOLERANCE
-    if theta <= theta_min + edge or theta >= theta_max - edge:
-        limit = theta_min if theta <= theta_min + edge else theta_max
-        return result(
-            "not-found", f"the estimate is at the safe limit {limit:.2f}: the best θ may lie beyond"
-        )
-    if not tried[0] - probe_amplitude - EDGE_TOLERANCE <= theta <= tried[1] + probe_amplitude:
-        return result(
-            "not-found",
-            f"the estimate {theta:.3f} lies outside the synergies the patient used "
-            f"({tried[0]:.3f}–{tried[1]:.3f})",
-        )
-    fitted = preference_map.fit(applied, scores)
-    if fitted is not None and fitted.theta_star is None:
-        return result("not-found", "the scores show no best θ inside the range tried")
-    if settled is None:
-        return result(
-            "not-converged", f"{len(theta_hats)} scored reaches; at least {WINDOW} are needed"
-        )
-    if settled > SETTLE_TOLERANCE:
-        return result(
-            "not-converged",
-            f"the estimate moved by {settled:.3f} over the last {WINDOW} reaches",
-        )
-    if sd is None:
-        return result("not-converged", "settled, but this personalizer reports no uncertainty")
-    if Z_95 * sd > CONFIDENT_HALF_WIDTH:
-        return result(
-            "not-converged",
-            f"settled, but the 95 % interval is ±{Z_95 * sd:.3f} (at most "
-            f"±{CONFIDENT_HALF_WIDTH} is confident)",
-        )
-    return result(
-        "converged", f"settled within ±{SETTLE_TOLERANCE}, 95 % interval ±{Z_95 * sd:.3f}"
+        lower, upper = max(theta_min, theta - Z_95 * sd), min(theta_max, theta + Z_95 * sd)
+    spread = None if np.isnan(e.spread[-1, 0]) else float(e.spread[-1, 0])
+    return Result(
+        theta,
+        sd,
+        lower,
+        upper,
+        VERDICTS[int(e.verdict[-1, 0])],
+        _reason(e, theta_min, theta_max),
+        spread,
+        (float(e.lowest[-1, 0]), float(e.highest[-1, 0])),
     )
 
 
-CONFIRM = 5
-"""Scored reaches in a row the verdict must have been `converged` before a session stops."""
+def stopped(verdict: np.ndarray) -> np.ndarray:
+    """After each reach, whether a session that stops when confident may stop there: its
+    verdict has been `converged` after each of the last `CONFIRM` reaches ((reaches, n))."""
+    converged = (verdict == 1).astype(int)
+    run = np.cumsum(converged, axis=0)
+    run[CONFIRM:] -= run[:-CONFIRM].copy()
+    return run >= CONFIRM
 
 
 def stop_now(
@@ -159,11 +245,13 @@ def stop_now(
 ) -> bool:
     """Whether a session that stops when confident may stop after its latest scored reach:
     the verdict has been `converged` after each of the last `CONFIRM` of them."""
-    n = len(theta_hats)
-    return n >= WINDOW + CONFIRM - 1 and all(
-        assess(
-            theta_hats[:k], sds[:k], applied[:k], scores[:k], probe_amplitude=probe_amplitude
-        ).verdict
-        == "converged"
-        for k in range(n - CONFIRM + 1, n + 1)
+    if not theta_hats:
+        return False
+    e = evidence(
+        _column(theta_hats),
+        _column(sds),
+        _column(applied),
+        _column(scores),
+        probe_amplitude=probe_amplitude,
     )
+    return bool(stopped(e.verdict)[-1, 0])

@@ -42,4 +42,4 @@ def test_a_subject_does_not_depend_on_who_else_is_in_the_batch():
     alone = run_batch(GreyBoxPatient(people[:1], noise_scale=0), algorithm, settings)
     crowd = run_batch(GreyBoxPatient(people, noise_scale=0), algorithm, settings)
     for field in dataclasses.fields(alone):
-        assert_array_equal(getattr(alone, field.name)[:, 0], getattr(crowd, field.name)[:, 0])
+        assert_array_equal(getattr(alone, field.name)[..., 0], getattr(crowd, field.name)[..., 0])
