@@ -7,13 +7,27 @@ GP posterior is updated and the next θ is the maximiser of the upper confidence
     θ_{i+1} = argmax over the allowed θ of  μ(θ) + β σ(θ)
     θ̂      = argmax μ(θ)
 
-The GP lives on a grid (spacing ``grid_step``) and is updated in Kalman form, one rank-one
-update per reach, so every subject's arithmetic is elementwise. Each observation is attributed
-to the grid point nearest θ. "Allowed" is the whole grid (``max_step=None``: free BO, jumps
-anywhere) or the grid points within ``max_step`` of the current θ (step-limited BO: the same
-clinical limit as the others). The patient's adaptation dynamics act on every jump: a score
-is attributed to θ_{i−d} (``relative_degree`` d, known as for the grey-box), but it also
-carries the θ before, which BO does not model; this is what its jumps cost a person.
+The GP lives on a grid (spacing ``grid_step``); each observation is attributed to the grid
+point nearest θ. The posterior is held in *information form* in a basis of the kernel's
+leading eigenvectors, K ≈ Φ Φᵀ (Φ = U_r Λ_r^½ over the eigenpairs with λ > 10⁻¹⁰ λ_max:
+r = 12 of 81 here, and K − Φ Φᵀ is below 10⁻⁷ score² against s_f² = 2500). A score y
+attributed to grid point g adds to the precision P and the information vector b::
+
+    P ← P + φ_g φ_gᵀ / s_n²,   b ← b + y φ_g / s_n²         (P = I, b = 0 before any score)
+    μ(θ_g) = φ_gᵀ P⁻¹ b,        σ²(θ_g) = φ_gᵀ P⁻¹ φ_g
+
+P and b are sufficient statistics of everything the session has seen, so the state, and each
+row stored of it, has a fixed size (r² + r numbers) however long the session runs, and a
+resumed session continues bit-identically from them. Until issue 12 the posterior was a
+rank-one update per reach on the full G×G covariance and the stored state kept every
+observation (its size, and the work of resuming it, grew with the session); the two agree to
+rounding (README: what that changed in the benchmark).
+
+"Allowed" is the whole grid (``max_step=None``: free BO, jumps anywhere) or the grid points
+within ``max_step`` of the current θ (step-limited BO: the same clinical limit as the others).
+The patient's adaptation dynamics act on every jump: a score is attributed to θ_{i−d}
+(``relative_degree`` d, known as for the grey-box), but it also carries the θ before, which
+BO does not model; this is what its jumps cost a person.
 
 Hyperparameters are fixed for everybody (one tuning for all, as for the other personalizers),
 chosen on the tuning population (`population(100, seed=1)`, own noise; ℓ ∈ {0.3, 0.4, 0.5} ×
@@ -22,13 +36,11 @@ range), s_f = 50 (the scores' spread over θ), s_n = 20 (σ of the
 paper's subjects), β = 2. Tuning them per patient by marginal likelihood would be tuning per
 patient, and with 150 noisy reaches it is itself unstable.
 
-The JSON `state` keeps the observations, not the G×G covariance: `from_state` replays them
-through the same updates, so a resumed session is bit-identical and its stored state small.
 """
 
 import dataclasses
 import functools
-from typing import Any, Self
+from typing import Any
 
 import numpy as np
 
@@ -80,27 +92,31 @@ class BayesOptState:
     """(n,) θ of the reach before the next one (what a score is attributed to when d = 1)."""
     score_ref: np.ndarray
     """(n,) J_1 (0 before it)."""
-    observed: np.ndarray
-    """(n, i − 1) grid index each score so far was attributed to (floats, for JSON)."""
-    scores: np.ndarray
-    """(n, i − 1) those scores minus J_1."""
-    mean: np.ndarray
-    """(n, G) posterior mean on the grid."""
-    cov: np.ndarray
-    """(n, G, G) posterior covariance on the grid."""
+    precision: np.ndarray
+    """(n, r, r) P, the posterior precision of the basis weights."""
+    information: np.ndarray
+    """(n, r) b = Σ y φ_g / s_n² over the scores so far."""
+
+
+EIGEN_TOLERANCE = 1e-10
+"""Kernel eigenvalues below this share of the largest are dropped (module doc)."""
 
 
 @functools.cache
-def _grid(settings: BayesOptSettings) -> tuple[np.ndarray, np.ndarray]:
-    """The grid and the prior covariance on it."""
+def _grid(settings: BayesOptSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The grid, the prior covariance on it and its basis Φ (G × r), K ≈ Φ Φᵀ."""
     count = round((settings.theta_max - settings.theta_min) / settings.grid_step)
     grid = np.linspace(settings.theta_min, settings.theta_max, count + 1)
     distance = (grid[:, None] - grid[None, :]) / settings.lengthscale
-    return grid, settings.signal_std**2 * np.exp(-0.5 * distance * distance)
+    prior = settings.signal_std**2 * np.exp(-0.5 * distance * distance)
+    values, vectors = np.linalg.eigh(prior)
+    keep = values > EIGEN_TOLERANCE * values[-1]
+    return grid, prior, vectors[:, keep] * np.sqrt(values[keep])
 
 
 def initial_state(settings: BayesOptSettings, n: int) -> BayesOptState:
-    grid, prior = _grid(settings)
+    _, _, phi = _grid(settings)
+    rank = phi.shape[1]
     theta = np.full(n, settings.theta_0)
     return BayesOptState(
         iteration=1,
@@ -108,37 +124,52 @@ def initial_state(settings: BayesOptSettings, n: int) -> BayesOptState:
         theta_hat=theta.copy(),
         previous=theta.copy(),
         score_ref=np.zeros(n),
-        observed=np.zeros((n, 0)),
-        scores=np.zeros((n, 0)),
-        mean=np.zeros((n, len(grid))),
-        cov=np.broadcast_to(prior, (n, *prior.shape)).copy(),
+        precision=np.broadcast_to(np.eye(rank), (n, rank, rank)).copy(),
+        information=np.zeros((n, rank)),
     )
 
 
 def _nearest(settings: BayesOptSettings, theta: np.ndarray) -> np.ndarray:
-    grid, _ = _grid(settings)
+    grid, _, _ = _grid(settings)
     index = np.rint((theta - settings.theta_min) / settings.grid_step).astype(int)
     return np.clip(index, 0, len(grid) - 1)
 
 
-def _observe(
-    settings: BayesOptSettings, mean: np.ndarray, cov: np.ndarray, index: np.ndarray, y: np.ndarray
+def posterior(
+    settings: BayesOptSettings, precision: np.ndarray, information: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The GP posterior after one noisy observation y at grid point `index`, per subject."""
-    rows = np.arange(len(index))
-    k = cov[rows, :, index]
-    innovation = cov[rows, index, index] + settings.noise_std**2
-    mean = mean + k * ((y - mean[rows, index]) / innovation)[:, None]
-    update = k[:, :, None] * (k / innovation[:, None])[:, None, :]
-    return mean, np.subtract(cov, update, out=update)
+    """(mean, sd) of the GP on the grid, per subject: (n, G) each.
+
+    With P = L Lᵀ (Cholesky) and z_g = L⁻¹ φ_g, u = L⁻¹ b: μ_g = z_gᵀ u and σ²_g = |z_g|². The
+    triangular solve is written out over subjects, so each subject's numbers are the same
+    alone or in a batch (and it is faster than a batched LAPACK solve for r = 12).
+    """
+    _, _, phi = _grid(settings)
+    n, rank = information.shape
+    # subjects on the middle axis, so every row below is one contiguous (n, 1 + G) block
+    lower = np.ascontiguousarray(np.linalg.cholesky(precision).transpose(1, 2, 0)[..., None])
+    rhs = np.concatenate(
+        [information.T[:, :, None], np.broadcast_to(phi.T[:, None], (rank, n, len(phi)))], 2
+    )
+    z = np.empty_like(rhs)
+    for i in range(rank):
+        row = rhs[i]
+        for k in range(i):
+            row = row - lower[i, k] * z[k]
+        z[i] = row / lower[i, i]
+    mean = z[0, :, 1:] * z[0, :, :1]
+    variance = z[0, :, 1:] * z[0, :, 1:]
+    for i in range(1, rank):
+        mean = mean + z[i, :, 1:] * z[i, :, :1]
+        variance = variance + z[i, :, 1:] * z[i, :, 1:]
+    return mean, np.sqrt(variance)
 
 
 def _choose(
-    settings: BayesOptSettings, mean: np.ndarray, cov: np.ndarray, theta: np.ndarray
+    settings: BayesOptSettings, mean: np.ndarray, sd: np.ndarray, theta: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """(next θ, θ̂): the UCB maximiser among the allowed grid points, the mean's maximiser."""
-    grid, _ = _grid(settings)
-    sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=1, axis2=2), 0.0))
+    grid, _, _ = _grid(settings)
     bound = mean + settings.exploration_weight * sd
     if settings.max_step is not None:
         allowed = np.abs(grid[None, :] - theta[:, None]) <= settings.max_step
@@ -155,29 +186,26 @@ def step(
     score_ref = scores.copy() if i == 1 else state.score_ref
     y = scores - score_ref
     index = _nearest(settings, state.previous if settings.relative_degree == 1 else theta)
-    mean, cov = _observe(settings, state.mean, state.cov, index, y)
-    next_theta, theta_hat = _choose(settings, mean, cov, theta)
+    rows = np.arange(len(scores))
+    _, _, phi = _grid(settings)
+    noise_var = settings.noise_std**2
+    basis = phi[index]
+    precision = state.precision + basis[:, :, None] * basis[:, None, :] / noise_var
+    information = state.information + basis * (y / noise_var)[:, None]
+    mean, sd = posterior(settings, precision, information)
+    next_theta, theta_hat = _choose(settings, mean, sd, theta)
     next_theta = np.clip(
         base.limit_step(theta, next_theta, settings.max_step),
         settings.theta_min,
         settings.theta_max,
     )
 
-    grid, _ = _grid(settings)
+    grid, _, _ = _grid(settings)
     at = _nearest(settings, theta)
     up, down = np.minimum(at + 1, len(grid) - 1), np.maximum(at - 1, 0)
-    rows = np.arange(len(scores))
     gradient = (mean[rows, up] - mean[rows, down]) / (grid[up] - grid[down])
     new_state = BayesOptState(
-        iteration=i + 1,
-        theta=next_theta,
-        theta_hat=theta_hat,
-        previous=theta,
-        score_ref=score_ref,
-        observed=np.concatenate([state.observed, index[:, None].astype(float)], axis=1),
-        scores=np.concatenate([state.scores, y[:, None]], axis=1),
-        mean=mean,
-        cov=cov,
+        i + 1, next_theta, theta_hat, theta, score_ref, precision, information
     )
     output = base.StepOutput(
         theta=next_theta,
@@ -190,11 +218,12 @@ def step(
     return new_state, output
 
 
-_REPLAYED = ("mean", "cov")
-
-
 class BayesOptPersonalizer(base.Personalizer):
-    """GP-UCB Bayesian optimisation for one patient, free or step-limited (the baseline)."""
+    """GP-UCB Bayesian optimisation for one patient, free or step-limited (the baseline).
+
+    It takes no `Prior` beyond starting at its θ (`uses_prior` false): its belief is a GP over
+    the whole map, which a belief about θ* alone does not translate into (README).
+    """
 
     kind = "bayesopt"
     settings_type = BayesOptSettings
@@ -211,35 +240,3 @@ class BayesOptPersonalizer(base.Personalizer):
     @staticmethod
     def next_theta(settings: BayesOptSettings, state: BayesOptState) -> np.ndarray:
         return state.theta
-
-    @property
-    def changing_state(self) -> dict[str, Any]:
-        """The observations, not the posterior they give."""
-        full = super().changing_state
-        return {k: v for k, v in full.items() if k not in _REPLAYED}
-
-    @classmethod
-    def from_state(cls, state: dict[str, Any]) -> Self:
-        """The personalizer exactly as it was: the posterior is rebuilt by the same updates."""
-        if state.get("kind") != cls.kind:
-            raise ValueError(f"a {state.get('kind')!r} state cannot resume a {cls.kind!r}")
-        settings = {k: tuple(v) if isinstance(v, list) else v for k, v in state["settings"].items()}
-        p = cls(cls.settings_type(**settings))
-        initial = p._state
-        mean, cov = initial.mean, initial.cov
-        for index, y in zip(state["observed"], state["scores"], strict=True):
-            mean, cov = _observe(
-                p.settings, mean, cov, np.array([int(index)]), np.array([float(y)])
-            )
-        values = {
-            f.name: state[f.name] for f in dataclasses.fields(BayesOptState) if f.name in state
-        }
-        p._state = BayesOptState(
-            **{
-                k: v if isinstance(v, int) else np.array([v], dtype=float)
-                for k, v in values.items()
-            },
-            mean=mean,
-            cov=cov,
-        )
-        return p

@@ -8,14 +8,14 @@ the session's own evidence allows:
   patient actually used, widened by at most the probe amplitude (a θ the patient never tried
   is never recommended as found); or the scores, fitted by the least-squares quadratic
   (`preference_map`), have no interior optimum (the map is not concave).
-- **converged**: confident, not only settled. θ̂ has stayed within ±`SETTLE_TOLERANCE` of its
-  final value over the last `WINDOW` scored reaches *and* the personalizer's own 95 % interval
-  is no wider than ±`CONFIDENT_HALF_WIDTH`. A personalizer that reports no uncertainty can
-  settle but never be confident.
+- **converged**: confident, not only settled. θ̂ has stayed within ±`settle_tolerance` of its
+  final value over the last `window` scored reaches *and* the personalizer's own 95 % interval
+  is no wider than ±`confident_half_width` (the thresholds of a `Rule`; `DEFAULT` is the
+  product's). A personalizer that reports no uncertainty can settle but never be confident.
 - **not-converged**: anything else (too few reaches, still moving, or still unsure).
 
 The thresholds are set by their precision (of the sessions called converged, the share that
-end within ±0.1 of θ*), measured by `synergyfit benchmark --verdict` on the tuning
+end within ±0.1 of θ*), measured by `synergyfit benchmark --tune-verdict` on the tuning
 populations (README, "The verdict").
 
 The interval is θ̂ ± 1.96 sd (the posterior's sd as the personalizer reports it), cut to the
@@ -32,24 +32,35 @@ import numpy as np
 
 from personalizer import task
 
-WINDOW = 25
-"""Scored reaches over which θ̂ must have settled."""
-SETTLE_TOLERANCE = 0.05
-"""θ units: how far θ̂ may wander in that window."""
-CONFIDENT_HALF_WIDTH = 0.1
-"""θ units: the widest 95 % half-interval still called confident."""
-CONFIRM = 5
-"""Scored reaches in a row the verdict must have been `converged` before a session stops."""
+
+@dataclasses.dataclass(frozen=True)
+class Rule:
+    """The thresholds of `converged` and of the stop (README, "The verdict": how they were
+    chosen on the tuning populations)."""
+
+    window: int = 25
+    """Scored reaches over which θ̂ must have settled."""
+    settle_tolerance: float = 0.05
+    """θ units: how far θ̂ may wander in that window."""
+    confident_half_width: float = 0.1
+    """θ units: the widest 95 % half-interval still called confident."""
+    confirm: int = 5
+    """Scored reaches in a row the verdict must have been `converged` before a session stops."""
+
+    def __str__(self) -> str:
+        return (
+            f"θ̂ within ±{self.settle_tolerance} of its final value over the last "
+            f"{self.window} scored reaches, and its 95 % interval within "
+            f"±{self.confident_half_width}"
+        )
+
+
+DEFAULT = Rule()
 Z_95 = 1.959963984540054
 EDGE_TOLERANCE = 1e-6
 """θ units: θ̂ this close to its clipped edge (bound minus the probe) counts as on it."""
 MIN_FIT = 4
 """Fewest scored reaches with a quadratic fit (`preference_map.MIN_REACHES`)."""
-
-RULE = (
-    f"θ̂ within ±{SETTLE_TOLERANCE} of its final value over the last {WINDOW} scored reaches, "
-    f"and its 95 % interval within ±{CONFIDENT_HALF_WIDTH}"
-)
 
 Verdict = Literal["converged", "not-converged", "not-found"]
 VERDICTS: tuple[Verdict, ...] = ("not-converged", "converged", "not-found")
@@ -73,7 +84,7 @@ class Evidence:
     not_concave: np.ndarray
     """The quadratic fitted to the scores so far has λ0 ≥ 0."""
     spread: np.ndarray
-    """Largest |θ̂_k − θ̂| over the last `WINDOW` estimates; NaN before `WINDOW` reaches."""
+    """Largest |θ̂_k − θ̂| over the rule's window of estimates; NaN before it is full."""
     verdict: np.ndarray
     """Index into `VERDICTS`."""
 
@@ -104,6 +115,7 @@ def evidence(
     probe_amplitude: float,
     theta_min: float = task.THETA_MIN,
     theta_max: float = task.THETA_MAX,
+    rule: Rule = DEFAULT,
 ) -> Evidence:
     """The rules after every scored reach of many sessions: arrays (reaches, sessions) of
     θ̂ and its sd (NaN: none) after each reach, the θ applied on it and its score."""
@@ -118,12 +130,13 @@ def evidence(
     untried = (theta < lowest - edge) | (theta > highest + edge)
     not_concave = _concavity(applied, scores) >= 0
     spread = np.full(theta.shape, np.nan)
-    if len(theta) >= WINDOW:
-        window = np.lib.stride_tricks.sliding_window_view(theta, WINDOW, axis=0)
-        spread[WINDOW - 1 :] = np.maximum(
-            window.max(axis=-1) - theta[WINDOW - 1 :], theta[WINDOW - 1 :] - window.min(axis=-1)
+    w = rule.window
+    if len(theta) >= w:
+        window = np.lib.stride_tricks.sliding_window_view(theta, w, axis=0)
+        spread[w - 1 :] = np.maximum(
+            window.max(axis=-1) - theta[w - 1 :], theta[w - 1 :] - window.min(axis=-1)
         )
-    confident = (spread <= SETTLE_TOLERANCE) & (Z_95 * sd <= CONFIDENT_HALF_WIDTH)
+    confident = (spread <= rule.settle_tolerance) & (Z_95 * sd <= rule.confident_half_width)
     verdict = np.where(on_edge | untried | not_concave, 2, np.where(confident, 1, 0))
     return Evidence(theta, sd, lowest, highest, on_edge, untried, not_concave, spread, verdict)
 
@@ -143,7 +156,7 @@ class Result:
     reason: str
     """Why, in a clinician's words."""
     spread: float | None
-    """Largest |θ̂_k − θ̂_final| over the last `WINDOW` scored reaches; None before then."""
+    """Largest |θ̂_k − θ̂_final| over the rule's window of scored reaches; None before then."""
     applied_range: tuple[float, float] | None
     """Lowest and highest θ the session applied on a scored reach."""
 
@@ -152,7 +165,7 @@ def _column(values: Sequence[float | None]) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in values], dtype=float)[:, None]
 
 
-def _reason(e: Evidence, theta_min: float, theta_max: float) -> str:
+def _reason(e: Evidence, theta_min: float, theta_max: float, rule: Rule) -> str:
     theta, sd, spread = float(e.theta[-1, 0]), float(e.sd[-1, 0]), float(e.spread[-1, 0])
     if e.on_edge[-1, 0]:
         limit = theta_min if theta - theta_min < theta_max - theta else theta_max
@@ -165,17 +178,17 @@ def _reason(e: Evidence, theta_min: float, theta_max: float) -> str:
     if e.not_concave[-1, 0]:
         return "the scores show no best θ inside the range tried"
     if np.isnan(spread):
-        return f"{len(e.theta)} scored reaches; at least {WINDOW} are needed"
-    if spread > SETTLE_TOLERANCE:
-        return f"the estimate moved by {spread:.3f} over the last {WINDOW} reaches"
+        return f"{len(e.theta)} scored reaches; at least {rule.window} are needed"
+    if spread > rule.settle_tolerance:
+        return f"the estimate moved by {spread:.3f} over the last {rule.window} reaches"
     if np.isnan(sd):
         return "settled, but this personalizer reports no uncertainty"
-    if Z_95 * sd > CONFIDENT_HALF_WIDTH:
+    if Z_95 * sd > rule.confident_half_width:
         return (
             f"settled, but the 95 % interval is ±{Z_95 * sd:.3f} (at most "
-            f"±{CONFIDENT_HALF_WIDTH} is confident)"
+            f"±{rule.confident_half_width} is confident)"
         )
-    return f"settled within ±{SETTLE_TOLERANCE}, 95 % interval ±{Z_95 * sd:.3f}"
+    return f"settled within ±{rule.settle_tolerance}, 95 % interval ±{Z_95 * sd:.3f}"
 
 
 def assess(
@@ -220,19 +233,19 @@ def assess(
         lower,
         upper,
         VERDICTS[int(e.verdict[-1, 0])],
-        _reason(e, theta_min, theta_max),
+        _reason(e, theta_min, theta_max, DEFAULT),
         spread,
         (float(e.lowest[-1, 0]), float(e.highest[-1, 0])),
     )
 
 
-def stopped(verdict: np.ndarray) -> np.ndarray:
+def stopped(verdict: np.ndarray, rule: Rule = DEFAULT) -> np.ndarray:
     """After each reach, whether a session that stops when confident may stop there: its
-    verdict has been `converged` after each of the last `CONFIRM` reaches ((reaches, n))."""
+    verdict has been `converged` after each of the rule's last `confirm` reaches."""
     converged = (verdict == 1).astype(int)
     run = np.cumsum(converged, axis=0)
-    run[CONFIRM:] -= run[:-CONFIRM].copy()
-    return run >= CONFIRM
+    run[rule.confirm :] -= run[: -rule.confirm].copy()
+    return run >= rule.confirm
 
 
 def stop_now(
@@ -244,7 +257,7 @@ def stop_now(
     probe_amplitude: float,
 ) -> bool:
     """Whether a session that stops when confident may stop after its latest scored reach:
-    the verdict has been `converged` after each of the last `CONFIRM` of them."""
+    the verdict has been `converged` after each of the last `DEFAULT.confirm` of them."""
     if not theta_hats:
         return False
     e = evidence(

@@ -25,6 +25,7 @@ from personalizer.benchmark.suite import (
     scenario_groups,
     subject_groups,
 )
+from personalizer.benchmark.verdict_tuning import format_candidates, tune
 from personalizer.benchmark.warm_start import format_warm_start, warm_start
 from personalizer.scenarios import HELD_OUT, SCENARIOS
 
@@ -58,6 +59,9 @@ def benchmark(args: argparse.Namespace) -> int:
     except ValueError as error:
         raise SystemExit(str(error)) from error
     noise_scales = [float(s) for s in _list(args.noise_scales)] or [args.noise_scale]
+    if args.tune_verdict:
+        print(format_candidates(tune(groups, noise_scales)))
+        return 0
     rows = run_suite(groups, chosen, noise_scales, _progress)
     speed = [
         measure_speed(name, args.speed_subjects, args.iterations)
@@ -150,6 +154,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=HARD_RATIO,
         help="σ/|λ0| from which a population person counts as hard (B: 0.23)",
+    )
+    parser.add_argument(
+        "--tune-verdict",
+        action="store_true",
+        help="only score the verdict's candidate thresholds on these groups (tuning seeds!)",
     )
     parser.add_argument(
         "--warm-start", action="store_true", help="also the warm-start study (issue 11)"

@@ -121,4 +121,5 @@ def heading(iterations: str, noise_scale: float, seed: int) -> str:
 
 
 def verdict_rule() -> str:
-    return f"converged: {verdict.RULE}; stop after {verdict.CONFIRM} converged in a row"
+    rule = verdict.DEFAULT
+    return f"converged: {rule}; stop after {rule.confirm} converged in a row"

@@ -1,36 +1,54 @@
 """The Bayesian-optimisation baseline: an exact GP on a grid, free or step-limited."""
 
+import json
+
 import numpy as np
 from numpy.testing import assert_allclose
 
 from personalizer import SUBJECTS, BayesOptPersonalizer, BayesOptSettings, GreyBoxPatient, run
-from personalizer.bayesopt import _grid, _observe
+from personalizer.bayesopt import _grid, posterior
 
 SETTINGS = BayesOptSettings()
 
 
-def test_the_grid_posterior_is_the_exact_gp_regression():
-    grid, prior = _grid(SETTINGS)
-    index = np.array([10, 40, 10, 55])
-    y = np.array([5.0, 60.0, -3.0, 40.0])
-    mean, cov = np.zeros((1, len(grid))), prior[None].copy()
-    for k, value in zip(index, y, strict=True):
-        mean, cov = _observe(SETTINGS, mean, cov, np.array([k]), np.array([value]))
+def exact_gp(index, y):
+    """The GP regression on the grid with the full kernel, as a textbook writes it."""
+    _, prior, _ = _grid(SETTINGS)
     gram = prior[np.ix_(index, index)] + SETTINGS.noise_std**2 * np.eye(len(index))
     cross = prior[:, index]
-    assert_allclose(mean[0], cross @ np.linalg.solve(gram, y), atol=1e-9)
-    assert_allclose(cov[0], prior - cross @ np.linalg.solve(gram, cross.T), atol=1e-7)
+    mean = cross @ np.linalg.solve(gram, y)
+    return mean, np.sqrt(np.diag(prior - cross @ np.linalg.solve(gram, cross.T)))
 
 
-def test_a_score_is_attributed_to_the_synergy_of_the_reach_before():
+def test_the_posterior_is_the_exact_gp_regression_and_a_score_shows_the_reach_before():
     p = BayesOptPersonalizer()
-    first = p.theta
-    p.update(100.0)  # practised at θ_1: the first score shows θ_1 ...
-    second = p.theta
-    p.update(110.0)  # ... and so does the second (relative degree one)
-    p.update(120.0)
-    grid, _ = _grid(SETTINGS)
-    assert [grid[int(k)] for k in p.state["observed"]] == [first, first, second]
+    grid, _, _ = _grid(SETTINGS)
+    applied, scores = [], [100.0, 110.0, 125.0, 90.0, 131.0, 118.0]
+    for score in scores:
+        applied.append(p.theta)
+        p.update(score)
+    # relative degree one: the first score shows θ_1 (practised there), then each the θ before
+    shown = [applied[0], *applied[:-1]]
+    index = np.rint((np.array(shown) - 0.8) / SETTINGS.grid_step).astype(int)
+    state = p._state
+    mean, sd = posterior(SETTINGS, state.precision, state.information)
+    exact_mean, exact_sd = exact_gp(index, np.array(scores) - scores[0])
+    assert_allclose(mean[0], exact_mean, atol=1e-6)
+    assert_allclose(sd[0], exact_sd, atol=1e-4)
+    assert p.theta_hat == grid[np.argmax(exact_mean)]
+
+
+def test_the_stored_state_does_not_grow_with_the_session():
+    # Issue 12: the state used to keep every observation (a stored row per reach, n² in all).
+    p = BayesOptPersonalizer(max_step=0.1)
+    patient = GreyBoxPatient(SUBJECTS["A"], seed=1)
+    shapes = []
+    for reach in range(300):
+        p.update(patient.reach(p.theta))
+        if reach in (10, 299):
+            state = json.loads(json.dumps(p.state))
+            shapes.append({k: len(v) for k, v in state.items() if isinstance(v, list)})
+    assert shapes[0] == shapes[1] and max(shapes[0].values()) <= 12
 
 
 def test_free_bo_jumps_and_step_limited_bo_walks():

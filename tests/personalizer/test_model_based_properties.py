@@ -5,7 +5,6 @@ For `BayesQuadraticPersonalizer` the limits hold by construction: θ in [0.8, 2.
 keeps the same step limit; free BO is allowed to jump (that is its point) but stays in range.
 """
 
-import json
 import math
 
 import numpy as np
@@ -70,13 +69,3 @@ def test_the_probe_never_exceeds_its_amplitude_and_the_uncertainty_is_reported(s
 def test_settings_outside_the_clinical_limits_are_refused(overrides):
     with pytest.raises(ValueError):
         BayesQuadraticSettings(**overrides)
-
-
-def test_bo_state_holds_the_observations_not_the_grid_covariance():
-    p = BayesOptPersonalizer()
-    for score in (120.0, 130.0, 90.0):
-        p.update(score)
-    state = p.state
-    assert "cov" not in state and "mean" not in state
-    assert len(state["observed"]) == len(state["scores"]) == 3
-    assert len(json.dumps(state)) < 2_000

@@ -1,0 +1,111 @@
+"""The session verdict's rules (issues 11, 12), and its precision on fixed seeds."""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_array_equal
+
+from personalizer import verdict
+from personalizer.benchmark import run_suite, scenario_group
+from personalizer.scenarios import HELD_OUT
+
+PROBE = 0.02
+
+
+def session(theta_hats, sds, applied=None, scores=None):
+    """A session as lists; by default θ applied around θ̂ on a concave map peaking at 1.6."""
+    n = len(theta_hats)
+    applied = list(np.linspace(1.0, 1.9, n)) if applied is None else applied
+    scores = [150 - 100 * (t - 1.6) ** 2 for t in applied] if scores is None else scores
+    return verdict.assess(theta_hats, sds, applied, scores, probe_amplitude=PROBE)
+
+
+def test_converged_when_settled_and_the_interval_is_narrow():
+    result = session([1.6] * 30, [0.04] * 30)
+    assert result.verdict == "converged" and result.spread == 0.0
+    assert result.lower == pytest.approx(1.6 - 1.96 * 0.04, abs=1e-3)
+    assert result.applied_range == (1.0, 1.9)
+
+
+def test_not_found_on_a_bound_even_when_settled_and_confident():
+    result = session([2.4 - PROBE] * 30, [0.01] * 30, applied=[2.4] * 30)
+    assert result.verdict == "not-found" and "safe limit 2.40" in result.reason
+    low = session([0.8] * 30, [0.01] * 30, applied=[0.8] * 30)
+    assert low.verdict == "not-found" and "safe limit 0.80" in low.reason
+
+
+def test_not_found_outside_the_synergies_the_patient_used():
+    applied = list(np.linspace(1.0, 1.8, 30))  # the highest θ tried is 1.8
+    result = session([2.0] * 30, [0.01] * 30, applied=applied)
+    assert result.verdict == "not-found" and "outside the synergies" in result.reason
+    inside = session([1.8 + PROBE / 2] * 30, [0.01] * 30, applied=applied)
+    assert inside.verdict == "converged"  # within the probe amplitude of what was tried
+
+
+def test_not_found_when_the_scores_show_no_interior_optimum():
+    applied = list(np.linspace(1.0, 1.9, 30))
+    convex = [100 + 80 * (t - 1.45) ** 2 for t in applied]
+    result = session([1.5] * 30, [0.01] * 30, applied=applied, scores=convex)
+    assert result.verdict == "not-found" and "no best θ" in result.reason
+
+
+@pytest.mark.parametrize(
+    ("theta_hats", "sds", "reason"),
+    [
+        ([1.6] * 10, [0.01] * 10, "10 scored reaches; at least 25 are needed"),
+        (list(np.linspace(1.4, 1.6, 30)), [0.01] * 30, "the estimate moved by"),
+        ([1.6] * 30, [None] * 30, "reports no uncertainty"),
+        ([1.6] * 30, [0.08] * 30, "the 95 % interval is ±0.157"),
+    ],
+)
+def test_not_converged_says_why(theta_hats, sds, reason):
+    result = session(theta_hats, sds)
+    assert result.verdict == "not-converged" and reason in result.reason
+
+
+def test_no_reaches_is_not_converged_and_mismatched_lengths_are_refused():
+    assert verdict.assess([], [], [], [], probe_amplitude=PROBE).verdict == "not-converged"
+    with pytest.raises(ValueError):
+        verdict.assess([1.6], [], [1.6], [100.0], probe_amplitude=PROBE)
+
+
+def test_the_batch_rules_agree_with_one_session_at_a_time():
+    rng = np.random.default_rng(5)
+    reaches, n = 40, 30
+    theta_hat = 1.6 + np.cumsum(rng.normal(0, 0.01, (reaches, n)), axis=0)
+    sd = rng.uniform(0.01, 0.08, (reaches, n))
+    applied = np.clip(theta_hat + rng.normal(0, 0.05, (reaches, n)), 0.8, 2.4)
+    scores = 150 - rng.uniform(-50, 150, n) * (applied - 1.6) ** 2 + rng.normal(0, 5, (reaches, n))
+    e = verdict.evidence(theta_hat, sd, applied, scores, probe_amplitude=PROBE)
+    for k in range(n):
+        for end in (10, 25, 33, 40):
+            one = verdict.assess(
+                list(theta_hat[:end, k]),
+                list(sd[:end, k]),
+                list(applied[:end, k]),
+                list(scores[:end, k]),
+                probe_amplitude=PROBE,
+            )
+            assert one.verdict == verdict.VERDICTS[e.verdict[end - 1, k]]
+    assert len(set(e.verdict[-1])) == 3  # the rules were each exercised
+
+
+def test_stop_now_after_confirm_converged_verdicts_in_a_row():
+    hats, sds = [1.6] * 40, [0.04] * 40
+    applied = [1.5, 1.6, 1.7, 1.65] * 10
+    scores = [150 - 100 * (t - 1.6) ** 2 for t in applied]
+    first = verdict.DEFAULT.window + verdict.DEFAULT.confirm - 1
+    stops = [
+        verdict.stop_now(hats[:k], sds[:k], applied[:k], scores[:k], probe_amplitude=PROBE)
+        for k in range(1, 41)
+    ]
+    assert_array_equal(np.flatnonzero(stops) + 1, np.arange(first, 41))
+    wide = [0.04] * 39 + [0.2]  # the last verdict is unsure again: keep going
+    assert not verdict.stop_now(hats, wide, applied, scores, probe_amplitude=PROBE)
+
+
+def test_precision_of_converged_on_a_fixed_held_out_population():
+    # Issue 11: of the sessions whose verdict is converged, at least 95 % end within ±0.1.
+    group = scenario_group("stationary", HELD_OUT, people=30, seeds=2, seed=4)
+    (row, _hard) = run_suite([group], ["bayes-quadratic"])
+    assert row.converged > 0.2  # the verdict is reached, not only never wrong
+    assert row.precision >= 0.95
