@@ -100,9 +100,9 @@ def benchmark(args: argparse.Namespace) -> int:
             f"\nverdicts ({tables.verdict_rule()}), stopping when confident, noise × {noise_scale}"
         )
         print(tables.format_verdicts(at_noise))
-    goal = tables.format_goal(rows)
-    if goal:
-        print(goal)
+    for goal in (tables.format_goal(rows), tables.format_scenario_goals(rows)):
+        if goal:
+            print(goal)
     if warm:
         print(format_warm_start(warm))
     for measured in speed:

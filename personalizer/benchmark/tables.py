@@ -123,3 +123,47 @@ def heading(iterations: str, noise_scale: float, seed: int) -> str:
 def verdict_rule() -> str:
     rule = verdict.DEFAULT
     return f"converged: {rule}; stop after {rule.confirm} converged in a row"
+
+
+def _scenario(row: Summary) -> str:
+    return row.subject.split(" (")[0]
+
+
+def format_scenario_goals(rows: list[Summary], personalizer: str = "bayes-quadratic") -> str:
+    """Issue 12's goals for `personalizer`, per scenario row at the subjects' own noise."""
+    own = [r for r in rows if r.noise_scale == 1 and " (" in r.subject and "hard" not in r.subject]
+    mine = {_scenario(r): r for r in own if r.personalizer == personalizer}
+    reference = {_scenario(r): r for r in own if r.personalizer == "bo-limited"}
+    if not mine:
+        return ""
+    stationary = mine.get("stationary")
+    floors = {"jump": 0.8, "drift": 0.75, "slow-10": 0.8}
+    lines = [
+        f"\ngoals (issue 12) for {personalizer}, own noise: coverage 90–98 %, θ in range and "
+        "|Δθ| ≤ 0.1, ≥ bo-limited on within and regret; stationary ≥ 95 %, settle ≤ 30, "
+        "regret ≤ 3×; scaled/offset within 2 pp of stationary; jump ≥ 80 %, drift ≥ 75 %, "
+        "slow-10 ≥ 80 %",
+        f"{'scenario':<14} {'within':>14} {'coverage':>14} {'limits':>7} {'vs bo-limited':>14}",
+    ]
+    for name, r in mine.items():
+        if name == "stationary":
+            ok = r.within >= 0.95 and _meets(r)["settle_iteration"]
+            ok = ok and r.regret_ratio is not None and r.regret_ratio <= 3
+        elif name in ("scale-0.1", "scale-10", "offset") and stationary is not None:
+            ok = abs(r.within - stationary.within) <= 0.02
+        else:
+            ok = r.within >= floors.get(name, 0.0)
+        covered = r.coverage is not None and 0.9 <= r.coverage <= 0.98
+        limits = r.out_of_range == 0 and r.max_step <= 0.1 + 1e-9
+        other = reference.get(name)
+        ahead = (
+            "—"
+            if other is None
+            else ("yes" if r.within >= other.within and r.regret <= other.regret else "no")
+        )
+        lines.append(
+            f"{name:<14} {('met ' if ok else 'no ') + f'{r.within:.1%}':>14} "
+            f"{('met ' if covered else 'no ') + _share(r.coverage):>14} "
+            f"{'met' if limits else 'no':>7} {ahead:>14}"
+        )
+    return "\n".join(lines)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from personalizer import TUNINGS, GreyBoxPatient, population, run_batch
+from personalizer import TUNINGS, GreyBoxPatient, Prior, population, run_batch
+from personalizer.simulate import Scalar, drive
 
 
 @pytest.mark.parametrize("name", list(TUNINGS))
@@ -43,3 +44,17 @@ def test_a_subject_does_not_depend_on_who_else_is_in_the_batch():
     crowd = run_batch(GreyBoxPatient(people, noise_scale=0), algorithm, settings)
     for field in dataclasses.fields(alone):
         assert_array_equal(getattr(alone, field.name)[..., 0], getattr(crowd, field.name)[..., 0])
+
+
+@pytest.mark.parametrize("name", ["bayes-quadratic", "bo-limited", "grey-box"])
+def test_with_priors_the_vectorised_run_equals_personalizers_made_with_them(name):
+    algorithm, settings = TUNINGS[name]
+    people = population(4, seed=3)
+    priors = [Prior(theta, 0.05) for theta in (1.2, 1.5, 1.9, 2.2)]
+    batch = run_batch(GreyBoxPatient(people, seed=5), algorithm, settings, 40, priors)
+    loop = drive(
+        GreyBoxPatient(people, seed=5), Scalar([algorithm(settings, prior=p) for p in priors]), 40
+    )
+    for field in ("theta", "score", "theta_hat", "uncertainty"):
+        assert_array_equal(getattr(batch, field), getattr(loop, field))
+    assert_array_equal(batch.theta[0], [algorithm(settings, prior=p).theta for p in priors])
