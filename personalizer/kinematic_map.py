@@ -17,6 +17,7 @@ from tqdm import tqdm
 from personalizer import registry, task
 from personalizer.benchmark import tables
 from personalizer.benchmark.metrics import summarise
+from personalizer.benchmark.suite import probe_amplitude
 from personalizer.kinematic import Arm, KinematicPatient
 from personalizer.simulate import Batched, Trajectory, drive, scored_reach
 
@@ -131,7 +132,8 @@ def kinematic(args: argparse.Namespace) -> int:
         names = args.personalizers.split(",")
         for name in tqdm(names, desc="sessions", disable=None, file=sys.stderr):
             traj = sessions(PEOPLE["default"], maps["default"], name, args.seeds, args.iterations)
-            rows.append(summarise("kinematic (default arm)", name, traj))
+            label = "kinematic (default arm)"
+            rows.append(summarise(label, name, traj, probe_amplitude=probe_amplitude(name)))
         print(tables.format_table(rows))
     return 0
 

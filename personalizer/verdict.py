@@ -161,8 +161,12 @@ class Result:
     """Lowest and highest θ the session applied on a scored reach."""
 
 
-def _column(values: Sequence[float | None]) -> np.ndarray:
-    return np.array([np.nan if v is None else v for v in values], dtype=float)[:, None]
+def _one(*series: Sequence[float | None], **options: float) -> Evidence:
+    """`evidence` for one session given as lists (None: no sd)."""
+    columns = (
+        np.array([np.nan if v is None else v for v in s], dtype=float)[:, None] for s in series
+    )
+    return evidence(*columns, **options)
 
 
 def _reason(e: Evidence, theta_min: float, theta_max: float, rule: Rule) -> str:
@@ -213,11 +217,11 @@ def assess(
         return Result(
             task.THETA_0, None, None, None, "not-converged", "no scored reaches", None, None
         )
-    e = evidence(
-        _column(theta_hats),
-        _column(sds),
-        _column(applied),
-        _column(scores),
+    e = _one(
+        theta_hats,
+        sds,
+        applied,
+        scores,
         probe_amplitude=probe_amplitude,
         theta_min=theta_min,
         theta_max=theta_max,
@@ -260,11 +264,5 @@ def stop_now(
     the verdict has been `converged` after each of the last `DEFAULT.confirm` of them."""
     if not theta_hats:
         return False
-    e = evidence(
-        _column(theta_hats),
-        _column(sds),
-        _column(applied),
-        _column(scores),
-        probe_amplitude=probe_amplitude,
-    )
+    e = _one(theta_hats, sds, applied, scores, probe_amplitude=probe_amplitude)
     return bool(stopped(e.verdict)[-1, 0])

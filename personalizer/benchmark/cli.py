@@ -100,6 +100,9 @@ def benchmark(args: argparse.Namespace) -> int:
             f"\nverdicts ({tables.verdict_rule()}), stopping when confident, noise × {noise_scale}"
         )
         print(tables.format_verdicts(at_noise))
+        matrix = tables.format_matrix(at_noise, noise_scale)
+        if matrix:
+            print(matrix)
     for goal in (tables.format_goal(rows), tables.format_scenario_goals(rows)):
         if goal:
             print(goal)

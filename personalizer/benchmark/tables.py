@@ -167,3 +167,29 @@ def format_scenario_goals(rows: list[Summary], personalizer: str = "bayes-quadra
             f"{'met' if limits else 'no':>7} {ahead:>14}"
         )
     return "\n".join(lines)
+
+
+def format_matrix(rows: list[Summary], noise_scale: float = 1.0) -> str:
+    """The suite at a glance: one line per group, a column per personalizer, of
+    within ±0.1 · regret ÷ oracle (· 2-sd coverage where the personalizer reports one)."""
+    rows = [r for r in rows if r.noise_scale == noise_scale and "hard" not in r.subject]
+    groups = list(dict.fromkeys(r.subject for r in rows))
+    names = [n for n in dict.fromkeys(r.personalizer for r in rows) if n != ORACLE]
+    if len(groups) < 2:
+        return ""
+    cell = {(r.subject, r.personalizer): r for r in rows}
+    width = max(len(n) for n in names) + 2
+    lines = [
+        f"\nat a glance, noise × {noise_scale}: within ±{BAND} · regret ÷ oracle (· 2-sd coverage)",
+        f"{'group':<16}" + "".join(f"{n:>{max(width, 22)}}" for n in names),
+    ]
+    for group in groups:
+        cells = []
+        for n in names:
+            r = cell.get((group, n))
+            text = "" if r is None else f"{r.within:.0%} · {_ratio(r.regret_ratio)}"
+            if r is not None and r.coverage is not None:
+                text += f" · {r.coverage:.0%}"
+            cells.append(f"{text:>{max(width, 22)}}")
+        lines.append(f"{group.split(' (')[0][:16]:<16}" + "".join(cells))
+    return "\n".join(lines)
