@@ -101,10 +101,13 @@ _GOLDEN = (math.sqrt(5) - 1) / 2
 _R2 = (0.7548776662466927, 0.5698402909980532)
 """The R2 low-discrepancy sequence's steps (1/ρ, 1/ρ² for the plastic number ρ)."""
 _SCORE_LIMIT = 1e100
-"""Score differences (and squared standardised errors) are clipped here: no reach scores near
-it, and beyond it the arithmetic would overflow. θ stays in range whatever the scores."""
-_DRIFT_CURVATURE = 10.0
-"""Score/θ²: the least |q| used to point the drift direction (q̂ is a noisy estimate)."""
+"""Standardised scores (and squared standardised errors) are clipped here: no reach scores
+near it, and beyond it the arithmetic would overflow. θ stays in range whatever the scores."""
+_MISFIT_RATE = 0.05
+_SURE = 5.0
+"""Standard deviations of margin from which the argmax is taken as the smooth ratio −g/2q."""
+_DRIFT_CURVATURE = 0.5
+"""S/θ²: the least |q| used to point the drift direction (q̂ is a noisy estimate)."""
 _EXPLORE, _EXPLOIT, _INIT = (base.MODES.index(m) for m in ("explore", "exploit", "init"))
 
 
@@ -122,36 +125,49 @@ class BayesQuadraticSettings(base.Settings):
     """Δθ_max, θ units: the largest |θ_{i+1} − θ_i|, probe included (at most 0.1)."""
     relative_degree: int = 1
     """d, reaches: the score of reach i shows θ from reach i − d back (grey-box model: 1)."""
-    lag_feedthrough: tuple[float, float, float] = (-0.2, 0.4, 0.9)
+    lag_feedthrough: tuple[float, ...] = (-0.2, 0.4, 0.9, 0.3, 0.15, 0.05)
     """γ_k: share of a change of the map seen at lag d, one entry per candidate response."""
-    lag_pole: tuple[float, float, float] = (0.5, 0.4, 0.3)
+    lag_pole: tuple[float, ...] = (0.5, 0.4, 0.3, 0.8, 0.92, 0.97)
     """p_k: pole of the rest of candidate k's response (same length as ``lag_feedthrough``)."""
-    lag_length: int = 12
-    """L, reaches: lags of θ kept; each candidate h is truncated there and renormalised."""
-    prior_mean: tuple[float, float, float] = (0.0, 0.0, -150.0)
-    """Prior mean of (c, g, q): score at θ_m minus the first score; slope; half the curvature."""
-    prior_std: tuple[float, float, float] = (100.0, 200.0, 100.0)
-    """Prior standard deviations of (c, g, q), score, score/θ, score/θ²."""
-    novelty_prior_std: float = 30.0
-    """Prior sd of κ, score per unit of m (a full step Δθ_max just made gives m = 1)."""
+    unit_reaches: int = 4
+    """N_S, reaches: the spread of the first N_S scores is the session's score unit S."""
+    prior_mean: tuple[float, float, float] = (0.0, 0.0, -8.0)
+    """Prior mean of (c, g, q) in units of S: score at θ_m minus the first; slope; curvature/2."""
+    prior_std: tuple[float, float, float] = (6.0, 11.0, 6.0)
+    """Prior standard deviations of (c, g, q): S, S/θ, S/θ²."""
+    novelty_prior_std: float = 1.7
+    """Prior sd of κ, S per unit of m (a full step Δθ_max just made gives m = 1)."""
     novelty_decay: float = 0.5
     """ρ: how much of the novelty of a change is left one reach later."""
-    sigma_0: float = 18.0
-    """σ_0, score units: prior guess of the reach-to-reach noise (paper: 16.8, 22.4)."""
+    sigma_0: float = 1.0
+    """σ_0, S: prior guess of the reach-to-reach noise."""
     sigma_weight: float = 4.0
     """n_0, reaches: weight of σ_0 against the measured prediction errors."""
     outlier_dof: float = 8.0
     """ν: degrees of freedom of the Student-t likelihood (math.inf: Gaussian, no robustness)."""
-    drift: float = 0.005
+    drift: float = 0.003
     """δ, θ units per reach: standard deviation of the random walk assumed for θ*."""
+    change_allowance: float = 0.5
+    """k_c: standardised prediction error a change must exceed on average to count."""
+    change_threshold: float = 6.0
+    """h_c: the CUSUM level at which θ* is taken to have moved."""
+    change_jump: float = 0.4
+    """Δ_c, θ units: standard deviation of the move of θ* assumed when a change is detected."""
+    change_gate: float = 0.1
+    """θ units: the CUSUM runs only while the sd of θ̂ is below this (the belief has closed)."""
+    change_drift: float = 0.04
+    """θ units per reach: the random walk of θ* added in proportion to the CUSUM's level."""
+    """Δ_c, θ units: standard deviation of the move of θ* assumed when a change is detected."""
+    prior_floor: float = 0.03
+    """τ, θ units: how far θ* may have moved since an accepted session (added to its sd)."""
     explore_scale: float = 1.6
     """s_T: Thompson targets are drawn with s_T times the posterior sd of θ*."""
     explore_cap: float = 0.3
     """c_T, θ units: the largest distance of a target from θ̂."""
     explore_hold: int = 10
     """H, reaches: a target is kept this long (adaptation settles; the move costs less)."""
-    samples: int = 64
-    """S: quasi-random samples of each candidate's posterior used for θ̂ and its sd."""
+    samples: int = 32
+    """S: quasi-random samples of the posterior used for θ̂ and its sd."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -163,8 +179,10 @@ class BayesQuadraticSettings(base.Settings):
             raise ValueError("lag_feedthrough and lag_pole need one entry per candidate")
         if not all(0 <= p < 1 for p in self.lag_pole):
             raise ValueError("lag_pole entries must be in [0, 1)")
-        if not 0 <= self.relative_degree < self.lag_length:
-            raise ValueError("relative_degree must be in [0, lag_length)")
+        if self.relative_degree < 0:
+            raise ValueError("relative_degree must be >= 0")
+        if self.unit_reaches < 2:
+            raise ValueError("unit_reaches must be at least 2 (a spread needs two scores)")
         if len(self.prior_mean) != 3 or len(self.prior_std) != 3:
             raise ValueError("prior_mean and prior_std have three entries: c, g, q")
         positive = (
@@ -175,14 +193,26 @@ class BayesQuadraticSettings(base.Settings):
             self.outlier_dof,
             self.explore_hold,
             self.samples,
+            self.change_threshold,
         )
         if min(positive) <= 0:
             raise ValueError(
-                "prior sds, sigma_0, sigma_weight, outlier_dof, explore_hold and "
-                "samples must be > 0"
+                "prior sds, sigma_0, sigma_weight, outlier_dof, explore_hold, samples and "
+                "change_threshold must be > 0"
             )
-        if self.drift < 0 or self.explore_scale < 0 or self.explore_cap < 0:
-            raise ValueError("drift, explore_scale and explore_cap must be >= 0")
+        nonnegative = (
+            self.drift,
+            self.explore_scale,
+            self.explore_cap,
+            self.change_allowance,
+            self.change_jump,
+            self.prior_floor,
+        )
+        if min(nonnegative) < 0:
+            raise ValueError(
+                "drift, explore_scale, explore_cap, change_allowance, change_jump and "
+                "prior_floor must be >= 0"
+            )
         if not 0 <= self.novelty_decay < 1:
             raise ValueError("novelty_decay must be in [0, 1)")
 
@@ -201,14 +231,20 @@ class BayesQuadraticState:
     """(n,) C: the probe centre."""
     target: np.ndarray
     """(n,) T: where C is heading."""
-    history: np.ndarray
-    """(n, L) θ of the last L reaches, the latest first."""
-    novelty: np.ndarray
-    """(n,) m."""
+    first: np.ndarray
+    """(n, N_S, 2) θ and score of the first N_S reaches (what the unit S is measured on)."""
+    unit: np.ndarray
+    """(n,) S, score units (0 until reach N_S)."""
     score_ref: np.ndarray
     """(n,) J_1, the first score (0 before it)."""
+    history: np.ndarray
+    """(n, d + 1) θ of the last d + 1 learnt reaches, the latest first."""
+    lagged: np.ndarray
+    """(n, K, 2) r_k and r²_k: the slow part of each candidate response, of x and x²."""
+    novelty: np.ndarray
+    """(n,) m."""
     mean: np.ndarray
-    """(n, K, 4) posterior mean of β, per candidate response."""
+    """(n, K, 4) posterior mean of β in units of S, per candidate response."""
     cov: np.ndarray
     """(n, K, 4, 4) posterior covariance of β."""
     noise_sum: np.ndarray
@@ -217,26 +253,28 @@ class BayesQuadraticState:
     """(n, K) Σ w."""
     log_evidence: np.ndarray
     """(n, K) ℓ_k."""
+    cusum: np.ndarray
+    """(n, 2) the upward and downward CUSUM of the standardised prediction errors."""
+    misfit: np.ndarray
+    """(n,) running mean square of the standardised prediction errors (1 when σ̂ is right)."""
 
 
-@functools.cache
-def _lag_weights(settings: BayesQuadraticSettings) -> np.ndarray:
-    """(K, L) candidate impulse responses h over lags 0…L−1, each summing to one."""
-    d, length = settings.relative_degree, settings.lag_length
-    rows = []
-    for gamma, pole in zip(settings.lag_feedthrough, settings.lag_pole, strict=True):
-        h = np.zeros(length)
-        h[d] = gamma
-        h[d + 1 :] = (1 - gamma) * (1 - pole) * pole ** np.arange(length - d - 1)
-        rows.append(h / h.sum())
-    return np.array(rows)
+def _midpoint(settings: BayesQuadraticSettings) -> float:
+    return (settings.theta_min + settings.theta_max) / 2
 
 
 @functools.cache
 def _normal_samples(samples: int) -> tuple[np.ndarray, np.ndarray]:
-    """S quasi-random standard-normal pairs (the R2 sequence through the normal quantile)."""
+    """S quasi-random standard-normal pairs (the R2 sequence through the normal quantile),
+    standardised so that their means, variances and correlation are exactly 0, 1 and 0 (a
+    few dozen points of the sequence are off by up to a tenth, which would shrink or widen
+    every sd by as much)."""
     m = np.arange(1, samples + 1)
-    return tuple(ndtri((0.5 + m * step) % 1.0) for step in _R2)
+    z1, z2 = (ndtri((0.5 + m * step) % 1.0) for step in _R2)
+    z1 = z1 - z1.mean()
+    z2 = z2 - z2.mean()
+    z2 = z2 - z1 * (z1 @ z2) / (z1 @ z1)
+    return z1 / z1.std(), z2 / z2.std()
 
 
 def _quasi_normal(m: int) -> float:
@@ -244,46 +282,75 @@ def _quasi_normal(m: int) -> float:
     return float(ndtri((0.5 + m * _GOLDEN) % 1.0))
 
 
-def _midpoint(settings: BayesQuadraticSettings) -> float:
-    return (settings.theta_min + settings.theta_max) / 2
-
-
-def _matvec(m: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """m @ v over the last axes, written out so each subject's sums run in a fixed order."""
-    out = m[..., :, 0] * v[..., 0, None]
-    for j in range(1, v.shape[-1]):
-        out = out + m[..., :, j] * v[..., j, None]
-    return out
-
-
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = a[..., 0] * b[..., 0]
-    for j in range(1, a.shape[-1]):
-        out = out + a[..., j] * b[..., j]
+def _mix(weights: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Σ_k π_k v_k over the candidates (axis 0), one candidate at a time: a fixed order."""
+    out = weights[0] * values[0]
+    for k in range(1, len(weights)):
+        out = out + weights[k] * values[k]
     return out
 
 
 def _estimate(
     settings: BayesQuadraticSettings, mean: np.ndarray, cov: np.ndarray, weights: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Posterior mean and sd of θ* = argmax over the safe range, from the candidate mixture."""
+    """θ̂ and its sd from the candidates' posteriors, `mean` (4, K, n), `cov` (4, 4, K, n) and
+    `weights` (K, n): the argmax of quadratics sampled from the moment-matched mixture of (g, q).
+
+    θ̂ is the mean of the argmax over the safe range; the sd is measured around θ̂ on the
+    argmax over a range widened by half its width on each side, so a θ* that may lie beyond a
+    bound is not reported as certain at it."""
+    g0, q0 = _mix(weights, mean[1]), _mix(weights, mean[2])
+    dg, dq = mean[1] - g0, mean[2] - q0
+    vgg = _mix(weights, cov[1, 1] + dg * dg)
+    vgq = _mix(weights, cov[1, 2] + dg * dq)
+    vqq = _mix(weights, cov[2, 2] + dq * dq)
+    r = (settings.theta_max - settings.theta_min) / 2
+    # Where the curvature is surely negative and the peak surely inside, the argmax is the
+    # smooth ratio −g/2q: its mean and sd to second order (the delta method) need no samples.
+    x_hat = -0.5 * (g0 / q0 - vgq / (q0 * q0) + g0 * vqq / (q0 * q0 * q0))
+    ratio = g0 / q0
+    var = 0.25 * (vgg - 2 * ratio * vgq + ratio * ratio * vqq) / (q0 * q0)
+    sure = (q0 < 0) & (q0 * q0 > _SURE**2 * vqq)
+    sure &= np.abs(x_hat) + _SURE * np.sqrt(np.maximum(var, 0.0)) < r
+    rows = np.flatnonzero(~sure)
+    if len(rows):
+        x_hat[rows], var[rows] = _sampled(
+            settings, g0[rows], q0[rows], vgg[rows], vgq[rows], vqq[rows]
+        )
+    return x_hat + _midpoint(settings), np.sqrt(np.maximum(var, 0.0))
+
+
+def _sampled(
+    settings: BayesQuadraticSettings,
+    g0: np.ndarray,
+    q0: np.ndarray,
+    vgg: np.ndarray,
+    vgq: np.ndarray,
+    vqq: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """x̂ and var from S quasi-random samples of (g, q): the argmax may be on a bound."""
     z1, z2 = _normal_samples(settings.samples)
-    l11 = np.sqrt(np.maximum(cov[..., 1, 1], 1e-12))
-    l21 = cov[..., 1, 2] / l11
-    l22 = np.sqrt(np.maximum(cov[..., 2, 2] - l21 * l21, 1e-12))
-    g = mean[..., 1, None] + l11[..., None] * z1
-    q = mean[..., 2, None] + l21[..., None] * z1 + l22[..., None] * z2
-    half_range = (settings.theta_max - settings.theta_min) / 2
-    # The argmax over x in [−r, r] (a range symmetric about θ_m): the peak −g/2q clipped when
-    # q < 0; when q ≥ 0 the bound on the side of g's sign, which is what g / (+0) = ±inf
-    # clipped gives. (fmax/fmin: a 0/0 sample lands on a bound instead of spreading a NaN.)
+    l11 = np.sqrt(np.maximum(vgg, 1e-12))
+    l21 = vgq / l11
+    l22 = np.sqrt(np.maximum(vqq - l21 * l21, 1e-12))
+    r = (settings.theta_max - settings.theta_min) / 2
+    x = np.multiply.outer(l11, z1)
+    x += g0[:, None]
+    curvature = np.multiply.outer(-2 * l21, z1)
+    curvature += np.multiply.outer(-2 * l22, z2)
+    curvature += -2 * q0[:, None]
+    # The argmax over x in [−2r, 2r]: the peak −g/2q clipped when q < 0; when q ≥ 0 the bound
+    # on the side of g's sign, which is what g / (+0) = ±inf clipped gives. (fmax/fmin: a 0/0
+    # sample lands on a bound instead of spreading a NaN.)
+    np.fmax(curvature, 0.0, out=curvature)
     with np.errstate(divide="ignore", invalid="ignore"):
-        x_star = np.fmin(np.fmax(g / np.fmax(-2 * q, 0.0), -half_range), half_range)
-    mean_k = np.mean(x_star, axis=-1)
-    var_k = np.maximum(np.mean(x_star * x_star, axis=-1) - mean_k * mean_k, 0.0)
-    x_hat = np.sum(weights * mean_k, axis=-1)
-    var = np.sum(weights * (var_k + (mean_k - x_hat[..., None]) ** 2), axis=-1)
-    return x_hat + _midpoint(settings), np.sqrt(var)
+        np.divide(x, curvature, out=x)
+    np.fmax(x, -2 * r, out=x)
+    np.fmin(x, 2 * r, out=x)
+    x_hat = np.mean(np.clip(x, -r, r), axis=-1)
+    wide_mean = np.mean(x, axis=-1)
+    np.multiply(x, x, out=x)
+    return x_hat, np.mean(x, axis=-1) - 2 * x_hat * wide_mean + x_hat * x_hat
 
 
 def _prior(settings: BayesQuadraticSettings) -> tuple[np.ndarray, np.ndarray]:
@@ -292,56 +359,225 @@ def _prior(settings: BayesQuadraticSettings) -> tuple[np.ndarray, np.ndarray]:
     return mean, cov
 
 
-def initial_state(settings: BayesQuadraticSettings, n: int) -> BayesQuadraticState:
-    k = len(settings.lag_pole)
-    prior_mean, prior_cov = _prior(settings)
-    mean = np.broadcast_to(prior_mean, (n, k, 4)).copy()
-    cov = np.broadcast_to(prior_cov, (n, k, 4, 4)).copy()
-    weights = np.full((n, k), 1 / k)
-    theta_hat, uncertainty = _estimate(settings, mean, cov, weights)
-    theta = np.full(n, settings.theta_0)
-    a = settings.dither_amplitude
-    centre = np.clip(theta, settings.theta_min + a, settings.theta_max - a)
-    return BayesQuadraticState(
-        iteration=1,
-        theta=theta,
-        theta_hat=theta_hat,
-        uncertainty=uncertainty,
-        centre=centre,
-        target=centre.copy(),
-        history=np.full((n, settings.lag_length), settings.theta_0),
-        novelty=np.zeros(n),
-        score_ref=np.zeros(n),
-        mean=mean,
-        cov=cov,
-        noise_sum=np.zeros((n, k)),
-        weight_sum=np.zeros((n, k)),
-        log_evidence=np.zeros((n, k)),
+def _components(state: BayesQuadraticState) -> tuple[np.ndarray, np.ndarray]:
+    """The state's β posterior as (4, K, n) and (4, 4, K, n): one contiguous row per
+    component and candidate, so the filter's arithmetic runs over whole rows of subjects."""
+    return (
+        np.ascontiguousarray(state.mean.transpose(2, 1, 0)),
+        np.ascontiguousarray(state.cov.transpose(2, 3, 1, 0)),
     )
 
 
-def _features(settings: BayesQuadraticSettings, history: np.ndarray, novelty: np.ndarray):
-    """(n, K, 4) regressors φ of every candidate response."""
-    h = _lag_weights(settings)
-    x = history - _midpoint(settings)
-    linear = h[None, :, 0] * x[:, 0, None]
-    square = h[None, :, 0] * (x[:, 0, None] * x[:, 0, None])
-    for j in range(1, h.shape[1]):
-        linear = linear + h[None, :, j] * x[:, j, None]
-        square = square + h[None, :, j] * (x[:, j, None] * x[:, j, None])
-    ones = np.ones_like(linear)
-    return np.stack([ones, linear, square, np.broadcast_to(novelty[:, None], ones.shape)], -1)
+def _subjects_first(mean: np.ndarray, cov: np.ndarray) -> dict[str, np.ndarray]:
+    """The inverse of `_components` (views: no copy)."""
+    return {"mean": mean.transpose(2, 1, 0), "cov": cov.transpose(3, 2, 0, 1)}
 
 
-def _drift_noise(settings: BayesQuadraticSettings, mean: np.ndarray, cov: np.ndarray):
-    """cov + δ² d dᵀ, d = ∂β/∂θ* at the current estimate (θ* moves, the curvature does not)."""
-    q = np.minimum(mean[..., 2], -_DRIFT_CURVATURE)
+def _theta_estimate(settings: BayesQuadraticSettings, state: BayesQuadraticState):
+    mean, cov = _components(state)
+    return _estimate(settings, mean, cov, _weights(state.log_evidence.T))
+
+
+def initial_state(settings: BayesQuadraticSettings, n: int) -> BayesQuadraticState:
+    k = len(settings.lag_pole)
+    prior_mean, prior_cov = _prior(settings)
+    theta = np.full(n, settings.theta_0)
+    a = settings.dither_amplitude
+    centre = np.clip(theta, settings.theta_min + a, settings.theta_max - a)
+    x_0 = settings.theta_0 - _midpoint(settings)
+    state = BayesQuadraticState(
+        iteration=1,
+        theta=theta,
+        theta_hat=np.zeros(n),
+        uncertainty=np.zeros(n),
+        centre=centre,
+        target=centre.copy(),
+        first=np.zeros((n, settings.unit_reaches, 2)),
+        unit=np.zeros(n),
+        score_ref=np.zeros(n),
+        history=np.full((n, settings.relative_degree + 1), settings.theta_0),
+        lagged=np.broadcast_to(np.array([x_0, x_0 * x_0]), (n, k, 2)).copy(),
+        novelty=np.zeros(n),
+        mean=np.broadcast_to(prior_mean, (n, k, 4)).copy(),
+        cov=np.broadcast_to(prior_cov, (n, k, 4, 4)).copy(),
+        noise_sum=np.zeros((n, k)),
+        weight_sum=np.zeros((n, k)),
+        log_evidence=np.zeros((n, k)),
+        cusum=np.zeros((n, 2)),
+        misfit=np.ones(n),
+    )
+    theta_hat, uncertainty = _theta_estimate(settings, state)
+    return dataclasses.replace(state, theta_hat=theta_hat, uncertainty=uncertainty)
+
+
+def with_prior(
+    settings: BayesQuadraticSettings, state: BayesQuadraticState, prior: base.Prior
+) -> BayesQuadraticState:
+    """The initial belief on θ* set to the accepted N(θ_p, sd² + τ²), the curvature's kept."""
+    sd = math.hypot(prior.sd, settings.prior_floor)
+    x_p = prior.theta - _midpoint(settings)
+    q_mean = settings.prior_mean[2]
+    # the accepted θ came from a concave map (a not-found result cannot be accepted as found):
+    # q's prior keeps its mean with four sds of it on the concave side
+    q_sd = min(settings.prior_std[2], abs(q_mean) / 4)
+
+    def belief(epsilon_sd: float) -> BayesQuadraticState:
+        # g = −2 x_p q + ε, ε ~ N(0, ε_sd²) independent of q: θ* = θ_m + x_p − ε / 2q
+        mean, cov = state.mean.copy(), state.cov.copy()
+        mean[..., 1] = -2 * x_p * q_mean
+        cov[..., 1, 1] = (2 * x_p * q_sd) ** 2 + epsilon_sd**2
+        cov[..., 1, 2] = cov[..., 2, 1] = -2 * x_p * q_sd**2
+        cov[..., 2, 2] = q_sd**2
+        return dataclasses.replace(state, mean=mean, cov=cov)
+
+    # ε's sd is scaled once so that the sd of θ* the prior gives is the accepted one (1/q's
+    # spread would otherwise widen it by about a fifth)
+    _, first_sd = _theta_estimate(settings, belief(2 * abs(q_mean) * sd))
+    prior_state = belief(2 * abs(q_mean) * sd * sd / first_sd)
+    theta_hat, uncertainty = _theta_estimate(settings, prior_state)
+    return dataclasses.replace(prior_state, theta_hat=theta_hat, uncertainty=uncertainty)
+
+
+def _inflate(
+    settings: BayesQuadraticSettings, mean: np.ndarray, cov: list[list[np.ndarray]], size
+) -> list[list[np.ndarray]]:
+    """cov + size² d dᵀ, d = ∂β/∂θ* at the current estimate: θ* moves by `size` (θ units, per
+    subject) while the curvature and the peak score stay, so only c and g do. `cov` is rows
+    [a][b]; the three rows that change are new arrays."""
+    q = np.minimum(mean[2], -_DRIFT_CURVATURE)
     lo, hi = settings.theta_min - _midpoint(settings), settings.theta_max - _midpoint(settings)
-    x_star = np.clip(-mean[..., 1] / (2 * q), lo, hi)
-    d = np.zeros(mean.shape)
-    d[..., 0] = 2 * q * x_star * settings.drift
-    d[..., 1] = -2 * q * settings.drift
-    return cov + d[..., :, None] * d[..., None, :]
+    d1 = -2 * q * size
+    d0 = np.clip(mean[1] / (2 * q), -hi, -lo) * d1
+    cov = [list(row) for row in cov]
+    cov[0][0] = cov[0][0] + d0 * d0
+    cov[0][1] = cov[1][0] = cov[0][1] + d0 * d1
+    cov[1][1] = cov[1][1] + d1 * d1
+    return cov
+
+
+def _learn(
+    settings: BayesQuadraticSettings,
+    state: BayesQuadraticState,
+    theta: np.ndarray,
+    y: np.ndarray,
+    first: bool,
+) -> BayesQuadraticState:
+    """The model told one reach: θ applied, y its score in units of S relative to J_1."""
+    d, mid = settings.relative_degree, _midpoint(settings)
+    poles = np.array(settings.lag_pole)[:, None]
+    gamma = np.array(settings.lag_feedthrough)[:, None]
+    x_old = state.history[:, d] - mid
+    lagged = state.lagged.transpose(2, 1, 0)
+    slow_linear = poles * lagged[0] + (1 - poles) * x_old
+    slow_square = poles * lagged[1] + (1 - poles) * (x_old * x_old)
+    history = np.concatenate([theta[:, None], state.history[:, :-1]], axis=1)
+    novelty = (
+        settings.novelty_decay * state.novelty
+        + np.abs(theta - state.history[:, 0]) / settings.max_step
+    )
+    x = history[:, d] - mid
+    phi = (
+        None,
+        gamma * x + (1 - gamma) * slow_linear,
+        gamma * (x * x) + (1 - gamma) * slow_square,
+        novelty,
+    )
+
+    mean, packed = _components(state)
+    cov = [list(row) for row in packed]
+    cusum = state.cusum.T
+    if not first:
+        # θ* walks, faster while the CUSUM says the predictions are drifting off
+        level = np.maximum(cusum[0], cusum[1]) / settings.change_threshold
+        size = settings.drift + settings.change_drift * np.maximum(2 * level - 1, 0.0)
+        cov = _inflate(settings, mean, cov, size)
+    noise_sum, weight_sum = state.noise_sum.T, state.weight_sum.T
+    sigma2 = (settings.sigma_weight * settings.sigma_0**2 + noise_sum) / (
+        settings.sigma_weight + weight_sum
+    )
+    # P φ, φᵀ P φ and φᵀ β, with φ_0 = 1
+    cov_phi = [
+        cov[a][0] + cov[a][1] * phi[1] + cov[a][2] * phi[2] + cov[a][3] * phi[3] for a in range(4)
+    ]
+    spread = cov_phi[0] + cov_phi[1] * phi[1] + cov_phi[2] * phi[2] + cov_phi[3] * phi[3]
+    error = y - (mean[0] + mean[1] * phi[1] + mean[2] * phi[2] + mean[3] * phi[3])
+    variance = sigma2 + spread
+    z2 = np.minimum(error * error / variance, _SCORE_LIMIT)
+    nu = settings.outlier_dof
+    if math.isinf(nu):
+        weight, log_density = np.ones_like(z2), -0.5 * np.log(variance) - 0.5 * z2
+    else:
+        weight = (nu + 1) / (nu + z2)
+        log_density = -0.5 * np.log(variance) - 0.5 * (nu + 1) * np.log1p(z2 / nu)
+    log_evidence = state.log_evidence.T
+    prior_weights = _weights(log_evidence)
+    if not first:
+        log_evidence = log_evidence + log_density
+
+    # change detection: a CUSUM of the mixture's standardised prediction error, clipped (one
+    # outlier cannot raise it alone) and measured against its own running mean square (a σ̂
+    # that is off does not raise it either); it runs only while the belief has closed
+    z = np.clip(_mix(prior_weights, error) / np.sqrt(_mix(prior_weights, variance)), -3, 3)
+    misfit = state.misfit
+    if not first:
+        misfit = misfit + _MISFIT_RATE * (z * z - misfit)
+        z = z / np.sqrt(misfit)
+        k_c = settings.change_allowance
+        cusum = np.maximum(cusum + np.stack([z - k_c, -z - k_c]), 0.0)
+        cusum = np.where(state.uncertainty < settings.change_gate, cusum, 0.0)
+
+    innovation = sigma2 / weight + spread
+    gain = [c / innovation for c in cov_phi]
+    mean = np.stack([mean[a] + gain[a] * error for a in range(4)])
+    updated = np.empty_like(packed)
+    for a in range(4):
+        for b in range(a, 4):
+            np.multiply(cov_phi[a], gain[b], out=updated[a, b])
+            np.subtract(cov[a][b], updated[a, b], out=updated[a, b])
+            if b > a:
+                updated[b, a] = updated[a, b]
+    changed = np.maximum(cusum[0], cusum[1]) > settings.change_threshold
+    if np.any(changed):
+        jumped = _inflate(settings, mean, updated, np.where(changed, settings.change_jump, 0.0))
+        updated = np.array(jumped)
+        cusum = np.where(changed, 0.0, cusum)
+    return dataclasses.replace(
+        state,
+        history=history,
+        lagged=np.stack([slow_linear, slow_square]).transpose(2, 1, 0),
+        novelty=novelty,
+        **_subjects_first(mean, updated),
+        noise_sum=(noise_sum + weight * z2 * sigma2).T,
+        weight_sum=(weight_sum + weight).T,
+        log_evidence=log_evidence.T,
+        cusum=cusum.T,
+        misfit=misfit,
+    )
+
+
+def _weights(log_evidence: np.ndarray) -> np.ndarray:
+    """π_k ∝ exp(ℓ_k) from (K, n) log evidences."""
+    top = log_evidence[0]
+    for k in range(1, len(log_evidence)):
+        top = np.maximum(top, log_evidence[k])
+    evidence = np.exp(log_evidence - top)
+    total = evidence[0]
+    for k in range(1, len(evidence)):
+        total = total + evidence[k]
+    return evidence / total
+
+
+def _standardised(scores: np.ndarray, ref: np.ndarray, unit: np.ndarray) -> np.ndarray:
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return np.clip((scores - ref) / unit, -_SCORE_LIMIT, _SCORE_LIMIT)
+
+
+def _score_unit(scores: np.ndarray) -> np.ndarray:
+    """S: the sample sd of the first scores (1 where they are all equal: no spread to use)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        centred = scores - np.mean(scores, axis=-1, keepdims=True)
+        unit = np.sqrt(np.sum(centred * centred, axis=-1) / (scores.shape[-1] - 1))
+    return np.where(np.isfinite(unit) & (unit > 0), unit, 1.0)
 
 
 def step(
@@ -351,52 +587,32 @@ def step(
     base.check_scores(scores)
     i, a, max_step = state.iteration, settings.dither_amplitude, settings.max_step
     theta = state.theta
-    history = np.concatenate([theta[:, None], state.history[:, :-1]], axis=1)
-    novelty = (
-        settings.novelty_decay * state.novelty + np.abs(theta - state.history[:, 0]) / max_step
-    )
+    n_s = settings.unit_reaches
     score_ref = scores.copy() if i == 1 else state.score_ref
-    with np.errstate(over="ignore", invalid="ignore"):
-        y = np.clip(scores - score_ref, -_SCORE_LIMIT, _SCORE_LIMIT)[:, None]
-    phi = _features(settings, history, novelty)
+    first, unit, model = state.first, state.unit, state
+    if i <= n_s:
+        first = first.copy()
+        first[:, i - 1, 0], first[:, i - 1, 1] = theta, scores
+    if i == n_s:
+        unit = _score_unit(first[:, :, 1])
+        for j in range(n_s):
+            y = _standardised(first[:, j, 1], score_ref, unit)
+            model = _learn(settings, model, first[:, j, 0], y, first=j == 0)
+    elif i > n_s:
+        model = _learn(settings, model, theta, _standardised(scores, score_ref, unit), False)
 
-    mean, cov = state.mean, state.cov
-    if i > 1 and settings.drift > 0:
-        cov = _drift_noise(settings, mean, cov)
-    sigma2 = (settings.sigma_weight * settings.sigma_0**2 + state.noise_sum) / (
-        settings.sigma_weight + state.weight_sum
-    )
-    cov_phi = _matvec(cov, phi)
-    spread = _dot(phi, cov_phi)
-    variance = sigma2 + spread
-    error = y - _dot(phi, mean)
-    z2 = np.minimum(error * error / variance, _SCORE_LIMIT)
-    nu = settings.outlier_dof
-    if math.isinf(nu):
-        weight, log_density = np.ones_like(z2), -0.5 * np.log(variance) - 0.5 * z2
-    else:
-        weight = (nu + 1) / (nu + z2)
-        log_density = -0.5 * np.log(variance) - 0.5 * (nu + 1) * np.log1p(z2 / nu)
-    log_evidence = state.log_evidence + log_density if i > 1 else state.log_evidence
-
-    innovation = sigma2 / weight + spread
-    mean = mean + cov_phi * (error / innovation)[..., None]
-    cov = cov - cov_phi[..., :, None] * cov_phi[..., None, :] / innovation[..., None, None]
-    noise_sum = state.noise_sum + weight * z2 * sigma2
-    weight_sum = state.weight_sum + weight
-
-    evidence = np.exp(log_evidence - np.max(log_evidence, axis=-1, keepdims=True))
-    weights = evidence / np.sum(evidence, axis=-1, keepdims=True)
+    mean, cov = _components(model)
+    weights = _weights(model.log_evidence.T)
     theta_hat, uncertainty = _estimate(settings, mean, cov, weights)
     # absurd scores can overflow a setting without robustness (ν = inf): then hold the estimate
     finite = np.isfinite(theta_hat) & np.isfinite(uncertainty)
     theta_hat = np.where(finite, theta_hat, state.theta_hat)
     uncertainty = np.where(finite, uncertainty, state.uncertainty)
 
-    beta = np.sum(weights[..., None] * mean, axis=1)
+    beta = [_mix(weights, mean[c]) * unit for c in range(3)]
     x = theta - _midpoint(settings)
-    gradient = beta[:, 1] + 2 * beta[:, 2] * x
-    filtered = score_ref + beta[:, 0] + (beta[:, 1] + beta[:, 2] * x) * x
+    gradient = beta[1] + 2 * beta[2] * x
+    filtered = score_ref + beta[0] + (beta[1] + beta[2] * x) * x
 
     lo, hi = settings.theta_min + a, settings.theta_max - a
     holding = i <= settings.init_iterations
@@ -420,28 +636,24 @@ def step(
     else:
         mode = np.where(np.abs(target - theta_hat) > a, _EXPLORE, _EXPLOIT)
 
-    new_state = BayesQuadraticState(
+    new_state = dataclasses.replace(
+        model,
         iteration=i + 1,
         theta=next_theta,
         theta_hat=theta_hat,
         uncertainty=uncertainty,
         centre=centre,
         target=target,
-        history=history,
-        novelty=novelty,
+        first=first,
+        unit=unit,
         score_ref=score_ref,
-        mean=mean,
-        cov=cov,
-        noise_sum=noise_sum,
-        weight_sum=weight_sum,
-        log_evidence=log_evidence,
     )
     output = base.StepOutput(
         theta=next_theta,
         theta_hat=theta_hat,
         filtered_score=filtered,
         gradient=gradient,
-        curvature=2 * beta[:, 2],
+        curvature=2 * beta[2],
         mode=mode,
         uncertainty=uncertainty,
     )
@@ -449,7 +661,7 @@ def step(
 
 
 class BayesQuadraticPersonalizer(base.Personalizer):
-    """The Bayesian quadratic-map personalizer for one patient (SPEC §6, issue 8).
+    """The Bayesian quadratic-map personalizer for one patient (SPEC §6, issues 8 and 12).
 
     >>> p = BayesQuadraticPersonalizer()
     >>> p.theta                                    # the first reach is at θ_0
@@ -459,6 +671,7 @@ class BayesQuadraticPersonalizer(base.Personalizer):
     """
 
     kind = "bayes-quadratic"
+    uses_prior = True
     settings_type = BayesQuadraticSettings
     state_type = BayesQuadraticState
 
@@ -469,6 +682,7 @@ class BayesQuadraticPersonalizer(base.Personalizer):
 
     step = staticmethod(step)
     initial_state = staticmethod(initial_state)
+    with_prior = staticmethod(with_prior)
 
     @staticmethod
     def next_theta(settings: BayesQuadraticSettings, state: BayesQuadraticState) -> np.ndarray:
