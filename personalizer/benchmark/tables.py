@@ -152,7 +152,8 @@ def format_scenario_goals(rows: list[Summary], personalizer: str = "bayes-quadra
         elif name in ("scale-0.1", "scale-10", "offset") and stationary is not None:
             ok = abs(r.within - stationary.within) <= 0.02
         else:
-            ok = r.within >= floors.get(name, 0.0)
+            ok = r.within >= floors[name] if name in floors else None
+        status = "" if ok is None else "met " if ok else "no "
         covered = r.coverage is not None and 0.9 <= r.coverage <= 0.98
         limits = r.out_of_range == 0 and r.max_step <= 0.1 + 1e-9
         other = reference.get(name)
@@ -162,7 +163,7 @@ def format_scenario_goals(rows: list[Summary], personalizer: str = "bayes-quadra
             else ("yes" if r.within >= other.within and r.regret <= other.regret else "no")
         )
         lines.append(
-            f"{name:<14} {('met ' if ok else 'no ') + f'{r.within:.1%}':>14} "
+            f"{name:<14} {status + f'{r.within:.1%}':>14} "
             f"{('met ' if covered else 'no ') + _share(r.coverage):>14} "
             f"{'met' if limits else 'no':>7} {ahead:>14}"
         )

@@ -1,10 +1,11 @@
 """Choosing the verdict's thresholds (`verdict.Rule`) by their precision on tuning sessions.
 
-The sessions of each group are run once; every candidate rule is then evaluated on them. A
-rule is admissible when, pooled over the groups, at least `PRECISION` of the sessions it calls
-`converged` end within ±0.1 of θ*, and in no group fewer than `FLOOR` (groups where it calls
-none do not count); among the admissible rules the one that calls the most sessions
-converged (pooled) wins.
+The sessions of each group (and noise scale) are run once; every candidate rule is then
+evaluated on them. A rule is admissible when in every group at least `PRECISION` of the
+sessions it calls `converged` end within ±0.1 of θ* (issue 11's bar), by a margin of one
+standard error of that share (so that it holds on other populations, not only on these; a
+group where it calls none does not count against it); among the admissible rules the one that
+calls the most sessions converged, pooled over the groups, wins.
 Use it on tuning populations only (`synergyfit benchmark --tune-verdict --scenario-seed 1`).
 """
 
@@ -19,7 +20,6 @@ from personalizer.benchmark.metrics import BAND
 from personalizer.benchmark.suite import Group, probe_amplitude, sessions
 
 PRECISION = 0.95
-FLOOR = 0.9
 GRID = tuple(
     verdict.Rule(window, tolerance, half_width)
     for window, tolerance, half_width in itertools.product(
@@ -38,12 +38,12 @@ class Candidate:
     worst_precision: float | None
     """The lowest precision over the groups (None: converged in none)."""
     worst_group: str | None
+    worst_margin: float | None
+    """The lowest precision minus its standard error over the groups."""
 
     @property
     def admissible(self) -> bool:
-        return self.precision is None or (
-            self.precision >= PRECISION and self.worst_precision >= FLOOR
-        )
+        return self.worst_margin is None or self.worst_margin >= PRECISION
 
 
 def tune(
@@ -61,7 +61,7 @@ def tune(
     probe = probe_amplitude(personalizer)
     candidates = []
     for rule in rules:
-        called, right, precisions = [], [], {}
+        called, right, precisions, margins = [], [], {}, {}
         for label, traj, within in runs:
             e = verdict.evidence(
                 traj.theta_hat,
@@ -75,7 +75,9 @@ def tune(
             called.append(converged)
             right.append(within[converged])
             if converged.any():
-                precisions[label] = float(np.mean(within[converged]))
+                p = float(np.mean(within[converged]))
+                precisions[label] = p
+                margins[label] = p - np.sqrt(p * (1 - p) / converged.sum())
         worst = min(precisions, key=precisions.get) if precisions else None
         pooled = np.concatenate(right)
         candidates.append(
@@ -85,6 +87,7 @@ def tune(
                 float(np.mean(pooled)) if len(pooled) else None,
                 precisions[worst] if worst else None,
                 worst,
+                min(margins.values()) if margins else None,
             )
         )
     return sorted(candidates, key=lambda c: (not c.admissible, -c.converged))
@@ -92,8 +95,8 @@ def tune(
 
 def format_candidates(candidates: list[Candidate], top: int = 15) -> str:
     lines = [
-        f"\nverdict thresholds on these sessions (admissible: precision ≥ {PRECISION:.0%} pooled, "
-        f"≥ {FLOOR:.0%} in every group; best first)",
+        f"\nverdict thresholds on these sessions (admissible: precision − 1 SE ≥ {PRECISION:.0%} "
+        "in every group; best first)",
         f"{'window':>6} {'settle±':>7} {'95%±':>5} {'converged':>9} {'precision':>9} "
         f"{'worst':>7}  group",
     ]
