@@ -4,21 +4,39 @@ The grey-box model (paper III) says more than a dither can measure: the steady-s
 a concave quadratic in θ, and the score of a reach shows the synergies of the reaches before
 it through a stable, unity-gain adaptation. This personalizer fits that model to the session's
 whole (θ, score) history, with its uncertainty, and moves θ so as to keep learning where the
-estimate is unsure (Thompson sampling), within the clinical limits.
+estimate is unsure (Thompson sampling), within the clinical limits. Real patients break the
+model (issue 12): other score scales, an optimum that moves, slow learners, maps that are not
+quadratic. Each is met by a part of the model below, and where it cannot be met the reported
+uncertainty says so rather than staying small.
 
-**Model.** With x = θ − θ_m (θ_m the middle of the safe range) and y_i = J_i − J_1::
+**Units.** Scores are read in the session's own unit: the first ``N_S`` reaches are buffered,
+their sample standard deviation is S (score units), and from reach N_S on the model sees
+``y_i = (J_i − J_1) / S``, the buffered reaches first. Every prior that would be in score
+points (the map's coefficients, κ, σ_0) is in units of S, so scores a·J + b (a > 0) give the
+same y and the same θ sequence up to rounding (a test pins 1e-9); the first N_S θ follow the
+prior, which involves no score. (Where the first N_S scores are all equal there is no spread
+to use and S = 1 score unit.)
 
-    y_i = β·φ_i + e_i,   β = (c, g, q, κ),   φ_i = (1, Σ_j h_j x_{i−j}, Σ_j h_j x²_{i−j}, m_i)
-    u(θ) = J_1 + c + g x + q x²                  the steady-state map; θ* = θ_m − g / (2q)
+**Model.** With x = θ − θ_m (θ_m the middle of the safe range)::
+
+    y_i = β·φ_i + e_i,   β = (c, g, q, κ),   φ_i = (1, ξ_i, ξ²_i, m_i)
+    u(θ) = J_1 + S (c + g x + q x²)            the steady-state map; θ* = θ_m − g / (2q)
     m_i  = ρ m_{i−1} + |θ_i − θ_{i−1}| / Δθ_max  how much θ has just changed ("novelty")
 
-h is the adaptation's impulse response (Σ h = 1: unity gain). It is not known per patient, so
-K candidate responses are run side by side and averaged by their evidence (below); each is
-``h_d = γ_k`` at the relative degree d and ``h_{d+1+j} = (1 − γ_k)(1 − p_k) p_k^j`` after it: a
-share γ seen one reach after a change (γ < 0: the undershoot of subject B) and the rest
-approaching at the pole p. κ·m_i is the cost of a change itself (the first reaches at a new θ
-are worse, whichever way θ moved); the grey-box model has κ = 0, people need not. The lags
-before the first reach are θ_0: a person arrives practised at it (as the simulated ones do).
+ξ_i and ξ²_i are x and x² seen through the adaptation, an impulse response h with Σ h = 1
+(unity gain). h is not known per patient, so K candidate responses run side by side and are
+averaged by their evidence (below). Candidate k sees a share γ_k of a change at the relative
+degree d and the rest through a first-order lag of pole p_k, written as a recursion so that
+any time constant costs the same (issue 8 truncated h at 12 lags, which cannot hold the
+10–30 reaches some people take)::
+
+    r_{k,i} = p_k r_{k,i−1} + (1 − p_k) x_{i−d−1},   ξ_{k,i} = γ_k x_{i−d} + (1 − γ_k) r_{k,i}
+
+(the same for x², with r² its own state). γ < 0 is the undershoot of subject B. The six
+default candidates span time constants −1/ln p from about 1 to 33 reaches. κ·m_i is the cost
+of a change itself (the first reaches at a new θ are worse, whichever way θ moved); the
+grey-box model has κ = 0, people need not. The lags before the first reach are θ_0: a person
+arrives practised at it (as the simulated ones do).
 
 **Estimator.** Per candidate, a Kalman filter on β (Bayesian linear regression made
 recursive) from a Gaussian prior, with:
@@ -26,18 +44,42 @@ recursive) from a Gaussian prior, with:
 - *outliers*: a Student-t likelihood with ν degrees of freedom, applied as the weight
   ``w = (ν + 1) / (ν + z²)`` of the reach (z: its standardised prediction error), which divides
   the observation variance: a reach that went wrong counts for little;
-- *drift*: before each reach the covariance grows by ``δ² d dᵀ`` with ``d = ∂β/∂θ*``
-  ``= (2 q̂ x̂*, −2 q̂, 0, 0)``: θ* performs a random walk of δ per reach, while the curvature and
-  everything else are kept (forgetting all of β would forget the curvature too);
-- *noise level*: σ² is estimated on line from the standardised prediction errors,
-  ``σ̂² = (n_0 σ_0² + Σ w e² σ̂²/s) / (n_0 + Σ w)`` with s the prediction variance;
+- *drift*: before each reach the covariance grows by ``δ_i² d dᵀ`` with ``d = ∂β/∂θ*``
+  ``= (2 q̂ x̂*, −2 q̂, 0, 0)``: θ* performs a random walk of δ_i per reach, while the curvature,
+  the peak score and everything else are kept (forgetting all of β would forget the curvature
+  too);
+- *change detection*: a two-sided CUSUM of the mixture's standardised prediction error
+  ``C±_i = max(0, C±_{i−1} ± z̃_i − k_c)``, z̃ clipped to ±3 (one failed reach cannot raise it
+  alone) and divided by the root of its own running mean square (rate 1/20; a σ̂ that is off
+  does not raise it either). It runs only while the sd of θ̂ is below g_c: a belief still open
+  is exploring anyway, and only a closed one needs re-opening. While C = max(C+, C−) is above
+  h_c/2 the walk speeds up, ``δ_i = δ + δ_c (2C/h_c − 1)``; when C passes h_c, θ* is taken to
+  have moved: the covariance grows by ``Δ_c² d dᵀ`` after that reach's update and C restarts.
+  The uncertainty re-opens, the Thompson targets spread again and the session looks for the
+  new θ*; a stationary patient's errors rarely sum to h_c, so it rarely pays for it;
+- *noise level*: σ² (in units of S²) is estimated on line from the standardised prediction
+  errors, ``σ̂² = (n_0 σ_0² + Σ w e² σ̂²/s) / (n_0 + Σ w)`` with s the prediction variance;
 - *adaptation*: candidate k's log evidence ``ℓ_k = Σ log t_ν(e_i; s_i)`` (the prediction
   errors' Student-t density) gives its posterior weight ``π_k ∝ exp(ℓ_k)``.
 
-θ* = argmax over the safe range of the sampled quadratic, for a fixed quasi-random set of
-samples of (g, q) from each candidate's posterior (the argmax is on a bound when a sample is
-not concave, so the estimate respects concavity without forcing it on the data). θ̂ is the mean
-of that posterior mixture, and `uncertainty` its standard deviation.
+**Estimate.** The candidates' posteriors of (g, q) are merged into one Gaussian with the
+mixture's mean and covariance. θ* is the argmax of the quadratic it describes: where q is
+negative by more than 5 sd and −g/2q lies 5 sd inside the range, the argmax is the smooth
+ratio and its mean and sd are the delta method's (second order); elsewhere they come from S_q
+fixed quasi-random samples of (g, q) (the R2 sequence through the normal quantile,
+standardised to mean 0, variance 1, correlation 0), each sample's argmax being on a bound when
+it is not concave, so the estimate respects concavity without forcing it on the data. θ̂ is
+the mean argmax over the safe range. Its sd (`uncertainty`) is measured around θ̂ on the
+argmax over the range widened by half its width on each side: a θ* that may lie beyond a
+bound, or a map with no optimum, is not reported as certain at the bound (issue 11: an
+estimate on the bound with uncertainty 0 was a defect); the sd is at most 1.6.
+
+**Warm start** (`with_prior`). An accepted θ_p with sd s_p (`base.Prior`) becomes the prior of
+θ*: ``g = −2 x_p q + ε`` with ε independent of q, so θ* = θ_m + x_p − ε/2q, and ε's sd is set
+so that the prior's own θ̂ sd equals ``√(s_p² + τ²)`` (τ: how far θ* may have moved since).
+The accepted θ came from a concave map, so q keeps its prior mean with 4 of its sds on the
+concave side. The session starts at θ_p (the first target is θ̂), explores as little as that sd
+allows, and change detection finds a θ* that has moved.
 
 **Policy.** Every ``H`` reaches a target is drawn, Thompson-style:
 ``T = θ̂ + clip(s_T·σ_θ̂·z_m, ±c_T)``, with z_m the m-th term of a golden-ratio
@@ -60,26 +102,34 @@ k                          —             ``optimizer_gain``: share of the way 
 Δθ_max                     θ units       ``max_step``: largest change of θ per reach, ≤ 0.1
 d                          reaches       ``relative_degree``: first lag the score shows
 γ_k, p_k                   —, —          ``lag_feedthrough``, ``lag_pole``: candidate h
-L                          reaches       ``lag_length``: lags kept (h truncated, renormalised)
-β_0, std                   score units   ``prior_mean``, ``prior_std`` of (c, g, q)
-κ prior std                score         ``novelty_prior_std`` (prior mean 0)
+N_S                        reaches       ``unit_reaches``: first scores whose spread is S
+S                          score units   the session's unit (state ``unit``)
+β_0, std                   S, S/θ, S/θ²  ``prior_mean``, ``prior_std`` of (c, g, q)
+κ prior std                S             ``novelty_prior_std`` (prior mean 0)
 ρ                          —             ``novelty_decay``
-σ_0, n_0                   score, —      ``sigma_0``, ``sigma_weight``: prior of σ
+σ_0, n_0                   S, reaches    ``sigma_0``, ``sigma_weight``: prior of σ
 ν                          —             ``outlier_dof``
 δ                          θ/reach       ``drift``
+k_c, h_c                   —, —          ``change_allowance``, ``change_threshold`` (CUSUM)
+g_c                        θ units       ``change_gate``: the CUSUM runs while sd < g_c
+δ_c                        θ/reach       ``change_drift``: extra walk as the CUSUM rises
+Δ_c                        θ units       ``change_jump``: the move of θ* a detection opens
+τ                          θ units       ``prior_floor``: between-session move of θ*
 s_T, c_T, H                —, θ, reaches ``explore_scale``, ``explore_cap``, ``explore_hold``
-S                          —             ``samples``: quasi-random posterior samples
+S_q                        —             ``samples``: quasi-random posterior samples
 =========================  ============  ==================================================
 
-The defaults were chosen on the tuning population (`population(100, seed=1)`, 10 sessions
-per person on two noise seeds, each subject's own noise), never on A, B or the held-out
-population; the README reports all three. The prior is set from the paper, not from the
-population: θ* anywhere in the safe range (the slope prior puts ±2 sd at about ±1.3 θ from
-θ_m), curvature −2q around the paper's two identified subjects (q = −158, −96) with a wide
+The defaults were chosen on the tuning populations only (`personalizer.scenarios`, population
+seed 1, three sessions per person), never on A, B or the held-out populations. The prior is
+set from the paper, not from the population: θ* anywhere in the safe range, curvature −2q
+around the paper's two identified subjects (about 8 S with S near their noise) with a wide
 spread, the score level free. s_T, H and c_T set the trade-off between finding θ* and the
-regret of looking (README, issue 8); δ trades following a drift against a steady θ̂ when
-nothing drifts. The quasi-random sequences (targets and posterior samples) are the same in
-every session, so a session is reproducible from its scores alone.
+regret of looking (README, issue 8). δ, k_c, h_c, δ_c and Δ_c trade following a moving θ*
+against a steady θ̂ and a confident verdict when nothing moves: a larger δ makes the sd honest
+under a slow drift but keeps it above the verdict's ±0.1 for stationary patients too; a lower
+h_c finds jumps sooner and re-opens stationary sessions for nothing. The quasi-random
+sequences (targets and posterior samples) are the same in every session, so a session is
+reproducible from its scores alone.
 """
 
 import dataclasses
@@ -158,7 +208,7 @@ class BayesQuadraticSettings(base.Settings):
     change_drift: float = 0.04
     """θ units per reach: the random walk of θ* added in proportion to the CUSUM's level."""
     """Δ_c, θ units: standard deviation of the move of θ* assumed when a change is detected."""
-    prior_floor: float = 0.03
+    prior_floor: float = 0.0
     """τ, θ units: how far θ* may have moved since an accepted session (added to its sd)."""
     explore_scale: float = 1.6
     """s_T: Thompson targets are drawn with s_T times the posterior sd of θ*."""
