@@ -7,7 +7,10 @@ the session's own evidence allows:
   the safe range's edge (the best θ may lie beyond it); or it lies outside the synergies the
   patient actually used, widened by at most the probe amplitude (a θ the patient never tried
   is never recommended as found); or the scores, fitted by the least-squares quadratic
-  (`preference_map`), have no interior optimum (the map is not concave).
+  (`preference_map`), show a map with no interior optimum: convex, its curvature λ0 more than
+  1.96 standard errors above 0. (A fit that is convex only within its noise, as a session
+  kept near a known θ gives, says nothing either way; until issue 12 any λ0 ≥ 0 counted, which
+  called a quarter of warm-started sessions not-found.)
 - **converged**: confident, not only settled. θ̂ has stayed within ±`settle_tolerance` of its
   final value over the last `window` scored reaches *and* the personalizer's own 95 % interval
   is no wider than ±`confident_half_width` (the thresholds of a `Rule`; `DEFAULT` is the
@@ -82,28 +85,34 @@ class Evidence:
     untried: np.ndarray
     """θ̂ outside [lowest − probe, highest + probe]."""
     not_concave: np.ndarray
-    """The quadratic fitted to the scores so far has λ0 ≥ 0."""
+    """The quadratic fitted to the scores so far is convex beyond its noise: λ0 more than
+    1.96 standard errors above 0."""
     spread: np.ndarray
     """Largest |θ̂_k − θ̂| over the rule's window of estimates; NaN before it is full."""
     verdict: np.ndarray
     """Index into `VERDICTS`."""
 
 
-def _concavity(applied: np.ndarray, scores: np.ndarray) -> np.ndarray:
-    """λ0 of the least-squares quadratic through the (θ, J) pairs so far, after each reach
-    (NaN while it is not determined), from running sums of the normal equations."""
+def _convexity_z(applied: np.ndarray, scores: np.ndarray) -> np.ndarray:
+    """λ0 / SE(λ0) of the least-squares quadratic through the (θ, J) pairs so far, after
+    each reach (NaN while it is not determined): running sums of the normal equations, solved
+    by the adjugate of the symmetric 3 × 3 matrix [[s4 s3 s2], [s3 s2 s1], [s2 s1 s0]]."""
     x = applied - (task.THETA_MIN + task.THETA_MAX) / 2  # centred: better conditioned
-    s = [np.cumsum(x**p, axis=0) for p in range(5)]
-    t = [np.cumsum(scores * x**p, axis=0) for p in range(3)]
-    # Cramer's rule for the x² coefficient of [[s4 s3 s2], [s3 s2 s1], [s2 s1 s0]]·λ = [t2 t1 t0]
-    det = s[4] * (s[2] * s[0] - s[1] ** 2) - s[3] * (s[3] * s[0] - s[1] * s[2])
-    det = det + s[2] * (s[3] * s[1] - s[2] ** 2)
-    num = t[2] * (s[2] * s[0] - s[1] ** 2) - s[3] * (t[1] * s[0] - s[1] * t[0])
-    num = num + s[2] * (t[1] * s[1] - s[2] * t[0])
+    s4, s3, s2, s1, s0 = (np.cumsum(x**p, axis=0) for p in (4, 3, 2, 1, 0))
+    t2, t1, t0 = (np.cumsum(scores * x**p, axis=0) for p in (2, 1, 0))
+    a00, a01, a02 = s2 * s0 - s1 * s1, s2 * s1 - s3 * s0, s3 * s1 - s2 * s2
+    a11, a12, a22 = s4 * s0 - s2 * s2, s3 * s2 - s4 * s1, s4 * s2 - s3 * s3
+    det = s4 * a00 + s3 * a01 + s2 * a02
     count = np.arange(1, len(x) + 1)[:, None]
-    determined = (count >= MIN_FIT) & (det > 1e-12 * np.maximum(s[4] * s[2] * s[0], 1e-300))
+    determined = (count > MIN_FIT - 1) & (det > 1e-12 * np.maximum(s4 * s2 * s0, 1e-300))
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(determined, num / det, np.nan)
+        lam0 = (a00 * t2 + a01 * t1 + a02 * t0) / det
+        lam1 = (a01 * t2 + a11 * t1 + a12 * t0) / det
+        lam2 = (a02 * t2 + a12 * t1 + a22 * t0) / det
+        residual = np.cumsum(scores * scores, axis=0) - (lam0 * t2 + lam1 * t1 + lam2 * t0)
+        variance = np.maximum(residual, 0.0) / (count - 3) * a00 / det
+        z = lam0 / np.sqrt(variance)
+    return np.where(determined, z, np.nan)
 
 
 def evidence(
@@ -128,7 +137,7 @@ def evidence(
     edge = probe_amplitude + EDGE_TOLERANCE
     on_edge = (theta <= theta_min + edge) | (theta >= theta_max - edge)
     untried = (theta < lowest - edge) | (theta > highest + edge)
-    not_concave = _concavity(applied, scores) >= 0
+    not_concave = _convexity_z(applied, scores) > Z_95
     spread = np.full(theta.shape, np.nan)
     w = rule.window
     if len(theta) >= w:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from personalizer import verdict
+from personalizer import preference_map, verdict
 from personalizer.benchmark import run_suite, scenario_group
 from personalizer.scenarios import HELD_OUT
 
@@ -46,6 +46,20 @@ def test_not_found_when_the_scores_show_no_interior_optimum():
     convex = [100 + 80 * (t - 1.45) ** 2 for t in applied]
     result = session([1.5] * 30, [0.01] * 30, applied=applied, scores=convex)
     assert result.verdict == "not-found" and "no best θ" in result.reason
+
+
+def test_the_convexity_is_that_of_the_preference_map_fit_and_only_beyond_its_noise():
+    rng = np.random.default_rng(3)
+    applied = 1.6 + rng.uniform(-0.15, 0.15, 60)  # a session kept near a known θ
+    scores = 140 - 20 * (applied - 1.6) ** 2 + rng.normal(0, 18, 60)
+    z = verdict._convexity_z(applied[:, None], scores[:, None])[:, 0]
+    for end in (5, 20, 60):
+        fitted = preference_map.fit(applied[:end], scores[:end])
+        assert z[end - 1] == pytest.approx(fitted.curvature_z, rel=1e-6)
+    noisy = [(k, pm) for k in range(10, 61) if (pm := preference_map.fit(applied[:k], scores[:k]))]
+    assert any(pm.lam[0] > 0 for _, pm in noisy)  # convex by noise somewhere ...
+    result = session([1.6] * 60, [0.02] * 60, applied=list(applied), scores=list(scores))
+    assert result.verdict == "converged"  # ... which does not make it not-found
 
 
 @pytest.mark.parametrize(
