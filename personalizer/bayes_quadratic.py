@@ -32,8 +32,9 @@ any time constant costs the same (issue 8 truncated h at 12 lags, which cannot h
 
     r_{k,i} = p_k r_{k,i−1} + (1 − p_k) x_{i−d−1},   ξ_{k,i} = γ_k x_{i−d} + (1 − γ_k) r_{k,i}
 
-(the same for x², with r² its own state). γ < 0 is the undershoot of subject B. The six
-default candidates span time constants −1/ln p from about 1 to 33 reaches. κ·m_i is the cost
+(the same for x², with r² its own state). γ < 0 is the undershoot of subject B. The five
+default candidates have time constants −1/ln p of 1.4 (with an undershoot), 0.8, 4.5, 12 and
+33 reaches. κ·m_i is the cost
 of a change itself (the first reaches at a new θ are worse, whichever way θ moved); the
 grey-box model has κ = 0, people need not. The lags before the first reach are θ_0: a person
 arrives practised at it (as the simulated ones do).
@@ -175,9 +176,9 @@ class BayesQuadraticSettings(base.Settings):
     """Δθ_max, θ units: the largest |θ_{i+1} − θ_i|, probe included (at most 0.1)."""
     relative_degree: int = 1
     """d, reaches: the score of reach i shows θ from reach i − d back (grey-box model: 1)."""
-    lag_feedthrough: tuple[float, ...] = (-0.2, 0.4, 0.9, 0.3, 0.15, 0.05)
+    lag_feedthrough: tuple[float, ...] = (-0.2, 0.9, 0.3, 0.15, 0.05)
     """γ_k: share of a change of the map seen at lag d, one entry per candidate response."""
-    lag_pole: tuple[float, ...] = (0.5, 0.4, 0.3, 0.8, 0.92, 0.97)
+    lag_pole: tuple[float, ...] = (0.5, 0.3, 0.8, 0.92, 0.97)
     """p_k: pole of the rest of candidate k's response (same length as ``lag_feedthrough``)."""
     unit_reaches: int = 4
     """N_S, reaches: the spread of the first N_S scores is the session's score unit S."""
@@ -488,21 +489,21 @@ def with_prior(
     return dataclasses.replace(prior_state, theta_hat=theta_hat, uncertainty=uncertainty)
 
 
-def _inflate(
-    settings: BayesQuadraticSettings, mean: np.ndarray, cov: list[list[np.ndarray]], size
-) -> list[list[np.ndarray]]:
-    """cov + size² d dᵀ, d = ∂β/∂θ* at the current estimate: θ* moves by `size` (θ units, per
-    subject) while the curvature and the peak score stay, so only c and g do. `cov` is rows
-    [a][b]; the three rows that change are new arrays."""
+def _moved(
+    settings: BayesQuadraticSettings, mean: np.ndarray, size: np.ndarray | float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(d_0, d_1) of d = size · ∂β/∂θ* at the current estimate: θ* moving by `size` (θ units,
+    per subject) while the curvature and the peak score stay moves c and g only."""
     q = np.minimum(mean[2], -_DRIFT_CURVATURE)
     lo, hi = settings.theta_min - _midpoint(settings), settings.theta_max - _midpoint(settings)
     d1 = -2 * q * size
-    d0 = np.clip(mean[1] / (2 * q), -hi, -lo) * d1
-    cov = [list(row) for row in cov]
-    cov[0][0] = cov[0][0] + d0 * d0
-    cov[0][1] = cov[1][0] = cov[0][1] + d0 * d1
-    cov[1][1] = cov[1][1] + d1 * d1
-    return cov
+    return np.clip(mean[1] / (2 * q), -hi, -lo) * d1, d1
+
+
+@functools.cache
+def _candidates(settings: BayesQuadraticSettings) -> tuple[np.ndarray, np.ndarray]:
+    """p_k and γ_k as (K, 1) columns."""
+    return np.array(settings.lag_pole)[:, None], np.array(settings.lag_feedthrough)[:, None]
 
 
 def _learn(
@@ -514,8 +515,7 @@ def _learn(
 ) -> BayesQuadraticState:
     """The model told one reach: θ applied, y its score in units of S relative to J_1."""
     d, mid = settings.relative_degree, _midpoint(settings)
-    poles = np.array(settings.lag_pole)[:, None]
-    gamma = np.array(settings.lag_feedthrough)[:, None]
+    poles, gamma = _candidates(settings)
     x_old = state.history[:, d] - mid
     lagged = state.lagged.transpose(2, 1, 0)
     slow_linear = poles * lagged[0] + (1 - poles) * x_old
@@ -540,7 +540,11 @@ def _learn(
         # θ* walks, faster while the CUSUM says the predictions are drifting off
         level = np.maximum(cusum[0], cusum[1]) / settings.change_threshold
         size = settings.drift + settings.change_drift * np.maximum(2 * level - 1, 0.0)
-        cov = _inflate(settings, mean, cov, size)
+        # cov + d dᵀ: only the c and g rows change (new arrays; the state's stay as they were)
+        d0, d1 = _moved(settings, mean, size)
+        cov[0][0] = cov[0][0] + d0 * d0
+        cov[0][1] = cov[1][0] = cov[0][1] + d0 * d1
+        cov[1][1] = cov[1][1] + d1 * d1
     noise_sum, weight_sum = state.noise_sum.T, state.weight_sum.T
     sigma2 = (settings.sigma_weight * settings.sigma_0**2 + noise_sum) / (
         settings.sigma_weight + weight_sum
@@ -588,8 +592,11 @@ def _learn(
                 updated[b, a] = updated[a, b]
     changed = np.maximum(cusum[0], cusum[1]) > settings.change_threshold
     if np.any(changed):
-        jumped = _inflate(settings, mean, updated, np.where(changed, settings.change_jump, 0.0))
-        updated = np.array(jumped)
+        d0, d1 = _moved(settings, mean, np.where(changed, settings.change_jump, 0.0))
+        updated[0, 0] += d0 * d0
+        updated[0, 1] += d0 * d1
+        updated[1, 0] = updated[0, 1]
+        updated[1, 1] += d1 * d1
         cusum = np.where(changed, 0.0, cusum)
     return dataclasses.replace(
         state,
