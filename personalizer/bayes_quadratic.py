@@ -65,7 +65,7 @@ recursive) from a Gaussian prior, with:
 
 **Estimate.** The candidates' posteriors of (g, q) are merged into one Gaussian with the
 mixture's mean and covariance. θ* is the argmax of the quadratic it describes: where q is
-negative by more than 5 sd and −g/2q lies 5 sd inside the range, the argmax is the smooth
+negative by more than 4 sd and −g/2q lies 4 sd inside the range, the argmax is the smooth
 ratio and its mean and sd are the delta method's (second order); elsewhere they come from S_q
 fixed quasi-random samples of (g, q) (the R2 sequence through the normal quantile,
 standardised to mean 0, variance 1, correlation 0), each sample's argmax being on a bound when
@@ -155,7 +155,7 @@ _SCORE_LIMIT = 1e100
 """Standardised scores (and squared standardised errors) are clipped here: no reach scores
 near it, and beyond it the arithmetic would overflow. θ stays in range whatever the scores."""
 _MISFIT_RATE = 0.05
-_SURE = 5.0
+_SURE = 4.0
 """Standard deviations of margin from which the argmax is taken as the smooth ratio −g/2q."""
 _DRIFT_CURVATURE = 0.5
 """S/θ²: the least |q| used to point the drift direction (q̂ is a noisy estimate)."""
