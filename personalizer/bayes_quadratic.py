@@ -345,7 +345,8 @@ def _estimate(
     settings: BayesQuadraticSettings, mean: np.ndarray, cov: np.ndarray, weights: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """θ̂ and its sd from the candidates' posteriors, `mean` (4, K, n), `cov` (4, 4, K, n) and
-    `weights` (K, n): the argmax of quadratics sampled from the moment-matched mixture of (g, q).
+    `weights` (K, n): the argmax of the quadratic whose (g, q) follow the moment-matched
+    mixture, by the delta method where that argmax is smooth, from samples elsewhere.
 
     θ̂ is the mean of the argmax over the safe range; the sd is measured around θ̂ on the
     argmax over a range widened by half its width on each side, so a θ* that may lie beyond a
@@ -358,11 +359,13 @@ def _estimate(
     r = (settings.theta_max - settings.theta_min) / 2
     # Where the curvature is surely negative and the peak surely inside, the argmax is the
     # smooth ratio −g/2q: its mean and sd to second order (the delta method) need no samples.
-    x_hat = -0.5 * (g0 / q0 - vgq / (q0 * q0) + g0 * vqq / (q0 * q0 * q0))
-    ratio = g0 / q0
-    var = 0.25 * (vgg - 2 * ratio * vgq + ratio * ratio * vqq) / (q0 * q0)
+    with np.errstate(divide="ignore", invalid="ignore"):  # q0 = 0 rows are sampled below
+        x_hat = -0.5 * (g0 / q0 - vgq / (q0 * q0) + g0 * vqq / (q0 * q0 * q0))
+        ratio = g0 / q0
+        var = 0.25 * (vgg - 2 * ratio * vgq + ratio * ratio * vqq) / (q0 * q0)
     sure = (q0 < 0) & (q0 * q0 > _SURE**2 * vqq)
-    sure &= np.abs(x_hat) + _SURE * np.sqrt(np.maximum(var, 0.0)) < r
+    with np.errstate(invalid="ignore"):
+        sure &= np.abs(x_hat) + _SURE * np.sqrt(np.maximum(var, 0.0)) < r
     rows = np.flatnonzero(~sure)
     if len(rows):
         x_hat[rows], var[rows] = _sampled(
@@ -425,6 +428,7 @@ def _subjects_first(mean: np.ndarray, cov: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def _theta_estimate(settings: BayesQuadraticSettings, state: BayesQuadraticState):
+    """θ̂ and its sd of a state's posterior (see `_estimate`)."""
     mean, cov = _components(state)
     return _estimate(settings, mean, cov, _weights(state.log_evidence.T))
 
