@@ -38,10 +38,15 @@ from personalizer import task
 
 @dataclasses.dataclass(frozen=True)
 class Rule:
-    """The thresholds of `converged` and of the stop (README, "The verdict": how they were
-    chosen on the tuning populations)."""
+    """The thresholds of `converged` and of the stop.
 
-    window: int = 25
+    The defaults were chosen by `benchmark.verdict_tuning` on the tuning population
+    (`population(100, seed=1)` × 10 sessions, noise × 1 and × 0.5, the default personalizer):
+    of the 54 candidate rules, the one calling the most sessions converged whose precision,
+    less one standard error, is at least 95 % at both noise levels (README, "The verdict").
+    """
+
+    window: int = 15
     """Scored reaches over which θ̂ must have settled."""
     settle_tolerance: float = 0.05
     """θ units: how far θ̂ may wander in that window."""

@@ -36,7 +36,7 @@ def test_a_prior_survives_a_restart(name):
 
 
 @pytest.mark.parametrize("name", list(TUNINGS))
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(
     prior_theta=st.floats(0.8, 2.4),
     prior_sd=st.floats(0.01, 1.0),

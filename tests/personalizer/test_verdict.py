@@ -65,7 +65,7 @@ def test_the_convexity_is_that_of_the_preference_map_fit_and_only_beyond_its_noi
 @pytest.mark.parametrize(
     ("theta_hats", "sds", "reason"),
     [
-        ([1.6] * 10, [0.01] * 10, "10 scored reaches; at least 25 are needed"),
+        ([1.6] * 10, [0.01] * 10, "10 scored reaches; at least 15 are needed"),
         (list(np.linspace(1.4, 1.6, 30)), [0.01] * 30, "the estimate moved by"),
         ([1.6] * 30, [None] * 30, "reports no uncertainty"),
         ([1.6] * 30, [0.08] * 30, "the 95 % interval is ±0.157"),
@@ -119,7 +119,8 @@ def test_stop_now_after_confirm_converged_verdicts_in_a_row():
 
 def test_precision_of_converged_on_a_fixed_held_out_population():
     # Issue 11: of the sessions whose verdict is converged, at least 95 % end within ±0.1.
-    group = scenario_group("stationary", HELD_OUT, people=30, seeds=2, seed=4)
+    # The README's held-out population (100 people × 10 sessions, noise seed 0), own noise.
+    group = scenario_group("stationary", HELD_OUT, people=100, seeds=10, seed=0)
     (row, _hard) = run_suite([group], ["bayes-quadratic"])
-    assert row.converged > 0.2  # the verdict is reached, not only never wrong
+    assert row.converged > 0.3  # the verdict is reached, not only never wrong
     assert row.precision >= 0.95
