@@ -59,7 +59,9 @@ recursive) from a Gaussian prior, with:
   The uncertainty re-opens, the Thompson targets spread again and the session looks for the
   new θ*; a stationary patient's errors rarely sum to h_c, so it rarely pays for it;
 - *noise level*: σ² (in units of S²) is estimated on line from the standardised prediction
-  errors, ``σ̂² = (n_0 σ_0² + Σ w e² σ̂²/s) / (n_0 + Σ w)`` with s the prediction variance;
+  errors, ``σ̂² = (n_0 σ_0² + Σ w e² σ̂²/s) / ((n_0 + Σ w) c_ν)`` with s the prediction
+  variance and ``c_ν = E[w z²]/E[w]`` for Gaussian z (0.84 for ν = 8): the weighted mean
+  square alone would report Gaussian noise 16 % too small, and every sd with it;
 - *adaptation*: candidate k's log evidence ``ℓ_k = Σ log t_ν(e_i; s_i)`` (the prediction
   errors' Student-t density) gives its posterior weight ``π_k ∝ exp(ℓ_k)``.
 
@@ -505,6 +507,18 @@ def _moved(
 
 
 @functools.cache
+def _gaussian_efficiency(nu: float) -> float:
+    """E[w z²] / E[w] for Gaussian z and the Student-t weight w = (ν + 1)/(ν + z²): how much
+    the weighted mean square of the errors underestimates the variance of Gaussian noise
+    (0.84 for ν = 8), by Gauss–Hermite quadrature."""
+    if math.isinf(nu):
+        return 1.0
+    z, w = np.polynomial.hermite_e.hermegauss(64)
+    weight = (nu + 1) / (nu + z * z)
+    return float(np.sum(w * weight * z * z) / np.sum(w * weight))
+
+
+@functools.cache
 def _candidates(settings: BayesQuadraticSettings) -> tuple[np.ndarray, np.ndarray]:
     """p_k and γ_k as (K, 1) columns."""
     return np.array(settings.lag_pole)[:, None], np.array(settings.lag_feedthrough)[:, None]
@@ -550,8 +564,10 @@ def _learn(
         cov[0][1] = cov[1][0] = cov[0][1] + d0 * d1
         cov[1][1] = cov[1][1] + d1 * d1
     noise_sum, weight_sum = state.noise_sum.T, state.weight_sum.T
-    sigma2 = (settings.sigma_weight * settings.sigma_0**2 + noise_sum) / (
-        settings.sigma_weight + weight_sum
+    sigma2 = (
+        (settings.sigma_weight * settings.sigma_0**2 + noise_sum)
+        / (settings.sigma_weight + weight_sum)
+        / _gaussian_efficiency(settings.outlier_dof)
     )
     # P φ, φᵀ P φ and φᵀ β, with φ_0 = 1
     cov_phi = [

@@ -95,7 +95,7 @@ def test_noise_free_it_finds_the_papers_subjects_within_a_few_dozen_reaches(name
         - SUBJECTS[name].theta_star
     )
     assert errors[-1] < 0.01  # measured: 0.002 (A), 0.003 (B)
-    assert np.all(errors[30:] < 0.1)  # settled by reach 24 (A) and 17 (B)
+    assert np.all(errors[30:] < 0.1)  # settled by reach 24 (A) and 18 (B)
 
 
 def test_at_own_noise_the_uncertainty_shrinks_and_is_honest():
@@ -111,7 +111,7 @@ def test_at_own_noise_the_uncertainty_shrinks_and_is_honest():
     errors = np.abs(state.theta_hat - THETA_STAR)
     covered = np.mean(errors <= 2 * sds[-1])
     assert 0.85 <= covered <= 1.0  # a 2-sd interval holds θ* in about 95 % of sessions
-    assert np.mean(errors <= 0.1) > 0.9  # measured: 92.0 %, 2-sd coverage 97.5 %
+    assert np.mean(errors <= 0.1) > 0.9  # measured: 93.0 %, 2-sd coverage 97.5 %
 
 
 def test_outliers_a_reach_that_went_wrong_counts_for_little():
@@ -120,8 +120,8 @@ def test_outliers_a_reach_that_went_wrong_counts_for_little():
     gaussian, _ = final_errors(
         ClumsyPatient(PEOPLE, seed=3), dataclasses.replace(DEFAULT, outlier_dof=math.inf)
     )
-    # 5 % of reaches 150 points low. Measured median errors: clean 0.028, Student-t 0.032,
-    # Gaussian 0.083; within ±0.1: 92.0 %, 89.0 %, 57.0 %.
+    # 5 % of reaches 150 points low. Measured median errors: clean 0.026, Student-t 0.036,
+    # Gaussian 0.083; within ±0.1: 93.0 %, 88.5 %, 57.0 %.
     assert np.median(robust) < 1.5 * np.median(clean)
     assert np.median(gaussian) > 1.5 * np.median(robust)
     assert np.mean(robust <= 0.1) > 0.8 > np.mean(gaussian <= 0.1)
@@ -136,8 +136,8 @@ def test_a_slow_drift_of_the_optimum_is_followed():
         dataclasses.replace(DEFAULT, drift=0.0, change_drift=0.0, change_threshold=math.inf),
         theta_star=moved,
     )
-    # measured: median error 0.097 with the drift model and change detection, 0.107 with
-    # neither; within ±0.1: 54.0 %, 43.5 %
+    # measured: median error 0.099 with the drift model and change detection, 0.107 with
+    # neither; within ±0.1: 50.5 %, 43.5 %
     assert np.median(tracking) < 0.1 and np.median(tracking) < np.median(static)
     assert np.mean(tracking <= 0.1) > np.mean(static <= 0.1) + 0.05
 
@@ -148,7 +148,7 @@ def test_the_first_reaches_after_a_change_of_theta_being_worse_is_learnt_not_mis
     ignored, _ = final_errors(
         UnsettledPatient(PEOPLE, seed=3), dataclasses.replace(DEFAULT, novelty_prior_std=1e-3)
     )
-    # measured median errors: 0.028 undisturbed, 0.027 with κ learnt, 0.051 with κ held at 0
+    # measured median errors: 0.026 undisturbed, 0.026 with κ learnt, 0.051 with κ held at 0
     assert np.median(modelled) < 1.3 * np.median(plain)
     assert np.median(ignored) > 1.3 * np.median(modelled)
 
