@@ -64,6 +64,11 @@ class Rule:
 
 
 DEFAULT = Rule()
+"""The product's rule."""
+WINDOW, SETTLE_TOLERANCE = DEFAULT.window, DEFAULT.settle_tolerance
+CONFIDENT_HALF_WIDTH, CONFIRM = DEFAULT.confident_half_width, DEFAULT.confirm
+RULE = str(DEFAULT)
+"""The product's rule in words (what a report prints)."""
 Z_95 = 1.959963984540054
 EDGE_TOLERANCE = 1e-6
 """θ units: θ̂ this close to its clipped edge (bound minus the probe) counts as on it."""
