@@ -240,3 +240,18 @@ class BayesOptPersonalizer(base.Personalizer):
     @staticmethod
     def next_theta(settings: BayesOptSettings, state: BayesOptState) -> np.ndarray:
         return state.theta
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> "BayesOptPersonalizer":
+        """Also a state stored before issue 12, which listed every observation instead
+        (``observed`` grid indices, ``scores`` minus J_1): they are summed into P and b."""
+        if "observed" in state:
+            settings = cls.settings_type(**state["settings"])
+            _, _, phi = _grid(settings)
+            basis = phi[np.array(state["observed"], dtype=int)]
+            y = np.array(state["scores"], dtype=float)
+            noise_var = settings.noise_std**2
+            state = {k: v for k, v in state.items() if k not in ("observed", "scores")}
+            state["precision"] = (np.eye(phi.shape[1]) + basis.T @ basis / noise_var).tolist()
+            state["information"] = (basis.T @ y / noise_var).tolist()
+        return super().from_state(state)

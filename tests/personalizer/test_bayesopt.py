@@ -59,3 +59,22 @@ def test_free_bo_jumps_and_step_limited_bo_walks():
     for traj in (free, limited):
         assert traj.theta.min() >= 0.8 and traj.theta.max() <= 2.4
     assert np.all(np.isnan(free.curvature))
+
+
+def test_a_state_stored_before_issue_12_resumes_on_the_same_posterior():
+    p = BayesOptPersonalizer(max_step=0.1)
+    patient = GreyBoxPatient(SUBJECTS["B"], seed=4)
+    applied, scores = [], []
+    for _ in range(30):
+        applied.append(p.theta)
+        scores.append(patient.reach(p.theta))
+        p.update(scores[-1])
+    shown = [applied[0], *applied[:-1]]  # each score shows the θ of the reach before
+    old = {k: v for k, v in p.state.items() if k not in ("precision", "information")}
+    old["observed"] = [float(round((t - 0.8) / SETTINGS.grid_step)) for t in shown]
+    old["scores"] = [s - scores[0] for s in scores]
+    resumed = BayesOptPersonalizer.from_state(json.loads(json.dumps(old)))
+    state, again = p._state, resumed._state
+    assert_allclose(again.precision, state.precision, rtol=1e-12)
+    assert_allclose(again.information, state.information, rtol=1e-9, atol=1e-12)
+    assert resumed.theta == p.theta and resumed.iteration == p.iteration
