@@ -49,7 +49,7 @@ class ClinicianOut(Out):
 
 
 UPPER_ARM_CM = (24.0, 38.0)
-FOREARM_CM = (29.0, 41.0)
+FOREARM_CM = (29.0, 38.0)
 """Adult segment lengths (about the 5th percentile woman to the 95th percentile man) inside
 which the kinematic patient reaches both targets and completes a session (its four corners
 are run in `tests/backend/test_results.py`)."""

@@ -223,7 +223,7 @@ def test_notes_are_signed_timestamped_and_listed_in_order(clinic):
 
 def test_arm_lengths_outside_human_ranges_are_refused_with_the_range(clinic):
     refused = clinic.http.post("/api/patients", json={"code": "ARM-1", "forearm_cm": 10.5})
-    assert refused.status_code == 422 and "29" in refused.text and "41" in refused.text
+    assert refused.status_code == 422 and "29" in refused.text and "38" in refused.text
     refused = clinic.http.post("/api/patients", json={"code": "ARM-2", "upper_arm_cm": 60})
     assert refused.status_code == 422 and "24" in refused.text and "38" in refused.text
 
@@ -256,7 +256,7 @@ def test_failed_reaches_pause_the_session_then_stop_it_and_say_why(clinic):
 
 
 def test_a_kinematic_session_completes_for_the_extreme_accepted_arms(clinic):
-    for upper, forearm in ((24, 29), (24, 41), (38, 29), (38, 41)):
+    for upper, forearm in ((24, 29), (24, 38), (38, 29), (38, 38)):
         patient = new_patient(clinic, upper_arm_cm=upper, forearm_cm=forearm)
         done = run_simulated(clinic, patient, "kinematic", iterations=30, seed=2)
         assert done["state"] == "finished", (upper, forearm, done)

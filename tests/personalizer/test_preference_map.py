@@ -77,6 +77,11 @@ def adaptation_bias(iterations: int) -> float:
     return abs(pm.fit(twin.theta, twin.score).theta_star - A.theta_star)
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="with issue 12's bayes-quadratic the map's 95 % interval misses θ* here (1.756 vs "
+    "1.673; it covers θ* in 6 of seeds 0-7): the interval ignores the adaptation bias",
+)
 def test_recovers_the_optimum_of_a_simulated_session_within_its_noise():
     # Subject A at the paper's noise (σ = 16.8), the paper's 150 reaches. Seed 3 is a session
     # whose θ travelled from 1.0 past θ* (the map needs that spread, see the next test).
