@@ -24,13 +24,16 @@ RUN pip install --no-cache-dir -e ".[postgres]" \
     && mkdir -p /app/data && chown synergyfit /app/data
 USER synergyfit
 
-# The API, dashboard and /docs; the 3D view (viser). The SQLite file, secret key and demo
-# credentials live in /app/data: mount a volume there.
+# The API, dashboard and /docs; the 3D view (viser). Inside the container the service binds
+# 0.0.0.0 (Docker's port mapping reaches nothing else); compose publishes the ports on the
+# host's loopback only. The SQLite file and secret key (both 0600) live in /app/data: mount a
+# volume there.
 EXPOSE 8000 8080
 VOLUME /app/data
 HEALTHCHECK --interval=10s --timeout=5s --start-period=30s --retries=5 \
     CMD ["python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/api/health', timeout=4)"]
 
-# The README's run command (`make run`): the same synergyfit invocation; the host, ports and
-# data folder come from the environment above (tests/backend/test_deploy.py checks this).
-CMD ["synergyfit", "serve", "--demo"]
+# The README's run command without `--demo` (no demo clinician, no password printed): the
+# first admin comes from SYNERGYFIT_ADMIN_EMAIL and SYNERGYFIT_ADMIN_PASSWORD; the host, ports
+# and data folder from the environment above (tests/backend/test_deploy.py checks this).
+CMD ["synergyfit", "serve"]

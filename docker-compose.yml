@@ -9,9 +9,11 @@
 # (:8002, 3D view :8082) serves the same clinics from the same database: a device or dashboard
 # may use either, live events cross between them (PostgreSQL LISTEN/NOTIFY), and each
 # simulated session is driven by one of them, the other taking over within 5 s if it dies.
-# Both share the data volume, hence the key that signs sign-ins. The first start
-# prints demo credentials (`docker compose logs`); SYNERGYFIT_ADMIN_EMAIL and
-# SYNERGYFIT_ADMIN_PASSWORD in the environment or an .env file create a real first admin instead.
+# Both share the data volume, hence the key that signs sign-ins. The ports are published on
+# the host's loopback only: put a TLS reverse proxy in front (and name it in
+# SYNERGYFIT_FORWARDED_ALLOW_IPS) to serve a network. SYNERGYFIT_ADMIN_EMAIL and
+# SYNERGYFIT_ADMIN_PASSWORD in the environment or an .env file create the first admin; nothing
+# is created or printed without them.
 
 x-synergyfit: &synergyfit
   build: .
@@ -31,13 +33,14 @@ x-synergyfit: &synergyfit
 x-admin: &admin  # no value: passed on from the host's environment (or .env) only when set there
   SYNERGYFIT_ADMIN_EMAIL:
   SYNERGYFIT_ADMIN_PASSWORD:
+  SYNERGYFIT_FORWARDED_ALLOW_IPS:
 
 services:
   synergyfit:
     <<: *synergyfit
     ports:
-      - "8000:8000"
-      - "8080:8080"
+      - "127.0.0.1:8000:8000"
+      - "127.0.0.1:8080:8080"
     environment:
       <<: *admin
       SYNERGYFIT_DATABASE_URL: sqlite:////app/data/synergyfit.db
@@ -64,8 +67,8 @@ services:
     <<: *synergyfit
     profiles: [postgres]
     ports:
-      - "8001:8000"
-      - "8081:8081"
+      - "127.0.0.1:8001:8000"
+      - "127.0.0.1:8081:8081"
     environment:
       <<: *admin
       SYNERGYFIT_DATABASE_URL: postgresql://synergyfit:${POSTGRES_PASSWORD:-synergyfit}@postgres:5432/synergyfit
@@ -80,8 +83,8 @@ services:
     <<: *synergyfit
     profiles: [postgres]
     ports:
-      - "8002:8000"
-      - "8082:8082"
+      - "127.0.0.1:8002:8000"
+      - "127.0.0.1:8082:8082"
     environment:
       <<: *admin
       SYNERGYFIT_DATABASE_URL: postgresql://synergyfit:${POSTGRES_PASSWORD:-synergyfit}@postgres:5432/synergyfit

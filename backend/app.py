@@ -12,11 +12,12 @@ from fastapi.staticfiles import StaticFiles
 from sqlalchemy.orm import Session
 
 import storage
-from backend import docs, errors
+from backend import docs, errors, headers
 from backend.events import Dashboards, parse_event
 from backend.fanout import Fanout, ThreadSubscriber
 from backend.live import Live
 from backend.presence import Presence
+from backend.revocation import Revocations
 from backend.routes import (
     admin,
     auth,
@@ -31,7 +32,7 @@ from backend.routes import (
     view,
 )
 from backend.scene import SceneView
-from backend.security import SignInLimiter
+from backend.security import PasswordPool, SignInLimiter
 from backend.settings import Settings, get_settings
 from backend.simulations import Simulations
 
@@ -49,6 +50,7 @@ def bootstrap_admin(db: Session, settings: Settings) -> None:
         settings.admin_password.get_secret_value(),
         "Administrator",
         storage.Role.admin,
+        clinic_id=storage.first_clinic(db, settings.clinic_name).id,
     )
     storage.audit(db, "create-clinician", None, detail={"clinician_id": admin.id, "first": True})
     db.commit()
@@ -60,7 +62,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        engine = storage.make_engine(settings.database_url)
+        engine = storage.make_engine(settings.database_url, settings.lock_timeout_s)
         await asyncio.to_thread(storage.upgrade, engine)
         app.state.sessions = storage.make_sessionmaker(engine)
         with app.state.sessions() as db:
@@ -68,6 +70,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.sign_in_limiter = SignInLimiter(
             settings.sign_in_attempts, settings.sign_in_window_s
         )
+        app.state.passwords = PasswordPool(settings.password_workers, settings.password_queue)
+        app.state.revocations = Revocations(asyncio.get_running_loop())
         fanout = Fanout(cross_process=storage.notify.crosses_processes(engine))
         app.state.live = Live(app.state.sessions, fanout, Presence())
         app.state.dashboards = Dashboards(asyncio.get_running_loop())
@@ -103,6 +107,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 await asyncio.to_thread(listener.stop)
             scene_feed.close()
             app.state.scene.stop()
+            app.state.passwords.stop()
             engine.dispose()
 
     app = FastAPI(
@@ -116,6 +121,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.dependency_overrides[get_settings] = lambda: settings
     errors.install(app)
     docs.install(app)
+    app.add_middleware(headers.SecurityHeaders, viser_port=settings.viser_port)
     for module in (
         health,
         auth,

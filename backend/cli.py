@@ -17,6 +17,7 @@ SUBCOMMANDS = {
     "report": ("backend.reports.cli", "a session's or patient's PDF"),
     "export-fhir": ("backend.fhir.cli", "a patient's record as a FHIR R4 Bundle"),
     "db": ("storage.cli", "database migrations"),
+    "clinic": ("backend.clinic", "add a clinic and its first admin"),
     "benchmark": ("personalizer.benchmark.cli", "closed-loop sessions on simulated patients"),
     "kinematic": ("personalizer.kinematic_map", "the kinematic patient's θ → score map, sessions"),
     "loadtest": ("backend.loadtest", "concurrent devices on a server"),

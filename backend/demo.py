@@ -32,7 +32,10 @@ def demo_credentials(db: Session, settings: Settings) -> tuple[str, str] | None:
         return email, password
     password = secrets.token_urlsafe(9)
     if (clinician := storage.get_clinician_by_email(db, DEMO_EMAIL)) is None:
-        storage.create_clinician(db, DEMO_EMAIL, password, "Demo clinician", Role.admin)
+        clinic = storage.first_clinic(db, settings.clinic_name)
+        storage.create_clinician(
+            db, DEMO_EMAIL, password, "Demo clinician", Role.admin, clinic_id=clinic.id
+        )
     else:
         storage.set_password(db, clinician.id, password)
     db.commit()
@@ -47,7 +50,8 @@ def prepare(app: FastAPI, settings: Settings) -> None:
         credentials = demo_credentials(db, settings)
         email = credentials[0] if credentials else settings.admin_email
         clinician = storage.get_clinician_by_email(db, email)
-        patient = next((p for p in storage.list_patients(db) if p.code == DEMO_PATIENT), None)
+        clinic_patients = storage.list_patients(db, clinic_id=clinician.clinic_id)
+        patient = next((p for p in clinic_patients if p.code == DEMO_PATIENT), None)
         if patient is None:
             patient = storage.create_patient(
                 db,

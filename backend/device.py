@@ -23,7 +23,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
-from urllib.parse import urlencode, urlsplit, urlunsplit
+from urllib.parse import urlsplit, urlunsplit
 
 from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidStatus, InvalidURI
@@ -117,6 +117,8 @@ class DeviceLink:
                 if answer.get("state") in ENDED + WAITING:
                     self.heard(answer)
                     return answer["state"]
+                if answer["status"] == 503:  # storage busy: the server closes, we reconnect
+                    continue
                 raise DeviceError(f"server refused: {answer['status']} {answer['detail']}")
             self.acknowledge(answer["iteration"], self.heard_at)
             self.heard(answer)
@@ -126,14 +128,24 @@ class DeviceLink:
             self.heard_at = reach.sent_at = loop.time()
             await ws.send(reach.message)
 
-    async def play(self, url: str, max_wait_s: float = 60.0, poll_s: float = 1.0) -> str:
-        """Play the session at `url` (the task WebSocket) to its end; its final state."""
+    async def play(
+        self, url: str, token: str, max_wait_s: float = 60.0, poll_s: float = 1.0
+    ) -> str:
+        """Play the session at `url` (the task WebSocket) with its device `token` (sent in
+        the ``Authorization`` header, never in the URL) to its end; its final state."""
+        headers = {"Authorization": f"Bearer {token}"}
         loop = asyncio.get_running_loop()
         self.heard_at = loop.time()
         delay = 0.1
         while True:
             try:
-                async with connect(url, open_timeout=10, max_size=2**20, compression=None) as ws:
+                async with connect(
+                    url,
+                    additional_headers=headers,
+                    open_timeout=10,
+                    max_size=2**20,
+                    compression=None,
+                ) as ws:
                     self.connections += 1
                     delay = 0.1
                     state = await self.exchange(ws)
@@ -173,12 +185,12 @@ class ReferenceDevice(DeviceLink):
         self.patient = GreyBoxPatient.from_state(self.before)
 
 
-def task_url(base: str, session_id: int, token: str) -> str:
-    """ws(s)://…/api/sessions/{id}/task?token=… from the server's http(s) URL."""
+def task_url(base: str, session_id: int) -> str:
+    """ws(s)://…/api/sessions/{id}/task from the server's http(s) URL."""
     parts = urlsplit(base)
     scheme = {"http": "ws", "https": "wss"}.get(parts.scheme, parts.scheme)
     path = f"{parts.path.rstrip('/')}/api/sessions/{session_id}/task"
-    return urlunsplit((scheme, parts.netloc, path, urlencode({"token": token}), ""))
+    return urlunsplit((scheme, parts.netloc, path, "", ""))
 
 
 def device(args: argparse.Namespace) -> int:
@@ -196,7 +208,7 @@ def device(args: argparse.Namespace) -> int:
     player = ReferenceDevice(patient, pace_s=args.pace, on_reach=show, say=say)
     try:
         state = asyncio.run(
-            player.play(task_url(args.url, args.session, args.token), args.max_wait)
+            player.play(task_url(args.url, args.session), args.token, args.max_wait)
         )
     except (DeviceError, InvalidURI) as error:
         print(f"device stopped: {error}", file=sys.stderr)

@@ -5,17 +5,31 @@ in words, for people and logs, and may be reworded at any time. Lifecycle and or
 conflicts also carry what the client needs to recover: the session's state, or the
 iteration expected next. Domain errors (raised by `storage` and `fitting`, which know
 nothing of HTTP) get their status and code here; the routes raise `ApiError`.
+Storage that cannot answer now (SQLite locked past its busy timeout, a full disk, PostgreSQL
+unreachable) is a 503 with ``Retry-After`` (code ``storage-unavailable``): nothing was
+changed, the same request may succeed.
 """
 
+import logging
 from typing import Any
 
-from fastapi import FastAPI, HTTPException, Request, status
+from fastapi import FastAPI, HTTPException, Request, WebSocket, status
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import storage
 from backend.fitting import InvalidDecision, InvalidSettings
+
+log = logging.getLogger(__name__)
+
+STORAGE_RETRY_AFTER_S = 5
+TRY_AGAIN_LATER = 1013
+"""WebSocket close code (RFC 6455) when storage cannot answer now: reconnect shortly."""
+STORAGE_UNAVAILABLE = (OperationalError, PoolTimeout)
+"""What the database raises when it cannot answer now, whatever the request."""
 
 _DOMAIN: dict[type[Exception], tuple[int, str]] = {
     storage.NotFound: (status.HTTP_404_NOT_FOUND, "not-found"),
@@ -96,7 +110,34 @@ async def _invalid_request(request: Request, error: RequestValidationError) -> J
     )
 
 
+def storage_unavailable(error: Exception) -> dict[str, Any]:
+    """The body of a 503 for a database that cannot answer now (logged without a traceback:
+    it is the database's condition, not a bug of ours)."""
+    log.warning("storage unavailable: %s", getattr(error, "orig", error))
+    return {
+        "code": "storage-unavailable",
+        "detail": "the database is busy or full: try again shortly",
+        "retry_after_s": STORAGE_RETRY_AFTER_S,
+    }
+
+
+async def close_unavailable(websocket: WebSocket, error: Exception) -> None:
+    """A WebSocket's 503: the error message, then close code 1013 (not a dropped line)."""
+    await websocket.send_json({"type": "error", "status": 503, **storage_unavailable(error)})
+    await websocket.close(TRY_AGAIN_LATER, "storage unavailable: reconnect shortly")
+
+
+async def _unavailable(request: Request, error: Exception) -> JSONResponse:
+    return JSONResponse(
+        storage_unavailable(error),
+        status_code=status.HTTP_503_SERVICE_UNAVAILABLE,
+        headers={"Retry-After": str(STORAGE_RETRY_AFTER_S)},
+    )
+
+
 def install(app: FastAPI) -> None:
     for kind in (*_DOMAIN, StarletteHTTPException):
         app.add_exception_handler(kind, _handle)
     app.add_exception_handler(RequestValidationError, _invalid_request)
+    for kind in STORAGE_UNAVAILABLE:
+        app.add_exception_handler(kind, _unavailable)

@@ -95,7 +95,7 @@ def create_session(
             **(body.personalizer_settings or {}),
             theta_0=task.clamp_theta(start),
         )
-    except (TypeError, ValueError) as error:
+    except (TypeError, ValueError, ArithmeticError) as error:  # ArithmeticError: overflow
         raise InvalidSettings(f"personalizer settings: {error}") from None
     simulated = body.task in (TaskKind.simulated, TaskKind.kinematic)
     seed = (body.seed if body.seed is not None else tasks.new_seed()) if simulated else None

@@ -12,24 +12,30 @@ its device's (so with N > 1 every event it gets crossed processes), and checks t
 every iteration once, in order.
 
 Prints reaches per second, the round trip (reach sent → next θ received) at p50 and p99, and
-the servers' CPU time per reach (all server processes together, the database not included);
-then reads the database directly: every session must hold iterations 1..R exactly once,
-every acknowledged one among them, and be finished. Loopback only, bounded by `--timeout`;
-the servers are stopped at the end whatever happens.
+the servers' CPU time per reach (all server processes together, the database not included;
+with ``--sign-in-flood N``: while N anonymous clients keep signing in with wrong passwords,
+each for an email of its own so the limiter lets every one reach the password hash, the
+worst case for the live path); then reads the database directly: every session must hold
+iterations 1..R exactly once, every acknowledged one among them, and be finished. Loopback
+only, bounded by `--timeout`; the servers are stopped at the end whatever happens.
 """
 
 import argparse
 import asyncio
 import contextlib
 import json
+import multiprocessing
 import os
 import sys
 import tempfile
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from multiprocessing.queues import Queue
+from multiprocessing.synchronize import Event
 from pathlib import Path
 
+import httpx
 import numpy as np
 from sqlalchemy import bindparam, text
 from websockets.asyncio.client import connect
@@ -102,7 +108,8 @@ class Dashboard:
             since = self.seen[-1] if self.seen else 0
             address = f"{base}/api/sessions/{self.session_id}/events?since={since}"
             try:
-                async with connect(f"{address}&token={self.token}", max_size=2**24) as ws:
+                bearer = {"Authorization": f"Bearer {self.token}"}
+                async with connect(address, additional_headers=bearer, max_size=2**24) as ws:
                     async for text_ in ws:
                         event = json.loads(text_)
                         if event["type"] == "snapshot":
@@ -134,7 +141,8 @@ async def run_devices(
 
     async def play(device: ReferenceDevice, url: str, session: tuple[int, str], start_s: float):
         await asyncio.sleep(start_s)  # patients do not all reach in step
-        await device.play(task_url(url, *session), max_wait_s=10)
+        session_id, token = session
+        await device.play(task_url(url, session_id), token, max_wait_s=10)
 
     started = time.perf_counter()
     async with asyncio.timeout(timeout_s):
@@ -151,6 +159,58 @@ async def run_devices(
         wall_s = time.perf_counter() - started
         await asyncio.gather(*watching)
     return devices, wall_s
+
+
+async def sign_in_flood(url: str, clients: int, stop: Event) -> dict[str, int]:
+    """`clients` concurrent wrong sign-ins, each attempt for a new email, until `stop`; how
+    many answers of each status (or transport error)."""
+    answers: dict[str, int] = {}
+
+    async def client(c: int) -> None:
+        async with httpx.AsyncClient(base_url=url, timeout=60) as http:
+            k = 0
+            while not stop.is_set():
+                k += 1
+                form = {"username": f"flood-{c}-{k}@clinic.example", "password": "guess"}
+                try:
+                    status = str((await http.post("/api/auth/token", data=form)).status_code)
+                except httpx.TransportError as error:
+                    status = type(error).__name__
+                answers[status] = answers.get(status, 0) + 1
+
+    await asyncio.gather(*(client(c) for c in range(clients)))
+    return answers
+
+
+def _flood_process(url: str, clients: int, stop: Event, results: Queue) -> None:
+    results.put(asyncio.run(sign_in_flood(url, clients, stop)))
+
+
+async def run_flooded(
+    urls: list[str],
+    sessions: list[tuple[int, str]],
+    args: argparse.Namespace,
+    dashboards: list[Dashboard],
+) -> tuple[list[ReferenceDevice], float]:
+    """The devices' run, with `args.sign_in_flood` clients signing in to the first server
+    meanwhile from a process of their own (in this one they would slow the devices' event
+    loop, not the server)."""
+    if not args.sign_in_flood:
+        return await run_devices(urls, sessions, args.pace, args.timeout, dashboards)
+    context = multiprocessing.get_context("spawn")
+    stop, results = context.Event(), context.Queue()
+    flood = context.Process(
+        target=_flood_process, args=(urls[0], args.sign_in_flood, stop, results), daemon=True
+    )
+    flood.start()
+    try:
+        return await run_devices(urls, sessions, args.pace, args.timeout, dashboards)
+    finally:
+        stop.set()
+        answers = await asyncio.to_thread(results.get, timeout=120)
+        flood.join()
+        counted = ", ".join(f"{n}× {status}" for status, n in sorted(answers.items()))
+        print(f"sign-in flood ({args.sign_in_flood} clients, own process): {counted}")
 
 
 def cpu_seconds(pid: int) -> float:
@@ -229,7 +289,7 @@ def loadtest(args: argparse.Namespace) -> int:
             pids = [s.process.pid for s in servers]
             cpu_before = sum(map(cpu_seconds, pids))
             devices, wall_s = asyncio.run(
-                run_devices([s.url for s in servers], sessions, args.pace, args.timeout, dashboards)
+                run_flooded([s.url for s in servers], sessions, args, dashboards)
             )
             server_cpu_s = sum(map(cpu_seconds, pids)) - cpu_before
         except TimeoutError:
@@ -279,5 +339,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--timeout", type=float, default=600.0, help="give up after this many seconds"
+    )
+    parser.add_argument(
+        "--sign-in-flood",
+        type=int,
+        default=0,
+        metavar="N",
+        help="meanwhile, N clients signing in with wrong passwords (default 0: none)",
     )
     parser.set_defaults(handler=loadtest)

@@ -169,7 +169,7 @@ def lsl_bridge(args: argparse.Namespace) -> int:
         say(f"reaches from {source.name()!r} ({source.hostname()}), commands on {target!r}")
         bridge = LslBridge(inlet=inlet, outlet=outlet, on_reach=show, say=say)
         state = asyncio.run(
-            bridge.play(task_url(args.url, args.session, args.token), args.max_wait)
+            bridge.play(task_url(args.url, args.session), args.token, args.max_wait)
         )
     except (DeviceError, InvalidURI, TimeoutError) as error:
         print(f"lsl-bridge stopped: {error}", file=sys.stderr)

@@ -1,14 +1,27 @@
 """Request and response bodies of the public API (SPEC §5), validated by pydantic.
 
 Numbers are finite everywhere (``allow_inf_nan=False``): a NaN or ±inf is refused with 422
-before any code sees it.
+before any code sees it. Ids and counters fit a signed 32-bit integer (`MAX_ID`), the
+smallest integer column of the two databases. Strings refuse control characters (a NUL
+is not text, and PostgreSQL refuses to store one); only free text keeps tabs and newlines.
 """
 
+import unicodedata
 from datetime import datetime
 from typing import Annotated, Any, Literal, Self
 
 import numpy as np
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    StrictBool,
+    StrictFloat,
+    StrictInt,
+    model_validator,
+)
 
 from personalizer import THETA_MAX, THETA_MIN
 from personalizer.task import COMPLETION_RADIUS_CM, REACH_TIME_MAX_S
@@ -18,12 +31,48 @@ SCORE_MAX = 0.25 * 10**2 / 0.25 + 16.67 * 3 / 0.5
 """The paper's score at its best (both terms at their maximum): 200.02."""
 
 
+MAX_ID = 2**31 - 1
+"""The largest id or iteration index: PostgreSQL's INTEGER (SQLite's is 64-bit)."""
+
+CONTROL = r"\x00-\x08\x0b\x0c\x0e-\x1f\x7f"
+"""Control characters refused in free text (tab, newline and carriage return are allowed)."""
+
+Line = Annotated[str, Field(pattern=rf"^[^{CONTROL}\t\n\r]*$")]
+"""One line of text: no control character at all."""
+Text = Annotated[str, Field(pattern=rf"^[^{CONTROL}]*$")]
+"""Free text: lines, tabs, no other control character."""
+
+PATIENT_CODE = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
+"""ASCII letters and digits, then also '.', '_' and '-': after NFKC normalisation, so a
+full-width "Ｐ-００１" is "P-001", while Cyrillic look-alikes and zero-width joiners are refused."""
+
+
+def _nfkc(value: object) -> object:
+    return unicodedata.normalize("NFKC", value) if isinstance(value, str) else value
+
+
 class Strict(BaseModel):
-    model_config = ConfigDict(allow_inf_nan=False, extra="forbid")
+    """A request body: exact JSON types (``true`` is not 1, ``"120"`` is not 120), no unknown
+    field, finite numbers. (Pydantic's strict mode also wants Python tuples and enum members,
+    which JSON cannot send: `Lax` marks those containers, their elements stay strict.)"""
+
+    model_config = ConfigDict(allow_inf_nan=False, extra="forbid", strict=True)
+
+
+Lax = Field(strict=False)
+Pair = Annotated[tuple[StrictFloat, StrictFloat], Lax]
+Triple = Annotated[tuple[StrictFloat, StrictFloat, StrictFloat], Lax]
 
 
 class Out(BaseModel):
     model_config = ConfigDict(from_attributes=True)
+
+
+class SignInForm(BaseModel):
+    """The OAuth2 password flow's form (its other fields, such as ``grant_type``, are ignored)."""
+
+    username: Annotated[Line, Field(max_length=254)]
+    password: Annotated[Line, Field(max_length=200)]
 
 
 class Token(Out):
@@ -34,14 +83,17 @@ class Token(Out):
 
 
 class ClinicianIn(Strict):
-    email: Annotated[str, Field(min_length=3, max_length=254, pattern=r"^[^@\s]+@[^@\s]+$")]
-    display_name: Annotated[str, Field(min_length=1, max_length=200)]
-    password: Annotated[str, Field(min_length=10, max_length=200)]
+    email: Annotated[
+        str, Field(min_length=3, max_length=254, pattern=rf"^[^@\s{CONTROL}]+@[^@\s{CONTROL}]+$")
+    ]
+    display_name: Annotated[Line, Field(min_length=1, max_length=200)]
+    password: Annotated[Line, Field(min_length=10, max_length=200)]
     role: Literal["clinician", "admin"] = "clinician"
 
 
 class ClinicianOut(Out):
     id: int
+    clinic_id: int
     email: str
     display_name: str
     role: str
@@ -74,18 +126,20 @@ def _segment(limits: tuple[float, float], what: str) -> Any:
 
 
 class PatientFields(Strict):
-    display_name: Annotated[str | None, Field(max_length=200)] = None
-    side: Side | None = None
+    display_name: Annotated[Line | None, Field(max_length=200)] = None
+    side: Annotated[Side | None, Lax] = None
     upper_arm_cm: _segment(UPPER_ARM_CM, "shoulder to elbow") | None = None
     """Residual limb: shoulder to elbow."""
     forearm_cm: _segment(FOREARM_CM, "elbow to hand centre") | None = None
     """Prosthesis: elbow to hand centre."""
-    notes: Annotated[str | None, Field(max_length=5000)] = None
+    notes: Annotated[Text | None, Field(max_length=5000)] = None
 
 
 class PatientIn(PatientFields):
-    code: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9][\w.-]*$")]
-    """Pseudonymous code: letters, digits, '.', '_' and '-'."""
+    code: Annotated[
+        str, BeforeValidator(_nfkc), Field(min_length=1, max_length=64, pattern=PATIENT_CODE)
+    ]
+    """Pseudonymous code: ASCII letters, digits, '.', '_' and '-' (`PATIENT_CODE`)."""
 
 
 class PatientOut(Out):
@@ -107,10 +161,10 @@ class PatientOut(Out):
 class SubjectIn(Strict):
     """A grey-box simulated person (SPEC §2)."""
 
-    lam: tuple[float, float, float]
-    phi: tuple[tuple[float, float], tuple[float, float]]
-    gamma: tuple[float, float]
-    psi: tuple[float, float] = (1.0, 0.0)
+    lam: Triple
+    phi: Annotated[tuple[Pair, Pair], Lax]
+    gamma: Pair
+    psi: Pair = (1.0, 0.0)
     sigma: Annotated[float, Field(ge=0, le=100)] = 0.0
 
     @model_validator(mode="after")
@@ -122,11 +176,24 @@ class SubjectIn(Strict):
         return self
 
 
+SETTING_MAGNITUDE = 1e6
+Setting = (
+    StrictBool
+    | Annotated[StrictInt, Field(ge=-SETTING_MAGNITUDE, le=SETTING_MAGNITUDE)]
+    | Annotated[float, Field(ge=-SETTING_MAGNITUDE, le=SETTING_MAGNITUDE)]
+    | None
+)
+SettingValue = Setting | Annotated[list[Setting], Field(max_length=16)]
+"""A personalizer setting: a bool, None, a finite number of magnitude at most 10⁶ (squares
+and products of settings stay far from overflow), or a short list of them. Each personalizer
+bounds what its values may cost (`personalizer.base.MAX_STATE_NUMBERS`)."""
+
+
 class SessionIn(Strict):
-    task: TaskKind
-    personalizer: str | None = None
+    task: Annotated[TaskKind, Lax]
+    personalizer: Annotated[str | None, Field(max_length=64)] = None
     """A name from `personalizer.TUNINGS`; default: the product's default."""
-    personalizer_settings: dict[str, Any] | None = None
+    personalizer_settings: Annotated[dict[str, SettingValue] | None, Field(max_length=64)] = None
     """Overrides of the personalizer's settings, by field name."""
     iterations: Annotated[int, Field(ge=1, le=1000)] = 150
     """Scored reaches planned (discarded reaches are repeated and not counted)."""
@@ -276,7 +343,7 @@ class HoldIn(Strict):
 
 
 class NoteIn(Strict):
-    text: Annotated[str, Field(min_length=1, max_length=5000)]
+    text: Annotated[Text, Field(min_length=1, max_length=5000)]
 
 
 class NoteOut(Out):
@@ -289,7 +356,11 @@ class NoteOut(Out):
     at: datetime
 
 
-Point = tuple[float, float, float]
+Point = Triple
+
+
+TRAJECTORY_SPAN_S = 60.0
+"""The longest trajectory a reach may carry (a scored reach lasts at most 3 s)."""
 
 
 class TrajectoryIn(Strict):
@@ -309,6 +380,8 @@ class TrajectoryIn(Strict):
                 raise ValueError(
                     f"trajectory.{name} has {len(samples)} samples, t has {len(self.t)}"
                 )
+        if not self.t[-1] - self.t[0] <= TRAJECTORY_SPAN_S:
+            raise ValueError(f"trajectory.t spans more than {TRAJECTORY_SPAN_S:.0f} s")
         return self
 
 
@@ -340,7 +413,7 @@ class ReachIn(Strict):
         }
     )
 
-    iteration: Annotated[int, Field(ge=1)]
+    iteration: Annotated[int, Field(ge=1, le=MAX_ID)]
     score: Annotated[float | None, Field(ge=0, le=SCORE_MAX)] = None
     end_error_cm: Annotated[float | None, Field(ge=0, le=1000)] = None
     reach_time_s: Annotated[float | None, Field(gt=0, le=600)] = None
@@ -379,4 +452,5 @@ class DeviceToken(Out):
     token: str
     """Valid only for this session's task endpoints; shown once."""
     task_url: str
-    """The WebSocket path the device connects to (with ``?token=``)."""
+    """The WebSocket path the device connects to (the token in its ``Authorization`` header,
+    or as the subprotocol ``bearer.<token>``)."""

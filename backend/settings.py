@@ -1,5 +1,6 @@
 """Service settings: one `BaseSettings`, read from ``SYNERGYFIT_*`` environment variables."""
 
+import os
 import secrets
 from functools import cache
 from pathlib import Path
@@ -17,6 +18,8 @@ class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="SYNERGYFIT_")
 
     database_url: str = storage.DEFAULT_DATABASE_URL
+    lock_timeout_s: float = storage.LOCK_TIMEOUT_S
+    """How long a write waits for another writer's lock before the request gets a 503."""
     host: str = "127.0.0.1"
     port: int = 8000
     viser_port: int = 8080
@@ -34,10 +37,20 @@ class Settings(BaseSettings):
     demo: bool = False
     """Create a demo clinician, patient and running simulated session at start-up."""
     clinic_name: str = "SynergyFit clinic"
+    """The name of the first clinic, made with the first admin (a migrated database's clinic
+    is "Default clinic"; reports name the signed-in clinician's clinic)."""
     fhir_patient_system: str = "urn:synergyfit:patient-code"
     """The FHIR identifier system of patient codes: a URI the clinic owns (docs/fhir.md)."""
     clinic_timezone: str = "UTC"
     """An IANA zone (``Europe/Berlin``): the reports' times, and the dashboard's."""
+    forwarded_allow_ips: str = ""
+    """Comma-separated addresses of reverse proxies whose ``X-Forwarded-For`` and
+    ``X-Forwarded-Proto`` are believed (uvicorn's ``--forwarded-allow-ips``); empty: none, the
+    client is the peer address. The sign-in limit is keyed on that client."""
+    password_workers: int = 1
+    """Threads that hash passwords (argon2id: ~64 MiB and tens of ms of CPU each)."""
+    password_queue: int = 16
+    """Sign-ins that may wait for those threads; more at once get a 503 with Retry-After."""
 
     @field_validator("clinic_timezone")
     @classmethod
@@ -54,8 +67,10 @@ class Settings(BaseSettings):
         path = self.data_dir / "secret_key"
         if not path.exists():
             path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(secrets.token_urlsafe(48))
-            path.chmod(0o600)
+            # Created 0600, never readable by others even for an instant.
+            descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+            with os.fdopen(descriptor, "w") as file:
+                file.write(secrets.token_urlsafe(48))
         return path.read_text().strip()
 
 

@@ -149,11 +149,18 @@ export const getView = (id) => request("GET", `/api/sessions/${id}/view`);
 /** A short-lived signed link to the session's replay, to open in a new tab. */
 export const replayLink = (id) => request("POST", `/api/sessions/${id}/replay-link`);
 
-/** The WebSocket URL of a session's live events, after iteration `since`. */
+/** The WebSocket URL of a session's live events, after iteration `since` (no token: a URL
+ * is written to logs; the token travels as a subprotocol, see `socketProtocols`). */
 export function eventsUrl(sessionId, since) {
   const scheme = location.protocol === "https:" ? "wss:" : "ws:";
-  const query = new URLSearchParams({ token: token() ?? "", since: String(since) });
+  const query = new URLSearchParams({ since: String(since) });
   return `${scheme}//${location.host}/api/sessions/${sessionId}/events?${query}`;
+}
+
+/** A browser WebSocket cannot send an Authorization header: it offers the token as the
+ * subprotocol "bearer.<token>" beside "synergyfit", which the server answers with. */
+export function socketProtocols() {
+  return ["synergyfit", `bearer.${token() ?? ""}`];
 }
 
 /** An absolute URL on this server for a path (what a device on the network connects to). */

@@ -49,7 +49,7 @@ export class SessionStream {
   open() {
     if (this.closed) return;
     this.handlers.status?.(this.everLive ? "reconnecting" : "connecting", this.attempt);
-    const socket = new WebSocket(api.eventsUrl(this.sessionId, this.since));
+    const socket = new WebSocket(api.eventsUrl(this.sessionId, this.since), api.socketProtocols());
     this.socket = socket;
     let refusal = null;
     socket.onmessage = (message) => {

@@ -16,6 +16,12 @@ import numpy as np
 
 from personalizer import signals, task
 
+MAX_STATE_NUMBERS = 2**15
+"""What one session may cost: no setting may make a personalizer's state hold more numbers
+than this (256 KiB as float64; the state is stored with every reach, and a step's work grows
+with it). Settings that size the state check their own part (`bayesopt.MAX_GRID_POINTS`,
+`bayes_quadratic.MAX_LAGS`, ...)."""
+
 MODES = ("init", "gradient", "newton", "explore", "exploit")
 """Optimizer modes, in the order of their integer codes in `StepOutput.mode`.
 

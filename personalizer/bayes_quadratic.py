@@ -149,6 +149,10 @@ MAX_STEP = 0.1
 """θ units: the largest change of θ between two reaches a patient is asked to accept."""
 MAX_PROBE = 0.05
 """θ units: the largest probe amplitude subjects accept (paper, section V)."""
+MAX_CANDIDATES, MAX_REACHES_KEPT, MAX_SAMPLES = 8, 64, 4096
+"""What one session may cost: K candidate responses (state K·25 numbers), N_S reaches of the
+unit and d + 1 of θ kept (state about 2·N_S + d numbers), S posterior samples (work K·S per
+reach)."""
 
 _GOLDEN = (math.sqrt(5) - 1) / 2
 _R2 = (0.7548776662466927, 0.5698402909980532)
@@ -268,6 +272,12 @@ class BayesQuadraticSettings(base.Settings):
             )
         if not 0 <= self.novelty_decay < 1:
             raise ValueError("novelty_decay must be in [0, 1)")
+        if len(self.lag_pole) > MAX_CANDIDATES:
+            raise ValueError(f"at most {MAX_CANDIDATES} candidate responses")
+        if max(self.unit_reaches, self.relative_degree) > MAX_REACHES_KEPT:
+            raise ValueError(f"unit_reaches and relative_degree must be at most {MAX_REACHES_KEPT}")
+        if self.samples > MAX_SAMPLES:
+            raise ValueError(f"samples must be at most {MAX_SAMPLES}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -316,7 +326,7 @@ def _midpoint(settings: BayesQuadraticSettings) -> float:
     return (settings.theta_min + settings.theta_max) / 2
 
 
-@functools.cache
+@functools.lru_cache(maxsize=16)
 def _normal_samples(samples: int) -> tuple[np.ndarray, np.ndarray]:
     """S quasi-random standard-normal pairs (the R2 sequence through the normal quantile),
     standardised so that their means, variances and correlation are exactly 0, 1 and 0 (a

@@ -49,6 +49,13 @@ from personalizer import base
 _EXPLORE, _EXPLOIT = base.MODES.index("explore"), base.MODES.index("exploit")
 
 
+MAX_GRID_POINTS = 161
+"""G at most: the posterior precision of the basis weights (up to G² numbers, the basis
+having at most G functions; stored with every reach) is the state's bulk; 161 points (a
+0.01 step over the whole safe range) keep the state, with the scores of a 1000-reach
+session, under `base.MAX_STATE_NUMBERS`."""
+
+
 @dataclasses.dataclass(frozen=True)
 class BayesOptSettings(base.Limits):
     """Tuning of `BayesOptPersonalizer` (see the module doc)."""
@@ -78,6 +85,11 @@ class BayesOptSettings(base.Limits):
             raise ValueError("max_step must be at least one grid step (or None)")
         if self.relative_degree not in (0, 1):
             raise ValueError("relative_degree is 0 or 1")
+        if (self.theta_max - self.theta_min) / self.grid_step > MAX_GRID_POINTS - 1:
+            raise ValueError(
+                f"grid_step is too fine: at most {MAX_GRID_POINTS} grid points"
+                f" (grid_step >= {(self.theta_max - self.theta_min) / (MAX_GRID_POINTS - 1):.4g})"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,7 +114,7 @@ EIGEN_TOLERANCE = 1e-10
 """Kernel eigenvalues below this share of the largest are dropped (module doc)."""
 
 
-@functools.cache
+@functools.lru_cache(maxsize=16)
 def _grid(settings: BayesOptSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The grid, the prior covariance on it and its basis Φ (G × r), K ≈ Φ Φᵀ."""
     count = round((settings.theta_max - settings.theta_min) / settings.grid_step)

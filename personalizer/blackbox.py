@@ -53,7 +53,7 @@ def initial_state(settings: BlackBoxSettings, n: int) -> BlackBoxState:
     )
 
 
-@functools.cache
+@functools.lru_cache(maxsize=16)
 def _highpass(corner: float) -> Biquad:
     return Biquad.highpass(corner)
 

@@ -143,7 +143,7 @@ def _rotate(x: np.ndarray, y: np.ndarray, angle: float) -> tuple[np.ndarray, np.
     return c * x + s * y, c * y - s * x
 
 
-@functools.cache
+@functools.lru_cache(maxsize=16)
 def _design(settings: GreyBoxSettings) -> tuple[Biquad, complex, complex]:
     """The band-pass and the known θ → u_f response at ω_o and 2ω_o (made once per tuning)."""
     band_pass = Biquad.bandpass(settings.filter_centre, settings.filter_quality)

@@ -17,7 +17,8 @@ from storage.clinicians import (
     list_clinicians,
     set_password,
 )
-from storage.db import DEFAULT_DATABASE_URL, make_engine, make_sessionmaker
+from storage.clinics import create_clinic, first_clinic, get_clinic
+from storage.db import DEFAULT_DATABASE_URL, LOCK_TIMEOUT_S, make_engine, make_sessionmaker
 from storage.errors import (
     AlreadyDecided,
     AlreadyExists,
@@ -33,6 +34,7 @@ from storage.iterations import get_iteration, list_iterations, record_iteration
 from storage.migrate import upgrade
 from storage.models import (
     AuditEntry,
+    Clinic,
     Clinician,
     EndReason,
     FittingSession,
@@ -84,10 +86,12 @@ from storage.sessions import (
 
 __all__ = [
     "DEFAULT_DATABASE_URL",
+    "LOCK_TIMEOUT_S",
     "AlreadyDecided",
     "AlreadyExists",
     "AnotherSessionLive",
     "AuditEntry",
+    "Clinic",
     "Clinician",
     "DuplicateIteration",
     "EndReason",
@@ -115,6 +119,7 @@ __all__ = [
     "authenticate",
     "claim_simulations",
     "count_clinicians",
+    "create_clinic",
     "create_clinician",
     "create_patient",
     "create_session",
@@ -122,6 +127,8 @@ __all__ = [
     "device_token_matches",
     "fail_session",
     "finish_session",
+    "first_clinic",
+    "get_clinic",
     "get_clinician",
     "get_clinician_by_email",
     "get_iteration",

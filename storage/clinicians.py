@@ -31,22 +31,35 @@ def _normalise(email: str) -> str:
 
 
 def create_clinician(
-    db: Session, email: str, password: str, display_name: str, role: Role = Role.clinician
+    db: Session,
+    email: str,
+    password: str,
+    display_name: str,
+    role: Role = Role.clinician,
+    *,
+    clinic_id: int,
 ) -> Clinician:
+    """A new clinician of clinic `clinic_id`. Emails are unique across clinics: one sign-in
+    form serves them all."""
     email = _normalise(email)
     if get_clinician_by_email(db, email) is not None:
         raise AlreadyExists(f"a clinician with email {email!r} exists")
     clinician = Clinician(
-        email=email, display_name=display_name, password_hash=_hasher.hash(password), role=role
+        email=email,
+        display_name=display_name,
+        password_hash=_hasher.hash(password),
+        role=role,
+        clinic_id=clinic_id,
     )
     db.add(clinician)
     db.flush()
     return clinician
 
 
-def get_clinician(db: Session, clinician_id: int) -> Clinician:
+def get_clinician(db: Session, clinician_id: int, *, clinic_id: int | None = None) -> Clinician:
+    """The clinician; `NotFound` too when `clinic_id` is given and they work elsewhere."""
     clinician = db.get(Clinician, clinician_id)
-    if clinician is None:
+    if clinician is None or clinic_id not in (None, clinician.clinic_id):
         raise NotFound("clinician", clinician_id)
     return clinician
 
@@ -55,8 +68,12 @@ def get_clinician_by_email(db: Session, email: str) -> Clinician | None:
     return db.scalars(select(Clinician).where(Clinician.email == _normalise(email))).first()
 
 
-def list_clinicians(db: Session) -> Sequence[Clinician]:
-    return db.scalars(select(Clinician).order_by(Clinician.display_name, Clinician.id)).all()
+def list_clinicians(db: Session, *, clinic_id: int | None = None) -> Sequence[Clinician]:
+    """Every clinician, or those of `clinic_id` when given."""
+    query = select(Clinician).order_by(Clinician.display_name, Clinician.id)
+    if clinic_id is not None:
+        query = query.where(Clinician.clinic_id == clinic_id)
+    return db.scalars(query).all()
 
 
 def count_clinicians(db: Session) -> int:

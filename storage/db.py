@@ -14,10 +14,13 @@ Durability on SQLite (set on every new connection, see `_configure_sqlite`):
 - `foreign_keys=ON`: SQLite ignores foreign keys unless asked, per connection.
 - `busy_timeout`: a writer waits for another writer's commit instead of failing at once.
 
-PostgreSQL's defaults (`fsync=on`, `synchronous_commit=on`) are already durable at commit.
+PostgreSQL's defaults (`fsync=on`, `synchronous_commit=on`) are already durable at commit;
+its `lock_timeout` is set like SQLite's busy timeout, so a write blocked by a lock fails after
+`lock_timeout_s` (the service answers 503, try again) instead of waiting for ever.
 """
 
 import json
+import os
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -27,29 +30,43 @@ from sqlalchemy.engine import URL, make_url
 from sqlalchemy.orm import Session, sessionmaker
 
 DEFAULT_DATABASE_URL = "sqlite:///./data/synergyfit.db"
-SQLITE_BUSY_TIMEOUT_MS = 10_000
+LOCK_TIMEOUT_S = 10.0
 
 
-def make_engine(url: str | URL = DEFAULT_DATABASE_URL, **kwargs: Any) -> Engine:
-    """An engine for `url`; creates a SQLite file's folder, picks psycopg 3 for PostgreSQL."""
+def make_engine(
+    url: str | URL = DEFAULT_DATABASE_URL, lock_timeout_s: float = LOCK_TIMEOUT_S, **kwargs: Any
+) -> Engine:
+    """An engine for `url`; creates a SQLite file's folder, picks psycopg 3 for PostgreSQL.
+    A write waits at most `lock_timeout_s` for another's lock, then fails (OperationalError)."""
     url = make_url(url)
     if url.drivername == "postgresql":
         # SQLAlchemy's default PostgreSQL driver is psycopg2; we ship psycopg 3.
         url = url.set(drivername="postgresql+psycopg")
+    if url.get_backend_name() == "postgresql":
+        timeout = f"-c lock_timeout={round(lock_timeout_s * 1000)}"
+        kwargs["connect_args"] = {"options": timeout, **kwargs.get("connect_args", {})}
     if url.get_backend_name() == "sqlite" and url.database not in (None, "", ":memory:"):
-        Path(url.database).parent.mkdir(parents=True, exist_ok=True)
+        _create_private(Path(url.database))
     # NaN is not JSON: refuse it at write time rather than store a row PostgreSQL rejects and
     # SQLite keeps as text that no strict reader can parse.
     engine = create_engine(url, json_serializer=partial(json.dumps, allow_nan=False), **kwargs)
     if url.get_backend_name() == "sqlite":
-        event.listen(engine, "connect", _configure_sqlite)
+        event.listen(engine, "connect", partial(_configure_sqlite, round(lock_timeout_s * 1000)))
     return engine
 
 
-def _configure_sqlite(dbapi_connection: Any, connection_record: Any) -> None:
+def _create_private(database: Path) -> None:
+    """Patient data: a new SQLite file is made 0600 in a 0700 folder (SQLite gives its WAL
+    and shared-memory files the database file's permissions)."""
+    database.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    if not database.exists():
+        os.close(os.open(database, os.O_WRONLY | os.O_CREAT, 0o600))
+
+
+def _configure_sqlite(busy_timeout_ms: int, dbapi_connection: Any, connection_record: Any) -> None:
     cursor = dbapi_connection.cursor()
     try:
-        cursor.execute(f"PRAGMA busy_timeout={SQLITE_BUSY_TIMEOUT_MS}")
+        cursor.execute(f"PRAGMA busy_timeout={busy_timeout_ms}")
         cursor.execute("PRAGMA foreign_keys=ON")
         cursor.execute("PRAGMA journal_mode=WAL")
         cursor.execute("PRAGMA synchronous=FULL")

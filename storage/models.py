@@ -1,5 +1,5 @@
-"""The tables: clinicians, patients, fitting sessions, iterations, session notes, personalized
-synergies, audit.
+"""The tables: clinics, clinicians, patients, fitting sessions, iterations, session notes,
+personalized synergies, audit.
 
 Conventions:
 - Every timestamp is an aware UTC `datetime` (`UTCDateTime`), set by Python, not the server,
@@ -95,10 +95,21 @@ class SessionState(enum.StrEnum):
     failed = "failed"
 
 
+class Clinic(Base):
+    """A clinic: its clinicians see its patients (and their sessions) and no one else's."""
+
+    __tablename__ = "clinics"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
 class Clinician(Base):
     __tablename__ = "clinicians"
 
     id: Mapped[int] = mapped_column(primary_key=True)
+    clinic_id: Mapped[int] = mapped_column(ForeignKey("clinics.id"), index=True)
     email: Mapped[str] = mapped_column(String(254), unique=True)  # stored lower-case
     display_name: Mapped[str] = mapped_column(String(200))
     password_hash: Mapped[str] = mapped_column(String(200))  # argon2id, encoded with its params
@@ -108,12 +119,15 @@ class Clinician(Base):
 
 
 class Patient(Base):
-    """A pseudonymous patient: the code is the only identifier the dashboard needs."""
+    """A pseudonymous patient: the code is the only identifier the dashboard needs, unique
+    within the patient's clinic (the clinic of the clinician who registered them)."""
 
     __tablename__ = "patients"
+    __table_args__ = (UniqueConstraint("clinic_id", "code"),)
 
     id: Mapped[int] = mapped_column(primary_key=True)
-    code: Mapped[str] = mapped_column(String(64), unique=True)
+    clinic_id: Mapped[int] = mapped_column(ForeignKey("clinics.id"), index=True)
+    code: Mapped[str] = mapped_column(String(64))
     display_name: Mapped[str | None] = mapped_column(String(200))
     side: Mapped[Side | None] = mapped_column(_enum(Side, "side"))
     upper_arm_cm: Mapped[float | None]  # residual limb, for the kinematic task and 3D view

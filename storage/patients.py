@@ -1,4 +1,9 @@
-"""Patients: pseudonymous records. Add and flush, never commit (the caller's use case does)."""
+"""Patients: pseudonymous records. Add and flush, never commit (the caller's use case does).
+
+A patient belongs to the clinic of the clinician who registered them; every look-up given a
+`clinic_id` finds only that clinic's patients, so a patient of another clinic is `NotFound`,
+exactly like one that does not exist.
+"""
 
 from collections.abc import Sequence
 
@@ -6,7 +11,7 @@ from sqlalchemy import exists, select
 from sqlalchemy.orm import Session
 
 from storage.errors import AlreadyExists, NotFound, PatientHasSessions
-from storage.models import FittingSession, Patient, Side
+from storage.models import Clinician, FittingSession, Patient, Side
 
 
 def create_patient(
@@ -20,9 +25,13 @@ def create_patient(
     forearm_cm: float | None = None,
     notes: str | None = None,
 ) -> Patient:
-    if db.scalars(select(Patient.id).where(Patient.code == code)).first() is not None:
+    """A new patient of the clinic of `created_by_id`; the code is unique within it."""
+    clinic_id = db.get_one(Clinician, created_by_id).clinic_id
+    taken = select(Patient.id).where(Patient.clinic_id == clinic_id, Patient.code == code)
+    if db.scalars(taken).first() is not None:
         raise AlreadyExists(f"a patient with code {code!r} exists")
     patient = Patient(
+        clinic_id=clinic_id,
         code=code,
         created_by_id=created_by_id,
         display_name=display_name,
@@ -36,22 +45,30 @@ def create_patient(
     return patient
 
 
-def get_patient(db: Session, patient_id: int) -> Patient:
+def get_patient(db: Session, patient_id: int, *, clinic_id: int | None = None) -> Patient:
     patient = db.get(Patient, patient_id)
-    if patient is None:
+    if patient is None or clinic_id not in (None, patient.clinic_id):
         raise NotFound("patient", patient_id)
     return patient
 
 
-def get_patient_by_code(db: Session, code: str) -> Patient:
-    patient = db.scalars(select(Patient).where(Patient.code == code)).first()
-    if patient is None:
-        raise NotFound("patient", code)
-    return patient
+def get_patient_by_code(db: Session, code: str, *, clinic_id: int | None = None) -> Patient:
+    """The patient with this code (in `clinic_id`; without one, a code two clinics use is
+    refused as ambiguous)."""
+    query = select(Patient).where(Patient.code == code)
+    if clinic_id is not None:
+        query = query.where(Patient.clinic_id == clinic_id)
+    found = db.scalars(query.limit(2)).all()
+    if len(found) != 1:
+        raise NotFound("patient" if not found else "patient (in several clinics)", code)
+    return found[0]
 
 
-def list_patients(db: Session) -> Sequence[Patient]:
-    return db.scalars(select(Patient).order_by(Patient.code)).all()
+def list_patients(db: Session, *, clinic_id: int | None = None) -> Sequence[Patient]:
+    query = select(Patient).order_by(Patient.code)
+    if clinic_id is not None:
+        query = query.where(Patient.clinic_id == clinic_id)
+    return db.scalars(query).all()
 
 
 def delete_patient(db: Session, patient_id: int) -> None:

@@ -20,7 +20,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from storage.errors import AnotherSessionLive, NotFound, WrongState
-from storage.models import EndReason, FittingSession, SessionState, TaskKind
+from storage.models import EndReason, FittingSession, Patient, SessionState, TaskKind
 from storage.patients import get_patient
 from storage.types import utcnow
 
@@ -77,9 +77,12 @@ def create_session(
     return session
 
 
-def get_session(db: Session, session_id: int) -> FittingSession:
+def get_session(db: Session, session_id: int, *, clinic_id: int | None = None) -> FittingSession:
+    """The session; `NotFound` too when `clinic_id` is given and its patient is elsewhere."""
     session = db.get(FittingSession, session_id)
-    if session is None:
+    if session is None or (
+        clinic_id is not None and db.get_one(Patient, session.patient_id).clinic_id != clinic_id
+    ):
         raise NotFound("session", session_id)
     return session
 

@@ -1,22 +1,27 @@
 """Administration, for admins only: the clinicians' accounts and the audit log.
 
-Creating a clinician stays ``POST /api/clinicians`` (routes/auth.py). A clinician is
-deactivated, never deleted (their sessions and audit entries name them); an admin cannot
-deactivate their own account, so a clinic never locks its last admin out by mistake.
+Creating a clinician stays ``POST /api/clinicians`` (routes/auth.py). An admin manages the
+clinicians of their own clinic only (another clinic's is a 404, like a missing one). A
+clinician is deactivated, never deleted (their sessions and audit entries name them), and
+their open live streams close at once; an admin cannot deactivate their own account, so a
+clinic never locks its last admin out by mistake.
 """
 
 from datetime import datetime
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Query, status
+from fastapi import APIRouter, Query, Request, status
 from pydantic import Field
 
 import storage
-from backend.deps import AdminDep, DbDep
+from backend import revocation
+from backend.deps import AdminDep, ClinicianId, DbDep
 from backend.errors import ApiError
-from backend.schemas import ClinicianOut, Out, Strict
+from backend.responses import ADMIN, RECORD, SIGNED_IN, errors
+from backend.schemas import MAX_ID, ClinicianOut, Out, Strict
 
-router = APIRouter(prefix="/api", tags=["administration"])
+router = APIRouter(prefix="/api", tags=["administration"], responses=SIGNED_IN | ADMIN)
+RecordId = Annotated[int | None, Query(ge=1, le=MAX_ID)]
 
 
 class ClinicianChange(Strict):
@@ -42,15 +47,17 @@ class AuditOut(Out):
 
 @router.get("/clinicians")
 def list_clinicians(admin: AdminDep, db: DbDep) -> list[ClinicianOut]:
-    return [ClinicianOut.model_validate(c) for c in storage.list_clinicians(db)]
+    clinicians = storage.list_clinicians(db, clinic_id=admin.clinic_id)
+    return [ClinicianOut.model_validate(c) for c in clinicians]
 
 
-@router.patch("/clinicians/{clinician_id}")
+@router.patch("/clinicians/{clinician_id}", responses=RECORD | errors(409))
 def change_clinician(
-    clinician_id: int, body: ClinicianChange, admin: AdminDep, db: DbDep
+    clinician_id: ClinicianId, body: ClinicianChange, admin: AdminDep, db: DbDep, request: Request
 ) -> ClinicianOut:
-    """Deactivate or reactivate (``active``), rename, or change the role of a clinician."""
-    clinician = storage.get_clinician(db, clinician_id)
+    """Deactivate or reactivate (``active``), rename, or change the role of a clinician of the
+    admin's clinic; a deactivated clinician's open live streams are closed at once."""
+    clinician = storage.get_clinician(db, clinician_id, clinic_id=admin.clinic_id)
     changes = body.model_dump(exclude_unset=True)
     if clinician.id == admin.id and (changes.get("active") is False or "role" in changes):
         raise ApiError(
@@ -65,13 +72,22 @@ def change_clinician(
         detail={"clinician_id": clinician.id, "fields": sorted(changes)},
     )
     db.commit()
+    if changes.get("active") is False:
+        request.app.state.revocations.revoke(revocation.clinician(clinician.id))
     return ClinicianOut.model_validate(clinician)
 
 
-@router.post("/clinicians/{clinician_id}/password", status_code=status.HTTP_204_NO_CONTENT)
-def reset_password(clinician_id: int, body: NewPassword, admin: AdminDep, db: DbDep) -> None:
-    """Set a new password (tell it to the clinician another way); their sign-ins go on until
-    they expire."""
+@router.post(
+    "/clinicians/{clinician_id}/password",
+    status_code=status.HTTP_204_NO_CONTENT,
+    responses=RECORD,
+)
+def reset_password(
+    clinician_id: ClinicianId, body: NewPassword, admin: AdminDep, db: DbDep
+) -> None:
+    """Set a new password for a clinician of the admin's clinic (tell it to them another way);
+    their sign-ins go on until they expire."""
+    storage.get_clinician(db, clinician_id, clinic_id=admin.clinic_id)
     storage.set_password(db, clinician_id, body.password)
     storage.audit(db, "reset-password", admin.id, detail={"clinician_id": clinician_id})
     db.commit()
@@ -81,10 +97,10 @@ def reset_password(clinician_id: int, body: NewPassword, admin: AdminDep, db: Db
 def audit_log(
     admin: AdminDep,
     db: DbDep,
-    clinician_id: int | None = None,
-    action: str | None = None,
-    patient_id: int | None = None,
-    session_id: int | None = None,
+    clinician_id: RecordId = None,
+    action: Annotated[str | None, Query(max_length=32)] = None,
+    patient_id: RecordId = None,
+    session_id: RecordId = None,
     since: datetime | None = None,
     until: datetime | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 200,

@@ -7,8 +7,10 @@ from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
 from fastapi.concurrency import run_in_threadpool
 
 import storage
-from backend.deps import DashboardsDep, LiveDep, SettingsDep, clinician_for_token
-from backend.errors import error_body
+from backend import revocation
+from backend.deps import DashboardsDep, LiveDep, SessionId, SettingsDep, accept, clinician_for_token
+from backend.deps import websocket_token as token_of
+from backend.errors import STORAGE_UNAVAILABLE, close_unavailable, error_body
 from backend.schemas import IterationOut
 
 router = APIRouter(prefix="/api/sessions", tags=["live events"])
@@ -20,24 +22,29 @@ FELL_BEHIND = 4000
 @router.websocket("/{session_id}/events")
 async def events(
     websocket: WebSocket,
-    session_id: int,
+    session_id: SessionId,
     dashboards: DashboardsDep,
     live: LiveDep,
     settings: SettingsDep,
     since: int = 0,
 ) -> None:
-    """``?token=`` a clinician's bearer token; ``since``: the last iteration index already
-    seen. Sends ``{"type": "snapshot", "session", "iterations"}`` (iterations after
+    """A clinician's bearer token in the ``Authorization`` header or, from a browser, as the
+    subprotocol ``bearer.<token>`` beside ``synergyfit``; ``since``: the last iteration index
+    already seen. Sends ``{"type": "snapshot", "session", "iterations"}`` (iterations after
     `since`), then ``{"type": "iteration", "iteration", "session"}`` and
     ``{"type": "session", "session"}`` as they commit, with no gap and no repeat (a stream
-    that would have one closes with `FELL_BEHIND` instead)."""
-    await websocket.accept()
+    that would have one closes with `FELL_BEHIND` instead). Closes with 4401 when the
+    clinician's account is deactivated meanwhile."""
+    await accept(websocket)
     watcher = dashboards.watch(session_id)  # before the snapshot: nothing falls between
+    clinician_id = None
 
     def snapshot() -> dict:
+        nonlocal clinician_id
         with websocket.app.state.sessions() as db:
-            clinician_for_token(db, settings, websocket.query_params.get("token", ""))
-            session = storage.get_session(db, session_id)
+            clinician = clinician_for_token(db, settings, token_of(websocket))
+            clinician_id = clinician.id
+            session = storage.get_session(db, session_id, clinic_id=clinician.clinic_id)
             rows = [r for r in storage.list_iterations(db, session_id) if r.index > since]
             return {
                 "type": "snapshot",
@@ -53,27 +60,38 @@ async def events(
             await websocket.send_json({"type": "error", "status": status_code, **body})
             await websocket.close(code=4000 + status_code)
             return
+        except STORAGE_UNAVAILABLE as error:
+            await close_unavailable(websocket, error)
+            return
         await websocket.send_json(first)
         seen = max([since] + [row["index"] for row in first["iterations"]])
-        closed = asyncio.ensure_future(_wait_closed(websocket))
-        while True:
-            getter = asyncio.ensure_future(watcher.queue.get())
-            await asyncio.wait({getter, closed}, return_when=asyncio.FIRST_COMPLETED)
-            if closed.done():
-                getter.cancel()
-                return
-            event = getter.result()
-            if event is not None and event.index is not None:
-                if event.index <= seen:
-                    continue
-                if event.index > seen + 1:  # one was missed (it arrived out of order)
-                    event = None
-                else:
-                    seen = event.index
-            if event is None:
-                await websocket.close(code=FELL_BEHIND, reason="fell behind: reconnect with since")
-                return
-            await websocket.send_text(event.text)
+        revocations = websocket.app.state.revocations
+        with revocations.held(revocation.clinician(clinician_id)) as revoked:
+            closed = asyncio.ensure_future(_wait_closed(websocket))
+            ended = asyncio.ensure_future(revoked.wait())
+            while True:
+                getter = asyncio.ensure_future(watcher.queue.get())
+                await asyncio.wait({getter, closed, ended}, return_when=asyncio.FIRST_COMPLETED)
+                if closed.done() or ended.done():
+                    for pending in (getter, closed, ended):
+                        pending.cancel()
+                    if revoked.is_set():
+                        await websocket.close(revocation.REVOKED, "this account was deactivated")
+                    return
+                event = getter.result()
+                if event is not None and event.index is not None:
+                    if event.index <= seen:
+                        continue
+                    if event.index > seen + 1:  # one was missed (it arrived out of order)
+                        event = None
+                    else:
+                        seen = event.index
+                if event is None:
+                    await websocket.close(
+                        code=FELL_BEHIND, reason="fell behind: reconnect with since"
+                    )
+                    return
+                await websocket.send_text(event.text)
     except WebSocketDisconnect:
         pass
     finally:

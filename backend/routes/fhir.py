@@ -8,11 +8,12 @@ from fastapi import APIRouter, Response
 from fhir.resources.R4B.bundle import Bundle
 
 import storage
-from backend.deps import ClinicianDep, DbDep, SettingsDep
+from backend.deps import ClinicianDep, DbDep, FittingSessionDep, PatientDep, SettingsDep
 from backend.fhir import bundle, record
+from backend.responses import RECORD, SIGNED_IN
 from backend.routes.reports import document, provenance
 
-router = APIRouter(prefix="/api", tags=["FHIR"])
+router = APIRouter(prefix="/api", tags=["FHIR"], responses=SIGNED_IN | RECORD)
 FHIR = {200: {"content": {bundle.MEDIA_TYPE: {}}}}
 
 
@@ -35,20 +36,19 @@ def _answer(
 
 @router.get("/patients/{patient_id}/fhir", response_class=Response, responses=FHIR)
 def patient_fhir(
-    patient_id: int, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
+    patient: PatientDep, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
 ) -> Response:
     """Patient, prosthesis, every session (Procedure), its scores, accepted θ and report."""
-    patient = storage.get_patient(db, patient_id)
-    found = record.patient_record(db, patient, provenance(settings, clinician))
+    found = record.patient_record(db, patient, provenance(db, settings, clinician))
     exported = bundle.patient_bundle(found, settings.fhir_patient_system)
     return _answer(db, clinician, exported, patient.id, None)
 
 
 @router.get("/sessions/{session_id}/fhir", response_class=Response, responses=FHIR)
 def session_fhir(
-    session_id: int, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
 ) -> Response:
     """One session as a Bundle, with the patient and prosthesis it refers to."""
-    found = record.session_record(db, session_id, provenance(settings, clinician))
+    found = record.session_record(db, session.id, provenance(db, settings, clinician))
     exported = bundle.session_bundle(found, settings.fhir_patient_system)
-    return _answer(db, clinician, exported, found.report.patient.id, session_id)
+    return _answer(db, clinician, exported, found.report.patient.id, session.id)

@@ -14,9 +14,10 @@ from pydantic import BaseModel
 
 import personalizer
 from backend.deps import ClinicianDep
+from backend.responses import SIGNED_IN
 from personalizer import registry
 
-router = APIRouter(prefix="/api", tags=["personalizers"])
+router = APIRouter(prefix="/api", tags=["personalizers"], responses=SIGNED_IN)
 
 NOT_A_SETTING = frozenset({"theta_0"})
 

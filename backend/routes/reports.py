@@ -5,20 +5,24 @@ that ends it, after the document is built: a failed export leaves no entry.
 """
 
 from fastapi import APIRouter, Response
+from sqlalchemy.orm import Session
 
 import storage
-from backend.deps import ClinicianDep, DbDep, SettingsDep
+from backend.deps import ClinicianDep, DbDep, FittingSessionDep, PatientDep, SettingsDep
 from backend.reports import data, export, patient_pdf, session_pdf
-from storage import Clinician
+from backend.responses import RECORD, SIGNED_IN
+from backend.settings import Settings
+from storage import Clinician, FittingSession
 
-router = APIRouter(prefix="/api", tags=["reports"])
+router = APIRouter(prefix="/api", tags=["reports"], responses=SIGNED_IN | RECORD)
 
 PDF, CSV, JSON = "application/pdf", "text/csv; charset=utf-8", "application/json"
 
 
-def provenance(settings: SettingsDep, clinician: Clinician) -> data.Provenance:
+def provenance(db: Session, settings: Settings, clinician: Clinician) -> data.Provenance:
+    """Who exported, from which clinic: the signed-in clinician's."""
     return data.Provenance(
-        clinic=settings.clinic_name,
+        clinic=storage.get_clinic(db, clinician.clinic_id).name,
         generated_by=f"{clinician.display_name} ({clinician.email})",
         zone=settings.zone(),
     )
@@ -30,9 +34,10 @@ def document(body: str | bytes, media_type: str, filename: str) -> Response:
 
 
 def _session_export(
-    session_id: int, what: str, clinician: Clinician, db: DbDep, settings: SettingsDep
+    session: FittingSession, what: str, clinician: Clinician, db: DbDep, settings: SettingsDep
 ) -> Response:
-    report = data.session_report(db, session_id, provenance(settings, clinician))
+    session_id = session.id
+    report = data.session_report(db, session_id, provenance(db, settings, clinician))
     render, media_type, suffix = {
         "csv": (export.session_csv, CSV, "csv"),
         "json": (export.session_json, JSON, "json"),
@@ -57,10 +62,10 @@ def _session_export(
     responses={200: {"content": {CSV: {}}}},
 )
 def session_csv(
-    session_id: int, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
 ) -> Response:
     """Every iteration of the session, every stored column (nested ones as JSON)."""
-    return _session_export(session_id, "csv", clinician, db, settings)
+    return _session_export(session, "csv", clinician, db, settings)
 
 
 @router.get(
@@ -69,10 +74,10 @@ def session_csv(
     responses={200: {"content": {JSON: {}}}},
 )
 def session_json(
-    session_id: int, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
 ) -> Response:
     """The session (all settings, seed, subject) and every iteration: enough to re-run it."""
-    return _session_export(session_id, "json", clinician, db, settings)
+    return _session_export(session, "json", clinician, db, settings)
 
 
 @router.get(
@@ -81,10 +86,10 @@ def session_json(
     responses={200: {"content": {PDF: {}}}},
 )
 def session_report(
-    session_id: int, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
 ) -> Response:
     """The session report a clinician files: result, plots, fitted preference map."""
-    return _session_export(session_id, "pdf", clinician, db, settings)
+    return _session_export(session, "pdf", clinician, db, settings)
 
 
 @router.get(
@@ -93,11 +98,10 @@ def session_report(
     responses={200: {"content": {PDF: {}}}},
 )
 def patient_report(
-    patient_id: int, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
+    patient: PatientDep, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
 ) -> Response:
     """The patient's sessions, personalized θ over time, and the latest session's summary."""
-    patient = storage.get_patient(db, patient_id)
-    body = patient_pdf.render(data.patient_report(db, patient, provenance(settings, clinician)))
+    body = patient_pdf.render(data.patient_report(db, patient, provenance(db, settings, clinician)))
     storage.audit(
         db, "export", clinician.id, patient_id=patient.id, detail={"format": "pdf", "of": "patient"}
     )

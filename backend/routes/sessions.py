@@ -1,40 +1,44 @@
-"""A fitting session: its state, iterations, lifecycle, hold, result, notes and device token."""
+"""A fitting session: its state, iterations, lifecycle, hold, result, notes and device token.
+
+Every route loads the session through `FittingSessionDep`: a session whose patient is of
+another clinic is a 404, like one that does not exist.
+"""
 
 from collections.abc import Callable
 
-from fastapi import APIRouter, status
+from fastapi import APIRouter, Request, status
 from sqlalchemy.orm import Session
 
 import storage
-from backend import fitting
-from backend.deps import ClinicianDep, DbDep, LiveDep, SimulationsDep
+from backend import fitting, revocation
+from backend.deps import ClinicianDep, DbDep, FittingSessionDep, LiveDep, SimulationsDep
 from backend.live import Live
+from backend.responses import LIFECYCLE, RECORD, SIGNED_IN
 from backend.schemas import AcceptIn, DeviceToken, HoldIn, IterationOut, NoteIn, NoteOut, SessionOut
 from storage import EndReason, FittingSession, SessionNote, SessionState, TaskKind
 
-router = APIRouter(prefix="/api/sessions", tags=["sessions"])
+router = APIRouter(prefix="/api/sessions", tags=["sessions"], responses=SIGNED_IN | RECORD)
 
 
 @router.get("/{session_id}")
-def get_session(session_id: int, clinician: ClinicianDep, db: DbDep, live: LiveDep) -> SessionOut:
-    return live.session_out(db, storage.get_session(db, session_id))
+def get_session(session: FittingSessionDep, db: DbDep, live: LiveDep) -> SessionOut:
+    return live.session_out(db, session)
 
 
 @router.get("/{session_id}/iterations")
-def list_iterations(session_id: int, clinician: ClinicianDep, db: DbDep) -> list[IterationOut]:
-    storage.get_session(db, session_id)
-    return [IterationOut.from_row(row) for row in storage.list_iterations(db, session_id)]
+def list_iterations(session: FittingSessionDep, db: DbDep) -> list[IterationOut]:
+    return [IterationOut.from_row(row) for row in storage.list_iterations(db, session.id)]
 
 
 def _lifecycle(action: str, change: Callable[[Session, int], FittingSession], doc: str) -> None:
     def route(
-        session_id: int,
+        session: FittingSessionDep,
         clinician: ClinicianDep,
         db: DbDep,
         live: LiveDep,
         simulations: SimulationsDep,
     ) -> SessionOut:
-        session = change(db, session_id)
+        session = change(db, session.id)
         storage.audit(
             db, action, clinician.id, patient_id=session.patient_id, session_id=session.id
         )
@@ -46,7 +50,7 @@ def _lifecycle(action: str, change: Callable[[Session, int], FittingSession], do
 
     route.__name__ = f"{action}_session"
     route.__doc__ = doc
-    router.add_api_route(f"/{{session_id}}/{action}", route, methods=["POST"])
+    router.add_api_route(f"/{{session_id}}/{action}", route, methods=["POST"], responses=LIFECYCLE)
 
 
 _lifecycle(
@@ -59,56 +63,58 @@ _lifecycle("pause", storage.pause_session, "Pause the session (409 with its stat
 _lifecycle("resume", storage.resume_session, "Resume the session (409 with its state if not).")
 
 
-@router.post("/{session_id}/stop")
-def stop_session(session_id: int, clinician: ClinicianDep, db: DbDep, live: LiveDep) -> SessionOut:
+@router.post("/{session_id}/stop", responses=LIFECYCLE)
+def stop_session(
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, live: LiveDep
+) -> SessionOut:
     """Stop the session before its plan; its result (from the reaches so far) is kept on it,
     and cannot be accepted (409 with its state if it already ended)."""
-    session = storage.get_session(db, session_id)
     session = fitting.end(db, session, EndReason.stopped, clinician.id)
     live.changed(db, session)
     return live.session_out(db, session)
 
 
-@router.post("/{session_id}/accept")
+@router.post("/{session_id}/accept", responses=LIFECYCLE)
 def accept_result(
-    session_id: int, body: AcceptIn, clinician: ClinicianDep, db: DbDep, live: LiveDep
+    session: FittingSessionDep, body: AcceptIn, clinician: ClinicianDep, db: DbDep, live: LiveDep
 ) -> SessionOut:
     """Make the finished session's result (or `theta`, inside the range of θ the session
     applied) the patient's personalized θ. 409 unless finished and undecided; 422 for a θ
     outside the applied range."""
-    session = storage.get_session(db, session_id)
     fitting.accept(db, session, clinician.id, body)
     live.changed(db, session)
     return live.session_out(db, session)
 
 
-@router.post("/{session_id}/reject")
-def reject_result(session_id: int, clinician: ClinicianDep, db: DbDep, live: LiveDep) -> SessionOut:
+@router.post("/{session_id}/reject", responses=LIFECYCLE)
+def reject_result(
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, live: LiveDep
+) -> SessionOut:
     """Keep the finished session's result on the session only: it never becomes the patient's
     θ. 409 unless finished and undecided."""
-    session = storage.reject_result(db, session_id, clinician.id)
+    session = storage.reject_result(db, session.id, clinician.id)
     storage.audit(db, "reject", clinician.id, patient_id=session.patient_id, session_id=session.id)
     db.commit()
     live.changed(db, session)
     return live.session_out(db, session)
 
 
-@router.post("/{session_id}/hold")
+@router.post("/{session_id}/hold", responses=LIFECYCLE)
 def hold_theta(
-    session_id: int, body: HoldIn, clinician: ClinicianDep, db: DbDep, live: LiveDep
+    session: FittingSessionDep, body: HoldIn, clinician: ClinicianDep, db: DbDep, live: LiveDep
 ) -> SessionOut:
     """Hold θ at `theta` (absent: the θ about to be applied) while running or paused; θ
     moves there at ≤ 0.1 a reach, and the personalizer still learns from every held reach."""
-    theta = body.theta
-    if theta is None:
-        theta = storage.get_session(db, session_id).theta
-    return _change_hold(db, live, session_id, clinician.id, theta)
+    theta = body.theta if body.theta is not None else session.theta
+    return _change_hold(db, live, session.id, clinician.id, theta)
 
 
-@router.post("/{session_id}/release")
-def release_theta(session_id: int, clinician: ClinicianDep, db: DbDep, live: LiveDep) -> SessionOut:
+@router.post("/{session_id}/release", responses=LIFECYCLE)
+def release_theta(
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, live: LiveDep
+) -> SessionOut:
     """Return θ to the personalizer (at ≤ 0.1 a reach) while running or paused."""
-    return _change_hold(db, live, session_id, clinician.id, None)
+    return _change_hold(db, live, session.id, clinician.id, None)
 
 
 def _change_hold(
@@ -136,9 +142,10 @@ def note_out(db: Session, note: SessionNote) -> NoteOut:
 
 
 @router.post("/{session_id}/notes", status_code=status.HTTP_201_CREATED)
-def add_note(session_id: int, body: NoteIn, clinician: ClinicianDep, db: DbDep) -> NoteOut:
+def add_note(
+    session: FittingSessionDep, body: NoteIn, clinician: ClinicianDep, db: DbDep
+) -> NoteOut:
     """A timestamped note on the session, signed by the clinician."""
-    session = storage.get_session(db, session_id)
     note = storage.add_note(db, session.id, clinician.id, body.text)
     storage.audit(
         db,
@@ -153,19 +160,21 @@ def add_note(session_id: int, body: NoteIn, clinician: ClinicianDep, db: DbDep) 
 
 
 @router.get("/{session_id}/notes")
-def list_notes(session_id: int, clinician: ClinicianDep, db: DbDep) -> list[NoteOut]:
+def list_notes(session: FittingSessionDep, db: DbDep) -> list[NoteOut]:
     """The session's notes, oldest first."""
-    storage.get_session(db, session_id)
-    return [note_out(db, note) for note in storage.list_notes(db, session_id)]
+    return [note_out(db, note) for note in storage.list_notes(db, session.id)]
 
 
 @router.post("/{session_id}/device-token", status_code=status.HTTP_201_CREATED)
-def issue_device_token(session_id: int, clinician: ClinicianDep, db: DbDep) -> DeviceToken:
-    """A token for this session's task endpoints only, replacing any earlier one; shown once."""
-    session = storage.get_session(db, session_id)
-    token = storage.issue_device_token(db, session_id)
+def issue_device_token(
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, request: Request
+) -> DeviceToken:
+    """A token for this session's task endpoints only, replacing any earlier one (whose open
+    task socket is closed at once); shown once."""
+    token = storage.issue_device_token(db, session.id)
     storage.audit(
-        db, "device-token", clinician.id, patient_id=session.patient_id, session_id=session_id
+        db, "device-token", clinician.id, patient_id=session.patient_id, session_id=session.id
     )
     db.commit()
-    return DeviceToken(token=token, task_url=f"/api/sessions/{session_id}/task")
+    request.app.state.revocations.revoke(revocation.device(session.id))
+    return DeviceToken(token=token, task_url=f"/api/sessions/{session.id}/task")

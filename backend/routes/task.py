@@ -1,10 +1,14 @@
 """The connected task: a VR application or device sends reaches and gets the next θ.
 
 Two transports, the same messages (docs/device-protocol.md): REST ``POST …/reaches`` and the
-WebSocket ``…/task``. Both authenticate with the session's device token (``Authorization:
-Bearer`` or, for the WebSocket, ``?token=``), valid for this session's task endpoints only.
+WebSocket ``…/task``. Both authenticate with the session's device token, valid for this
+session's task endpoints only: ``Authorization: Bearer``, or for a WebSocket client that
+cannot set headers the subprotocol ``bearer.<token>`` beside ``synergyfit``. Never in the
+URL, which servers and proxies write to their logs. An unknown session and a wrong token get
+the same 401, so a caller without a token learns nothing about which sessions exist.
 """
 
+import asyncio
 import json
 from typing import Annotated
 
@@ -22,9 +26,10 @@ from pydantic import ValidationError
 from sqlalchemy.orm import Session
 
 import storage
-from backend import fitting
-from backend.deps import DbDep, LiveDep, unauthorized
-from backend.errors import error_body
+from backend import fitting, revocation
+from backend.deps import DbDep, LiveDep, SessionId, accept, unauthorized, websocket_token
+from backend.errors import STORAGE_UNAVAILABLE, close_unavailable, error_body
+from backend.responses import DEVICE_ERRORS
 from backend.schemas import ReachAnswer, ReachIn
 
 router = APIRouter(prefix="/api/sessions", tags=["connected task"])
@@ -34,12 +39,16 @@ bearer = HTTPBearer(auto_error=False)
 def check_device_token(db: Session, session_id: int, token: str | None) -> None:
     if not token:
         raise unauthorized("device-token-missing", "a device token is required")
-    if not storage.device_token_matches(storage.get_session(db, session_id), token):
+    try:
+        session = storage.get_session(db, session_id)
+    except storage.NotFound:
+        session = None
+    if session is None or not storage.device_token_matches(session, token):
         raise unauthorized("device-token-wrong", "not a device token of this session")
 
 
 def device(
-    session_id: int,
+    session_id: SessionId,
     db: DbDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
 ) -> None:
@@ -47,9 +56,9 @@ def device(
     check_device_token(db, session_id, credentials and credentials.credentials)
 
 
-@router.post("/{session_id}/reaches", dependencies=[Depends(device)])
+@router.post("/{session_id}/reaches", dependencies=[Depends(device)], responses=DEVICE_ERRORS)
 def post_reach(
-    session_id: int, reach: ReachIn, live: LiveDep, background: BackgroundTasks
+    session_id: SessionId, reach: ReachIn, live: LiveDep, background: BackgroundTasks
 ) -> ReachAnswer:
     """Record reach `iteration` and answer with the next iteration and θ (exactly once)."""
     recorded = live.record(session_id, reach)
@@ -57,45 +66,62 @@ def post_reach(
     return recorded.answer
 
 
-@router.get("/{session_id}/reaches/next", dependencies=[Depends(device)])
-def next_reach(session_id: int, db: DbDep) -> ReachAnswer:
+@router.get("/{session_id}/reaches/next", dependencies=[Depends(device)], responses=DEVICE_ERRORS)
+def next_reach(session_id: SessionId, db: DbDep) -> ReachAnswer:
     """The iteration the server expects next and the θ to apply on it (where a REST device
     starts, and resumes after a lost answer)."""
     return fitting.answer(storage.get_session(db, session_id))
 
 
 @router.websocket("/{session_id}/task")
-async def task_socket(websocket: WebSocket, session_id: int, live: LiveDep) -> None:
-    """On connect: the next iteration and θ; then one answer per reach message."""
-    await websocket.accept()
-    token = websocket.query_params.get("token")
-    if (header := websocket.headers.get("authorization", "")).lower().startswith("bearer "):
-        token = header[7:]
+async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep) -> None:
+    """On connect: the next iteration and θ; then one answer per reach message. Each reach is
+    checked against the session's current token, and issuing a new token closes this socket
+    (4401) at once."""
+    await accept(websocket)
+    token = websocket_token(websocket)
 
     def current() -> ReachAnswer:
         with websocket.app.state.sessions() as db:
             check_device_token(db, session_id, token)
             return fitting.answer(storage.get_session(db, session_id))
 
+    def submit(reach: ReachIn) -> fitting.Recorded:
+        with websocket.app.state.sessions() as db:
+            check_device_token(db, session_id, token)
+        return live.record(session_id, reach)
+
     try:
         first = await run_in_threadpool(current)
-    except (HTTPException, storage.NotFound) as error:
+    except HTTPException as error:
         await _send_error(websocket, error)
-        await websocket.close(code=4401 if isinstance(error, HTTPException) else 4404)
+        await websocket.close(code=revocation.REVOKED)
+        return
+    except STORAGE_UNAVAILABLE as error:
+        await close_unavailable(websocket, error)
         return
     await run_in_threadpool(live.device_connected, session_id, +1)
     try:
-        await websocket.send_text(_next(first))
-        while True:
-            text = await websocket.receive_text()
-            try:
-                reach = ReachIn.model_validate_json(text)
-                recorded = await run_in_threadpool(live.record, session_id, reach)
-            except (ValidationError, storage.StorageError) as error:
-                await _send_error(websocket, error)
-                continue
-            await websocket.send_text(_next(recorded.answer))
-            live.publish(recorded)  # after the answer, never before it
+        with websocket.app.state.revocations.held(revocation.device(session_id)) as revoked:
+            await websocket.send_text(_next(first))
+            while True:
+                text = await _receive_unless(websocket, revoked)
+                if text is None:
+                    await websocket.close(revocation.REVOKED, "a new device token was issued")
+                    return
+                try:
+                    recorded = await run_in_threadpool(submit, ReachIn.model_validate_json(text))
+                except (ValidationError, storage.StorageError) as error:
+                    await _send_error(websocket, error)
+                    continue
+                except HTTPException as error:
+                    await _send_error(websocket, error)
+                    await websocket.close(code=revocation.REVOKED)
+                    return
+                await websocket.send_text(_next(recorded.answer))
+                live.publish(recorded)  # after the answer, never before it
+    except STORAGE_UNAVAILABLE as error:
+        await close_unavailable(websocket, error)
     except WebSocketDisconnect:
         pass
     finally:
@@ -104,6 +130,22 @@ async def task_socket(websocket: WebSocket, session_id: int, live: LiveDep) -> N
 
 def _next(answer: ReachAnswer) -> str:
     return f'{{"type":"next",{answer.model_dump_json()[1:]}'
+
+
+async def _receive_unless(websocket: WebSocket, revoked: asyncio.Event) -> str | None:
+    """The next text message, or None once `revoked` is set. A binary frame is answered as
+    a message that is not JSON (it is not one)."""
+    receiving = asyncio.ensure_future(websocket.receive())
+    waiting = asyncio.ensure_future(revoked.wait())
+    await asyncio.wait({receiving, waiting}, return_when=asyncio.FIRST_COMPLETED)
+    if not receiving.done():
+        receiving.cancel()
+        return None
+    waiting.cancel()
+    message = receiving.result()
+    if message["type"] == "websocket.disconnect":
+        raise WebSocketDisconnect(message.get("code", 1000))
+    return message.get("text") or ""
 
 
 async def _send_error(websocket: WebSocket, error: Exception) -> None:

@@ -7,17 +7,19 @@ this session's replay only, and the tab opens it.
 
 from typing import Annotated
 
-from fastapi import APIRouter, Query, Request, status
+from fastapi import APIRouter, Query, Request, Response, status
 from fastapi.responses import HTMLResponse
 from pydantic import BaseModel
 
 import storage
-from backend.deps import ClinicianDep, DbDep, SettingsDep
+from backend.deps import ClinicianDep, DbDep, FittingSessionDep, SessionId, SettingsDep
 from backend.errors import ApiError
+from backend.headers import REPLAY_POLICY
 from backend.replay import replay_html
+from backend.responses import RECORD, SIGNED_IN
 from backend.security import InvalidToken, issue_link, link_clinician_id
 
-router = APIRouter(prefix="/api/sessions", tags=["3D view"])
+router = APIRouter(prefix="/api/sessions", tags=["3D view"], responses=SIGNED_IN | RECORD)
 
 REPLAY_LINK_MINUTES = 5
 
@@ -36,8 +38,8 @@ class Link(BaseModel):
 
 
 @router.get("/{session_id}/view")
-def view(session_id: int, request: Request, clinician: ClinicianDep, db: DbDep) -> View:
-    storage.get_session(db, session_id)
+def view(session: FittingSessionDep, request: Request) -> View:
+    session_id = session.id
     scene = request.app.state.scene
     host = request.url.hostname
     socket = f"ws://{host}:{scene.port}{scene.path(session_id)}"
@@ -45,23 +47,25 @@ def view(session_id: int, request: Request, clinician: ClinicianDep, db: DbDep) 
 
 
 @router.post("/{session_id}/replay-link")
-def replay_link(session_id: int, clinician: ClinicianDep, db: DbDep, settings: SettingsDep) -> Link:
-    storage.get_session(db, session_id)
+def replay_link(session: FittingSessionDep, clinician: ClinicianDep, settings: SettingsDep) -> Link:
     token = issue_link(
-        "replay", session_id, clinician.id, settings.signing_key(), REPLAY_LINK_MINUTES
+        "replay", session.id, clinician.id, settings.signing_key(), REPLAY_LINK_MINUTES
     )
     return Link(
-        url=f"/api/sessions/{session_id}/replay?link={token}",
+        url=f"/api/sessions/{session.id}/replay?link={token}",
         expires_in=REPLAY_LINK_MINUTES * 60,
     )
 
 
-@router.get("/{session_id}/replay", response_class=HTMLResponse)
+@router.get(
+    "/{session_id}/replay", response_class=Response, responses={200: {"content": {"text/html": {}}}}
+)
 def replay(
-    session_id: int, db: DbDep, settings: SettingsDep, link: Annotated[str, Query()] = ""
+    session_id: SessionId, db: DbDep, settings: SettingsDep, link: Annotated[str, Query()] = ""
 ) -> HTMLResponse:
     """Every stored reach of the session animated from its trajectory, in one HTML file;
-    ``link``: the token of a link from ``POST …/replay-link``."""
+    ``link``: the token of a link from ``POST …/replay-link`` (issued only for a session of
+    the clinician's clinic)."""
     try:
         clinician_id = link_clinician_id(link, "replay", session_id, settings.signing_key())
     except InvalidToken as error:
@@ -81,5 +85,8 @@ def replay(
     html = replay_html(session, rows, f"{patient.code} · session {session_id}")
     return HTMLResponse(
         html,
-        headers={"Content-Disposition": f'inline; filename="session-{session_id}-replay.html"'},
+        headers={
+            "Content-Disposition": f'inline; filename="session-{session_id}-replay.html"',
+            "Content-Security-Policy": REPLAY_POLICY,
+        },
     )

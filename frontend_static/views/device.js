@@ -48,14 +48,18 @@ function copyable(label, value, { secret = false } = {}) {
 }
 
 function details(sessionId, answer) {
-  const ws = `${api.serverUrl(answer.task_url, { websocket: true })}?token=${answer.token}`;
+  const ws = api.serverUrl(answer.task_url, { websocket: true });
   return [
     h(
       "p",
       { class: "notice" },
-      "Copy the token into the device now: it is shown only once. The device may also send ",
+      "Copy the token into the device now: it is shown only once. The device sends it as ",
       h("code", {}, "Authorization: Bearer <token>"),
-      " instead of the ?token= part.",
+      " (or, where it cannot set headers, as the WebSocket subprotocol ",
+      h("code", {}, "bearer.<token>"),
+      " beside ",
+      h("code", {}, "synergyfit"),
+      "), never in the URL.",
     ),
     copyable("Device token", answer.token, { secret: true }),
     copyable("The device connects to (WebSocket)", ws),
@@ -85,7 +89,7 @@ export function devicePanel(sessionId, answer) {
       h(
         "p",
         {},
-        "A new token replaces the old one: a device set up with the old token can no longer connect.",
+        "A new token replaces the old one: a device connected with the old token is disconnected at once and cannot connect again.",
       ),
       h("div", { class: "actions" }, confirm, cancel),
     );

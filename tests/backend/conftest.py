@@ -11,6 +11,7 @@ import storage
 from backend.app import create_app
 from backend.localserver import LocalServer, synergyfit_command
 from backend.settings import Settings
+from tests.storage.conftest import postgres_server  # noqa: F401 (the throw-away PostgreSQL)
 
 ADMIN_EMAIL = "admin@clinic.example"
 ADMIN_PASSWORD = "correct horse battery"
@@ -25,6 +26,15 @@ def settings(tmp_path) -> Settings:
         admin_password=ADMIN_PASSWORD,
         secret_key="test-signing-key-of-enough-length-for-hs256",
     )
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def any_database(request, settings) -> Settings:
+    """`settings` on a fresh SQLite file, then on a fresh PostgreSQL database."""
+    if request.param == "sqlite":
+        return settings
+    url = request.getfixturevalue("postgres_server").create_database()
+    return settings.model_copy(update={"database_url": url})
 
 
 @pytest.fixture

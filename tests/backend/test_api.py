@@ -174,8 +174,7 @@ def test_connected_session_finishes_after_its_planned_reaches(client, auth, pati
 
 def test_task_websocket_sends_theta_on_connect_and_answers_each_reach(client, auth, patient):
     session_id, device = connected_session(client, auth, patient)
-    token = device["Authorization"].split()[1]
-    with client.websocket_connect(f"/api/sessions/{session_id}/task?token={token}") as ws:
+    with client.websocket_connect(f"/api/sessions/{session_id}/task", headers=device) as ws:
         hello = ws.receive_json()
         assert hello["type"] == "next" and hello["iteration"] == 1
         ws.send_json({"iteration": 1, "score": 101.0})
@@ -192,7 +191,11 @@ def test_event_stream_snapshot_then_live_iterations_with_no_gap(client, auth, pa
     url = f"/api/sessions/{session_id}/reaches"
     client.post(url, json={"iteration": 1, "score": 100.0}, headers=device)
     token = auth["Authorization"].split()[1]
-    with client.websocket_connect(f"/api/sessions/{session_id}/events?token={token}") as ws:
+    protocols = ["synergyfit", f"bearer.{token}"]  # how a browser sends it
+    with client.websocket_connect(
+        f"/api/sessions/{session_id}/events", subprotocols=protocols
+    ) as ws:
+        assert ws.accepted_subprotocol == "synergyfit"
         snapshot = ws.receive_json()
         assert snapshot["type"] == "snapshot" and [i["index"] for i in snapshot["iterations"]] == [
             1
@@ -201,7 +204,7 @@ def test_event_stream_snapshot_then_live_iterations_with_no_gap(client, auth, pa
         event = ws.receive_json()
         assert event["type"] == "iteration" and event["iteration"]["index"] == 2
         assert event["session"]["iteration"] == 3
-    with client.websocket_connect(f"/api/sessions/{session_id}/events?token={token}&since=1") as ws:
+    with client.websocket_connect(f"/api/sessions/{session_id}/events?since=1", headers=auth) as ws:
         assert [i["index"] for i in ws.receive_json()["iterations"]] == [2]
 
 

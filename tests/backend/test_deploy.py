@@ -63,9 +63,9 @@ def test_the_service_has_its_ports_volume_and_healthcheck(compose):
     assert set(project["services"]) == {"synergyfit"}  # the postgres profile is off
     service = project["services"]["synergyfit"]
     assert service["build"]["context"] == str(ROOT)
-    assert {(p["published"], p["target"]) for p in service["ports"]} == {
-        ("8000", 8000),
-        ("8080", 8080),
+    assert {(p["host_ip"], p["published"], p["target"]) for p in service["ports"]} == {
+        ("127.0.0.1", "8000", 8000),
+        ("127.0.0.1", "8080", 8080),
     }
     (volume,) = service["volumes"]
     assert (volume["type"], volume["source"], volume["target"]) == (
@@ -135,9 +135,9 @@ def dockerfile_command() -> list[str]:
     return json.loads(cmd)  # exec form: no shell between Docker and the service
 
 
-def test_the_dockerfile_runs_the_readmes_command():
-    assert readme_run_command()[:2] == ["synergyfit", "serve"]
-    assert dockerfile_command() == readme_run_command()
+def test_the_dockerfile_runs_the_readmes_command_without_the_demo():
+    assert readme_run_command() == ["synergyfit", "serve", "--demo"]
+    assert dockerfile_command() == ["synergyfit", "serve"]  # no demo admin, no printed password
 
 
 def test_the_image_serves_on_all_interfaces_with_its_data_in_the_volume():

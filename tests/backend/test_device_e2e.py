@@ -84,10 +84,8 @@ def test_a_resend_is_the_same_message_and_the_patient_reaches_once():
     assert device.patient.state == uninterrupted.state  # as if it had reached at 1.0, 1.1 only
 
 
-def test_the_task_url_is_the_sessions_websocket_with_its_token():
-    assert task_url("http://127.0.0.1:8000/", 12, "a-b_c") == (
-        "ws://127.0.0.1:8000/api/sessions/12/task?token=a-b_c"
-    )
-    assert task_url("https://clinic.example/fit", 3, "t") == (
-        "wss://clinic.example/fit/api/sessions/3/task?token=t"
+def test_the_task_url_is_the_sessions_websocket_without_its_token():
+    assert task_url("http://127.0.0.1:8000/", 12) == "ws://127.0.0.1:8000/api/sessions/12/task"
+    assert task_url("https://clinic.example/fit", 3) == (
+        "wss://clinic.example/fit/api/sessions/3/task"
     )

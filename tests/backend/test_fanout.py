@@ -97,9 +97,8 @@ def test_answers_do_not_wait_for_subscribers_and_events_follow_the_commit_in_ord
     watching = ThreadSubscriber("steady", lambda e: (check_stored(e), steady(e)), limit=100)
     for subscriber in (stuck, watching):
         fanout.subscribe(subscriber)
-    token = device["Authorization"].split()[1]
     round_trips = []
-    with client.websocket_connect(f"/api/sessions/{session_id}/task?token={token}") as ws:
+    with client.websocket_connect(f"/api/sessions/{session_id}/task", headers=device) as ws:
         assert ws.receive_json()["iteration"] == 1
         for index in range(1, REACHES + 1):
             started = time.perf_counter()

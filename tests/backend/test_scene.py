@@ -56,6 +56,7 @@ def test_replay_opens_from_a_short_lived_signed_link_as_one_page(client, auth, p
     replay = client.get(link["url"])
     assert replay.status_code == 200 and "text/html" in replay.headers["content-type"]
     assert "__VISER_EMBED_DATA__" in replay.text and len(replay.text) > 50_000
+    assert replay.headers["content-security-policy"].startswith("sandbox allow-scripts")
 
     token = link["url"].split("link=")[1]
     other = client.get(f"/api/sessions/{session['id'] + 1}/replay?link={token}")

@@ -314,10 +314,11 @@ def test_a_connected_session_at_tablet_width(page, server, watch, viewport):
     expect(device).to_have_text("Device not connected yet: set it up below")
     token = page.get_by_label("Device token").input_value()
     url = page.get_by_label("The device connects to (WebSocket)").input_value()
-    assert url.startswith("ws://127.0.0.1:") and url.endswith(f"?token={token}")
+    assert url.startswith("ws://127.0.0.1:") and url.endswith("/task") and token not in url
     screenshot(page, "12-connected-tablet")
 
-    with connect(url) as vr:  # connected before Start: ready, and the page says what to do
+    bearer = {"Authorization": f"Bearer {token}"}
+    with connect(url, additional_headers=bearer) as vr:  # before Start: the page says what to do
         assert json.loads(vr.recv())["iteration"] == 1
         expect(device).to_have_text("Device ready: press Start")
         page.get_by_role("button", name="Start").click()
@@ -328,7 +329,7 @@ def test_a_connected_session_at_tablet_width(page, server, watch, viewport):
             assert json.loads(vr.recv())["iteration"] == i + 1
     expect(device).to_have_text("Device lost: waiting for it to reconnect…")
     screenshot(page, "12b-connected-device-lost-tablet")
-    with connect(url) as vr:  # back, at the reach it was expected to send
+    with connect(url, additional_headers=bearer) as vr:  # back, at the reach it was expected
         assert json.loads(vr.recv())["iteration"] == 3
         expect(device).to_have_text("Device connected: reaches arriving")
         vr.send(json.dumps({"iteration": 3, "end_error_cm": 1.5, "reach_time_s": 1.1}))

@@ -43,9 +43,19 @@ def password_hash() -> str:
 
 
 @pytest.fixture
-def clinician(db: Session, password_hash: str) -> storage.Clinician:
+def clinic(db: Session) -> storage.Clinic:
+    clinic = storage.create_clinic(db, "North clinic")
+    db.commit()
+    return clinic
+
+
+@pytest.fixture
+def clinician(db: Session, clinic: storage.Clinic, password_hash: str) -> storage.Clinician:
     clinician = storage.Clinician(
-        email="ada@example.org", display_name="Dr Ada", password_hash=password_hash
+        email="ada@example.org",
+        display_name="Dr Ada",
+        password_hash=password_hash,
+        clinic_id=clinic.id,
     )
     db.add(clinician)
     db.commit()

@@ -21,7 +21,7 @@ def test_every_sqlite_connection_is_durable_and_checks_foreign_keys(engine):
     assert pragma(engine, "journal_mode") == "wal"
     assert pragma(engine, "synchronous") == 2  # FULL: fsync the WAL at every commit
     assert pragma(engine, "foreign_keys") == 1
-    assert pragma(engine, "busy_timeout") == storage.db.SQLITE_BUSY_TIMEOUT_MS
+    assert pragma(engine, "busy_timeout") == storage.db.LOCK_TIMEOUT_S * 1000
 
 
 def test_a_sqlite_file_gets_its_folder(tmp_path):

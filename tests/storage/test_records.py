@@ -25,8 +25,12 @@ def quick_hashes(monkeypatch):
     )
 
 
-def test_clinicians_sign_in_by_email_in_any_case_with_the_right_password_only(db, quick_hashes):
-    admin = storage.create_clinician(db, " Grace@Example.org ", "s3cret!", "Grace", Role.admin)
+def test_clinicians_sign_in_by_email_in_any_case_with_the_right_password_only(
+    db, clinic, quick_hashes
+):
+    admin = storage.create_clinician(
+        db, " Grace@Example.org ", "s3cret!", "Grace", Role.admin, clinic_id=clinic.id
+    )
     db.commit()
     assert admin.email == "grace@example.org"
     assert admin.password_hash.startswith("$argon2id$")
@@ -36,12 +40,16 @@ def test_clinicians_sign_in_by_email_in_any_case_with_the_right_password_only(db
     admin.active = False
     assert storage.authenticate(db, "grace@example.org", "s3cret!") is None
     with pytest.raises(AlreadyExists):
-        storage.create_clinician(db, "grace@EXAMPLE.org", "other", "Grace again")
+        storage.create_clinician(db, "grace@EXAMPLE.org", "other", "Grace", clinic_id=clinic.id)
     assert storage.count_clinicians(db) == 1
 
 
-def test_signing_in_upgrades_a_hash_made_with_weaker_parameters(db, quick_hashes, monkeypatch):
-    clinician = storage.create_clinician(db, "ada@example.org", "s3cret!", "Ada")
+def test_signing_in_upgrades_a_hash_made_with_weaker_parameters(
+    db, clinic, quick_hashes, monkeypatch
+):
+    clinician = storage.create_clinician(
+        db, "ada@example.org", "s3cret!", "Ada", clinic_id=clinic.id
+    )
     weak = clinician.password_hash
     monkeypatch.setattr(storage.clinicians, "_hasher", PasswordHasher())
     assert storage.authenticate(db, "ada@example.org", "s3cret!") == clinician

@@ -1,0 +1,56 @@
+"""No token in the logs (issue 14): a whole session on a real `synergyfit serve` at INFO,
+every token it issued looked for in what it wrote; zero found."""
+
+import json
+import subprocess
+
+import httpx
+from websockets.sync.client import connect
+
+from backend.localserver import ADMIN_EMAIL, ADMIN_PASSWORD, LocalServer
+from tests.backend.conftest import device_command, device_env
+
+
+def test_a_whole_session_writes_no_token_to_the_log(tmp_path):
+    server = LocalServer(tmp_path, log_level="INFO").start()
+    try:
+        clinic = server.clinic()
+        clinician_token = clinic.http.headers["Authorization"].split()[1]
+        session_id, replaced = clinic.connected_session("LOG-001", 5)
+        device_token = clinic.call("POST", f"/api/sessions/{session_id}/device-token")["token"]
+        tokens = [clinician_token, replaced, device_token]
+        ws_url = server.url.replace("http", "ws") + f"/api/sessions/{session_id}"
+
+        protocols = ["synergyfit", f"bearer.{clinician_token}"]
+        with connect(f"{ws_url}/events", subprotocols=protocols) as dashboard:
+            assert json.loads(dashboard.recv())["type"] == "snapshot"
+            done = subprocess.run(
+                device_command(server, session_id, "--subject", "A", "--seed", "1"),
+                env=device_env(device_token),
+                capture_output=True,
+                text=True,
+                timeout=120,
+            )
+            assert done.returncode == 0, done.stdout[-2000:] + done.stderr
+        # A careless client putting tokens in URLs (refused) must not get them logged either.
+        for url in (f"{ws_url}/events?token={clinician_token}", f"{ws_url}/task?token={replaced}"):
+            with connect(url) as careless:
+                assert json.loads(careless.recv())["status"] == 401
+        httpx.get(f"{server.url}/api/patients?access_token={clinician_token}")
+        httpx.post(
+            f"{server.url}/api/auth/token", data={"username": ADMIN_EMAIL, "password": "wrong"}
+        )
+        second = httpx.post(
+            f"{server.url}/api/auth/token",
+            data={"username": ADMIN_EMAIL, "password": ADMIN_PASSWORD},
+        ).json()["access_token"]
+        tokens.append(second)
+        clinic.close()
+    finally:
+        server.stop()
+    log = server.log.read_text()
+    assert f'"WebSocket /api/sessions/{session_id}/events?token=[redacted]"' in log
+    assert "GET /api/patients?access_token=[redacted]" in log
+    assert [token for token in tokens if token in log] == []
+    assert ADMIN_PASSWORD not in log
+    assert "Logging error" not in log

@@ -1,0 +1,115 @@
+"""Storage that cannot answer now is a 503 with Retry-After, and the WebSocket closes with
+1013 (try again later) instead of dropping; nothing is recorded, and the same reach succeeds
+once storage is back (issue 14). Locks on SQLite and PostgreSQL; a full disk on SQLite."""
+
+import contextlib
+import os
+import sqlite3
+import subprocess
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+from sqlalchemy import create_engine, text
+from starlette.websockets import WebSocketDisconnect
+
+from backend.app import create_app
+from backend.errors import TRY_AGAIN_LATER
+from tests.backend.conftest import sign_in
+from tests.backend.test_api import connected_session
+
+REACH = {"iteration": 1, "score": 100.0}
+
+
+@contextlib.contextmanager
+def session_row_locked(database_url: str, session_id: int) -> Iterator[None]:
+    """Another writer holding what recording a reach needs: SQLite's write lock, or the
+    session's row on PostgreSQL."""
+    if database_url.startswith("sqlite"):
+        other = sqlite3.connect(database_url.removeprefix("sqlite:///"), isolation_level=None)
+        other.execute("BEGIN IMMEDIATE")
+        try:
+            yield
+        finally:
+            other.rollback()
+            other.close()
+        return
+    engine = create_engine(database_url)
+    try:
+        with engine.begin() as other:
+            other.execute(
+                text("SELECT id FROM fitting_sessions WHERE id = :id FOR UPDATE"),
+                {"id": session_id},
+            )
+            yield
+    finally:
+        engine.dispose()
+
+
+def test_a_locked_database_is_a_503_then_the_reach_is_recorded(any_database):
+    settings = any_database.model_copy(update={"lock_timeout_s": 0.5})
+    with TestClient(create_app(settings)) as client:
+        auth = sign_in(client)
+        patient = client.post("/api/patients", json={"code": "P-001"}, headers=auth).json()
+        session_id, device = connected_session(client, auth, patient)
+        url = f"/api/sessions/{session_id}/reaches"
+        with client.websocket_connect(f"/api/sessions/{session_id}/task", headers=device) as ws:
+            assert ws.receive_json()["iteration"] == 1
+            with session_row_locked(settings.database_url, session_id):
+                busy = client.post(url, json=REACH, headers=device)
+                ws.send_json(REACH)
+                error = ws.receive_json()
+                with pytest.raises(WebSocketDisconnect) as closed:
+                    ws.receive_json()
+        assert busy.status_code == 503 and busy.headers["Retry-After"] == "5"
+        assert busy.json()["retry_after_s"] == 5 and "try again" in busy.json()["detail"]
+        assert (error["type"], error["status"]) == ("error", 503)
+        assert closed.value.code == TRY_AGAIN_LATER
+        assert client.get(f"{url[:-8]}/iterations", headers=auth).json() == []
+        assert client.post(url, json=REACH, headers=device).json()["iteration"] == 2
+
+
+@pytest.fixture
+def small_disk(tmp_path: Path) -> Iterator[Path]:
+    """A real 8 MiB file system (tmpfs), unmounted at the end."""
+    if os.geteuid() != 0:
+        message = "a full disk needs a tmpfs mount, which needs root"
+        if os.environ.get("CI") == "true":
+            pytest.fail(message)
+        pytest.skip(message)
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=8m", "tmpfs", disk], check=True)
+    try:
+        yield disk
+    finally:
+        subprocess.run(["umount", "-l", disk], check=True)
+
+
+def fill(disk: Path) -> Path:
+    filler = disk / "filler"
+    with filler.open("wb") as out, contextlib.suppress(OSError):
+        while True:
+            out.write(b"\0" * 65536)
+            out.flush()
+    return filler
+
+
+def test_a_full_disk_is_a_503_then_the_reach_is_recorded(settings, small_disk):
+    settings = settings.model_copy(
+        update={"database_url": f"sqlite:///{small_disk / 'synergyfit.db'}"}
+    )
+    t = [i / 1000 for i in range(2000)]
+    reach = {**REACH, "trajectory": {"t": t, "hand": [[x, 1.1, 0.3] for x in t]}}
+    with TestClient(create_app(settings)) as client:
+        auth = sign_in(client)
+        patient = client.post("/api/patients", json={"code": "P-001"}, headers=auth).json()
+        session_id, device = connected_session(client, auth, patient)
+        filler = fill(small_disk)
+        url = f"/api/sessions/{session_id}/reaches"
+        full = client.post(url, json=reach, headers=device)
+        filler.unlink()
+        assert full.status_code == 503 and full.headers["Retry-After"] == "5", full.text
+        assert client.get(f"/api/sessions/{session_id}", headers=auth).json()["iteration"] == 1
+        assert client.post(url, json=reach, headers=device).json()["iteration"] == 2
