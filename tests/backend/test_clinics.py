@@ -60,11 +60,22 @@ def test_a_clinician_sees_only_their_clinics_patients(any_database, monkeypatch)
             ("POST", f"/api/sessions/{s}/pause"),
             ("POST", f"/api/sessions/{s}/stop"),
             ("POST", f"/api/sessions/{s}/device-token"),
+            ("POST", f"/api/sessions/{s}/hold"),
+            ("POST", f"/api/sessions/{s}/release"),
+            ("POST", f"/api/sessions/{s}/accept"),
+            ("POST", f"/api/sessions/{s}/reject"),
+            ("POST", f"/api/sessions/{s}/notes"),
+            ("GET", f"/api/sessions/{s}/notes"),
             ("PATCH", f"/api/clinicians/{north_clinician['id']}"),
+            ("POST", f"/api/clinicians/{north_clinician['id']}/password"),
         ]
         answers = []
         for method, path in hidden:
-            body = {"task": "connected"} if path.endswith("/sessions") and method == "POST" else {}
+            body = {
+                "sessions": {"task": "connected"},
+                "notes": {"text": "seen"},
+                "password": {"password": "a long password"},
+            }.get(path.rsplit("/", 1)[1], {})
             answers.append(
                 client.request(
                     method, path, headers=south, **({"json": body} if method != "GET" else {})

@@ -52,7 +52,10 @@ def http_cases(settings, auth, device, patient_id, session_id):
             f"/api/sessions/{big}/replay",
         ):
             cases.append((f"id {big}", "GET", path, {"headers": auth}, 422))
-        cases.append(("id", "POST", f"/api/sessions/{big}/stop", {"headers": auth}, 422))
+        for action in ("stop", "reject", "release", "hold", "accept"):
+            path = f"/api/sessions/{big}/{action}"
+            cases.append(("id", "POST", path, {"headers": auth, "json": {}}, 422))
+        cases.append(("id", "GET", f"/api/sessions/{big}/notes", {"headers": auth}, 422))
         cases.append(("id", "POST", f"/api/sessions/{big}/device-token", {"headers": auth}, 422))
         reach = {"iteration": 1, "score": 100.0}
         cases.append(
@@ -183,6 +186,16 @@ def http_cases(settings, auth, device, patient_id, session_id):
     ]:
         cases.append(("sign-in form", "POST", "/api/auth/token", {"data": form}, 422))
 
+    notes = f"/api/sessions/{session_id}/notes"
+    for text in ["\x00", "seen\x00", "\x1b[2J", "", "n" * 5001]:
+        cases.append(("note", "POST", notes, {"json": {"text": text}, "headers": auth}, 422))
+    for raw in ['{"theta": NaN}', '{"theta": "1.2"}', '{"theta": 3.0}', '{"theta": true}']:
+        headers = {**auth, "Content-Type": "application/json"}
+        for action in ("hold", "accept"):
+            path = f"/api/sessions/{session_id}/{action}"
+            cases.append(
+                (f"{action} {raw}", "POST", path, {"content": raw, "headers": headers}, 422)
+            )
     new_session = f"/api/patients/{patient_id}/sessions"
     nine = ", ".join(["0.5"] * 9)
     settings_of = {
@@ -273,4 +286,4 @@ def test_hostile_requests_get_a_clean_4xx_and_change_nothing(any_database):
                 wrong.append((what, method, path, answer.status_code, answer.text[:200]))
         assert wrong == [], "\n".join(map(repr, wrong))
         assert rows(any_database) == before
-    assert len(cases) >= 150
+    assert len(cases) >= 200
