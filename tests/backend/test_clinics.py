@@ -50,6 +50,8 @@ def test_a_clinician_sees_only_their_clinics_patients(any_database, monkeypatch)
             ("GET", f"/api/patients/{p}/sessions"),
             ("POST", f"/api/patients/{p}/sessions"),
             ("GET", f"/api/patients/{p}/report.pdf"),
+            ("GET", f"/api/patients/{p}/fhir"),
+            ("GET", f"/api/sessions/{s}/fhir"),
             ("GET", f"/api/sessions/{s}"),
             ("GET", f"/api/sessions/{s}/iterations"),
             ("GET", f"/api/sessions/{s}/export.csv"),

@@ -22,7 +22,7 @@ CHECKS = ",".join(
     )
 )
 MAX_EXAMPLES = 8
-OPERATIONS = 27
+OPERATIONS = 35
 
 
 def fuzz(url: str, *headers: str) -> int:

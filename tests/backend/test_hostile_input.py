@@ -45,6 +45,8 @@ def http_cases(settings, auth, device, patient_id, session_id):
             f"/api/patients/{big}",
             f"/api/patients/{big}/sessions",
             f"/api/patients/{big}/report.pdf",
+            f"/api/patients/{big}/fhir",
+            f"/api/sessions/{big}/fhir",
             f"/api/sessions/{big}",
             f"/api/sessions/{big}/iterations",
             f"/api/sessions/{big}/export.csv",
