@@ -25,22 +25,22 @@ MAX_EXAMPLES = 8
 OPERATIONS = 35
 
 
-def fuzz(url: str, *headers: str) -> int:
-    """One schemathesis run; the number of cases it generated."""
+def fuzz(url: str, cwd: Path, *headers: str) -> int:
+    """One schemathesis run (its cache in `cwd`, not the repository); the cases it made."""
     command = [str(SCHEMATHESIS), "run", f"{url}/openapi.json", *headers, "--checks", CHECKS]
     command += ["--phases", "examples,fuzzing", "--max-examples", str(MAX_EXAMPLES), "--seed", "14"]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300, cwd=cwd)
     assert done.returncode == 0, done.stdout[-6000:] + done.stderr[-2000:]
     assert f"Tested: {OPERATIONS}" in done.stdout
     return int(re.search(r"(\d+) generated", done.stdout)[1])
 
 
-def test_schemathesis_finds_no_failure_anonymous_or_signed_in(live_server):
+def test_schemathesis_finds_no_failure_anonymous_or_signed_in(live_server, tmp_path):
     clinic = live_server.clinic()
     clinic.connected_session("FUZZ-1", 20)  # something real for the examples to find
     token = clinic.http.headers["Authorization"]
-    anonymous = fuzz(live_server.url)
-    signed_in = fuzz(live_server.url, "-H", f"Authorization: {token}")
+    anonymous = fuzz(live_server.url, tmp_path)
+    signed_in = fuzz(live_server.url, tmp_path, "-H", f"Authorization: {token}")
     print(f"schemathesis: {anonymous} anonymous + {signed_in} signed-in cases")
     # Operations without parameters make one case each; the others make MAX_EXAMPLES.
     assert min(anonymous, signed_in) >= OPERATIONS * MAX_EXAMPLES // 2
