@@ -4,10 +4,10 @@ from collections.abc import Sequence
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import or_, select
 from sqlalchemy.orm import Session
 
-from storage.models import AuditEntry
+from storage.models import AuditEntry, Clinician, Patient
 
 
 def audit(
@@ -40,11 +40,13 @@ def audit_log(
     action: str | None = None,
     since: datetime | None = None,
     until: datetime | None = None,
+    clinic_id: int | None = None,
     newest_first: bool = False,
     limit: int | None = None,
 ) -> Sequence[AuditEntry]:
     """Entries matching every filter given (`since` inclusive, `until` exclusive), oldest
-    first unless `newest_first`; at most `limit` of them."""
+    first unless `newest_first`; at most `limit` of them. With `clinic_id`, only what a
+    clinician of that clinic did or what concerned one of its patients."""
     order = (
         (AuditEntry.at.desc(), AuditEntry.id.desc())
         if newest_first
@@ -66,4 +68,13 @@ def audit_log(
         query = query.where(AuditEntry.at >= since)
     if until is not None:
         query = query.where(AuditEntry.at < until)
+    if clinic_id is not None:
+        query = query.where(
+            or_(
+                AuditEntry.clinician_id.in_(
+                    select(Clinician.id).where(Clinician.clinic_id == clinic_id)
+                ),
+                AuditEntry.patient_id.in_(select(Patient.id).where(Patient.clinic_id == clinic_id)),
+            )
+        )
     return db.scalars(query.limit(limit)).all()

@@ -105,9 +105,11 @@ def audit_log(
     until: datetime | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 200,
 ) -> list[AuditOut]:
-    """Who did what, newest first, matching every filter given (`until` exclusive)."""
+    """Who did what in the admin's clinic, newest first, matching every filter given
+    (`until` exclusive)."""
     entries = storage.audit_log(
         db,
+        clinic_id=admin.clinic_id,
         clinician_id=clinician_id,
         action=action,
         patient_id=patient_id,
