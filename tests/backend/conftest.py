@@ -11,7 +11,6 @@ import storage
 from backend.app import create_app
 from backend.localserver import LocalServer, synergyfit_command
 from backend.settings import Settings
-from tests.storage.conftest import postgres_server  # noqa: F401 (the throw-away PostgreSQL)
 
 ADMIN_EMAIL = "admin@clinic.example"
 ADMIN_PASSWORD = "correct horse battery"
