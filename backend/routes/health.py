@@ -2,6 +2,7 @@ from fastapi import APIRouter
 from pydantic import BaseModel
 
 from backend.deps import ClinicianDep, SettingsDep
+from backend.responses import SIGNED_IN
 
 router = APIRouter(prefix="/api", tags=["health"])
 
@@ -22,7 +23,7 @@ def health() -> Health:
     return Health()
 
 
-@router.get("/clinic")
+@router.get("/clinic", responses=SIGNED_IN)
 def clinic(clinician: ClinicianDep, settings: SettingsDep) -> Clinic:
     """The clinic's name and time zone, for the dashboard."""
     return Clinic(name=settings.clinic_name, timezone=settings.clinic_timezone)
