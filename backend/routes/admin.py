@@ -11,23 +11,35 @@ from datetime import datetime
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request, status
-from pydantic import Field
+from pydantic import Field, model_validator
 
 import storage
 from backend import revocation
 from backend.deps import AdminDep, ClinicianId, DbDep
 from backend.errors import ApiError
 from backend.responses import ADMIN, RECORD, SIGNED_IN, errors
-from backend.schemas import MAX_ID, ClinicianOut, Out, Strict
+from backend.schemas import MAX_ID, ClinicianOut, Line, Out, Strict
 
 router = APIRouter(prefix="/api", tags=["administration"], responses=SIGNED_IN | ADMIN)
 RecordId = Annotated[int | None, Query(ge=1, le=MAX_ID)]
 
 
 class ClinicianChange(Strict):
+    """Only the fields sent change; a field sent as null is refused (none of them may be
+    empty)."""
+
     active: bool | None = None
-    display_name: Annotated[str | None, Field(min_length=1, max_length=200)] = None
+    display_name: Annotated[Line | None, Field(min_length=1, max_length=200)] = None
     role: Annotated[str | None, Field(pattern="^(clinician|admin)$")] = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def no_nulls(cls, body: Any) -> Any:
+        if isinstance(body, dict):
+            for name, value in body.items():
+                if value is None:
+                    raise ValueError(f"{name}: send a value, or leave the field out to keep it")
+        return body
 
 
 class NewPassword(Strict):

@@ -41,6 +41,27 @@ def test_an_admin_cannot_lock_themself_out(client, auth):
     assert client.get("/api/auth/me", headers=auth).json()["active"] is True
 
 
+def test_a_bad_change_is_refused_and_changes_nothing(client, auth):
+    dr = client.post("/api/clinicians", json=DR, headers=auth).json()
+    for change in (
+        {"active": None},  # found by the fuzzer: a NULL for a NOT NULL column was a 500
+        {"display_name": None},
+        {"role": None},
+        {"display_name": "Dr\x00Grey"},
+        {"display_name": "Dr\nGrey"},
+        {"active": "false"},
+        {"role": "owner"},
+    ):
+        r = client.patch(f"/api/clinicians/{dr['id']}", json=change, headers=auth)
+        assert r.status_code == 422, change
+    listed = client.get("/api/clinicians", headers=auth).json()[1]
+    assert (listed["display_name"], listed["active"], listed["role"]) == (
+        DR["display_name"],
+        True,
+        "clinician",
+    )
+
+
 def test_only_admins_administer(client, auth):
     dr = client.post("/api/clinicians", json=DR, headers=auth).json()
     dr_auth = sign_in(client, DR["email"], DR["password"])
