@@ -66,6 +66,11 @@ def text(value: str, style: str = "body") -> Paragraph:
     return Paragraph(escape(value), STYLES[style])
 
 
+def lines(value: str, style: str = "body") -> Paragraph:
+    """Free text with its line breaks kept (escaped); a long one flows on over pages."""
+    return Paragraph("<br/>".join(escape(line) for line in value.splitlines()), STYLES[style])
+
+
 def markup(value: str, style: str = "body") -> Paragraph:
     """A paragraph with reportlab's inline markup (<b>…</b>); only for the report's own words."""
     return Paragraph(value, STYLES[style])

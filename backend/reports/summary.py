@@ -5,7 +5,7 @@ from datetime import timedelta
 from reportlab.platypus import Flowable
 
 from backend.reports.data import Provenance, SessionReport
-from backend.reports.layout import key_values, text
+from backend.reports.layout import key_values, lines, text
 from personalizer import registry
 from personalizer.preference_map import PreferenceMap
 from storage import EndReason, FittingSession, SessionState, TaskKind
@@ -175,4 +175,9 @@ def notes(report: SessionReport) -> list[Flowable]:
     if not report.notes:
         return [text("No notes.")]
     clock = report.provenance
-    return [key_values([(f"{clock.at(n.at)}, {author}", n.text) for n, author in report.notes])]
+    # Paragraphs, not a table: a table row cannot break over a page, and a note may be long.
+    return [
+        flowable
+        for n, author in report.notes
+        for flowable in (text(f"{clock.at(n.at)}, {author}", "small"), lines(n.text))
+    ]

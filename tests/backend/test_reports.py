@@ -294,6 +294,21 @@ def test_a_session_with_no_iteration_exports_and_reports(client, auth, patient, 
     assert patient_pdf.status_code == 200
 
 
+def test_the_longest_notes_flow_over_pages_with_their_line_breaks(client, auth, patient, tmp_path):
+    """Found by the fuzzer: a note taller than a page was a 500 (a table row cannot break)."""
+    session_id = create_session(client, auth, patient, SIMULATED)
+    longest = "\n".join(f"line {i} of a long note" for i in range(250))[:5000]
+    for text in (longest, "x" * 5000, "first line\nsecond line"):
+        note = client.post(f"/api/sessions/{session_id}/notes", json={"text": text}, headers=auth)
+        assert note.status_code == 201, note.text
+    for url in (f"/api/sessions/{session_id}/report.pdf", f"/api/patients/{patient['id']}/fhir"):
+        assert client.get(url, headers=auth).status_code == 200, url
+    pdf = client.get(f"/api/sessions/{session_id}/report.pdf", headers=auth).content
+    words = pdf_text(pdf, tmp_path)
+    assert "line 0 of a long note" in words and "line 200 of a long note" in words
+    assert "first line\n" in words and "second line" in words
+
+
 def test_exports_refuse_anonymous_requests_and_audit_signed_in_ones(
     client, auth, patient, finished, db
 ):
