@@ -25,7 +25,7 @@ def test_the_live_view_and_its_3d_frame_raise_no_policy_violation(page, server):
     sign_in(page, server)
     expect(page.get_by_role("heading", name="Patients")).to_be_visible()
     page.goto(f"{server.url}/#/sessions/{session['id']}")
-    expect(page.locator(".stream-status")).to_have_text("Live")
+    expect(page.locator(".stream-status")).to_have_text("Live data")
     expect(page.locator("[data-panel='view3d'] iframe")).to_be_visible()
     api.post(f"/api/sessions/{session['id']}/start")
     expect(page.locator(".state-badge")).to_have_text("Finished", timeout=30_000)
