@@ -3,8 +3,9 @@
 A reach takes one straight road, whatever its source: one read of the session row → the
 personalizer as its stored state says (kept warm from the previous reach) → one `update` →
 one commit of the iteration row together with the session's new state
-(`storage.record_iteration`) → a `Recorded` value: the answer (next iteration, next θ) and
-the events that tell the dashboards, serialised once inside the transaction. The stored
+(`storage.record_iteration`; on SQLite grouped with other sessions' reaches, `backend.gate`)
+→ a `Recorded` value: the answer (next iteration, next θ) and the events that tell the
+dashboards, serialised once inside the transaction. The stored
 state is the truth: a crash loses no acknowledged iteration, and any process can take the
 next reach.
 
@@ -42,6 +43,7 @@ import personalizer
 import storage
 from backend import events, tasks
 from backend.fanout import Event
+from backend.gate import WriteGate
 from backend.schemas import AcceptIn, IterationOut, ReachAnswer, ReachIn, SessionIn, SessionOut
 from personalizer import base, task, verdict
 from storage import EndReason, FittingSession, Iteration, Patient, SessionState, TaskKind
@@ -221,16 +223,16 @@ def apply_reach(
     reach: ReachIn,
     task_state: dict[str, Any] | None = None,
     *,
-    writer: AbstractContextManager[object] = NO_TURN,
+    gate: WriteGate,
     warm: WarmPersonalizers,
     device_connected: bool = False,
 ) -> Recorded:
     """Record one reach of `session` (its row, `storage.read_session`) and answer with the
     next; a repeat of a stored reach is answered as it was, and writes nothing.
 
-    `task_state` is the simulated task's state after the reach (None for a device); `writer`
-    is held while writing. Raises `storage.WrongState` unless running,
-    `storage.IterationOutOfOrder` for a future index.
+    `task_state` is the simulated task's state after the reach (None for a device); `gate`
+    commits it (on SQLite together with other sessions' reaches). Raises `storage.WrongState`
+    unless running, `storage.IterationOutOfOrder` for a future index.
     """
     if reach.iteration < session.next_iteration:
         return Recorded(stored_answer(db, session, reach.iteration))
@@ -288,21 +290,20 @@ def apply_reach(
         IterationOut.from_row(SimpleNamespace(**row)),
         SessionOut.from_row(after, accepted_theta=None, device_connected=device_connected),
     )
+    recording = storage.Recording(
+        row,
+        next_theta=following,
+        personalizer_state=state,
+        task_state=None if task_state is None else encode(task_state),
+        announce=events.announcement(recorded),
+    )
     try:
-        with writer:
-            storage.record_iteration(
-                db,
-                row,
-                next_theta=following,
-                personalizer_state=state,
-                task_state=None if task_state is None else encode(task_state),
-                announce=events.announcement(recorded),
-            )
+        gate.record(db, recording)
     except storage.DuplicateIteration:  # another writer got there first: answer as it did
         again = storage.read_session(db, session.id)
         return Recorded(stored_answer(db, again, reach.iteration))
     warm.keep(session.id, state, p)
-    changed = after_reach(db, after, p, row, writer)
+    changed = after_reach(db, after, p, row, gate.writer)
     return Recorded(answer(changed or after), (recorded,), changed)
 
 

@@ -1,17 +1,37 @@
-"""The write gate: one reach of a session at a time, and on SQLite one writer at a time.
+"""The write gate: one reach of a session at a time, and on SQLite one writer at a time, with
+the reaches that wait for the writer's turn committed together.
 
 Within a process, the session's lock keeps its reaches in order (the conditional writes in
 `storage` keep them exactly once across processes too). SQLite has one writer at a time and
 makes the others sleep and retry; taking turns here instead keeps the latency tail short.
 The writer's turn covers only the statements that write and the commit: reading the session,
 the personalizer's update and a finishing session's read of its reaches happen outside it.
-Other databases need no turn.
+
+Group commit (SQLite): a durable commit is an fsync, and one writer at a time could commit
+no more reaches a second than the disk does fsyncs. A reach queues its write, then waits for
+the writer's turn; whoever gets the turn writes every queued reach in one transaction
+(`storage.record_iterations`), so the reaches that queued during the previous fsync share
+the next one. Each reach is still answered only after the commit that stored it.
+Other databases need no turn: PostgreSQL commits concurrent transactions side by side.
 """
 
 import contextlib
 import threading
 from collections import defaultdict
 from contextlib import AbstractContextManager
+
+from sqlalchemy.orm import Session
+
+import storage
+
+
+class _Queued:
+    __slots__ = ("done", "recording", "refusal")
+
+    def __init__(self, recording: storage.Recording) -> None:
+        self.recording = recording
+        self.done = False
+        self.refusal: BaseException | None = None
 
 
 class WriteGate:
@@ -20,8 +40,41 @@ class WriteGate:
             threading.Lock() if sqlite else contextlib.nullcontext()
         )
         """Held while writing (SQLite); nothing elsewhere."""
+        self._group = sqlite
+        self._queue: list[_Queued] = []
+        self._queue_lock = threading.Lock()
         self._sessions: defaultdict[int, threading.Lock] = defaultdict(threading.Lock)
 
     def session(self, session_id: int) -> threading.Lock:
         """Held over one whole reach of that session."""
         return self._sessions[session_id]
+
+    @property
+    def waiting(self) -> int:
+        """Reaches queued for the next group commit."""
+        with self._queue_lock:
+            return len(self._queue)
+
+    def record(self, db: Session, recording: storage.Recording) -> None:
+        """`storage.record_iteration`, committed with whatever else is queued (SQLite).
+        Returns once the reach is durable; raises its refusal (or the storage trouble)."""
+        if not self._group:
+            storage.record_iteration(db, recording)
+            return
+        queued = _Queued(recording)
+        with self._queue_lock:
+            self._queue.append(queued)
+        with self.writer:
+            if not queued.done:
+                with self._queue_lock:
+                    batch, self._queue = self._queue, []
+                try:
+                    refusals: list[BaseException | None] = list(
+                        storage.record_iterations(db, [q.recording for q in batch])
+                    )
+                except Exception as trouble:
+                    refusals = [trouble] * len(batch)
+                for q, refusal in zip(batch, refusals, strict=True):
+                    q.refusal, q.done = refusal, True
+        if queued.refusal is not None:
+            raise queued.refusal

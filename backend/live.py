@@ -20,6 +20,7 @@ everywhere in the order they were committed.
 
 import dataclasses
 import json
+from collections.abc import Callable
 
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -45,14 +46,22 @@ class Live:
         self.gate = WriteGate(sqlite=sessions.kw["bind"].dialect.name == "sqlite")
         self.warm = fitting.WarmPersonalizers()
 
-    def record(self, session_id: int, reach: ReachIn | None = None) -> fitting.Recorded:
+    def record(
+        self,
+        session_id: int,
+        reach: ReachIn | None = None,
+        authorize: Callable[[Session], None] | None = None,
+    ) -> fitting.Recorded:
         """Record one reach (blocking: call from a worker thread). `reach` None: a simulated
-        session's next reach, made from its stored task state.
+        session's next reach, made from its stored task state. `authorize` checks the caller
+        (raising to refuse) in the reach's own database session, before anything is read.
 
         Raises `storage.WrongState` unless running (a simulated session included),
         `storage.IterationOutOfOrder` for a future index, `storage.NotFound`.
         """
         with self.gate.session(session_id), self._sessions() as db:
+            if authorize is not None:
+                authorize(db)
             session = storage.read_session(db, session_id)
             task_state = None
             if reach is None:
@@ -69,7 +78,7 @@ class Live:
                 session,
                 reach,
                 task_state,
-                writer=self.gate.writer,
+                gate=self.gate,
                 warm=self.warm,
                 device_connected=session_id in self.presence,
             )

@@ -1,10 +1,11 @@
 """SynergyFit storage: SQLAlchemy models, engine set-up, migrations and plain query functions.
 
 Every function takes a SQLAlchemy `Session` and adds or flushes; the use case that calls it
-commits once. The exception is `record_iteration`, which is a whole use case by itself: it
-commits, because that commit is what acknowledges a reach. Refusals are the exceptions in
-`storage.errors`. Nothing here imports the personalizer or the web layer: personalizer and
-task states are JSON that storage keeps without reading.
+commits once. The exception is `record_iteration` (and `record_iterations`, several at
+once), a whole use case by itself: it commits, because that commit is what acknowledges a
+reach. Refusals are the exceptions in `storage.errors`. Nothing here imports the
+personalizer or the web layer: personalizer and task states are JSON that storage keeps
+without reading.
 """
 
 from storage.audit import audit, audit_log
@@ -30,7 +31,13 @@ from storage.errors import (
     StorageError,
     WrongState,
 )
-from storage.iterations import get_iteration, list_iterations, record_iteration
+from storage.iterations import (
+    Recording,
+    get_iteration,
+    list_iterations,
+    record_iteration,
+    record_iterations,
+)
 from storage.migrate import upgrade
 from storage.models import (
     AuditEntry,
@@ -102,6 +109,7 @@ __all__ = [
     "Patient",
     "PatientHasSessions",
     "PersonalizedSynergy",
+    "Recording",
     "Role",
     "SessionNote",
     "SessionState",
@@ -149,6 +157,7 @@ __all__ = [
     "personalized_synergies",
     "read_session",
     "record_iteration",
+    "record_iterations",
     "reject_result",
     "release_leases",
     "renew_leases",

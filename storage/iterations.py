@@ -1,5 +1,6 @@
 """Iterations: one row per reach, written together with the session's new state."""
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -50,70 +51,116 @@ _MOVE_ON = (
 _INSERT = insert(Iteration.__table__)
 
 
-def record_iteration(
-    db: Session,
-    iteration: Mapping[str, Any],
-    *,
-    next_theta: float,
-    personalizer_state: str,
-    task_state: str | None = None,
-    announce: str | None = None,
-) -> None:
+@dataclasses.dataclass(frozen=True)
+class Recording:
+    """One reach to store: the iteration row's column values and the session's new state.
+
+    The session row gets `next_iteration = index + 1`, `theta = next_theta`, the iteration's
+    `theta_hat`, and `personalizer_state` and `task_state` (JSON text, encoded once by the
+    caller). `announce` is a message for the other server processes, delivered with the
+    commit (`storage.notify`).
+    """
+
+    iteration: Mapping[str, Any]
+    next_theta: float
+    personalizer_state: str
+    task_state: str | None = None
+    announce: str | None = None
+
+
+def record_iteration(db: Session, recording: Recording) -> None:
     """Store one reach and move the session on to the next, in one transaction, and commit.
 
-    This is the one storage function that commits: the commit *is* the acknowledgement (only
-    after it may θ go back to the task), and a refused write must leave nothing behind. Call
-    it with nothing else pending in `db`.
+    This is what storage functions never do but this one and `record_iterations` must: the
+    commit *is* the acknowledgement (only after it may θ go back to the task), and a refused
+    write must leave nothing behind. Call it with nothing else pending in `db`.
 
-    `iteration` holds the row's column values. The session row gets `next_iteration = index +
-    1`, `theta = next_theta`, the iteration's `theta_hat`, and `personalizer_state` and
-    `task_state` (JSON text, encoded once by the caller), through an UPDATE conditioned on
-    `state = running AND next_iteration = index`: of two writers of the same index, the second
-    waits for the first's commit, then matches no row and is refused. `announce` is a message
-    for the other server processes, delivered with the commit (`storage.notify`).
+    The session row moves on through an UPDATE conditioned on `state = running AND
+    next_iteration = index`: of two writers of the same index, the second waits for the
+    first's commit, then matches no row and is refused.
 
     Raises DuplicateIteration (index already stored; nothing written), IterationOutOfOrder
     (index ahead of the next expected), WrongState (session not running), NotFound,
     ValueError (a non-finite number).
     """
+    (refusal,) = record_iterations(db, [recording])
+    if refusal is not None:
+        raise refusal
+
+
+def record_iterations(db: Session, recordings: Sequence[Recording]) -> list[Exception | None]:
+    """Store several reaches (of different sessions) in one transaction and one commit: a
+    group commit, so reaches that queue for SQLite's single writer share one fsync.
+
+    Each reach is refused or stored on its own, as `record_iteration` would: the answer is
+    each one's refusal, None for a stored one. A refused reach writes nothing (its
+    conditional UPDATE matched no row). Storage trouble (a locked database, a full disk)
+    rolls back all of them and is raised.
+    """
     if db.new or db.dirty or db.deleted:
-        raise ValueError("record_iteration commits: call it with nothing else pending")
-    index = iteration["index"]
-    for name in _FLOATS:
-        value = iteration.get(name)
-        if value is not None and not math.isfinite(value):
-            raise ValueError(f"iteration {index}: {name} is {value}")
-    if not math.isfinite(next_theta):
-        raise ValueError(f"iteration {index}: next theta is {next_theta}")
+        raise ValueError("record_iterations commits: call it with nothing else pending")
+    refusals: list[Exception | None] = [_not_finite(r) for r in recordings]
+    refused_indices: list[int] = []
     connection = db.connection()
     try:
-        moved = connection.execute(
-            _MOVE_ON,
-            {
-                "session_id": iteration["session_id"],
-                "index": index,
-                "next_theta": next_theta,
-                "next_theta_hat": iteration["theta_hat"],
-                "next_personalizer_state": personalizer_state,
-                "next_task_state": task_state,
-            },
-        )
-        if moved.rowcount != 1:
-            raise _refusal(db, iteration["session_id"], index)
-        connection.execute(_INSERT, dict(iteration))
-        if announce is not None:
-            notify.announce(connection, announce)
+        for at, recording in enumerate(recordings):
+            if refusals[at] is not None:
+                continue
+            iteration = recording.iteration
+            moved = connection.execute(
+                _MOVE_ON,
+                {
+                    "session_id": iteration["session_id"],
+                    "index": iteration["index"],
+                    "next_theta": recording.next_theta,
+                    "next_theta_hat": iteration["theta_hat"],
+                    "next_personalizer_state": recording.personalizer_state,
+                    "next_task_state": recording.task_state,
+                },
+            )
+            if moved.rowcount != 1:
+                refused_indices.append(at)
+                continue
+            connection.execute(_INSERT, dict(iteration))
+            if recording.announce is not None:
+                notify.announce(connection, recording.announce)
         db.commit()
-    except IntegrityError as error:
+    except IntegrityError:
         db.rollback()
-        # Only reachable if a row was written around this function; the unique constraint
-        # still keeps the index single.
-        if get_iteration(db, iteration["session_id"], index) is not None:
-            raise DuplicateIteration(iteration["session_id"], index) from error
-        raise
+        # Only reachable if a row was written around these functions; the unique constraint
+        # still keeps the index single. Each on its own again, to refuse only the culprit.
+        if len(recordings) > 1:
+            return [_alone(db, r) for r in recordings]
+        session_id, index = recordings[0].iteration["session_id"], recordings[0].iteration["index"]
+        if get_iteration(db, session_id, index) is None:
+            raise
+        return [DuplicateIteration(session_id, index)]
     except BaseException:
         db.rollback()
         raise
+    for at in refused_indices:
+        iteration = recordings[at].iteration
+        refusals[at] = _refusal(db, iteration["session_id"], iteration["index"])
+    return refusals
+
+
+def _not_finite(recording: Recording) -> ValueError | None:
+    iteration = recording.iteration
+    for name in _FLOATS:
+        value = iteration.get(name)
+        if value is not None and not math.isfinite(value):
+            return ValueError(f"iteration {iteration['index']}: {name} is {value}")
+    if not math.isfinite(recording.next_theta):
+        return ValueError(f"iteration {iteration['index']}: next theta is {recording.next_theta}")
+    return None
+
+
+def _alone(db: Session, recording: Recording) -> Exception | None:
+    try:
+        record_iteration(db, recording)
+    except (StorageError, ValueError) as refusal:
+        return refusal
+    return None
 
 
 def _refusal(db: Session, session_id: int, index: int) -> StorageError:

@@ -270,8 +270,13 @@ def issue_device_token(db: Session, session_id: int) -> str:
     return token
 
 
-def device_token_matches(session: FittingSession, token: str) -> bool:
-    expected = session.device_token_hash
+_TOKEN_HASH = select(_sessions.c.device_token_hash).where(_sessions.c.id == bindparam("session_id"))
+
+
+def device_token_matches(db: Session, session_id: int, token: str) -> bool:
+    """Whether `token` is the session's current device token (False for a missing session).
+    One column read by Core: it is checked on every reach."""
+    expected = db.connection().execute(_TOKEN_HASH, {"session_id": session_id}).scalar()
     return expected is not None and hmac.compare_digest(expected, _digest(token))
 
 

@@ -39,11 +39,7 @@ bearer = HTTPBearer(auto_error=False)
 def check_device_token(db: Session, session_id: int, token: str | None) -> None:
     if not token:
         raise unauthorized("device-token-missing", "a device token is required")
-    try:
-        session = storage.get_session(db, session_id)
-    except storage.NotFound:
-        session = None
-    if session is None or not storage.device_token_matches(session, token):
+    if not storage.device_token_matches(db, session_id, token):
         raise unauthorized("device-token-wrong", "not a device token of this session")
 
 
@@ -87,9 +83,9 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
             return fitting.answer(storage.get_session(db, session_id))
 
     def submit(reach: ReachIn) -> fitting.Recorded:
-        with websocket.app.state.sessions() as db:
-            check_device_token(db, session_id, token)
-        return live.record(session_id, reach)
+        return live.record(
+            session_id, reach, authorize=lambda db: check_device_token(db, session_id, token)
+        )
 
     try:
         first = await run_in_threadpool(current)

@@ -31,10 +31,12 @@ def main(url: str, session_id: int) -> None:
             }
             storage.record_iteration(
                 db,
-                row,
-                next_theta=1.0 + (index + 1) / 1000,
-                personalizer_state=json.dumps({"kind": "crash-test", "step": index}),
-                task_state=json.dumps({"step": index}),
+                storage.Recording(
+                    row,
+                    next_theta=1.0 + (index + 1) / 1000,
+                    personalizer_state=json.dumps({"kind": "crash-test", "step": index}),
+                    task_state=json.dumps({"step": index}),
+                ),
             )
             print(index, flush=True)
             index += 1

@@ -16,10 +16,12 @@ def record(db, row, next_theta, personalizer_state=None):
     i = row["index"]
     storage.record_iteration(
         db,
-        row,
-        next_theta=next_theta,
-        personalizer_state=json.dumps(personalizer_state or {"kind": "greybox", "step": i}),
-        task_state=json.dumps({"x": [i, -i]}),
+        storage.Recording(
+            row,
+            next_theta=next_theta,
+            personalizer_state=json.dumps(personalizer_state or {"kind": "greybox", "step": i}),
+            task_state=json.dumps({"x": [i, -i]}),
+        ),
     )
 
 

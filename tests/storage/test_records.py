@@ -230,10 +230,10 @@ def test_a_device_token_is_shown_once_stored_hashed_and_replaced_by_a_new_one(db
     first = storage.issue_device_token(db, running_session.id)
     db.commit()
     assert first not in running_session.device_token_hash
-    assert storage.device_token_matches(running_session, first)
+    assert storage.device_token_matches(db, running_session.id, first)
     second = storage.issue_device_token(db, running_session.id)
-    assert storage.device_token_matches(running_session, second)
-    assert not storage.device_token_matches(running_session, first)
+    assert storage.device_token_matches(db, running_session.id, second)
+    assert not storage.device_token_matches(db, running_session.id, first)
 
 
 def test_the_audit_log_commits_with_the_action_and_outlives_the_patient(db, clinician):

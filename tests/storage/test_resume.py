@@ -48,10 +48,12 @@ def run_from_database(url: str, session_id: int, reaches: int) -> None:
             }
             storage.record_iteration(
                 db,
-                row,
-                next_theta=p.theta,
-                personalizer_state=json.dumps(p.state),
-                task_state=json.dumps(patient.state),
+                storage.Recording(
+                    row,
+                    next_theta=p.theta,
+                    personalizer_state=json.dumps(p.state),
+                    task_state=json.dumps(patient.state),
+                ),
             )
             index += 1
     engine.dispose()

@@ -1,0 +1,106 @@
+"""Group commit (issue 13): reaches of several sessions stored in one transaction, each
+refused or stored on its own; on SQLite the write gate commits the queued reaches together."""
+
+import json
+import math
+import threading
+import time
+
+import pytest
+from sqlalchemy import event
+
+import storage
+from backend.gate import WriteGate
+from storage import DuplicateIteration, IterationOutOfOrder, WrongState
+
+
+def recording(row) -> storage.Recording:
+    return storage.Recording(
+        row,
+        next_theta=1.0 + row["index"] / 100,
+        personalizer_state=json.dumps({"step": row["index"]}),
+    )
+
+
+def commits(engine) -> list[int]:
+    """A list that grows by one at every commit on `engine`."""
+    seen: list[int] = []
+    event.listen(engine, "commit", lambda connection: seen.append(1))
+    return seen
+
+
+@pytest.fixture
+def running(db, new_session, clinician):
+    """make(n): n running sessions, one per patient (a patient has one live session)."""
+
+    def make(n: int) -> list[int]:
+        ids = []
+        for k in range(n):
+            patient = storage.create_patient(db, f"GC-{k}", clinician.id)
+            db.flush()
+            session = new_session(patient.id)
+            storage.start_session(db, session.id)
+            ids.append(session.id)
+        db.commit()
+        return ids
+
+    return make
+
+
+def test_a_batch_stores_each_good_reach_and_refuses_each_bad_one_alone(
+    engine, db, running, new_session, reach
+):
+    a, b = running(2)
+    idle = new_session().id  # created, never started
+    storage.record_iteration(db, recording(reach(b, 1)))
+    seen = commits(engine)
+    refusals = storage.record_iterations(
+        db,
+        [
+            recording(reach(a, 1)),
+            recording(reach(b, 1)),  # stored before: a duplicate
+            recording(reach(b, 3)),  # b expects 2
+            recording(reach(idle, 1)),
+            recording(reach(a, 2, score=math.inf)),
+            recording(reach(b, 2)),
+        ],
+    )
+    assert len(seen) == 1
+    kinds = [type(r) if r is not None else None for r in refusals]
+    assert kinds == [None, DuplicateIteration, IterationOutOfOrder, WrongState, ValueError, None]
+    db.expunge_all()
+    assert [i.index for i in storage.list_iterations(db, a)] == [1]
+    assert [i.index for i in storage.list_iterations(db, b)] == [1, 2]
+    assert storage.list_iterations(db, idle) == []
+    assert (storage.get_session(db, a).next_iteration, storage.get_session(db, b).theta) == (
+        2,
+        1.02,
+    )
+
+
+@pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
+def test_reaches_queued_for_the_writer_share_one_commit(engine, db, running, reach):
+    sessions = running(8)
+    gate = WriteGate(sqlite=True)
+    make = storage.make_sessionmaker(engine)
+    done: list[int] = []
+
+    def device(session_id: int) -> None:
+        with make() as own:
+            gate.record(own, recording(reach(session_id, 1)))
+        done.append(session_id)
+
+    seen = commits(engine)
+    threads = [threading.Thread(target=device, args=(s,)) for s in sessions]
+    with gate.writer:  # another writer's turn: all eight queue behind it
+        for thread in threads:
+            thread.start()
+        deadline = time.monotonic() + 10
+        while gate.waiting < len(sessions) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert gate.waiting == len(sessions) and done == []  # nobody answered before a commit
+    for thread in threads:
+        thread.join(10)
+    assert sorted(done) == sorted(sessions) and len(seen) == 1
+    db.expunge_all()
+    assert all([i.index for i in storage.list_iterations(db, s)] == [1] for s in sessions)
