@@ -9,7 +9,8 @@ process i mod N. Each sends its next reach as soon as it has θ, or after `--pac
 a patient would (then the devices start at random offsets within one pace: patients are not
 in step). ``--watch K`` puts a dashboard on the first K sessions, each on the process after
 its device's (so with N > 1 every event it gets crossed processes), and checks that each saw
-every iteration once, in order.
+every iteration once, in order; and a 3D viewer on each of them (a viser client on the
+session's scene, as the dashboard embeds it), checked to be sent its scene.
 
 Prints reaches per second, the round trip (reach sent → next θ received) at p50 and p99, and
 the servers' CPU time per reach (all server processes together, the database not included;
@@ -34,16 +35,20 @@ from dataclasses import dataclass, field
 from multiprocessing.queues import Queue
 from multiprocessing.synchronize import Event
 from pathlib import Path
+from urllib.parse import parse_qs, urlsplit
 
 import httpx
+import msgspec
 import numpy as np
+import viser
 from sqlalchemy import bindparam, text
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
+from websockets.typing import Subprotocol
 
 import storage
 from backend.device import ReferenceDevice, task_url
-from backend.localserver import LocalServer
+from backend.localserver import Clinic, LocalServer
 from personalizer import SUBJECTS, GreyBoxPatient
 
 
@@ -126,12 +131,47 @@ class Dashboard:
         return self.seen == list(range(1, reaches + 1))
 
 
+CAMERA = {
+    "wxyz": (1.0, 0.0, 0.0, 0.0),
+    "position": (0.0, -2.0, 1.0),
+    "fov": 0.9,
+    "near": 0.01,
+    "far": 100.0,
+    "image_height": 600,
+    "image_width": 800,
+    "look_at": (0.0, 0.0, 1.0),
+    "up_direction": (0.0, 0.0, 1.0),
+}
+"""A viewer's camera as the browser reports it (the values do not matter to the server)."""
+
+
+@dataclass
+class Viewer:
+    """A 3D view of one session, as the dashboard embeds it: a viser client on the session's
+    own scene (``GET /api/sessions/{id}/view``), reading every scene message it is sent."""
+
+    socket: str
+    messages: int = 0
+    megabytes: float = 0.0
+
+    async def watch(self) -> None:
+        """Take the scene's messages until cancelled. Like viser's own client, it first
+        reports its camera: viser counts a client as connected from that message on."""
+        subprotocol = Subprotocol(f"viser-v{viser.__version__}")
+        async with connect(self.socket, subprotocols=[subprotocol], max_size=2**26) as ws:
+            await ws.send(msgspec.msgpack.encode({**CAMERA, "type": "ViewerCameraMessage"}))
+            async for message in ws:
+                self.messages += 1
+                self.megabytes += len(message) / 1e6
+
+
 async def run_devices(
     urls: list[str],
     sessions: list[tuple[int, str]],
     pace_s: float,
     timeout_s: float,
     dashboards: list[Dashboard],
+    viewers: list[Viewer],
 ) -> tuple[list[ReferenceDevice], float]:
     devices = [
         ReferenceDevice(GreyBoxPatient(SUBJECTS["AB"[i % 2]], seed=i), pace_s=pace_s)
@@ -147,6 +187,7 @@ async def run_devices(
     started = time.perf_counter()
     async with asyncio.timeout(timeout_s):
         watching = [asyncio.create_task(d.watch()) for d in dashboards]
+        viewing = [asyncio.create_task(v.watch()) for v in viewers]
         await asyncio.sleep(0.2 if dashboards else 0)  # the dashboards are open before
         await asyncio.gather(
             *(
@@ -158,6 +199,9 @@ async def run_devices(
         )
         wall_s = time.perf_counter() - started
         await asyncio.gather(*watching)
+    for view in viewing:
+        view.cancel()
+    await asyncio.gather(*viewing, return_exceptions=True)
     return devices, wall_s
 
 
@@ -191,12 +235,13 @@ async def run_flooded(
     sessions: list[tuple[int, str]],
     args: argparse.Namespace,
     dashboards: list[Dashboard],
+    viewers: list[Viewer],
 ) -> tuple[list[ReferenceDevice], float]:
     """The devices' run, with `args.sign_in_flood` clients signing in to the first server
     meanwhile from a process of their own (in this one they would slow the devices' event
     loop, not the server)."""
     if not args.sign_in_flood:
-        return await run_devices(urls, sessions, args.pace, args.timeout, dashboards)
+        return await run_devices(urls, sessions, args.pace, args.timeout, dashboards, viewers)
     context = multiprocessing.get_context("spawn")
     stop, results = context.Event(), context.Queue()
     flood = context.Process(
@@ -204,13 +249,19 @@ async def run_flooded(
     )
     flood.start()
     try:
-        return await run_devices(urls, sessions, args.pace, args.timeout, dashboards)
+        return await run_devices(urls, sessions, args.pace, args.timeout, dashboards, viewers)
     finally:
         stop.set()
         answers = await asyncio.to_thread(results.get, timeout=120)
         flood.join()
         counted = ", ".join(f"{n}× {status}" for status, n in sorted(answers.items()))
         print(f"sign-in flood ({args.sign_in_flood} clients, own process): {counted}")
+
+
+def view_socket(clinic: Clinic, session_id: int) -> str:
+    """The viser address the dashboard's 3D view of the session connects to."""
+    url = clinic.call("GET", f"/api/sessions/{session_id}/view")["url"]
+    return parse_qs(urlsplit(url).query)["websocket"][0]
 
 
 def cpu_seconds(pid: int) -> float:
@@ -274,22 +325,24 @@ def loadtest(args: argparse.Namespace) -> int:
                 for i in range(args.sessions)
             ]
             token = clinic.http.headers["Authorization"].split()[1]
-            clinic.close()
+            watched = range(min(args.watch, args.sessions))
             dashboards = [
                 Dashboard(servers[(i + 1) % len(servers)].url, sessions[i][0], token)
-                for i in range(min(args.watch, args.sessions))
+                for i in watched
             ]
+            viewers = [Viewer(view_socket(clinic, sessions[i][0])) for i in watched]
+            clinic.close()
             print(
                 f"{args.sessions} connected sessions × {args.reaches} reaches on"
                 f" {len(servers)} server process(es) over {kind}"
                 f" (pace {args.pace} s; personalizer {args.personalizer or 'default'};"
-                f" {len(dashboards)} dashboards watching)",
+                f" {len(dashboards)} dashboards and 3D viewers watching)",
                 flush=True,
             )
             pids = [s.process.pid for s in servers]
             cpu_before = sum(map(cpu_seconds, pids))
             devices, wall_s = asyncio.run(
-                run_flooded([s.url for s in servers], sessions, args, dashboards)
+                run_flooded([s.url for s in servers], sessions, args, dashboards, viewers)
             )
             server_cpu_s = sum(map(cpu_seconds, pids)) - cpu_before
         except TimeoutError:
@@ -309,13 +362,19 @@ def loadtest(args: argparse.Namespace) -> int:
         f" {check.gaps} sessions with gaps, {check.unfinished} unfinished"
     )
     watched_ok = sum(d.in_order_without_gaps(args.reaches) for d in dashboards)
+    viewed = sum(v.messages > 1 for v in viewers)  # the shared scene's, then their own
     if dashboards:
         print(
             f"dashboards: {watched_ok} of {len(dashboards)} saw every iteration once, in order"
             f" ({sum(d.reconnects for d in dashboards)} reconnects)"
         )
+        print(
+            f"3D viewers: {viewed} of {len(viewers)} were sent their scene:"
+            f" {sum(v.messages for v in viewers)} messages,"
+            f" {sum(v.megabytes for v in viewers):.1f} MB"
+        )
     clean = check.lost == check.duplicated == check.gaps == check.unfinished == 0
-    return 0 if clean and watched_ok == len(dashboards) else 1
+    return 0 if clean and watched_ok == viewed == len(dashboards) else 1
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -335,7 +394,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--database", choices=("sqlite", "postgresql"), default="sqlite")
     parser.add_argument(
-        "--watch", type=int, default=0, metavar="K", help="dashboards watching the first K"
+        "--watch",
+        type=int,
+        default=0,
+        metavar="K",
+        help="dashboards and 3D viewers watching the first K",
     )
     parser.add_argument(
         "--timeout", type=float, default=600.0, help="give up after this many seconds"

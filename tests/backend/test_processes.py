@@ -54,7 +54,7 @@ def test_events_cross_processes_and_a_killed_driver_is_taken_over(two_servers):
     # A device on the first process, a dashboard on the second.
     dashboard = Dashboard(second.url, session_id, token)
     devices, _ = asyncio.run(
-        run_devices([first.url], [(session_id, device_token)], 0.0, 120, [dashboard])
+        run_devices([first.url], [(session_id, device_token)], 0.0, 120, [dashboard], [])
     )
     assert [r.iteration for r in devices[0].acknowledged] == list(range(1, REACHES + 1))
     assert dashboard.seen == list(range(1, REACHES + 1))  # every event, in order, no gap
