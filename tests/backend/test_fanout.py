@@ -5,6 +5,7 @@ import asyncio
 import json
 import threading
 import time
+from collections.abc import Callable
 
 import storage
 from backend.events import Dashboards, Watcher, announcement, parse_event
@@ -25,6 +26,9 @@ class Recorder:
         """Set once the handler is stuck in `hold`."""
         self.done = threading.Event()
         self.expect: int | None = None
+        """Set `done` once this many events came, or"""
+        self.until: Callable[[Event], bool] | None = None
+        """once an event meets this."""
 
     def __call__(self, event: Event) -> None:
         if self.hold.is_set():
@@ -34,6 +38,8 @@ class Recorder:
                 time.sleep(0.005)
         self.events.append(event)
         if self.expect is not None and len(self.events) >= self.expect:
+            self.done.set()
+        if self.until is not None and self.until(event):
             self.done.set()
 
 
@@ -92,7 +98,10 @@ def test_answers_do_not_wait_for_subscribers_and_events_follow_the_commit_in_ord
 
     slow, steady = Recorder(), Recorder()
     slow.hold.set()
-    steady.expect = REACHES
+    # Done at the session's end, told after its last reach (a device connecting is told too)
+    steady.until = lambda e: (
+        e.index is None and json.loads(e.text)["session"]["state"] == "finished"
+    )
     stuck = ThreadSubscriber("stuck", slow, limit=2)
     watching = ThreadSubscriber("steady", lambda e: (check_stored(e), steady(e)), limit=100)
     for subscriber in (stuck, watching):

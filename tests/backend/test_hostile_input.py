@@ -289,3 +289,4 @@ def test_hostile_requests_get_a_clean_4xx_and_change_nothing(any_database):
         assert wrong == [], "\n".join(map(repr, wrong))
         assert rows(any_database) == before
     assert len(cases) >= 200
+    print(f"hostile input: {len(cases)} requests, each its documented 4xx, nothing changed")
