@@ -103,6 +103,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             await app.state.simulations.stop()
+            app.state.live.stop()
             if listener is not None:
                 await asyncio.to_thread(listener.stop)
             scene_feed.close()

@@ -40,6 +40,9 @@ _DOMAIN: dict[type[Exception], tuple[int, str]] = {
     storage.DuplicateIteration: (status.HTTP_409_CONFLICT, "duplicate-iteration"),
     storage.AnotherSessionLive: (status.HTTP_409_CONFLICT, "another-session-live"),
     storage.AlreadyDecided: (status.HTTP_409_CONFLICT, "already-decided"),
+    storage.Archived: (status.HTTP_409_CONFLICT, "archived"),
+    storage.NotArchived: (status.HTTP_409_CONFLICT, "not-archived"),
+    storage.PatientHasLiveSession: (status.HTTP_409_CONFLICT, "session-live"),
     InvalidSettings: (status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-settings"),
     InvalidDecision: (status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-decision"),
 }
@@ -90,7 +93,7 @@ def error_body(error: Exception) -> tuple[int, dict[str, Any]]:
         body["state"] = str(error.state)
     if isinstance(error, storage.IterationOutOfOrder):
         body["expected_iteration"] = error.expected
-    if isinstance(error, storage.AnotherSessionLive):
+    if isinstance(error, storage.AnotherSessionLive | storage.PatientHasLiveSession):
         body["other_session_id"] = error.other_session_id
     return status_code, body
 

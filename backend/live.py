@@ -20,6 +20,7 @@ everywhere in the order they were committed.
 
 import dataclasses
 import json
+import threading
 from collections.abc import Callable
 
 from sqlalchemy.orm import Session, sessionmaker
@@ -45,6 +46,9 @@ class Live:
         self.presence = presence
         self.gate = WriteGate(sqlite=sessions.kw["bind"].dialect.name == "sqlite")
         self.warm = fitting.WarmPersonalizers()
+        self._silence: dict[int, threading.Timer] = {}  # REST devices, until they fall silent
+        self._silence_lock = threading.Lock()
+        self._stopped = False
 
     def record(
         self,
@@ -111,8 +115,37 @@ class Live:
     def device_connected(self, session_id: int, change: int) -> None:
         """A device connected (+1) or went away (−1): tell the session's watchers (blocking)."""
         self.presence.connected(session_id, change)
+        self._tell(session_id)
+
+    def device_polled(self, session_id: int) -> None:
+        """The session's REST device made a request: its watchers hear when it appears, and
+        again once it has been silent for `presence.REST_SEEN_S` (blocking)."""
+        if self.presence.polled(session_id):
+            self._tell(session_id)
+            self._until_silent(session_id)
+
+    def _until_silent(self, session_id: int) -> None:
+        left = self.presence.silent_in(session_id)
+        with self._silence_lock:
+            self._silence.pop(session_id, None)
+            if left > 0 and not self._stopped:
+                timer = threading.Timer(left, self._until_silent, (session_id,))
+                timer.daemon = True
+                self._silence[session_id] = timer
+                timer.start()
+                return
+        self._tell(session_id)
+
+    def _tell(self, session_id: int) -> None:
         with self._sessions() as db:
             self.changed(db, storage.get_session(db, session_id))
+
+    def stop(self) -> None:
+        """Stop watching REST devices fall silent (at shutdown)."""
+        with self._silence_lock:
+            self._stopped = True
+            for timer in self._silence.values():
+                timer.cancel()
 
     def fail(self, session_id: int, failure: str) -> None:
         """A simulated session whose task broke: failed, and said so (blocking)."""

@@ -1,12 +1,24 @@
-"""Device presence: how many task connections each session has on this process."""
+"""Device presence on this process: the task WebSockets each session has open, and when its
+REST device last asked for its next reach or sent one.
+
+A WebSocket device is present while its socket is open. A REST device has no connection to
+watch, so it is present while it keeps asking: within `REST_SEEN_S` of its last request
+(docs/device-protocol.md asks a waiting REST device to poll every second or two).
+"""
 
 import threading
+import time
 from collections import Counter
+from collections.abc import Callable
+
+REST_SEEN_S = 5.0
 
 
 class Presence:
-    def __init__(self) -> None:
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self._devices: Counter[int] = Counter()
+        self._polled: dict[int, float] = {}  # session → its REST device's last request
+        self._clock = clock
         self._lock = threading.Lock()
 
     def connected(self, session_id: int, change: int) -> None:
@@ -16,6 +28,27 @@ class Presence:
             if self._devices[session_id] <= 0:
                 del self._devices[session_id]
 
+    def polled(self, session_id: int) -> bool:
+        """The session's REST device made a request now; True when it was not being watched
+        (its first request, or its first after falling silent): its watchers should hear."""
+        with self._lock:
+            new = session_id not in self._polled
+            self._polled[session_id] = self._clock()
+            return new
+
+    def silent_in(self, session_id: int) -> float:
+        """Seconds until the session's REST device counts as gone; 0 once it has (it is then
+        no longer watched)."""
+        with self._lock:
+            last = self._polled.get(session_id)
+            left = 0.0 if last is None else last + REST_SEEN_S - self._clock()
+            if left <= 0:
+                self._polled.pop(session_id, None)
+            return max(left, 0.0)
+
     def __contains__(self, session_id: int) -> bool:
-        """Whether a device of the session is connected here."""
-        return session_id in self._devices
+        """Whether a device of the session is connected here, or its REST device was seen."""
+        with self._lock:
+            last = self._polled.get(session_id)
+            recent = last is not None and self._clock() - last < REST_SEEN_S
+            return session_id in self._devices or recent

@@ -33,7 +33,7 @@ _MEANING = {
     401: "Not signed in, or the token is not (or no longer) valid",
     403: "Signed in, but not allowed to do this",
     404: "No such patient or session (or not in your clinic)",
-    409: "The session's state or the iteration order does not allow this",
+    409: "The session's state, the iteration order or an archive does not allow this",
     422: "The request is malformed: the fields and their problems",
     429: "Too many failed sign-ins: wait `Retry-After` seconds",
     503: "Storage is busy or full, or sign-ins are queued: retry after `Retry-After` seconds",

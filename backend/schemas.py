@@ -142,6 +142,17 @@ class PatientIn(PatientFields):
     """Pseudonymous code: ASCII letters, digits, '.', '_' and '-' (`PATIENT_CODE`)."""
 
 
+class LiveSessionOut(Out):
+    """A running or paused session, as the patient list shows it."""
+
+    id: int
+    state: SessionState
+    scored_reaches: int
+    """Reaches scored so far (failed, repeated ones not counted)."""
+    iterations: int
+    """Scored reaches planned."""
+
+
 class PatientOut(Out):
     id: int
     code: str
@@ -156,6 +167,10 @@ class PatientOut(Out):
     personalized_session_id: int | None = None
     """The session whose result that θ was accepted from."""
     last_session_at: datetime | None = None
+    archived_at: datetime | None
+    """When the patient was archived (out of the usual lists); null: not archived."""
+    live_session: LiveSessionOut | None = None
+    """The patient's running or paused session, if there is one."""
 
 
 class SubjectIn(Strict):
@@ -270,6 +285,8 @@ class SessionOut(Out):
     created_at: datetime
     started_at: datetime | None
     ended_at: datetime | None
+    archived_at: datetime | None
+    """When the session was archived (out of the usual lists); null: not archived."""
     device_connected: bool = False
 
     @classmethod

@@ -8,6 +8,7 @@ personalizer or the web layer: personalizer and task states are JSON that storag
 without reading.
 """
 
+from storage.archive import archive_patient, archive_session, restore_patient, restore_session
 from storage.audit import audit, audit_log
 from storage.clinicians import (
     authenticate,
@@ -24,15 +25,19 @@ from storage.errors import (
     AlreadyDecided,
     AlreadyExists,
     AnotherSessionLive,
+    Archived,
     DuplicateIteration,
     IterationOutOfOrder,
+    NotArchived,
     NotFound,
+    PatientHasLiveSession,
     PatientHasSessions,
     StorageError,
     WrongState,
 )
 from storage.iterations import (
     Recording,
+    count_scored,
     get_iteration,
     list_iterations,
     record_iteration,
@@ -97,6 +102,7 @@ __all__ = [
     "AlreadyDecided",
     "AlreadyExists",
     "AnotherSessionLive",
+    "Archived",
     "AuditEntry",
     "Clinic",
     "Clinician",
@@ -105,8 +111,10 @@ __all__ = [
     "FittingSession",
     "Iteration",
     "IterationOutOfOrder",
+    "NotArchived",
     "NotFound",
     "Patient",
+    "PatientHasLiveSession",
     "PatientHasSessions",
     "PersonalizedSynergy",
     "Recording",
@@ -122,11 +130,14 @@ __all__ = [
     "accepted_theta_of",
     "add_note",
     "announce",
+    "archive_patient",
+    "archive_session",
     "audit",
     "audit_log",
     "authenticate",
     "claim_simulations",
     "count_clinicians",
+    "count_scored",
     "create_clinic",
     "create_clinician",
     "create_patient",
@@ -161,6 +172,8 @@ __all__ = [
     "reject_result",
     "release_leases",
     "renew_leases",
+    "restore_patient",
+    "restore_session",
     "resume_session",
     "set_password",
     "start_session",

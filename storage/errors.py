@@ -72,3 +72,32 @@ class AnotherSessionLive(StorageError):
 
 class AlreadyDecided(StorageError):
     """The session's result was already accepted or rejected."""
+
+
+class Archived(StorageError):
+    """The patient or session is archived: restore it before changing it (or it already is)."""
+
+    def __init__(self, kind: str, key: int, action: str | None = None) -> None:
+        super().__init__(
+            f"{kind} {key} is archived: restore it to {action}"
+            if action
+            else f"{kind} {key} is already archived"
+        )
+
+
+class NotArchived(StorageError):
+    """Restoring what is not archived."""
+
+    def __init__(self, kind: str, key: int) -> None:
+        super().__init__(f"{kind} {key} is not archived: there is nothing to restore")
+
+
+class PatientHasLiveSession(StorageError):
+    """A patient with a running or paused session cannot be archived."""
+
+    def __init__(self, patient_id: int, session_id: int) -> None:
+        super().__init__(
+            f"session {session_id} of patient {patient_id} is running or paused: "
+            "stop it (or let it finish) before archiving the patient"
+        )
+        self.other_session_id = session_id

@@ -5,7 +5,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from sqlalchemy import bindparam, insert, select, update
+from sqlalchemy import bindparam, func, insert, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -186,3 +186,12 @@ def list_iterations(db: Session, session_id: int) -> Sequence[Iteration]:
     return db.scalars(
         select(Iteration).where(Iteration.session_id == session_id).order_by(Iteration.index)
     ).all()
+
+
+def count_scored(db: Session, session_id: int) -> int:
+    """The session's scored reaches (failed, repeated ones left out)."""
+    return db.scalar(
+        select(func.count())
+        .select_from(Iteration)
+        .where(Iteration.session_id == session_id, Iteration.discarded.is_(False))
+    )

@@ -135,6 +135,7 @@ class Patient(Base):
     notes: Mapped[str | None] = mapped_column(Text)
     created_by_id: Mapped[int] = mapped_column(ForeignKey("clinicians.id"))
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    archived_at: Mapped[datetime | None]  # out of the usual lists, every record kept
 
 
 class FittingSession(Base):
@@ -207,6 +208,7 @@ class FittingSession(Base):
     device_token_hash: Mapped[str | None] = mapped_column(String(64))  # sha256 hex
     driver: Mapped[str | None] = mapped_column(String(64))  # the process driving a simulation
     lease_expires_at: Mapped[datetime | None]
+    archived_at: Mapped[datetime | None]  # out of the usual lists; never while running or paused
 
 
 class Iteration(Base):

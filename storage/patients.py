@@ -64,10 +64,15 @@ def get_patient_by_code(db: Session, code: str, *, clinic_id: int | None = None)
     return found[0]
 
 
-def list_patients(db: Session, *, clinic_id: int | None = None) -> Sequence[Patient]:
+def list_patients(
+    db: Session, *, clinic_id: int | None = None, archived: bool | None = None
+) -> Sequence[Patient]:
+    """By code; `archived` False leaves archived patients out (True: only them; None: all)."""
     query = select(Patient).order_by(Patient.code)
     if clinic_id is not None:
         query = query.where(Patient.clinic_id == clinic_id)
+    if archived is not None:
+        query = query.where(Patient.archived_at.is_not(None) == archived)
     return db.scalars(query).all()
 
 

@@ -15,11 +15,11 @@ from collections.abc import Sequence
 from datetime import timedelta
 from typing import Any
 
-from sqlalchemy import Row, Text, bindparam, cast, or_, select, update
+from sqlalchemy import ColumnElement, Row, Text, bindparam, cast, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from storage.errors import AnotherSessionLive, NotFound, WrongState
+from storage.errors import AnotherSessionLive, Archived, NotFound, WrongState
 from storage.models import EndReason, FittingSession, Patient, SessionState, TaskKind
 from storage.patients import get_patient
 from storage.types import utcnow
@@ -53,7 +53,8 @@ def create_session(
     `theta` is the θ of the first reach (dither included); `theta_hat` the starting estimate;
     `start_theta` where the session was asked to start (default: `theta_hat`).
     """
-    get_patient(db, patient_id)
+    if get_patient(db, patient_id).archived_at is not None:
+        raise Archived("patient", patient_id, "give them a new session")
     session = FittingSession(
         patient_id=patient_id,
         clinician_id=clinician_id,
@@ -106,14 +107,21 @@ def read_session(db: Session, session_id: int) -> Row[Any]:
 
 
 def list_sessions(
-    db: Session, *, patient_id: int | None = None, states: Sequence[SessionState] | None = None
+    db: Session,
+    *,
+    patient_id: int | None = None,
+    states: Sequence[SessionState] | None = None,
+    archived: bool | None = None,
 ) -> Sequence[FittingSession]:
-    """Newest first. `states=(running, paused)` is what a restarted service resumes."""
+    """Newest first. `states=(running, paused)` is what a restarted service resumes;
+    `archived` False leaves archived sessions out (True: only them; None: all)."""
     query = select(FittingSession).order_by(FittingSession.id.desc())
     if patient_id is not None:
         query = query.where(FittingSession.patient_id == patient_id)
     if states is not None:
         query = query.where(FittingSession.state.in_(states))
+    if archived is not None:
+        query = query.where(FittingSession.archived_at.is_not(None) == archived)
     return db.scalars(query).all()
 
 
@@ -122,11 +130,12 @@ def _transition(
     session_id: int,
     action: str,
     allowed: Sequence[SessionState],
+    *conditions: ColumnElement[bool],
     **values: Any,
 ) -> FittingSession:
     moved = db.execute(
         update(FittingSession)
-        .where(FittingSession.id == session_id, FittingSession.state.in_(allowed))
+        .where(FittingSession.id == session_id, FittingSession.state.in_(allowed), *conditions)
         .values(**values)
     )
     session = db.get(FittingSession, session_id, populate_existing=True)
@@ -147,8 +156,14 @@ def live_session_of(db: Session, patient_id: int) -> int | None:
 
 
 def start_session(db: Session, session_id: int) -> FittingSession:
-    """Start a created session; `AnotherSessionLive` while the patient has another one live."""
-    patient_id = get_session(db, session_id).patient_id
+    """Start a created session; `AnotherSessionLive` while the patient has another one live,
+    `Archived` when the session or its patient is archived."""
+    session = get_session(db, session_id)
+    patient_id = session.patient_id
+    if session.archived_at is not None:
+        raise Archived("session", session_id, "start it")
+    if db.get_one(Patient, patient_id).archived_at is not None:
+        raise Archived("patient", patient_id, "start their session")
     other = live_session_of(db, patient_id)
     if other is not None and other != session_id:
         raise AnotherSessionLive(session_id, other)
@@ -158,6 +173,7 @@ def start_session(db: Session, session_id: int) -> FittingSession:
             session_id,
             "start",
             (SessionState.created,),
+            FittingSession.archived_at.is_(None),
             state=SessionState.running,
             started_at=utcnow(),
         )

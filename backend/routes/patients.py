@@ -1,6 +1,9 @@
 """Patients, and creating their fitting sessions: a clinician sees their own clinic's only."""
 
-from fastapi import APIRouter, status
+from collections.abc import Callable
+from typing import Annotated
+
+from fastapi import APIRouter, Query, status
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
@@ -8,7 +11,14 @@ import storage
 from backend import fitting
 from backend.deps import ClinicianDep, DbDep, LiveDep, PatientDep
 from backend.responses import RECORD, SIGNED_IN, errors
-from backend.schemas import PatientFields, PatientIn, PatientOut, SessionIn, SessionOut
+from backend.schemas import (
+    LiveSessionOut,
+    PatientFields,
+    PatientIn,
+    PatientOut,
+    SessionIn,
+    SessionOut,
+)
 from storage import FittingSession, Patient
 
 router = APIRouter(prefix="/api/patients", tags=["patients"], responses=SIGNED_IN)
@@ -19,11 +29,22 @@ def patient_out(db: Session, patient: Patient) -> PatientOut:
         select(func.max(FittingSession.created_at)).where(FittingSession.patient_id == patient.id)
     )
     synergy = storage.accepted_synergy(db, patient.id)
+    live_id = storage.live_session_of(db, patient.id)
+    live = None
+    if live_id is not None:
+        session = storage.get_session(db, live_id)
+        live = LiveSessionOut(
+            id=live_id,
+            state=session.state,
+            scored_reaches=storage.count_scored(db, live_id),
+            iterations=session.planned_iterations,
+        )
     return PatientOut.model_validate(patient).model_copy(
         update={
             "personalized_theta": synergy and synergy.theta,
             "personalized_session_id": synergy and synergy.session_id,
             "last_session_at": last,
+            "live_session": live,
         }
     )
 
@@ -39,9 +60,17 @@ def create_patient(body: PatientIn, clinician: ClinicianDep, db: DbDep) -> Patie
     return patient_out(db, patient)
 
 
+ShowArchived = Annotated[bool, Query(description="Archived ones too (each has `archived_at`)")]
+
+
 @router.get("")
-def list_patients(clinician: ClinicianDep, db: DbDep) -> list[PatientOut]:
-    return [patient_out(db, p) for p in storage.list_patients(db, clinic_id=clinician.clinic_id)]
+def list_patients(
+    clinician: ClinicianDep, db: DbDep, include_archived: ShowArchived = False
+) -> list[PatientOut]:
+    """The clinic's patients by code, each with their running or paused session, if any."""
+    archived = None if include_archived else False
+    patients = storage.list_patients(db, clinic_id=clinician.clinic_id, archived=archived)
+    return [patient_out(db, p) for p in patients]
 
 
 @router.get("/{patient_id}", responses=RECORD)
@@ -67,6 +96,32 @@ def update_patient(
     return patient_out(db, patient)
 
 
+@router.post("/{patient_id}/archive", responses=RECORD | errors(409))
+def archive_patient(patient: PatientDep, clinician: ClinicianDep, db: DbDep) -> PatientOut:
+    """Take the patient out of the usual list, keeping every record (409 while one of their
+    sessions is running or paused, with its `other_session_id`, or when already archived)."""
+    return _archive(db, storage.archive_patient, "archive-patient", patient.id, clinician.id)
+
+
+@router.post("/{patient_id}/restore", responses=RECORD | errors(409))
+def restore_patient(patient: PatientDep, clinician: ClinicianDep, db: DbDep) -> PatientOut:
+    """Bring an archived patient back to the usual list (409 when not archived)."""
+    return _archive(db, storage.restore_patient, "restore-patient", patient.id, clinician.id)
+
+
+def _archive(
+    db: Session,
+    change: Callable[[Session, int], Patient],
+    action: str,
+    patient_id: int,
+    clinician_id: int,
+) -> PatientOut:
+    patient = change(db, patient_id)
+    storage.audit(db, action, clinician_id, patient_id=patient_id)
+    db.commit()
+    return patient_out(db, patient)
+
+
 @router.post(
     "/{patient_id}/sessions", status_code=status.HTTP_201_CREATED, responses=RECORD | errors(409)
 )
@@ -80,5 +135,10 @@ def create_session(
 
 
 @router.get("/{patient_id}/sessions", responses=RECORD)
-def list_sessions(patient: PatientDep, db: DbDep, live: LiveDep) -> list[SessionOut]:
-    return [live.session_out(db, s) for s in storage.list_sessions(db, patient_id=patient.id)]
+def list_sessions(
+    patient: PatientDep, db: DbDep, live: LiveDep, include_archived: ShowArchived = False
+) -> list[SessionOut]:
+    """The patient's sessions, newest first."""
+    archived = None if include_archived else False
+    sessions = storage.list_sessions(db, patient_id=patient.id, archived=archived)
+    return [live.session_out(db, s) for s in sessions]

@@ -134,6 +134,38 @@ def _change_hold(
     return live.session_out(db, session)
 
 
+@router.post("/{session_id}/archive", responses=LIFECYCLE)
+def archive_session(
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, live: LiveDep
+) -> SessionOut:
+    """Take the session out of the patient's usual list, keeping every record (409 while it
+    is running or paused: stop it first; or when already archived)."""
+    return _archive(db, live, storage.archive_session, "archive-session", session, clinician.id)
+
+
+@router.post("/{session_id}/restore", responses=LIFECYCLE)
+def restore_session(
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, live: LiveDep
+) -> SessionOut:
+    """Bring an archived session back to the patient's usual list (409 when not archived)."""
+    return _archive(db, live, storage.restore_session, "restore-session", session, clinician.id)
+
+
+def _archive(
+    db: Session,
+    live: Live,
+    change: Callable[[Session, int], FittingSession],
+    action: str,
+    session: FittingSession,
+    clinician_id: int,
+) -> SessionOut:
+    session = change(db, session.id)
+    storage.audit(db, action, clinician_id, patient_id=session.patient_id, session_id=session.id)
+    db.commit()
+    live.changed(db, session)
+    return live.session_out(db, session)
+
+
 def note_out(db: Session, note: SessionNote) -> NoteOut:
     author = storage.get_clinician(db, note.clinician_id).display_name
     return NoteOut.model_validate(

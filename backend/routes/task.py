@@ -46,10 +46,13 @@ def check_device_token(db: Session, session_id: int, token: str | None) -> None:
 def device(
     session_id: SessionId,
     db: DbDep,
+    live: LiveDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
 ) -> None:
-    """Refuses (401) a request without this session's device token, before reading its body."""
+    """Refuses (401) a request without this session's device token, before reading its body;
+    a request with it is the REST device's sign of life (`Presence`)."""
     check_device_token(db, session_id, credentials and credentials.credentials)
+    live.device_polled(session_id)
 
 
 @router.post("/{session_id}/reaches", dependencies=[Depends(device)], responses=DEVICE_ERRORS)

@@ -47,6 +47,8 @@ def test_a_clinician_sees_only_their_clinics_patients(any_database, monkeypatch)
         hidden = [
             ("GET", f"/api/patients/{p}"),
             ("PATCH", f"/api/patients/{p}"),
+            ("POST", f"/api/patients/{p}/archive"),
+            ("POST", f"/api/patients/{p}/restore"),
             ("GET", f"/api/patients/{p}/sessions"),
             ("POST", f"/api/patients/{p}/sessions"),
             ("GET", f"/api/patients/{p}/report.pdf"),
@@ -68,6 +70,8 @@ def test_a_clinician_sees_only_their_clinics_patients(any_database, monkeypatch)
             ("POST", f"/api/sessions/{s}/reject"),
             ("POST", f"/api/sessions/{s}/notes"),
             ("GET", f"/api/sessions/{s}/notes"),
+            ("POST", f"/api/sessions/{s}/archive"),
+            ("POST", f"/api/sessions/{s}/restore"),
             ("PATCH", f"/api/clinicians/{north_clinician['id']}"),
             ("POST", f"/api/clinicians/{north_clinician['id']}/password"),
         ]
@@ -94,6 +98,7 @@ def test_a_clinician_sees_only_their_clinics_patients(any_database, monkeypatch)
                 ws.receive_json()
         assert closed.value.code == 4404
         assert client.get("/api/patients", headers=south).json() == []
+        assert client.get("/api/patients?include_archived=true", headers=south).json() == []
         assert rows(any_database) == before
 
         theirs = client.post("/api/patients", json={"code": "P-001"}, headers=south)

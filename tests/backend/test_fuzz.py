@@ -22,7 +22,7 @@ CHECKS = ",".join(
     )
 )
 MAX_EXAMPLES = 8
-OPERATIONS = 40
+OPERATIONS = 44
 
 
 def fuzz(url: str, cwd: Path, *headers: str) -> int:

@@ -5,9 +5,11 @@ from datetime import UTC, datetime
 from json import dumps, loads
 from pathlib import Path
 
+import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
 from sqlalchemy import CheckConstraint, Connection, Engine, inspect, text
+from sqlalchemy.exc import IntegrityError
 
 import personalizer
 import storage
@@ -212,5 +214,77 @@ def test_0005_stores_the_personalizer_once_and_iterations_without_state_copies(d
             state = db.execute(text("SELECT personalizer_state FROM fitting_sessions")).scalar()
         state = state if isinstance(state, dict) else loads(state)
         assert (state["kind"], state["settings"]) == ("grey-box", settings)
+    finally:
+        engine.dispose()
+
+
+def test_0008_adds_archiving_without_touching_the_rows_and_downgrades_keeping_them(database_url):
+    """Issue 15: patients and sessions gain `archived_at` (null: not archived); going back
+    drops only that column, with every row, and the one-live-session index, kept."""
+    engine = storage.make_engine(database_url)
+    try:
+        upgrade(engine, "0007_clinics")
+        now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
+        with engine.begin() as db:
+            db.execute(
+                text("INSERT INTO clinics (id, name, created_at) VALUES (1, 'North', :now)"),
+                {"now": now},
+            )
+            db.execute(
+                text(
+                    "INSERT INTO clinicians (id, clinic_id, email, display_name, password_hash, "
+                    "role, active, created_at) VALUES (1, 1, 'a@b.c', 'A', 'x', 'admin', true, "
+                    ":now)"
+                ),
+                {"now": now},
+            )
+            db.execute(
+                text(
+                    "INSERT INTO patients (id, clinic_id, code, created_by_id, created_at) "
+                    "VALUES (1, 1, 'P-1', 1, :now)"
+                ),
+                {"now": now},
+            )
+            for session_id, state in ((1, "finished"), (2, "finished"), (3, "running")):
+                db.execute(
+                    text(
+                        "INSERT INTO fitting_sessions (id, patient_id, clinician_id, task_kind, "
+                        "personalizer_kind, personalizer_settings, start_theta, "
+                        "planned_iterations, state, created_at, next_iteration, theta, "
+                        "theta_hat, personalizer_state, stop_when_confident) VALUES (:id, 1, 1, "
+                        "'connected', 'grey-box', '{}', 1.0, 40, :state, :now, 41, 1.2, 1.3, "
+                        "'{}', false)"
+                    ),
+                    {"id": session_id, "state": state, "now": now},
+                )
+        upgrade(engine)
+        assert schema_differences(engine) == []
+        with storage.make_sessionmaker(engine)() as db:
+            assert storage.get_patient(db, 1).archived_at is None
+            sessions = storage.list_sessions(db, patient_id=1)
+            assert [(s.id, s.state, s.theta, s.archived_at) for s in sessions] == [
+                (3, "running", 1.2, None),
+                (2, "finished", 1.2, None),
+                (1, "finished", 1.2, None),
+            ]
+            storage.archive_session(db, 1)
+            db.commit()
+        downgrade(engine, "0007_clinics")
+        for table in ("patients", "fitting_sessions"):
+            assert "archived_at" not in {c["name"] for c in inspect(engine).get_columns(table)}
+        with engine.begin() as db:
+            kept = db.execute(text("SELECT id, state FROM fitting_sessions ORDER BY id")).all()
+            assert [tuple(row) for row in kept] == [
+                (1, "finished"),
+                (2, "finished"),
+                (3, "running"),
+            ]
+            assert db.execute(text("SELECT code FROM patients")).scalar_one() == "P-1"
+            # still one live session a patient: the index kept its condition
+            with pytest.raises(IntegrityError):
+                with db.begin_nested():
+                    db.execute(text("UPDATE fitting_sessions SET state = 'paused' WHERE id = 2"))
+        upgrade(engine)
+        assert schema_differences(engine) == []
     finally:
         engine.dispose()
