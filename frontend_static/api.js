@@ -117,20 +117,29 @@ export function auditLog(filters) {
 
 // --- patients -----------------------------------------------------------------------------
 
-export const listPatients = () => request("GET", "/api/patients");
+/** `archived` true: archived patients too (each says so in `archived_at`). */
+export const listPatients = ({ archived = false } = {}) =>
+  request("GET", `/api/patients${archived ? "?include_archived=true" : ""}`);
 export const getPatient = (id) => request("GET", `/api/patients/${id}`);
+/** action: "archive" or "restore". */
+export const archivePatient = (id, action) => request("POST", `/api/patients/${id}/${action}`);
 export const createPatient = (fields) => request("POST", "/api/patients", { json: fields });
 export const updatePatient = (id, fields) =>
   request("PATCH", `/api/patients/${id}`, { json: fields });
 
 // --- sessions -----------------------------------------------------------------------------
 
-export const listSessions = (patientId) => request("GET", `/api/patients/${patientId}/sessions`);
+/** `archived` true: archived sessions too. */
+export const listSessions = (patientId, { archived = false } = {}) =>
+  request(
+    "GET",
+    `/api/patients/${patientId}/sessions${archived ? "?include_archived=true" : ""}`,
+  );
 export const createSession = (patientId, body) =>
   request("POST", `/api/patients/${patientId}/sessions`, { json: body });
 export const getSession = (id) => request("GET", `/api/sessions/${id}`);
 export const listIterations = (id) => request("GET", `/api/sessions/${id}/iterations`);
-/** action: "start", "pause", "resume" or "stop". */
+/** action: "start", "pause", "resume", "stop", "archive" or "restore". */
 export const changeSession = (id, action) => request("POST", `/api/sessions/${id}/${action}`);
 export const issueDeviceToken = (id) => request("POST", `/api/sessions/${id}/device-token`);
 /** `theta` null: accept the recommendation; else a θ inside the range the session applied. */

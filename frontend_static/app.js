@@ -9,6 +9,7 @@ import { describe, signedOutMessage } from "./errors.js";
 import { useClinicZone } from "./format.js";
 import * as audit from "./views/audit.js";
 import * as clinicians from "./views/clinicians.js";
+import * as compare from "./views/compare.js";
 import * as liveSession from "./views/live-session.js";
 import * as newSession from "./views/new-session.js";
 import * as patientForm from "./views/patient-form.js";
@@ -24,6 +25,7 @@ const ROUTES = [
   [/^#\/patients\/(\d+)$/, patient.render, { thing: "patient" }],
   [/^#\/patients\/(\d+)\/edit$/, patientForm.renderEdit, { thing: "patient" }],
   [/^#\/patients\/(\d+)\/sessions\/new$/, newSession.render, { thing: "patient" }],
+  [/^#\/patients\/(\d+)\/compare\/([\d,]+)$/, compare.render, { thing: "patient" }],
   [/^#\/sessions\/(\d+)$/, liveSession.render, { thing: "session" }],
   [/^#\/clinicians$/, clinicians.render],
   [/^#\/audit$/, audit.render],

@@ -10,6 +10,7 @@ const ACTION_WORDS = {
   pause: "paused",
   resume: "resumed",
   stop: "stopped",
+  archive: "archived (stop it first)",
 };
 
 /** One sentence (or two) saying what went wrong and what to do about it. `context.thing`
@@ -64,6 +65,16 @@ function conflict(error, context) {
   if (error.code === "already-exists") return "This is already taken. Choose another.";
   if (error.code === "another-session-live") {
     return `Session ${error.body.other_session_id} of this patient is running or paused: stop or finish it first.`;
+  }
+  if (error.code === "session-live") {
+    return `Session ${error.body.other_session_id} of this patient is running or paused: stop it (or let it finish) before archiving the patient.`;
+  }
+  if (error.code === "archived") {
+    const thing = context.thing ?? "record";
+    return `This ${thing} is archived: restore it first. The screen shows it as it is now.`;
+  }
+  if (error.code === "not-archived") {
+    return "This is not archived (any more). The screen shows it as it is now.";
   }
   if (error.code === "already-decided") {
     return "This result was already accepted or rejected. The screen shows the decision.";

@@ -27,6 +27,10 @@ const ACTIONS = {
   "create-clinician": "Added a clinician",
   "update-clinician": "Changed a clinician",
   "reset-password": "Set a new password",
+  "archive-patient": "Archived a patient",
+  "restore-patient": "Restored a patient",
+  "archive-session": "Archived a session",
+  "restore-session": "Restored a session",
 };
 
 /** A name from `names` by id, or "#id" for one that is gone. */
@@ -35,7 +39,7 @@ function named(names, id) {
 }
 
 export async function render(view) {
-  const [clinicians, patients] = await Promise.all([api.listClinicians(), api.listPatients()]);
+  const [clinicians, patients] = await Promise.all([api.listClinicians(), api.listPatients({ archived: true })]);
   const names = new Map(clinicians.map((c) => [c.id, c.display_name]));
   const codes = new Map(patients.map((p) => [p.id, p.code]));
   const who = select(

@@ -163,6 +163,9 @@ export async function render(view, [id], app) {
         ? `${scored} scored, ${discarded} repeated (failed reaches are repeated at the same θ).`
         : "",
       state === "paused" && session.pause_reason ? `Paused: ${session.pause_reason}.` : "",
+      session.archived_at
+        ? "Archived: out of the patient’s session list (restore it from the patient’s page)."
+        : "",
     ]
       .filter(Boolean)
       .join(" ");

@@ -1,9 +1,10 @@
 // A patient's page: the record, the accepted θ and every session's result over sessions,
-// every session with its result, the decision on it, its reports and exports.
+// every session with its result, the decision on it, its reports and exports; archiving the
+// patient or a session, and choosing sessions to compare.
 
 import * as api from "../api.js";
 import { axis, COLORS, createChart, dataTable, safeBounds, uPlot } from "../charts.js";
-import { h, heading } from "../dom.js";
+import { append, h, heading, replace } from "../dom.js";
 import { describe } from "../errors.js";
 import {
   dateTime,
@@ -16,18 +17,17 @@ import {
   THETA_MIN,
   theta,
 } from "../format.js";
-import { reachCount, VERDICT } from "./session-outcome.js";
+import { patientSessions } from "./patient-sessions.js";
+import { DECISION_WORDS, VERDICT } from "./session-outcome.js";
 
 export async function render(view, [id], app) {
-  const [patient, sessions, personalizers] = await Promise.all([
+  const [patient, personalizers] = await Promise.all([
     api.getPatient(id),
-    api.listSessions(id),
     api.listPersonalizers(),
   ]);
   const methods = new Map(personalizers.map((p) => [p.name, p.label]));
-  const newestFirst = [...sessions].sort((a, b) => b.id - a.id);
-  const ended = sessions.filter((s) => s.result !== null).sort((a, b) => a.id - b.id);
   const downloadError = h("p", { class: "action-error", role: "alert", hidden: true });
+  const archived = Boolean(patient.archived_at);
 
   function downloadButton(label, report, { name = label } = {}) {
     const button = h(
@@ -69,6 +69,146 @@ export async function render(view, [id], app) {
     patient.notes ? item("Notes", patient.notes, "notes") : null,
   );
 
+  const resultsPanel = h("section", { class: "panel" });
+  const sessionsPanel = h(
+    "section",
+    { class: "panel", "aria-labelledby": "sessions-title" },
+    h("h2", { id: "sessions-title" }, "Sessions"),
+  );
+  let chart = null;
+  let sessionsTable = null;
+
+  const sessionsStatus = h("p", { class: "count", role: "status", "aria-live": "polite" });
+
+  /** (Re)draw the results and the sessions, archived ones too when asked; `words` say why. */
+  async function load(words = "") {
+    sessionsStatus.textContent = words;
+    const sessions = await api.listSessions(patient.id, { archived: showArchived.checked });
+    chart?.destroy();
+    chart = resultsChart(resultsPanel, sessions.filter((s) => s.result !== null));
+    sessionsTable?.remove();
+    sessionsTable = sessions.length
+      ? patientSessions([...sessions].sort((a, b) => b.id - a.id), {
+          app,
+          patient,
+          downloadButton,
+          methods,
+          changed: load,
+        })
+      : h("p", { class: "muted" }, "No sessions yet. Start one with “New session”.");
+    sessionsPanel.append(sessionsTable);
+  }
+  const showArchived = h("input", {
+    type: "checkbox",
+    id: "show-archived-sessions",
+    onchange: () =>
+      load().catch((error) => {
+        sessionsStatus.textContent = describe(error, { thing: "patient" });
+      }),
+  });
+
+  const archiveError = h("p", { class: "action-error", role: "alert", hidden: true });
+  const archiveButton = h(
+    "button",
+    { type: "button", class: "button secondary" },
+    archived ? "Restore patient" : "Archive patient",
+  );
+  archiveButton.addEventListener("click", async () => {
+    archiveButton.disabled = true;
+    archiveError.hidden = true;
+    try {
+      await api.archivePatient(patient.id, archived ? "restore" : "archive");
+      app.go(location.hash);
+    } catch (error) {
+      if (error.status === 401) return;
+      archiveError.textContent = describe(error, { thing: "patient" });
+      archiveError.hidden = false;
+      archiveButton.disabled = false;
+    }
+  });
+
+  append(view, [
+    h(
+      "nav",
+      { class: "crumbs", "aria-label": "Breadcrumb" },
+      h("a", { href: "#/patients" }, "Patients"),
+      ` › ${patient.code}`,
+    ),
+    h(
+      "div",
+      { class: "view-head" },
+      heading(`Patient ${patient.code}`),
+      h(
+        "div",
+        { class: "actions" },
+        archived
+          ? null
+          : h(
+              "a",
+              { class: "button primary big", href: `#/patients/${patient.id}/sessions/new` },
+              "New session",
+            ),
+        h(
+          "a",
+          { class: "button secondary", href: `#/patients/${patient.id}/edit` },
+          "Edit patient",
+        ),
+        downloadButton("Patient report (PDF)", api.REPORTS.patientPdf(patient.id, patient.code)),
+        patient.live_session ? null : archiveButton,
+      ),
+    ),
+    archived
+      ? h(
+          "p",
+          { class: "notice archived-notice", role: "status" },
+          `Archived ${dateTime(patient.archived_at)}: not in the patient list, every record kept. ` +
+            "Restore the patient to start a new session.",
+        )
+      : null,
+    downloadError,
+    archiveError,
+    h(
+      "div",
+      { class: "patient-top" },
+      h("section", { class: "panel", "aria-label": "Patient record" }, record),
+      h(
+        "section",
+        { class: "panel current-theta", "aria-labelledby": "current-theta-title" },
+        h("h2", { id: "current-theta-title" }, "Personalized θ"),
+        h("p", { class: "personalized" }, theta(patient.personalized_theta)),
+        h(
+          "p",
+          { class: "hint" },
+          patient.personalized_theta === null
+            ? "No accepted result yet: a new session starts from θ 1.0."
+            : `Accepted from session ${patient.personalized_session_id}; a new session starts ` +
+                "here and confirms or refines it.",
+        ),
+      ),
+    ),
+    resultsPanel,
+    sessionsPanel,
+  ]);
+  sessionsPanel.append(
+    h(
+      "div",
+      { class: "choice show-archived" },
+      showArchived,
+      h("label", { for: "show-archived-sessions" }, "Show archived sessions"),
+    ),
+    sessionsStatus,
+  );
+  await load();
+  return () => chart?.destroy();
+}
+
+/** The chart and table of each ended session's result, in `panel`; the chart (or null). */
+function resultsChart(panel, sessions) {
+  const ended = [...sessions].sort((a, b) => a.id - b.id);
+  if (!ended.length) {
+    replace(panel, h("p", { class: "muted" }, "The result of each ended session will be plotted here."));
+    return null;
+  }
   const resultsTable = dataTable("Results over sessions", [
     ["Date", (s) => dateTime(s.ended_at ?? s.created_at)],
     ["Session", (s) => String(s.id)],
@@ -98,71 +238,7 @@ export async function render(view, [id], app) {
     h("div", { class: "chart-body" }),
   );
 
-  view.append(
-    h(
-      "nav",
-      { class: "crumbs", "aria-label": "Breadcrumb" },
-      h("a", { href: "#/patients" }, "Patients"),
-      ` › ${patient.code}`,
-    ),
-    h(
-      "div",
-      { class: "view-head" },
-      heading(`Patient ${patient.code}`),
-      h(
-        "div",
-        { class: "actions" },
-        h(
-          "a",
-          { class: "button primary big", href: `#/patients/${patient.id}/sessions/new` },
-          "New session",
-        ),
-        h(
-          "a",
-          { class: "button secondary", href: `#/patients/${patient.id}/edit` },
-          "Edit patient",
-        ),
-        downloadButton("Patient report (PDF)", api.REPORTS.patientPdf(patient.id, patient.code)),
-      ),
-    ),
-    downloadError,
-    h(
-      "div",
-      { class: "patient-top" },
-      h("section", { class: "panel", "aria-label": "Patient record" }, record),
-      h(
-        "section",
-        { class: "panel current-theta", "aria-labelledby": "current-theta-title" },
-        h("h2", { id: "current-theta-title" }, "Personalized θ"),
-        h("p", { class: "personalized" }, theta(patient.personalized_theta)),
-        h(
-          "p",
-          { class: "hint" },
-          patient.personalized_theta === null
-            ? "No accepted result yet: a new session starts from θ 1.0."
-            : `Accepted from session ${patient.personalized_session_id}; a new session starts ` +
-                "here and confirms or refines it.",
-        ),
-      ),
-    ),
-    h(
-      "section",
-      { class: "panel" },
-      ended.length
-        ? [chartFigure, resultsTable.element]
-        : h("p", { class: "muted" }, "The result of each ended session will be plotted here."),
-    ),
-    h(
-      "section",
-      { class: "panel", "aria-labelledby": "sessions-title" },
-      h("h2", { id: "sessions-title" }, "Sessions"),
-      sessions.length
-        ? sessionsTable(newestFirst, app, downloadButton, methods)
-        : h("p", { class: "muted" }, "No sessions yet. Start one with “New session”."),
-    ),
-  );
-
-  if (!ended.length) return null;
+  replace(panel, chartFigure, resultsTable.element);
   const chart = createChart(
     chartFigure,
     {
@@ -233,14 +309,8 @@ export async function render(view, [id], app) {
     ended.map((s) => shown(s, (x) => x.accepted !== false && x.result.verdict !== "converged")),
     ended.map((s) => shown(s, (x) => x.accepted === false)),
   ]);
-  return () => chart.destroy();
+  return chart;
 }
-
-const DECISION_WORDS = {
-  true: "accepted",
-  false: "rejected",
-  null: "awaiting a decision",
-};
 
 /** "12 Mar" (in full "12 Mar 2026, 14:05 · session 7") for a session on the chart. */
 function sessionDay(session, full = false) {
@@ -252,105 +322,4 @@ function sessionDay(session, full = false) {
 
 function item(label, value, cls) {
   return h("div", { class: cls }, h("dt", {}, label), h("dd", {}, value));
-}
-
-function sessionsTable(sessions, app, downloadButton, methods) {
-  return h(
-    "div",
-    { class: "table-wrap" },
-    h(
-      "table",
-      { class: "table sessions" },
-      h(
-        "thead",
-        {},
-        h(
-          "tr",
-          {},
-          [
-            "Session",
-            "Date",
-            "Clinician",
-            "Task",
-            "Reaches",
-            "State",
-            "Result",
-            "Reports",
-          ].map((label) => h("th", { scope: "col", class: label === "Result" ? "num" : null }, label)),
-        ),
-      ),
-      h(
-        "tbody",
-        {},
-        sessions.map((s) => {
-          return h(
-            "tr",
-            { dataset: { session: String(s.id) } },
-            h(
-              "th",
-              { scope: "row", class: "nowrap" },
-              h("a", { href: `#/sessions/${s.id}` }, `Session ${s.id}`),
-            ),
-            h("td", { class: "nowrap" }, dateTime(s.created_at)),
-            h(
-              "td",
-              {},
-              s.clinician_id === app.clinician?.id ? "You" : `Clinician #${s.clinician_id}`,
-            ),
-            h(
-              "td",
-              {},
-              TASK_WORDS[s.task] ?? s.task,
-              h("br"),
-              h("span", { class: "hint" }, methods.get(s.personalizer) ?? s.personalizer),
-            ),
-            h(
-              "td",
-              {},
-              s.result ? reachCount(s.result) : `${Math.max(0, s.iteration - 1)} of ${s.iterations}`,
-            ),
-            h(
-              "td",
-              {},
-              h("span", { class: "state-chip", dataset: { state: s.state } }, stateWord(s.state)),
-            ),
-            h(
-              "td",
-              { class: "num" },
-              s.result === null
-                ? "—"
-                : [
-                    h("span", { class: "theta" }, theta(s.result.theta)),
-                    h("br"),
-                    h(
-                      "span",
-                      { class: `verdict-chip ${s.result.verdict}` },
-                      VERDICT[s.result.verdict][0],
-                    ),
-                    h("br"),
-                    h(
-                      "span",
-                      { class: "hint decision" },
-                      s.state === "finished" ? DECISION_WORDS[String(s.accepted)] : "stopped early",
-                    ),
-                  ],
-            ),
-            h(
-              "td",
-              { class: "downloads" },
-              downloadButton("PDF", api.REPORTS.sessionPdf(s.id), {
-                name: `Session ${s.id} report (PDF)`,
-              }),
-              downloadButton("CSV", api.REPORTS.sessionCsv(s.id), {
-                name: `Session ${s.id} export (CSV)`,
-              }),
-              downloadButton("JSON", api.REPORTS.sessionJson(s.id), {
-                name: `Session ${s.id} export (JSON)`,
-              }),
-            ),
-          );
-        }),
-      ),
-    ),
-  );
 }

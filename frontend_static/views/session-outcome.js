@@ -7,6 +7,13 @@ import { h, replace } from "../dom.js";
 import { describe } from "../errors.js";
 import { theta } from "../format.js";
 
+/** A clinician's decision on a result (`accepted`: true, false or null), in words. */
+export const DECISION_WORDS = {
+  true: "accepted",
+  false: "rejected",
+  null: "awaiting a decision",
+};
+
 export const VERDICT = {
   converged: ["✓ Converged", "The estimate settled and its 95 % interval is narrow."],
   "not-converged": [

@@ -281,9 +281,8 @@ def test_0008_adds_archiving_without_touching_the_rows_and_downgrades_keeping_th
             ]
             assert db.execute(text("SELECT code FROM patients")).scalar_one() == "P-1"
             # still one live session a patient: the index kept its condition
-            with pytest.raises(IntegrityError):
-                with db.begin_nested():
-                    db.execute(text("UPDATE fitting_sessions SET state = 'paused' WHERE id = 2"))
+            with pytest.raises(IntegrityError), db.begin_nested():
+                db.execute(text("UPDATE fitting_sessions SET state = 'paused' WHERE id = 2"))
         upgrade(engine)
         assert schema_differences(engine) == []
     finally:

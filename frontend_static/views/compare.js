@@ -1,0 +1,261 @@
+// A patient's sessions side by side: the best θ so far and the score over the reaches, one
+// line per session (its colour and dash kept throughout), and their results with 95 %
+// intervals in one table.
+
+import * as api from "../api.js";
+import {
+  axis,
+  COLORS,
+  compactValues,
+  createChart,
+  dataTable,
+  safeBounds,
+  WHOLE_STEPS,
+} from "../charts.js";
+import { h, heading } from "../dom.js";
+import { dateTime, number, stateWord, THETA_MAX, THETA_MIN, theta } from "../format.js";
+import { MOVING_AVERAGE, movingAverage } from "./session-charts.js";
+import { DECISION_WORDS, reachCount, VERDICT } from "./session-outcome.js";
+
+/** One line style per session: colour, dash, and the dash as the results table's key shows
+ * it (a CSS border style), so the lines differ without colour too. */
+export const LINES = [
+  [COLORS.primary, [], "solid"],
+  [COLORS.secondary, [10, 5], "dashed"],
+  [COLORS.violet, [3, 3], "dotted"],
+  [COLORS.teal, [14, 4, 3, 4], "dashed"],
+  ["#be185d", [6, 3], "dashed"],
+  ["#4d7c0f", [2, 6], "dotted"],
+];
+
+/** A short stretch of the session's line, before its name in the results table. */
+function lineKey([color, , border]) {
+  const key = h("span", { class: "line-key", "aria-hidden": "true" });
+  // a property, not a style attribute: the page's policy allows no inline style
+  key.style.borderTop = `4px ${border} ${color}`;
+  return key;
+}
+
+/** "Session 12 · 3 Mar 2026, 14:05 · θ 1.620, ✓ Converged" */
+function legendLabel(s) {
+  const outcome = s.result
+    ? `θ ${theta(s.result.theta)}, ${VERDICT[s.result.verdict][0]}`
+    : stateWord(s.state).toLowerCase();
+  return `Session ${s.id} · ${dateTime(s.started_at ?? s.created_at)} · ${outcome}`;
+}
+
+function interval(result) {
+  if (!result) return "—";
+  if (result.lower === null || result.upper === null) return "none reported";
+  return `${theta(result.lower)} to ${theta(result.upper)}`;
+}
+
+function figure(key, title, description) {
+  return h(
+    "figure",
+    { class: "chart", dataset: { chart: key }, "aria-label": `${title}: ${description}` },
+    h(
+      "figcaption",
+      {},
+      h("span", { class: "chart-title" }, title),
+      h("span", { class: "hint" }, ` ${description}`),
+    ),
+    h("div", { class: "chart-body" }),
+  );
+}
+
+function problem(view, patientId, words) {
+  view.append(
+    h(
+      "div",
+      { class: "panel error", role: "alert" },
+      h("h1", { class: "view-title", tabindex: "-1" }, "These sessions cannot be compared"),
+      h("p", {}, words),
+      h("a", { href: `#/patients/${patientId}` }, "Back to the patient"),
+    ),
+  );
+}
+
+export async function render(view, [patientId, list]) {
+  const ids = [...new Set(list.split(",").filter(Boolean).map(Number))];
+  const [patient, all] = await Promise.all([
+    api.getPatient(patientId),
+    api.listSessions(patientId, { archived: true }),
+  ]);
+  if (ids.length < 2 || ids.length > LINES.length) {
+    return problem(view, patient.id, `Choose between 2 and ${LINES.length} sessions.`);
+  }
+  const missing = ids.filter((id) => !all.some((s) => s.id === id));
+  if (missing.length) {
+    return problem(
+      view,
+      patient.id,
+      `Session ${missing.join(", ")} is not one of patient ${patient.code}’s sessions.`,
+    );
+  }
+  const sessions = ids.map((id) => all.find((s) => s.id === id));
+  const reaches = await Promise.all(sessions.map((s) => api.listIterations(s.id)));
+  const longest = Math.max(2, ...reaches.map((rows) => rows.length));
+  const x = { time: false, range: () => [1, longest] };
+  const xAxis = axis("Reach", { size: 44, incrs: WHOLE_STEPS });
+  const line = (s, i) => ({
+    label: legendLabel(s),
+    stroke: LINES[i][0],
+    dash: LINES[i][1],
+    width: 2.5,
+    spanGaps: true,
+  });
+
+  const figures = {
+    theta: figure(
+      "compare-theta",
+      "Best θ so far",
+      `after each reach, one line per session, inside the safe range ${THETA_MIN}–${THETA_MAX} (red dashes)`,
+    ),
+    score: figure(
+      "compare-score",
+      "Score",
+      `the mean of the last ${MOVING_AVERAGE} reaches, one line per session; higher is better: closer and faster`,
+    ),
+  };
+  const byReach = dataTable(
+    "Reaches, session by session",
+    [
+      ["Reach", (i) => String(i + 1)],
+      ...sessions.flatMap((s, k) => [
+        [`Session ${s.id}: θ used`, (i) => theta(reaches[k][i]?.theta)],
+        [`Session ${s.id}: best θ`, (i) => theta(reaches[k][i]?.theta_hat)],
+        [`Session ${s.id}: score`, (i) => scoreText(reaches[k][i])],
+      ]),
+    ],
+  );
+  byReach.update([...Array(longest).keys()].filter((i) => reaches.some((rows) => rows[i])));
+
+  view.append(
+    h(
+      "nav",
+      { class: "crumbs", "aria-label": "Breadcrumb" },
+      h("a", { href: "#/patients" }, "Patients"),
+      " › ",
+      h("a", { href: `#/patients/${patient.id}` }, patient.code),
+      " › Comparison",
+    ),
+    h("div", { class: "view-head" }, heading(`Patient ${patient.code}: ${ids.length} sessions side by side`)),
+    h(
+      "section",
+      { class: "panel", "aria-labelledby": "compare-results-title" },
+      h("h2", { id: "compare-results-title" }, "Results"),
+      resultsTable(sessions),
+    ),
+    h(
+      "section",
+      { class: "panel charts compare-charts", "aria-label": "Charts" },
+      figures.theta,
+      figures.score,
+      byReach.element,
+    ),
+  );
+
+  const series = sessions.map(line);
+  // The legend's marks drawn like the lines (solid, dashed, dotted), not as plain squares.
+  const legend = { markers: { width: 3, dash: (_u, i) => (i ? LINES[i - 1][2] : "solid") } };
+  const charts = [
+    createChart(figures.theta, {
+      scales: { x, y: { range: [THETA_MIN - 0.1, THETA_MAX + 0.1] } },
+      axes: [xAxis, axis("θ")],
+      series: [{ label: "Reach" }, ...series],
+      legend,
+      hooks: { draw: [safeBounds(THETA_MIN, THETA_MAX)] },
+    }),
+    createChart(figures.score, {
+      scales: { x, y: { auto: true } },
+      axes: [xAxis, axis("Score", { values: compactValues })],
+      series: [{ label: "Reach" }, ...series],
+      legend,
+    }),
+  ];
+  const index = [...Array(longest).keys()].map((i) => i + 1);
+  const padded = (rows, value) => index.map((_n, i) => (rows[i] ? value(rows[i]) : null));
+  charts[0].setData([index, ...reaches.map((rows) => padded(rows, (it) => it.theta_hat))]);
+  charts[1].setData([
+    index,
+    ...reaches.map((rows) => {
+      const mean = movingAverage(rows.map((it) => (it.discarded ? null : it.score)));
+      return index.map((_n, i) => mean[i] ?? null);
+    }),
+  ]);
+  return () => {
+    for (const chart of charts) chart.destroy();
+  };
+}
+
+function scoreText(reach) {
+  if (!reach) return "";
+  return reach.discarded ? "repeated" : number(reach.score);
+}
+
+function resultsTable(sessions) {
+  const columns = [
+    "Session",
+    "Date",
+    "Reaches",
+    "Result θ",
+    "95 % interval",
+    "Verdict and decision",
+  ];
+  return h(
+    "div",
+    { class: "table-wrap" },
+    h(
+      "table",
+      { class: "table compare-results" },
+      h("caption", { class: "visually-hidden" }, "Each session's result with its 95 % interval"),
+      h(
+        "thead",
+        {},
+        h(
+          "tr",
+          {},
+          columns.map((label) =>
+            h("th", { scope: "col", class: label.startsWith("Result") ? "num" : null }, label),
+          ),
+        ),
+      ),
+      h(
+        "tbody",
+        {},
+        sessions.map((s, i) =>
+          h(
+            "tr",
+            { dataset: { session: String(s.id) } },
+            h(
+              "th",
+              { scope: "row", class: "nowrap" },
+              lineKey(LINES[i]),
+              h("a", { href: `#/sessions/${s.id}` }, `Session ${s.id}`),
+            ),
+            h("td", {}, dateTime(s.started_at ?? s.created_at)),
+            h("td", {}, s.result ? reachCount(s.result) : `${Math.max(0, s.iteration - 1)} so far`),
+            h("td", { class: "num theta" }, s.result ? theta(s.result.theta) : "—"),
+            h("td", { class: "nowrap" }, interval(s.result)),
+            h(
+              "td",
+              {},
+              s.result
+                ? [
+                    h("span", { class: `verdict-chip ${s.result.verdict}` }, VERDICT[s.result.verdict][0]),
+                    h("br"),
+                    h(
+                      "span",
+                      { class: "hint" },
+                      s.state === "finished" ? DECISION_WORDS[String(s.accepted)] : "stopped early",
+                    ),
+                  ]
+                : stateWord(s.state),
+            ),
+          ),
+        ),
+      ),
+    ),
+  );
+}

@@ -1,0 +1,179 @@
+// The patient page's sessions table: each session with its result, the decision on it, its
+// reports, archiving it, and a tick box to choose it for the comparison.
+
+import * as api from "../api.js";
+import { h } from "../dom.js";
+import { describe } from "../errors.js";
+import { dateTime, stateWord, TASK_WORDS, theta } from "../format.js";
+import { LINES } from "./compare.js";
+import { DECISION_WORDS, reachCount, VERDICT } from "./session-outcome.js";
+
+const LIVE = new Set(["running", "paused"]);
+
+/** The table, and under it the comparison's button; `changed(words)` reloads after an
+ * archive or a restore, saying what happened. */
+export function patientSessions(sessions, { app, patient, downloadButton, methods, changed }) {
+  const chosen = new Set();
+  const problem = h("p", { class: "action-error", role: "alert", hidden: true });
+  const compare = h(
+    "button",
+    { type: "button", class: "button primary", disabled: true },
+    "Compare the chosen sessions",
+  );
+  const compareHint = h("p", { class: "hint", id: "compare-hint" }, "");
+  compare.setAttribute("aria-describedby", "compare-hint");
+  compare.addEventListener("click", () => {
+    const ids = [...chosen].sort((a, b) => a - b).join(",");
+    app.go(`#/patients/${patient.id}/compare/${ids}`);
+  });
+  function showChoice() {
+    compare.disabled = chosen.size < 2 || chosen.size > LINES.length;
+    compareHint.textContent =
+      chosen.size < 2
+        ? "Tick two or more sessions to see them side by side."
+        : chosen.size > LINES.length
+          ? `At most ${LINES.length} at a time: untick ${chosen.size - LINES.length}.`
+          : `${chosen.size} sessions chosen.`;
+  }
+  showChoice();
+
+  function archiveButton(s) {
+    if (LIVE.has(s.state)) return h("span", { class: "hint" }, "stop it to archive");
+    const action = s.archived_at ? "restore" : "archive";
+    const label = s.archived_at ? "Restore" : "Archive";
+    const button = h(
+      "button",
+      { type: "button", class: "button secondary small", "aria-label": `${label} session ${s.id}` },
+      label,
+    );
+    button.addEventListener("click", async () => {
+      button.disabled = true;
+      problem.hidden = true;
+      try {
+        await api.changeSession(s.id, action);
+        await changed(
+          s.archived_at
+            ? `Session ${s.id} is restored.`
+            : `Session ${s.id} is archived: every record is kept; “Show archived sessions” shows it.`,
+        );
+      } catch (error) {
+        if (error.status === 401) return;
+        problem.textContent = `Session ${s.id}: ${describe(error, { thing: "session", action })}`;
+        problem.hidden = false;
+        button.disabled = false;
+      }
+    });
+    return button;
+  }
+
+  function pick(s) {
+    const box = h("input", {
+      type: "checkbox",
+      "aria-label": `Compare session ${s.id}`,
+      onchange: () => {
+        if (box.checked) chosen.add(s.id);
+        else chosen.delete(s.id);
+        showChoice();
+      },
+    });
+    return box;
+  }
+
+  const table = h(
+    "table",
+    { class: "table sessions" },
+    h(
+      "thead",
+      {},
+      h(
+        "tr",
+        {},
+        ["Compare", "Session", "Date", "Clinician", "Task", "Reaches", "State", "Result", "Files"].map(
+          (label) => h("th", { scope: "col", class: label === "Result" ? "num" : null }, label),
+        ),
+      ),
+    ),
+    h(
+      "tbody",
+      {},
+      sessions.map((s) =>
+        h(
+          "tr",
+          {
+            dataset: { session: String(s.id) },
+            class: s.archived_at ? "archived" : null,
+          },
+          h("td", { class: "pick" }, pick(s)),
+          h(
+            "th",
+            { scope: "row", class: "nowrap" },
+            h("a", { href: `#/sessions/${s.id}` }, `Session ${s.id}`),
+            s.archived_at ? [h("br"), h("span", { class: "archived-chip" }, "Archived")] : null,
+          ),
+          h("td", {}, dateTime(s.created_at)),
+          h("td", {}, s.clinician_id === app.clinician?.id ? "You" : `Clinician #${s.clinician_id}`),
+          h(
+            "td",
+            {},
+            TASK_WORDS[s.task] ?? s.task,
+            h("br"),
+            h("span", { class: "hint" }, methods.get(s.personalizer) ?? s.personalizer),
+          ),
+          h(
+            "td",
+            {},
+            s.result ? reachCount(s.result) : `${Math.max(0, s.iteration - 1)} of ${s.iterations}`,
+          ),
+          h(
+            "td",
+            {},
+            h("span", { class: "state-chip", dataset: { state: s.state } }, stateWord(s.state)),
+          ),
+          h(
+            "td",
+            { class: "num" },
+            s.result === null
+              ? "—"
+              : [
+                  h("span", { class: "theta" }, theta(s.result.theta)),
+                  h("br"),
+                  h(
+                    "span",
+                    { class: `verdict-chip ${s.result.verdict}` },
+                    VERDICT[s.result.verdict][0],
+                  ),
+                  h("br"),
+                  h(
+                    "span",
+                    { class: "hint decision-words" },
+                    s.state === "finished" ? DECISION_WORDS[String(s.accepted)] : "stopped early",
+                  ),
+                ],
+          ),
+          h(
+            "td",
+            { class: "downloads" },
+            downloadButton("PDF", api.REPORTS.sessionPdf(s.id), {
+              name: `Session ${s.id} report (PDF)`,
+            }),
+            downloadButton("CSV", api.REPORTS.sessionCsv(s.id), {
+              name: `Session ${s.id} export (CSV)`,
+            }),
+            downloadButton("JSON", api.REPORTS.sessionJson(s.id), {
+              name: `Session ${s.id} export (JSON)`,
+            }),
+            h("br"),
+            archiveButton(s),
+          ),
+        ),
+      ),
+    ),
+  );
+  return h(
+    "div",
+    { class: "patient-sessions" },
+    problem,
+    h("div", { class: "table-wrap" }, table),
+    h("div", { class: "compare-bar" }, compare, compareHint),
+  );
+}
