@@ -1,5 +1,5 @@
 """Device presence on this process: the task WebSockets each session has open, and when its
-REST device last asked for its next reach or sent one.
+REST device was last answered (its next reach, or a reach recorded).
 
 A WebSocket device is present while its socket is open. A REST device has no connection to
 watch, so it is present while it keeps asking: within `REST_SEEN_S` of its last request

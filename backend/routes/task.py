@@ -46,13 +46,10 @@ def check_device_token(db: Session, session_id: int, token: str | None) -> None:
 def device(
     session_id: SessionId,
     db: DbDep,
-    live: LiveDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
 ) -> None:
-    """Refuses (401) a request without this session's device token, before reading its body;
-    a request with it is the REST device's sign of life (`Presence`)."""
+    """Refuses (401) a request without this session's device token, before reading its body."""
     check_device_token(db, session_id, credentials and credentials.credentials)
-    live.device_polled(session_id)
 
 
 @router.post("/{session_id}/reaches", dependencies=[Depends(device)], responses=DEVICE_ERRORS)
@@ -62,13 +59,18 @@ def post_reach(
     """Record reach `iteration` and answer with the next iteration and θ (exactly once)."""
     recorded = live.record(session_id, reach)
     background.add_task(live.publish, recorded)  # once the answer is sent
+    background.add_task(live.device_polled, session_id)
     return recorded.answer
 
 
 @router.get("/{session_id}/reaches/next", dependencies=[Depends(device)], responses=DEVICE_ERRORS)
-def next_reach(session_id: SessionId, db: DbDep) -> ReachAnswer:
+def next_reach(
+    session_id: SessionId, db: DbDep, live: LiveDep, background: BackgroundTasks
+) -> ReachAnswer:
     """The iteration the server expects next and the θ to apply on it (where a REST device
-    starts, and resumes after a lost answer)."""
+    starts, and resumes after a lost answer; asked every second or two while it waits, it
+    keeps the device shown as connected)."""
+    background.add_task(live.device_polled, session_id)
     return fitting.answer(storage.get_session(db, session_id))
 
 
