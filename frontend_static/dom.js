@@ -52,3 +52,15 @@ export function uniqueId(prefix) {
 export function heading(text, level = 1) {
   return h(`h${level}`, { tabindex: "-1", class: "view-title" }, text);
 }
+
+/** The breadcrumb from the patient list through `patient`'s page to `here`. */
+export function patientCrumbs(patient, here) {
+  return h(
+    "nav",
+    { class: "crumbs", "aria-label": "Breadcrumb" },
+    h("a", { href: "#/patients" }, "Patients"),
+    " › ",
+    h("a", { href: `#/patients/${patient.id}` }, patient.code),
+    ` › ${here}`,
+  );
+}

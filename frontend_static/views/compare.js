@@ -12,10 +12,10 @@ import {
   safeBounds,
   WHOLE_STEPS,
 } from "../charts.js";
-import { h, heading } from "../dom.js";
+import { h, heading, patientCrumbs } from "../dom.js";
 import { dateTime, number, stateWord, THETA_MAX, THETA_MIN, theta } from "../format.js";
-import { MOVING_AVERAGE, movingAverage } from "./session-charts.js";
-import { DECISION_WORDS, reachCount, VERDICT } from "./session-outcome.js";
+import { figure, MOVING_AVERAGE, movingAverage } from "./session-charts.js";
+import { reachCount, VERDICT, verdictAndDecision } from "./session-outcome.js";
 
 /** One line style per session: colour, dash, and the dash as the results table's key shows
  * it (a CSS border style), so the lines differ without colour too. */
@@ -48,20 +48,6 @@ function interval(result) {
   if (!result) return "—";
   if (result.lower === null || result.upper === null) return "none reported";
   return `${theta(result.lower)} to ${theta(result.upper)}`;
-}
-
-function figure(key, title, description) {
-  return h(
-    "figure",
-    { class: "chart", dataset: { chart: key }, "aria-label": `${title}: ${description}` },
-    h(
-      "figcaption",
-      {},
-      h("span", { class: "chart-title" }, title),
-      h("span", { class: "hint" }, ` ${description}`),
-    ),
-    h("div", { class: "chart-body" }),
-  );
 }
 
 function problem(view, patientId, words) {
@@ -132,15 +118,12 @@ export async function render(view, [patientId, list]) {
   byReach.update([...Array(longest).keys()].filter((i) => reaches.some((rows) => rows[i])));
 
   view.append(
+    patientCrumbs(patient, "Comparison"),
     h(
-      "nav",
-      { class: "crumbs", "aria-label": "Breadcrumb" },
-      h("a", { href: "#/patients" }, "Patients"),
-      " › ",
-      h("a", { href: `#/patients/${patient.id}` }, patient.code),
-      " › Comparison",
+      "div",
+      { class: "view-head" },
+      heading(`Patient ${patient.code}: ${ids.length} sessions side by side`),
     ),
-    h("div", { class: "view-head" }, heading(`Patient ${patient.code}: ${ids.length} sessions side by side`)),
     h(
       "section",
       { class: "panel", "aria-labelledby": "compare-results-title" },
@@ -241,17 +224,7 @@ function resultsTable(sessions) {
             h(
               "td",
               {},
-              s.result
-                ? [
-                    h("span", { class: `verdict-chip ${s.result.verdict}` }, VERDICT[s.result.verdict][0]),
-                    h("br"),
-                    h(
-                      "span",
-                      { class: "hint" },
-                      s.state === "finished" ? DECISION_WORDS[String(s.accepted)] : "stopped early",
-                    ),
-                  ]
-                : stateWord(s.state),
+              s.result ? verdictAndDecision(s) : stateWord(s.state),
             ),
           ),
         ),

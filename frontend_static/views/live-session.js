@@ -3,7 +3,7 @@
 // clinician to accept or reject when it ends.
 
 import * as api from "../api.js";
-import { append, h, heading, replace } from "../dom.js";
+import { append, h, heading, patientCrumbs, replace } from "../dom.js";
 import { describe } from "../errors.js";
 import { dateTime, MODE_WORDS, number, stateWord, TASK_WORDS, theta } from "../format.js";
 import { SessionStream } from "../live.js";
@@ -82,14 +82,7 @@ export async function render(view, [id], app) {
     session.task === "connected" ? devicePanel(sessionId, takeDeviceToken(sessionId)) : null;
 
   append(view, [
-    h(
-      "nav",
-      { class: "crumbs", "aria-label": "Breadcrumb" },
-      h("a", { href: "#/patients" }, "Patients"),
-      " › ",
-      h("a", { href: `#/patients/${patient.id}` }, patient.code),
-      ` › Session ${session.id}`,
-    ),
+    patientCrumbs(patient, `Session ${session.id}`),
     h(
       "div",
       { class: "live-head" },

@@ -3,7 +3,7 @@
 // settings, and a simulation's seed, are under "Advanced", their defaults filled in.
 
 import * as api from "../api.js";
-import { h, heading } from "../dom.js";
+import { h, heading, patientCrumbs } from "../dom.js";
 import { describe, fieldErrors } from "../errors.js";
 import { number, theta } from "../format.js";
 import {
@@ -277,14 +277,7 @@ export async function render(view, [id]) {
   });
 
   view.append(
-    h(
-      "nav",
-      { class: "crumbs", "aria-label": "Breadcrumb" },
-      h("a", { href: "#/patients" }, "Patients"),
-      " › ",
-      h("a", { href: `#/patients/${patient.id}` }, patient.code),
-      " › New session",
-    ),
+    patientCrumbs(patient, "New session"),
     heading(`New session for ${patient.code}`),
     form,
   );

@@ -6,9 +6,20 @@ import { h } from "../dom.js";
 import { describe } from "../errors.js";
 import { dateTime, stateWord, TASK_WORDS, theta } from "../format.js";
 import { LINES } from "./compare.js";
-import { DECISION_WORDS, reachCount, VERDICT } from "./session-outcome.js";
+import { reachCount, verdictAndDecision } from "./session-outcome.js";
 
 const LIVE = new Set(["running", "paused"]);
+const COLUMNS = [
+  "Compare",
+  "Session",
+  "Date",
+  "Clinician",
+  "Task",
+  "Reaches",
+  "State",
+  "Result",
+  "Files",
+];
 
 /** The table, and under it the comparison's button; `changed(words)` reloads after an
  * archive or a restore, saying what happened. */
@@ -88,8 +99,8 @@ export function patientSessions(sessions, { app, patient, downloadButton, method
       h(
         "tr",
         {},
-        ["Compare", "Session", "Date", "Clinician", "Task", "Reaches", "State", "Result", "Files"].map(
-          (label) => h("th", { scope: "col", class: label === "Result" ? "num" : null }, label),
+        COLUMNS.map((label) =>
+          h("th", { scope: "col", class: label === "Result" ? "num" : null }, label),
         ),
       ),
     ),
@@ -111,7 +122,11 @@ export function patientSessions(sessions, { app, patient, downloadButton, method
             s.archived_at ? [h("br"), h("span", { class: "archived-chip" }, "Archived")] : null,
           ),
           h("td", {}, dateTime(s.created_at)),
-          h("td", {}, s.clinician_id === app.clinician?.id ? "You" : `Clinician #${s.clinician_id}`),
+          h(
+            "td",
+            {},
+            s.clinician_id === app.clinician?.id ? "You" : `Clinician #${s.clinician_id}`,
+          ),
           h(
             "td",
             {},
@@ -137,17 +152,7 @@ export function patientSessions(sessions, { app, patient, downloadButton, method
               : [
                   h("span", { class: "theta" }, theta(s.result.theta)),
                   h("br"),
-                  h(
-                    "span",
-                    { class: `verdict-chip ${s.result.verdict}` },
-                    VERDICT[s.result.verdict][0],
-                  ),
-                  h("br"),
-                  h(
-                    "span",
-                    { class: "hint decision-words" },
-                    s.state === "finished" ? DECISION_WORDS[String(s.accepted)] : "stopped early",
-                  ),
+                  verdictAndDecision(s),
                 ],
           ),
           h(

@@ -206,7 +206,8 @@ export async function render(view, [id], app) {
 function resultsChart(panel, sessions) {
   const ended = [...sessions].sort((a, b) => a.id - b.id);
   if (!ended.length) {
-    replace(panel, h("p", { class: "muted" }, "The result of each ended session will be plotted here."));
+    const none = "The result of each ended session will be plotted here.";
+    replace(panel, h("p", { class: "muted" }, none));
     return null;
   }
   const resultsTable = dataTable("Results over sessions", [

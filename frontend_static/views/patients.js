@@ -69,7 +69,11 @@ export async function render(view) {
         live
           ? h(
               "a",
-              { class: "live-session", href: `#/sessions/${live.id}`, dataset: { state: live.state } },
+              {
+                class: "live-session",
+                href: `#/sessions/${live.id}`,
+                dataset: { state: live.state },
+              },
               liveWords(live),
             )
           : h("span", { class: "muted" }, "—"),

@@ -19,7 +19,8 @@ import { MODE_WORDS, number, THETA_MAX, THETA_MIN, theta } from "../format.js";
 const MODES = ["init", "gradient", "newton", "explore", "exploit"];
 export const MOVING_AVERAGE = 10;
 
-function figure(key, title, description) {
+/** A chart's figure: its title and, in plain words, what it shows; `key` names it for tests. */
+export function figure(key, title, description) {
   return h(
     "figure",
     { class: "chart", dataset: { chart: key }, "aria-label": `${title}: ${description}` },

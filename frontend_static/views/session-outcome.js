@@ -34,6 +34,20 @@ const END_WORDS = {
   "too-many-failed-reaches": "too many reaches failed",
 };
 
+/** An ended session's verdict, and under it the decision on its result. */
+export function verdictAndDecision(session) {
+  const { verdict } = session.result;
+  return [
+    h("span", { class: `verdict-chip ${verdict}` }, VERDICT[verdict][0]),
+    h("br"),
+    h(
+      "span",
+      { class: "hint decision-words" },
+      session.state === "finished" ? DECISION_WORDS[String(session.accepted)] : "stopped early",
+    ),
+  ];
+}
+
 /** "150 scored, 4 repeated". */
 export function reachCount(result) {
   const repeated = result.repeated_reaches ? `, ${result.repeated_reaches} repeated` : "";
