@@ -4,7 +4,10 @@
 while running or paused, and an archived one cannot be started: the live session of a
 patient, which blocks their next one, is always in sight. A patient with a live session is
 not archived either, and an archived patient gets no new session until restored. Each
-change is one conditional UPDATE, so a start racing an archive cannot both win.
+change is one conditional UPDATE, so a session's start racing its archive cannot both win.
+A patient's archive racing the start of their session is checked across two rows: on
+SQLite (one writer at a time) that holds too; on PostgreSQL both could pass within the same
+instant, leaving an archived patient with a live session, which restoring them shows again.
 """
 
 from sqlalchemy import exists, update
