@@ -59,13 +59,18 @@ def post_reach(
     """Record reach `iteration` and answer with the next iteration and θ (exactly once)."""
     recorded = live.record(session_id, reach)
     background.add_task(live.publish, recorded)  # once the answer is sent
+    background.add_task(live.device_polled, session_id)
     return recorded.answer
 
 
 @router.get("/{session_id}/reaches/next", dependencies=[Depends(device)], responses=DEVICE_ERRORS)
-def next_reach(session_id: SessionId, db: DbDep) -> ReachAnswer:
+def next_reach(
+    session_id: SessionId, db: DbDep, live: LiveDep, background: BackgroundTasks
+) -> ReachAnswer:
     """The iteration the server expects next and the θ to apply on it (where a REST device
-    starts, and resumes after a lost answer)."""
+    starts, and resumes after a lost answer; asked every second or two while it waits, it
+    keeps the device shown as connected)."""
+    background.add_task(live.device_polled, session_id)
     return fitting.answer(storage.get_session(db, session_id))
 
 

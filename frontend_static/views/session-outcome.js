@@ -7,6 +7,13 @@ import { h, replace } from "../dom.js";
 import { describe } from "../errors.js";
 import { theta } from "../format.js";
 
+/** A clinician's decision on a result (`accepted`: true, false or null), in words. */
+export const DECISION_WORDS = {
+  true: "accepted",
+  false: "rejected",
+  null: "awaiting a decision",
+};
+
 export const VERDICT = {
   converged: ["✓ Converged", "The estimate settled and its 95 % interval is narrow."],
   "not-converged": [
@@ -26,6 +33,20 @@ const END_WORDS = {
   stopped: "a clinician stopped it",
   "too-many-failed-reaches": "too many reaches failed",
 };
+
+/** An ended session's verdict, and under it the decision on its result. */
+export function verdictAndDecision(session) {
+  const { verdict } = session.result;
+  return [
+    h("span", { class: `verdict-chip ${verdict}` }, VERDICT[verdict][0]),
+    h("br"),
+    h(
+      "span",
+      { class: "hint decision-words" },
+      session.state === "finished" ? DECISION_WORDS[String(session.accepted)] : "stopped early",
+    ),
+  ];
+}
 
 /** "150 scored, 4 repeated". */
 export function reachCount(result) {
