@@ -165,7 +165,8 @@ export async function render(view, [id], app) {
     const last = iterations.at(-1);
     const lastScored = iterations.findLast((it) => !it.discarded);
     numbers.theta.textContent = ENDED.has(state) ? "—" : theta(session.theta);
-    numbers.thetaHat.textContent = theta(session.theta_hat);
+    // Before its first scored reach a session has estimated nothing of this patient yet
+    numbers.thetaHat.textContent = lastScored ? theta(session.theta_hat) : "—";
     numbers.score.textContent = lastScored ? number(lastScored.score) : "—";
     numbers.mode.textContent = last?.mode ? MODE_WORDS[last.mode] : "—";
     showControls(state);

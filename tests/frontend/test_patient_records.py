@@ -220,6 +220,8 @@ def test_a_rest_device_shows_ready_running_and_lost(page, server, viewport):
     expect(indicator).to_have_text("Device not connected yet: set it up below")
     assert device.next()["state"] == "created"  # it polls, waiting for Start
     expect(indicator).to_have_text("Device ready: press Start")
+    best = page.locator("dt", has_text="Best θ so far").locator("xpath=following-sibling::dd")
+    expect(best).to_have_text("—")  # nothing estimated before a reach
     screenshot(page, f"66-rest-device-ready-{width}")
     page.get_by_role("button", name="Start").click()
     expect(page.locator(".state-badge")).to_have_text("Running")
@@ -227,6 +229,7 @@ def test_a_rest_device_shows_ready_running_and_lost(page, server, viewport):
     device.reach()
     expect(indicator).to_have_text("Device connected: reaches arriving")
     assert wait_for_points(page, "score", 2) == 2
+    expect(best).to_have_text(re.compile(r"^\d\.\d{3}$"))
     # silent for 5 s: lost; asking again: back
     expect(indicator).to_have_text("Device lost: waiting for it to reconnect…", timeout=10_000)
     screenshot(page, f"67-rest-device-lost-{width}")
