@@ -18,6 +18,7 @@ Other databases need no turn: PostgreSQL commits concurrent transactions side by
 import contextlib
 import threading
 from collections import defaultdict
+from collections.abc import Sequence
 from contextlib import AbstractContextManager
 
 from sqlalchemy.orm import Session
@@ -68,10 +69,9 @@ class WriteGate:
             if not queued.done:
                 with self._queue_lock:
                     batch, self._queue = self._queue, []
+                refusals: Sequence[BaseException | None]
                 try:
-                    refusals: list[BaseException | None] = list(
-                        storage.record_iterations(db, [q.recording for q in batch])
-                    )
+                    refusals = storage.record_iterations(db, [q.recording for q in batch])
                 except Exception as trouble:
                     refusals = [trouble] * len(batch)
                 for q, refusal in zip(batch, refusals, strict=True):

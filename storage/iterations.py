@@ -71,9 +71,9 @@ class Recording:
 def record_iteration(db: Session, recording: Recording) -> None:
     """Store one reach and move the session on to the next, in one transaction, and commit.
 
-    This is what storage functions never do but this one and `record_iterations` must: the
-    commit *is* the acknowledgement (only after it may θ go back to the task), and a refused
-    write must leave nothing behind. Call it with nothing else pending in `db`.
+    Unlike the other storage functions it commits (as `record_iterations` does): the commit
+    *is* the acknowledgement (only after it may θ go back to the task), and a refused write
+    must leave nothing behind. Call it with nothing else pending in `db`.
 
     The session row moves on through an UPDATE conditioned on `state = running AND
     next_iteration = index`: of two writers of the same index, the second waits for the
