@@ -32,10 +32,11 @@ the model-based personalizers (`bayes_quadratic`, `bayesopt`, `oracle`).
 
 
 def check_safe_range(theta_min: float, theta_max: float) -> None:
-    """A tuning may narrow the safe synergy range, never widen it."""
-    if theta_min < task.THETA_MIN or theta_max > task.THETA_MAX:
+    """A tuning's range lies within the hard limits `task.THETA_HARD_MIN`-`THETA_HARD_MAX`."""
+    if theta_min < task.THETA_HARD_MIN or theta_max > task.THETA_HARD_MAX:
         raise ValueError(
-            f"theta_min and theta_max must stay within [{task.THETA_MIN}, {task.THETA_MAX}]"
+            f"theta_min and theta_max must stay within "
+            f"[{task.THETA_HARD_MIN}, {task.THETA_HARD_MAX}]"
         )
 
 

@@ -19,6 +19,13 @@ THETA_MIN = 0.8
 """Lowest synergy ever applied (paper: lets the elbow extend enough to reach)."""
 THETA_MAX = 2.4
 """Highest synergy ever applied (paper: keeps the elbow at a safe speed)."""
+THETA_HARD_MIN = 0.5
+"""Lowest synergy any tuning or session may ever set as its range's lower limit."""
+THETA_HARD_MAX = 3.0
+"""Highest synergy any tuning or session may ever set as its range's upper limit.
+
+`THETA_MIN`-`THETA_MAX` is the default range; a tuning or a session may choose another one
+inside `THETA_HARD_MIN`-`THETA_HARD_MAX` (a study run to 2.6, say), never beyond it."""
 THETA_0 = 1.0
 """Initial synergy of a first session."""
 

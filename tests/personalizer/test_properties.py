@@ -8,7 +8,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from personalizer import TUNINGS, BlackBoxPersonalizer, GreyBoxPersonalizer, create, from_state
+from personalizer import (
+    TUNINGS,
+    BlackBoxPersonalizer,
+    GreyBoxPersonalizer,
+    create,
+    from_state,
+    task,
+)
 
 ALGORITHMS = [GreyBoxPersonalizer, BlackBoxPersonalizer]
 finite_scores = st.lists(
@@ -69,10 +76,17 @@ def test_a_state_of_another_kind_is_refused():
 
 
 @pytest.mark.parametrize("name", ["grey-box", "black-box", "bayes-quadratic", "bo"])
-@pytest.mark.parametrize("bounds", [{"theta_min": 0.5}, {"theta_max": 3.0}])
-def test_a_tuning_cannot_widen_the_safe_range(name, bounds):
+@pytest.mark.parametrize("bounds", [{"theta_min": 0.49}, {"theta_max": 3.01}])
+def test_a_tuning_cannot_pass_the_hard_limits(name, bounds):
     with pytest.raises(ValueError, match="must stay within"):
         create(name, **bounds)
+
+
+@pytest.mark.parametrize("name", ["grey-box", "black-box", "bayes-quadratic", "bo"])
+def test_a_tuning_may_widen_its_range_to_the_hard_limits(name):
+    p = create(name, theta_min=task.THETA_HARD_MIN, theta_max=task.THETA_HARD_MAX)
+    assert (p.settings.theta_min, p.settings.theta_max) == (0.5, 3.0)
+    assert task.THETA_HARD_MIN <= p.update(100.0) <= task.THETA_HARD_MAX
 
 
 def test_a_list_valued_setting_from_json_works_like_a_tuple():
