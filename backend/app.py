@@ -12,13 +12,8 @@ from fastapi.staticfiles import StaticFiles
 from sqlalchemy.orm import Session
 
 import storage
-from backend import docs, errors, headers
-from backend.events import Dashboards, parse_event
-from backend.fanout import Fanout, ThreadSubscriber
-from backend.live import Live
-from backend.presence import Presence
-from backend.revocation import Revocations
-from backend.routes import (
+from backend.api import docs, errors, headers
+from backend.api.routes import (
     admin,
     auth,
     events,
@@ -31,10 +26,15 @@ from backend.routes import (
     task,
     view,
 )
-from backend.scene import SceneView
-from backend.security import PasswordPool, SignInLimiter
+from backend.api.security import PasswordPool, SignInLimiter
+from backend.live.events import Dashboards, parse_event
+from backend.live.fanout import Fanout, ThreadSubscriber
+from backend.live.presence import Presence
+from backend.live.reach import Live
+from backend.live.revocation import Revocations
+from backend.live.simulations import Simulations
 from backend.settings import Settings, get_settings
-from backend.simulations import Simulations
+from backend.views.scene import SceneView
 
 log = logging.getLogger(__name__)
 STATIC = Path(__file__).resolve().parent.parent / "frontend_static"
@@ -92,7 +92,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.simulations = Simulations(app.state.sessions, app.state.live)
         await app.state.simulations.start()
         if settings.demo:
-            from backend import demo
+            from backend.local import demo
 
             await asyncio.to_thread(demo.prepare, app, settings)
         # What start-up made lives as long as the process: keep it out of the collector's

@@ -12,15 +12,15 @@ from collections.abc import Sequence
 
 SUBCOMMANDS = {
     "serve": ("backend.serve", "run the SynergyFit service"),
-    "device": ("backend.device", "the reference connected device"),
-    "lsl-bridge": ("backend.lsl_bridge", "a connected session over Lab Streaming Layer"),
-    "report": ("backend.reports.cli", "a session's or patient's PDF"),
-    "export-fhir": ("backend.fhir.cli", "a patient's record as a FHIR R4 Bundle"),
+    "device": ("backend.clients.device", "the reference connected device"),
+    "lsl-bridge": ("backend.clients.lsl_bridge", "a connected session over Lab Streaming Layer"),
+    "report": ("backend.views.reports.cli", "a session's or patient's PDF"),
+    "export-fhir": ("backend.views.fhir.cli", "a patient's record as a FHIR R4 Bundle"),
     "db": ("storage.cli", "database migrations"),
     "clinic": ("backend.clinic", "add a clinic and its first admin"),
     "benchmark": ("personalizer.benchmark.cli", "closed-loop sessions on simulated patients"),
     "kinematic": ("personalizer.kinematic_map", "the kinematic patient's θ → score map, sessions"),
-    "loadtest": ("backend.loadtest", "concurrent devices on a server"),
+    "loadtest": ("backend.clients.loadtest", "concurrent devices on a server"),
 }
 
 

@@ -1,6 +1,6 @@
 """Fixtures shared by the storage and service tests: a throw-away PostgreSQL server.
 
-It is started once for the test session (`backend.localpostgres`), with one new database
+It is started once for the test session (`backend.local.localpostgres`), with one new database
 per test that asks for one. When it cannot start, its tests skip on a developer's machine but
 fail under CI=true.
 """
@@ -10,7 +10,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from backend.localpostgres import PostgresServer
+from backend.local.localpostgres import PostgresServer
 
 
 @pytest.fixture(scope="session")

@@ -1,4 +1,4 @@
-// Starts Swagger UI on /docs (backend/docs.py), from this file rather than an inline
+// Starts Swagger UI on /docs (backend/api/docs.py), from this file rather than an inline
 // script. No validator: it would send the API description to an outside service.
 window.ui = SwaggerUIBundle({
   url: "/openapi.json",

@@ -9,7 +9,7 @@ from fastapi.testclient import TestClient
 
 import storage
 from backend.app import create_app
-from backend.localserver import LocalServer, synergyfit_command
+from backend.local.localserver import LocalServer, synergyfit_command
 from backend.settings import Settings
 
 ADMIN_EMAIL = "admin@clinic.example"

@@ -7,7 +7,7 @@ import subprocess
 
 import httpx
 
-from backend.localserver import synergyfit_command
+from backend.local.localserver import synergyfit_command
 from tests.backend.test_hostile_input import rows
 
 SOUTH_ADMIN, SOUTH_PASSWORD = "admin@south.example", "south password"

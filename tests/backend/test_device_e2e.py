@@ -8,7 +8,7 @@ import pytest
 from sqlalchemy import select
 
 import storage
-from backend.device import ReferenceDevice, task_url
+from backend.clients.device import ReferenceDevice, task_url
 from backend.schemas import SCORE_MAX
 from personalizer import SUBJECTS, THETA_MAX, THETA_MIN, GreyBoxPatient
 from storage import PersonalizedSynergy

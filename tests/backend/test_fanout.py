@@ -8,8 +8,8 @@ import time
 from collections.abc import Callable
 
 import storage
-from backend.events import Dashboards, Watcher, announcement, parse_event
-from backend.fanout import Event, Fanout, ThreadSubscriber
+from backend.live.events import Dashboards, Watcher, announcement, parse_event
+from backend.live.fanout import Event, Fanout, ThreadSubscriber
 from tests.backend.test_api import connected_session
 
 REACHES = 12

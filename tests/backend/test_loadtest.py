@@ -4,7 +4,7 @@ real server, every row checked; its exit status says whether everything was clea
 import re
 import subprocess
 
-from backend.localserver import synergyfit_command
+from backend.local.localserver import synergyfit_command
 
 
 def test_a_small_loadtest_with_dashboards_and_3d_viewers_is_clean():

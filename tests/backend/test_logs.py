@@ -7,7 +7,7 @@ import subprocess
 import httpx
 from websockets.sync.client import connect
 
-from backend.localserver import ADMIN_EMAIL, ADMIN_PASSWORD, LocalServer
+from backend.local.localserver import ADMIN_EMAIL, ADMIN_PASSWORD, LocalServer
 from tests.backend.conftest import device_command, device_env
 
 

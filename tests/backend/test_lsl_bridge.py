@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from backend.localserver import synergyfit_command
-from backend.lsl_bridge import COMMAND_TYPE, REACH_TYPE, STATES
+from backend.clients.lsl_bridge import COMMAND_TYPE, REACH_TYPE, STATES
+from backend.local.localserver import synergyfit_command
 from personalizer import task
 
 LSL_CONFIG = """\

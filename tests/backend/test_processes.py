@@ -9,8 +9,8 @@ import pytest
 from sqlalchemy import text
 
 import storage
-from backend.loadtest import Dashboard, run_devices
-from backend.localserver import LocalServer
+from backend.clients.loadtest import Dashboard, run_devices
+from backend.local.localserver import LocalServer
 
 REACHES = 25
 TAKEOVER_S = 5.0

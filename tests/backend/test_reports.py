@@ -13,8 +13,9 @@ import pytest
 
 import personalizer
 import storage
-from backend import cli, tasks
-from backend.reports import data, export
+from backend import cli
+from backend.live import task_sources
+from backend.views.reports import data, export
 from personalizer import GreyBoxPatient, task
 from storage import TaskKind
 
@@ -136,7 +137,7 @@ def exports(session_id: int) -> list[str]:
 
 
 def parse_cell(name: str, cell: str):
-    """The inverse of the CSV's encoding (backend.reports.export)."""
+    """The inverse of the CSV's encoding (backend.views.reports.export)."""
     if cell == "":
         return None
     if name in ("discarded", "held"):
@@ -246,7 +247,7 @@ def test_json_round_trips_and_is_enough_to_rerun_the_simulated_session(client, a
     )
     p = algorithm(settings)
     patient = GreyBoxPatient.from_state(
-        tasks.initial_task_state(
+        task_sources.initial_task_state(
             TaskKind(session["task_kind"]), session["subject"], session["seed"]
         )
     )

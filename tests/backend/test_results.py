@@ -11,8 +11,8 @@ import pytest
 from sqlalchemy import select
 
 import storage
-from backend.fitting import FAILED_IN_A_ROW
-from backend.localserver import Clinic, LocalServer
+from backend.live.fitting import FAILED_IN_A_ROW
+from backend.local.localserver import Clinic, LocalServer
 from personalizer import THETA_MAX, THETA_MIN
 
 MAX_STEP = 0.1

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from backend.scene import _wxyz_from_z_to
-from backend.security import issue_link
+from backend.api.security import issue_link
+from backend.views.scene import _wxyz_from_z_to
 from tests.browser import launch
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"

@@ -7,7 +7,7 @@ from concurrent.futures import ThreadPoolExecutor
 import httpx
 import pytest
 
-from backend.localserver import ADMIN_EMAIL, LocalServer
+from backend.local.localserver import ADMIN_EMAIL, LocalServer
 
 ATTEMPTS = 5  # the default `sign_in_attempts`
 

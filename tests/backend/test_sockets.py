@@ -4,7 +4,7 @@ messages answered, not dropped; revoking a token or an account closes its socket
 import pytest
 from starlette.websockets import WebSocketDisconnect
 
-from backend import revocation
+from backend.live import revocation
 from tests.backend.conftest import sign_in
 from tests.backend.test_api import connected_session
 

@@ -14,8 +14,8 @@ from fastapi.testclient import TestClient
 from sqlalchemy import create_engine, text
 from starlette.websockets import WebSocketDisconnect
 
+from backend.api.errors import TRY_AGAIN_LATER
 from backend.app import create_app
-from backend.errors import TRY_AGAIN_LATER
 from tests.backend.conftest import sign_in
 from tests.backend.test_api import connected_session
 

@@ -9,7 +9,7 @@ import numpy as np
 from PIL import Image
 from playwright.sync_api import expect
 
-from backend.scene import BACKGROUND, BLUE, SKIN
+from backend.views.scene import BACKGROUND, BLUE, SKIN
 from tests.frontend.conftest import element_screenshot, screenshot
 from tests.frontend.test_dashboard import sign_in
 

@@ -10,7 +10,7 @@ import pytest
 from sqlalchemy import event
 
 import storage
-from backend.gate import WriteGate
+from backend.live.gate import WriteGate
 from storage import DuplicateIteration, IterationOutOfOrder, WrongState
 
 

@@ -1,0 +1,131 @@
+"""Dependencies the routes declare: settings, a database session, the signed-in clinician,
+ids in the path (bounded: an id no database can hold is a 422, not a crash)."""
+
+from collections.abc import Iterator
+from typing import Annotated
+
+from fastapi import Depends, Path, WebSocket, status
+from fastapi.security import OAuth2PasswordBearer
+from sqlalchemy.orm import Session
+from starlette.requests import HTTPConnection
+
+import storage
+from backend.api.errors import ApiError
+from backend.api.security import InvalidToken, token_clinician_id
+from backend.live.events import Dashboards
+from backend.live.presence import Presence
+from backend.live.reach import Live
+from backend.live.simulations import Simulations
+from backend.schemas import MAX_ID
+from backend.settings import Settings, get_settings
+from storage import Clinician, FittingSession, Patient, Role
+
+oauth2 = OAuth2PasswordBearer(tokenUrl="/api/auth/token")
+
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+SessionId = Annotated[int, Path(ge=1, le=MAX_ID)]
+PatientId = Annotated[int, Path(ge=1, le=MAX_ID)]
+ClinicianId = Annotated[int, Path(ge=1, le=MAX_ID)]
+
+WEBSOCKET_PROTOCOL = "synergyfit"
+"""The subprotocol a WebSocket client offers, with ``bearer.<token>`` beside it when it cannot
+set an ``Authorization`` header (a browser): a token in the URL would be written to logs."""
+
+
+def get_db(connection: HTTPConnection) -> Iterator[Session]:
+    """One database session per request; the route commits (never this dependency)."""
+    with connection.app.state.sessions() as db:
+        yield db
+
+
+DbDep = Annotated[Session, Depends(get_db)]
+
+
+def get_live(connection: HTTPConnection) -> Live:
+    return connection.app.state.live
+
+
+def get_presence(connection: HTTPConnection) -> Presence:
+    return connection.app.state.live.presence
+
+
+def get_dashboards(connection: HTTPConnection) -> Dashboards:
+    return connection.app.state.dashboards
+
+
+def get_simulations(connection: HTTPConnection) -> Simulations:
+    return connection.app.state.simulations
+
+
+LiveDep = Annotated[Live, Depends(get_live)]
+SimulationsDep = Annotated[Simulations, Depends(get_simulations)]
+PresenceDep = Annotated[Presence, Depends(get_presence)]
+DashboardsDep = Annotated[Dashboards, Depends(get_dashboards)]
+
+
+def clinician_for_token(db: Session, settings: Settings, token: str) -> Clinician:
+    """The active clinician a bearer token belongs to, else 401 saying why."""
+    try:
+        clinician = storage.get_clinician(db, token_clinician_id(token, settings.signing_key()))
+    except InvalidToken as error:
+        raise unauthorized(error.code, str(error)) from None
+    except storage.NotFound:
+        raise unauthorized("sign-in-invalid", "no such clinician") from None
+    if not clinician.active:
+        raise unauthorized("account-deactivated", "this account is deactivated")
+    return clinician
+
+
+def websocket_token(websocket: WebSocket) -> str:
+    """The bearer token of a WebSocket: its ``Authorization`` header, else its ``bearer.``
+    subprotocol; "" when it has neither."""
+    header = websocket.headers.get("authorization", "")
+    if header[:7].lower() == "bearer ":
+        return header[7:]
+    offered = websocket.scope.get("subprotocols", [])
+    return next((p.removeprefix("bearer.") for p in offered if p.startswith("bearer.")), "")
+
+
+async def accept(websocket: WebSocket) -> None:
+    """Accept, naming our subprotocol when the client offered it (a browser drops a socket
+    whose answer names none of the protocols it asked for)."""
+    offered = websocket.scope.get("subprotocols", [])
+    await websocket.accept(
+        subprotocol=WEBSOCKET_PROTOCOL if WEBSOCKET_PROTOCOL in offered else None
+    )
+
+
+def unauthorized(code: str, detail: str) -> ApiError:
+    return ApiError(status.HTTP_401_UNAUTHORIZED, code, detail, {"WWW-Authenticate": "Bearer"})
+
+
+def current_clinician(
+    db: DbDep, settings: SettingsDep, token: Annotated[str, Depends(oauth2)]
+) -> Clinician:
+    return clinician_for_token(db, settings, token)
+
+
+ClinicianDep = Annotated[Clinician, Depends(current_clinician)]
+
+
+def current_admin(clinician: ClinicianDep) -> Clinician:
+    if clinician.role != Role.admin:
+        raise ApiError(status.HTTP_403_FORBIDDEN, "admin-only", "only an admin can do this")
+    return clinician
+
+
+AdminDep = Annotated[Clinician, Depends(current_admin)]
+
+
+def clinic_patient(patient_id: PatientId, clinician: ClinicianDep, db: DbDep) -> Patient:
+    """The patient, if of the clinician's clinic: another clinic's is a 404 like a missing one."""
+    return storage.get_patient(db, patient_id, clinic_id=clinician.clinic_id)
+
+
+def clinic_session(session_id: SessionId, clinician: ClinicianDep, db: DbDep) -> FittingSession:
+    """The session, if its patient is of the clinician's clinic (else 404)."""
+    return storage.get_session(db, session_id, clinic_id=clinician.clinic_id)
+
+
+PatientDep = Annotated[Patient, Depends(clinic_patient)]
+FittingSessionDep = Annotated[FittingSession, Depends(clinic_session)]

@@ -1,0 +1,144 @@
+"""Patients, and creating their fitting sessions: a clinician sees their own clinic's only."""
+
+from collections.abc import Callable
+from typing import Annotated
+
+from fastapi import APIRouter, Query, status
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+import storage
+from backend.api.deps import ClinicianDep, DbDep, LiveDep, PatientDep
+from backend.api.responses import RECORD, SIGNED_IN, errors
+from backend.live import fitting
+from backend.schemas import (
+    LiveSessionOut,
+    PatientFields,
+    PatientIn,
+    PatientOut,
+    SessionIn,
+    SessionOut,
+)
+from storage import FittingSession, Patient
+
+router = APIRouter(prefix="/api/patients", tags=["patients"], responses=SIGNED_IN)
+
+
+def patient_out(db: Session, patient: Patient) -> PatientOut:
+    last = db.scalar(
+        select(func.max(FittingSession.created_at)).where(FittingSession.patient_id == patient.id)
+    )
+    synergy = storage.accepted_synergy(db, patient.id)
+    live_id = storage.live_session_of(db, patient.id)
+    live = None
+    if live_id is not None:
+        session = storage.get_session(db, live_id)
+        live = LiveSessionOut(
+            id=live_id,
+            state=session.state,
+            scored_reaches=storage.count_scored(db, live_id),
+            iterations=session.planned_iterations,
+        )
+    return PatientOut.model_validate(patient).model_copy(
+        update={
+            "personalized_theta": synergy and synergy.theta,
+            "personalized_session_id": synergy and synergy.session_id,
+            "last_session_at": last,
+            "live_session": live,
+        }
+    )
+
+
+@router.post("", status_code=status.HTTP_201_CREATED, responses=errors(409))
+def create_patient(body: PatientIn, clinician: ClinicianDep, db: DbDep) -> PatientOut:
+    """A patient of the clinician's clinic (409 when the clinic already has the code)."""
+    patient = storage.create_patient(
+        db, body.code, clinician.id, **body.model_dump(exclude={"code"})
+    )
+    storage.audit(db, "create-patient", clinician.id, patient_id=patient.id)
+    db.commit()
+    return patient_out(db, patient)
+
+
+ShowArchived = Annotated[bool, Query(description="Archived ones too (each has `archived_at`)")]
+
+
+@router.get("")
+def list_patients(
+    clinician: ClinicianDep, db: DbDep, include_archived: ShowArchived = False
+) -> list[PatientOut]:
+    """The clinic's patients by code, each with their running or paused session, if any."""
+    archived = None if include_archived else False
+    patients = storage.list_patients(db, clinic_id=clinician.clinic_id, archived=archived)
+    return [patient_out(db, p) for p in patients]
+
+
+@router.get("/{patient_id}", responses=RECORD)
+def get_patient(patient: PatientDep, db: DbDep) -> PatientOut:
+    return patient_out(db, patient)
+
+
+@router.patch("/{patient_id}", responses=RECORD)
+def update_patient(
+    patient: PatientDep, body: PatientFields, clinician: ClinicianDep, db: DbDep
+) -> PatientOut:
+    changes = body.model_dump(exclude_unset=True)
+    for name, value in changes.items():
+        setattr(patient, name, value)
+    storage.audit(
+        db,
+        "update-patient",
+        clinician.id,
+        patient_id=patient.id,
+        detail={"fields": sorted(changes)},
+    )
+    db.commit()
+    return patient_out(db, patient)
+
+
+@router.post("/{patient_id}/archive", responses=RECORD | errors(409))
+def archive_patient(patient: PatientDep, clinician: ClinicianDep, db: DbDep) -> PatientOut:
+    """Take the patient out of the usual list, keeping every record (409 while one of their
+    sessions is running or paused, with its `other_session_id`, or when already archived)."""
+    return _archive(db, storage.archive_patient, "archive-patient", patient.id, clinician.id)
+
+
+@router.post("/{patient_id}/restore", responses=RECORD | errors(409))
+def restore_patient(patient: PatientDep, clinician: ClinicianDep, db: DbDep) -> PatientOut:
+    """Bring an archived patient back to the usual list (409 when not archived)."""
+    return _archive(db, storage.restore_patient, "restore-patient", patient.id, clinician.id)
+
+
+def _archive(
+    db: Session,
+    change: Callable[[Session, int], Patient],
+    action: str,
+    patient_id: int,
+    clinician_id: int,
+) -> PatientOut:
+    patient = change(db, patient_id)
+    storage.audit(db, action, clinician_id, patient_id=patient_id)
+    db.commit()
+    return patient_out(db, patient)
+
+
+@router.post(
+    "/{patient_id}/sessions", status_code=status.HTTP_201_CREATED, responses=RECORD | errors(409)
+)
+def create_session(
+    patient: PatientDep, body: SessionIn, clinician: ClinicianDep, db: DbDep, live: LiveDep
+) -> SessionOut:
+    session = fitting.create_session(db, patient, clinician.id, body)
+    storage.audit(db, "create-session", clinician.id, patient_id=patient.id, session_id=session.id)
+    db.commit()
+    return live.session_out(db, session)
+
+
+@router.get("/{patient_id}/sessions", responses=RECORD)
+def list_sessions(
+    patient: PatientDep, db: DbDep, live: LiveDep, include_archived: ShowArchived = False
+) -> list[SessionOut]:
+    """The patient's sessions, newest first."""
+    archived = None if include_archived else False
+    sessions = storage.list_sessions(db, patient_id=patient.id, archived=archived)
+    return [live.session_out(db, s) for s in sessions]

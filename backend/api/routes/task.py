@@ -1,0 +1,158 @@
+"""The connected task: a VR application or device sends reaches and gets the next θ.
+
+Two transports, the same messages (docs/device-protocol.md): REST ``POST …/reaches`` and the
+WebSocket ``…/task``. Both authenticate with the session's device token, valid for this
+session's task endpoints only: ``Authorization: Bearer``, or for a WebSocket client that
+cannot set headers the subprotocol ``bearer.<token>`` beside ``synergyfit``. Never in the
+URL, which servers and proxies write to their logs. An unknown session and a wrong token get
+the same 401, so a caller without a token learns nothing about which sessions exist.
+"""
+
+import asyncio
+import json
+from typing import Annotated
+
+from fastapi import (
+    APIRouter,
+    BackgroundTasks,
+    Depends,
+    HTTPException,
+    WebSocket,
+    WebSocketDisconnect,
+)
+from fastapi.concurrency import run_in_threadpool
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from pydantic import ValidationError
+from sqlalchemy.orm import Session
+
+import storage
+from backend.api.deps import DbDep, LiveDep, SessionId, accept, unauthorized, websocket_token
+from backend.api.errors import STORAGE_UNAVAILABLE, close_unavailable, error_body
+from backend.api.responses import DEVICE_ERRORS
+from backend.live import fitting, revocation
+from backend.schemas import ReachAnswer, ReachIn
+
+router = APIRouter(prefix="/api/sessions", tags=["connected task"])
+bearer = HTTPBearer(auto_error=False)
+
+
+def check_device_token(db: Session, session_id: int, token: str | None) -> None:
+    if not token:
+        raise unauthorized("device-token-missing", "a device token is required")
+    if not storage.device_token_matches(db, session_id, token):
+        raise unauthorized("device-token-wrong", "not a device token of this session")
+
+
+def device(
+    session_id: SessionId,
+    db: DbDep,
+    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
+) -> None:
+    """Refuses (401) a request without this session's device token, before reading its body."""
+    check_device_token(db, session_id, credentials and credentials.credentials)
+
+
+@router.post("/{session_id}/reaches", dependencies=[Depends(device)], responses=DEVICE_ERRORS)
+def post_reach(
+    session_id: SessionId, reach: ReachIn, live: LiveDep, background: BackgroundTasks
+) -> ReachAnswer:
+    """Record reach `iteration` and answer with the next iteration and θ (exactly once)."""
+    recorded = live.record(session_id, reach)
+    background.add_task(live.publish, recorded)  # once the answer is sent
+    background.add_task(live.device_polled, session_id)
+    return recorded.answer
+
+
+@router.get("/{session_id}/reaches/next", dependencies=[Depends(device)], responses=DEVICE_ERRORS)
+def next_reach(
+    session_id: SessionId, db: DbDep, live: LiveDep, background: BackgroundTasks
+) -> ReachAnswer:
+    """The iteration the server expects next and the θ to apply on it (where a REST device
+    starts, and resumes after a lost answer; asked every second or two while it waits, it
+    keeps the device shown as connected)."""
+    background.add_task(live.device_polled, session_id)
+    return fitting.answer(storage.get_session(db, session_id))
+
+
+@router.websocket("/{session_id}/task")
+async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep) -> None:
+    """On connect: the next iteration and θ; then one answer per reach message. Each reach is
+    checked against the session's current token, and issuing a new token closes this socket
+    (4401) at once."""
+    await accept(websocket)
+    token = websocket_token(websocket)
+
+    def current() -> ReachAnswer:
+        with websocket.app.state.sessions() as db:
+            check_device_token(db, session_id, token)
+            return fitting.answer(storage.get_session(db, session_id))
+
+    def submit(reach: ReachIn) -> fitting.Recorded:
+        return live.record(
+            session_id, reach, authorize=lambda db: check_device_token(db, session_id, token)
+        )
+
+    try:
+        first = await run_in_threadpool(current)
+    except HTTPException as error:
+        await _send_error(websocket, error)
+        await websocket.close(code=revocation.REVOKED)
+        return
+    except STORAGE_UNAVAILABLE as error:
+        await close_unavailable(websocket, error)
+        return
+    await run_in_threadpool(live.device_connected, session_id, +1)
+    try:
+        with websocket.app.state.revocations.held(revocation.device(session_id)) as revoked:
+            await websocket.send_text(_next(first))
+            while True:
+                text = await _receive_unless(websocket, revoked)
+                if text is None:
+                    await websocket.close(revocation.REVOKED, "a new device token was issued")
+                    return
+                try:
+                    recorded = await run_in_threadpool(submit, ReachIn.model_validate_json(text))
+                except (ValidationError, storage.StorageError) as error:
+                    await _send_error(websocket, error)
+                    continue
+                except HTTPException as error:
+                    await _send_error(websocket, error)
+                    await websocket.close(code=revocation.REVOKED)
+                    return
+                await websocket.send_text(_next(recorded.answer))
+                live.publish(recorded)  # after the answer, never before it
+    except STORAGE_UNAVAILABLE as error:
+        await close_unavailable(websocket, error)
+    except WebSocketDisconnect:
+        pass
+    finally:
+        await run_in_threadpool(live.device_connected, session_id, -1)
+
+
+def _next(answer: ReachAnswer) -> str:
+    return f'{{"type":"next",{answer.model_dump_json()[1:]}'
+
+
+async def _receive_unless(websocket: WebSocket, revoked: asyncio.Event) -> str | None:
+    """The next text message, or None once `revoked` is set. A binary frame is answered as
+    a message that is not JSON (it is not one)."""
+    receiving = asyncio.ensure_future(websocket.receive())
+    waiting = asyncio.ensure_future(revoked.wait())
+    await asyncio.wait({receiving, waiting}, return_when=asyncio.FIRST_COMPLETED)
+    if not receiving.done():
+        receiving.cancel()
+        return None
+    waiting.cancel()
+    message = receiving.result()
+    if message["type"] == "websocket.disconnect":
+        raise WebSocketDisconnect(message.get("code", 1000))
+    return message.get("text") or ""
+
+
+async def _send_error(websocket: WebSocket, error: Exception) -> None:
+    if isinstance(error, ValidationError):
+        detail = json.loads(error.json(include_url=False, include_input=False))
+        status_code, body = 422, {"code": "invalid-input", "detail": detail}
+    else:
+        status_code, body = error_body(error)
+    await websocket.send_json({"type": "error", "status": status_code, **body})

@@ -1,0 +1,1 @@
+"""Programs a clinic runs beside the server: the reference device, the LSL bridge, the load test."""

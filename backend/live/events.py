@@ -1,0 +1,109 @@
+"""Live events for dashboards: every committed iteration and state change, per session.
+
+An event's JSON is built once (`iteration_event`, `session_event`), inside the transaction
+that commits the change; `Dashboards` is the fan-out's subscriber that hands it to each
+dashboard watching that session. Handing over never waits for a watcher: each watcher has a
+bounded queue, and one that falls `QUEUE_LIMIT` events behind is dropped (its stream closes);
+it reconnects with ``since`` and catches up from storage. So a slow watcher cannot slow a
+session, and none misses an event.
+"""
+
+import asyncio
+import json
+from collections import defaultdict
+
+from backend.live.fanout import Event
+from backend.schemas import IterationOut, SessionOut
+from storage import notify
+
+QUEUE_LIMIT = 1000
+
+
+def iteration_event(iteration: IterationOut, session: SessionOut) -> Event:
+    """``{"type": "iteration", "iteration", "session"}`` for a just-recorded reach."""
+    text = (
+        f'{{"type":"iteration","iteration":{iteration.model_dump_json()},'
+        f'"session":{session.model_dump_json()}}}'
+    )
+    return Event(session.id, text, iteration.index)
+
+
+def session_event(session: SessionOut) -> Event:
+    """``{"type": "session", "session"}`` for a change of the session's state."""
+    return Event(session.id, f'{{"type":"session","session":{session.model_dump_json()}}}')
+
+
+def announcement(event: Event) -> str:
+    """What the other processes are told: the event, or, when it is too long for a
+    notification, that one of the session's events was missed."""
+    if len(event.text.encode()) <= notify.MAX_PAYLOAD_BYTES:
+        return event.text
+    return json.dumps({"type": "missed", "session": {"id": event.session_id}})
+
+
+def parse_event(text: str) -> Event:
+    """An event from its JSON (what a process announced)."""
+    body = json.loads(text)
+    index = body["iteration"]["index"] if body["type"] == "iteration" else None
+    return Event(body["session"]["id"], text, index, missed=body["type"] == "missed")
+
+
+class Watcher:
+    def __init__(self) -> None:
+        self.queue: asyncio.Queue[Event | None] = asyncio.Queue(QUEUE_LIMIT)
+        self.dropped = False
+
+
+class Dashboards:
+    """The fan-out's subscriber for dashboards: per session, the watchers' queues.
+
+    The watchers live on the event loop; `offer` (any thread) passes each event there.
+    """
+
+    def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
+        self._loop = loop
+        self._watchers: dict[int, set[Watcher]] = defaultdict(set)
+
+    def watch(self, session_id: int) -> Watcher:
+        """Call on the event loop; events published after this reach the watcher."""
+        watcher = Watcher()
+        self._watchers[session_id].add(watcher)
+        return watcher
+
+    def unwatch(self, session_id: int, watcher: Watcher) -> None:
+        self._watchers[session_id].discard(watcher)
+        if not self._watchers[session_id]:
+            del self._watchers[session_id]
+
+    def offer(self, event: Event) -> bool:
+        # A watcher arriving just after this check reads the event in its snapshot instead.
+        if self._watchers.get(event.session_id):
+            self._loop.call_soon_threadsafe(self._deliver, event)
+        return True
+
+    def drop_all(self) -> None:
+        """Close every stream (from any thread): events may have been missed, so each
+        dashboard reconnects with ``since`` and catches up from storage."""
+        self._loop.call_soon_threadsafe(self._drop_all)
+
+    def _drop_all(self) -> None:
+        for session_id, watchers in list(self._watchers.items()):
+            for watcher in list(watchers):
+                self._drop(session_id, watcher)
+
+    def _deliver(self, event: Event) -> None:
+        for watcher in list(self._watchers.get(event.session_id, ())):
+            if event.missed:  # it must catch up from storage
+                self._drop(event.session_id, watcher)
+                continue
+            try:
+                watcher.queue.put_nowait(event)
+            except asyncio.QueueFull:
+                self._drop(event.session_id, watcher)
+
+    def _drop(self, session_id: int, watcher: Watcher) -> None:
+        watcher.dropped = True
+        self.unwatch(session_id, watcher)
+        if watcher.queue.full():
+            watcher.queue.get_nowait()  # make room for the end-of-stream mark
+        watcher.queue.put_nowait(None)

@@ -1,0 +1,159 @@
+"""Driving simulated sessions: one asyncio task per session this process holds the lease of.
+
+Each running simulated session is driven by one process at a time, the holder of its lease
+in the database (`storage.claim_simulations`). This process renews its leases every
+`HEARTBEAT_S`, and takes over any running simulation without a live lease: one whose driver
+died is continued here within `LEASE_S + HEARTBEAT_S`. A clean stop hands its sessions over
+(releases the leases) instead of pausing them. A driver takes its session's reaches through
+the live path (`Live.record`, in a worker thread, so the event loop never waits for the
+database) at the session's pace, and stops when the session is no longer running, giving
+its lease back so that a resume on any process can drive it at once.
+"""
+
+import asyncio
+import logging
+import os
+import secrets
+import socket
+
+from sqlalchemy.orm import Session, sessionmaker
+
+import storage
+from backend.live import fitting, task_sources
+from backend.live.reach import Live
+from storage import SessionState, TaskKind
+
+log = logging.getLogger(__name__)
+
+LEASE_S = 3.0
+"""How long a lease lasts unless renewed."""
+HEARTBEAT_S = 1.0
+"""How often leases are renewed and orphaned simulations looked for."""
+
+
+class Simulations:
+    def __init__(self, sessions: sessionmaker[Session], live: Live) -> None:
+        self._sessions = sessions
+        self._live = live
+        self.driver = f"{socket.gethostname()[:30]}:{os.getpid()}:{secrets.token_hex(4)}"
+        """This process's name on the leases it holds."""
+        self._drivers: dict[int, asyncio.Task[None]] = {}
+        self._rewake: set[int] = set()
+        self._heartbeat: asyncio.Task[None] | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+
+    async def start(self) -> None:
+        """Finish what a dead process left due, take the simulations nobody drives, and
+        keep the leases alive."""
+        self._loop = asyncio.get_running_loop()
+        await asyncio.to_thread(self._finish_due)
+        await self._take_over()
+        self._heartbeat = asyncio.create_task(self._beat())
+
+    async def stop(self) -> None:
+        """A clean stop: end the drivers and hand their sessions to the other processes."""
+        if self._heartbeat is not None:
+            self._heartbeat.cancel()
+        drivers = [*self._drivers.values(), *([self._heartbeat] if self._heartbeat else [])]
+        for driver in drivers:
+            driver.cancel()
+        await asyncio.gather(*drivers, return_exceptions=True)
+        await asyncio.to_thread(self._with_db, storage.release_leases, self.driver)
+
+    def wake(self, session_id: int) -> None:
+        """A session was started or resumed (any thread): drive it here if nobody does."""
+        assert self._loop is not None
+        self._loop.call_soon_threadsafe(asyncio.ensure_future, self._claim(session_id))
+
+    # --- leases --------------------------------------------------------------------------------
+
+    def _with_db(self, query, *args):
+        with self._sessions() as db:
+            return query(db, *args)
+
+    def _finish_due(self) -> None:
+        with self._sessions() as db:
+            fitting.unfinished_after_restart(db, self._live.gate.writer)
+
+    async def _claim(self, session_id: int) -> None:
+        claimed = await asyncio.to_thread(
+            self._with_db, storage.claim_simulations, self.driver, LEASE_S, session_id
+        )
+        if claimed or session_id in self._drivers:
+            self._drive(session_id)
+
+    async def _take_over(self) -> None:
+        claimed = await asyncio.to_thread(
+            self._with_db, storage.claim_simulations, self.driver, LEASE_S
+        )
+        for session_id in claimed:
+            log.info("driving simulated session %s", session_id)
+            self._drive(session_id)
+
+    async def _beat(self) -> None:
+        while True:
+            await asyncio.sleep(HEARTBEAT_S)
+            try:
+                held = set(
+                    await asyncio.to_thread(
+                        self._with_db, storage.renew_leases, self.driver, LEASE_S
+                    )
+                )
+                for session_id, driver in list(self._drivers.items()):
+                    if session_id not in held and not driver.done():
+                        log.warning(
+                            "lost the lease of session %s: another process drives it", session_id
+                        )
+                        driver.cancel()
+                await self._take_over()
+            except storage.StorageError:
+                log.exception("could not renew the leases")
+            except Exception as error:  # the database is away: try again next beat
+                log.warning("lease heartbeat failed: %s", error)
+
+    # --- driving -------------------------------------------------------------------------------
+
+    def _drive(self, session_id: int) -> None:
+        if session_id in self._drivers and not self._drivers[session_id].done():
+            # A driver is mid-step; it may be about to stop (a pause that this resume undoes
+            # came first): have it look again before it does.
+            self._rewake.add(session_id)
+        else:
+            self._drivers[session_id] = asyncio.create_task(self._run(session_id))
+
+    async def _run(self, session_id: int) -> None:
+        try:
+            session = await asyncio.to_thread(self._with_db, storage.read_session, session_id)
+            period = (
+                1 / session.speed
+                if session.speed
+                else task_sources.REAL_TIME_PERIOD_S[TaskKind(session.task_kind)]
+            )
+            while True:
+                if await asyncio.to_thread(self._step, session_id):
+                    await asyncio.sleep(period)
+                elif session_id in self._rewake:
+                    self._rewake.discard(session_id)
+                else:
+                    break
+        except asyncio.CancelledError:
+            raise
+        except Exception as error:  # a bug must fail the session loudly, not hang it
+            log.exception("simulated session %s failed", session_id)
+            await asyncio.to_thread(self._live.fail, session_id, repr(error))
+        if self._drivers.get(session_id) is asyncio.current_task():
+            del self._drivers[session_id]
+            await asyncio.to_thread(
+                self._with_db, storage.release_leases, self.driver, [session_id]
+            )
+
+    def _step(self, session_id: int) -> bool:
+        """One simulated reach, published; whether the session runs on."""
+        try:
+            recorded = self._live.record(session_id)
+        except storage.WrongState:
+            # Paused or stopped: nothing was recorded, and on resume the same reach is
+            # simulated again from the stored task state.
+            return False
+        self._live.publish(recorded)
+        return recorded.answer.state == SessionState.running

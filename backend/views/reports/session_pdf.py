@@ -1,0 +1,181 @@
+"""The session report: who, when, what was run, what it found, and the evidence for it.
+
+The first page is the clinician's: the session, its result (θ, interval, verdict, what to do,
+the decision), the notes and a signature line. Then θ and score over the reaches and the
+failed reaches (listed, never dropped silently); the technical detail (the personalizer's
+settings, the fitted preference map and its statistics) is an appendix.
+"""
+
+from collections.abc import Sequence
+
+from reportlab.lib.units import mm
+from reportlab.platypus import (
+    CondPageBreak,
+    Flowable,
+    KeepTogether,
+    PageBreak,
+    Spacer,
+    Table,
+    TableStyle,
+)
+
+from backend.schemas import discard_reason
+from backend.views.reports import figures, layout
+from backend.views.reports.data import SessionReport
+from backend.views.reports.layout import key_values, table, text
+from backend.views.reports.summary import facts, heading, notes, number, optimum, result
+from personalizer import THETA_MAX, THETA_MIN
+
+
+def _setting(value: object) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, list | tuple):
+        return ", ".join(_setting(v) for v in value)
+    return "none" if value is None else str(value)
+
+
+def _settings(report: SessionReport) -> Flowable:
+    """Every setting (name, value), in two side-by-side columns read top to bottom."""
+    pairs = [
+        (name, _setting(v)) for name, v in sorted(report.session.personalizer_settings.items())
+    ]
+    half = (len(pairs) + 1) // 2
+    right = pairs[half:] + [("", "")] * (2 * half - len(pairs))
+    rows = [(*a, *b) for a, b in zip(pairs[:half], right, strict=True)]
+    return table(rows, (40 * mm, 47 * mm, 40 * mm, 47 * mm), label_columns=(0, 2))
+
+
+def _map_notes(report: SessionReport) -> list[str]:
+    fitted = report.preference_map
+    notes = [
+        f"Least-squares fit of u(θ) = λ·[θ², θ, 1] to the {fitted.reaches} scored reaches, each "
+        "score paired with the θ applied on its reach (coefficients ± one standard error). The "
+        f"band is the {fitted.confidence:.0%} confidence band of the mean map from the parameter "
+        "covariance σ̂²(XᵀX)⁻¹, paler where it extrapolates beyond the θ reached; the optimum's "
+        "interval (shaded green) is from the delta method (Student t). Points with whiskers are "
+        "the mean ± SD of the score in θ bins, as in the paper's map figure. The session moved θ "
+        "every reach, so adaptation transients bias the map slightly toward where θ came from."
+    ]
+    star = fitted.theta_star
+    if star is not None and not fitted.theta_range[0] <= star <= fitted.theta_range[1]:
+        notes.append(f"θ* = {star:.3f} lies outside the θ the session reached: an extrapolation.")
+    if star is not None and not THETA_MIN <= star <= THETA_MAX:
+        notes.append(f"θ* lies outside the safe range [{THETA_MIN}, {THETA_MAX}].")
+    if star is not None and fitted.theta_star_interval is None:
+        notes.append(
+            f"The curvature λ0 is not significantly below 0 (at {fitted.confidence:.0%}): the "
+            "data barely show a maximum, θ* is poorly determined and no interval is given (the "
+            "delta method would understate it)."
+        )
+    return notes
+
+
+def _map(report: SessionReport) -> list[Flowable]:
+    fitted = report.preference_map
+    if fitted is None:
+        return [text("No map was fitted: it needs at least 4 scored reaches at 3 or more θ.")]
+    se = [fitted.covariance[k][k] ** 0.5 for k in range(3)]
+    coefficients = ",   ".join(f"{v:.1f} ± {e:.1f}" for v, e in zip(fitted.lam, se, strict=True))
+    low, high = fitted.theta_range
+    rows = [
+        ("Coefficients λ0, λ1, λ2", coefficients),
+        ("Optimum θ*", optimum(fitted)),
+        ("Residual SD σ̂", f"{fitted.residual_sd:.1f} score points"),
+        ("Fitted pairs", f"{fitted.reaches} scored reaches, θ from {low:.3f} to {high:.3f}"),
+    ]
+    notes = [text(note, "small") for note in _map_notes(report)]
+    return [
+        layout.FigureSlot(figures.map_figure(report)),
+        key_values(rows),
+        Spacer(0, 2 * mm),
+        *notes,
+    ]
+
+
+def _discarded(report: SessionReport) -> list[Flowable]:
+    if not report.discarded:
+        return [text("No reach was discarded.")]
+    rows: list[Sequence[str]] = [("reach", "θ", "time (s)", "error (cm)", "why", "received")]
+    rows += [
+        (
+            str(r.index),
+            f"{r.theta:.3f}",
+            number(r.reach_time_s, 2),
+            number(r.end_error_cm, 2),
+            discard_reason(r.end_error_cm, r.reach_time_s),
+            report.provenance.at(r.received_at),
+        )
+        for r in report.discarded
+    ]
+    count = len(report.discarded)
+    return [
+        text(
+            f"{count} {'reach' if count == 1 else 'reaches'} failed: missed the target (ended "
+            "more than 5 cm from it), too slow (over 3 s), or reported failed by the task. A "
+            "failed reach is not scored, not seen by the personalizer, and repeated at the same θ."
+        ),
+        table(rows, (13 * mm, 16 * mm, 17 * mm, 19 * mm, 60 * mm, 49 * mm), header=True),
+    ]
+
+
+def _signature() -> Flowable:
+    """Lines for the reviewing clinician's name, the date and a signature."""
+    line = ""
+    signature = Table(
+        [
+            [text("Reviewed by", "cell"), line, text("Date", "cell"), line],
+            [text("Signature", "cell"), line, "", ""],
+        ],
+        colWidths=(28 * mm, 70 * mm, 14 * mm, 42 * mm),
+        rowHeights=(11 * mm, 11 * mm),
+        hAlign="LEFT",
+    )
+    signature.setStyle(
+        TableStyle(
+            [
+                ("VALIGN", (0, 0), (-1, -1), "BOTTOM"),
+                ("LINEBELOW", (1, 0), (1, 1), 0.6, layout.GRID),
+                ("LINEBELOW", (3, 0), (3, 0), 0.6, layout.GRID),
+            ]
+        )
+    )
+    return signature
+
+
+def story(report: SessionReport) -> list[Flowable]:
+    parts = [
+        text(f"Fitting session report — patient {report.patient.code}", "title"),
+        heading("Session"),
+        facts(report),
+        heading("Result"),
+        *result(report),
+        heading("Notes"),
+        *notes(report),
+        KeepTogether([heading("Review"), _signature()]),
+        PageBreak(),
+    ]
+    if report.iterations:
+        parts += [
+            heading("Over the session"),
+            layout.FigureSlot(figures.theta_figure(report)),
+            layout.FigureSlot(figures.score_figure(report)),
+            text("θ is kept inside the safe bounds [0.8, 2.4] (shaded outside them).", "small"),
+        ]
+    else:
+        parts += [heading("Over the session"), text("No reach was recorded: nothing to plot.")]
+    parts += [
+        KeepTogether([heading("Failed reaches"), *_discarded(report)]),
+        PageBreak(),
+        text("Appendix: technical detail", "title"),
+        heading("Personalizer settings"),
+        _settings(report),
+    ]
+    if report.iterations:
+        parts += [CondPageBreak(150 * mm), heading("Fitted preference map"), *_map(report)]
+    return parts
+
+
+def render(report: SessionReport) -> bytes:
+    subject = f"patient {report.patient.code}, session #{report.session.id}"
+    return layout.build(story(report), "Session report", subject, report.provenance)

@@ -1,0 +1,304 @@
+"""The 3D view (viser): the seated patient's arm, both targets and the latest reach.
+
+One `ViserServer` lives in the app's lifespan. Sessions are kept apart with **per-client
+scenes**: a viewer opens the viser page with ``?websocket=ws://host:port/session/<id>/<key>``
+(the dashboard gets that URL from ``GET /api/sessions/{id}/view``); on connect the scene for
+that session is built in the client's own scene (`client.scene`), so two viewers of two
+sessions never see each other's nodes, and the global scene stays empty. The key is an HMAC
+of the session id with the service's signing key: the viser port has no sign-in of its own,
+so a session can only be watched through a URL a signed-in clinician obtained.
+
+Nodes are created once per viewer (`ArmScene`) under ``/session/<id>/…`` and afterwards only
+moved (``position``, ``wxyz``, ``points``, label text), grouped in ``client.atomic()``.
+Each recorded reach with a trajectory is animated at its real speed, or faster when the
+session runs faster than real time; between reaches the arm rests at the start. A reach
+without a trajectory (a device that sends none) shows the targets and a ring of the
+reported end error around the end target.
+"""
+
+import hashlib
+import hmac
+import json
+import threading
+import time
+from collections import defaultdict
+from typing import Any
+from urllib.parse import urlsplit
+
+import numpy as np
+import viser
+from sqlalchemy.orm import Session, sessionmaker
+
+import storage
+from backend.live.fanout import Event
+from personalizer.kinematic import (
+    COMPLETION_RADIUS_M,
+    END_TARGET,
+    SHOULDER,
+    SIDE_X,
+    START_TARGET,
+    Arm,
+    elbow_position,
+    hand_position,
+    start_posture,
+)
+from storage import FittingSession, Iteration
+
+FPS = 30
+SKIN, PROSTHESIS, HAND = (222, 184, 160), (90, 110, 130), (40, 50, 60)
+TORSO, SEAT = (120, 130, 150), (80, 80, 90)
+RED, BLUE, PATH = (220, 40, 40), (40, 90, 220), (255, 170, 0)
+BACKGROUND = (232, 238, 243)
+"""A pale blue-grey behind the scene: the arm reads against it, and so does any pixel that
+is not scene (tests/frontend/test_view3d.py tells the two apart by colour)."""
+
+
+def _wxyz_from_z_to(direction: np.ndarray) -> np.ndarray:
+    """The rotation taking +z to `direction` (viser cylinders lie along their local z)."""
+    d = direction / np.linalg.norm(direction)
+    axis = np.cross([0.0, 0.0, 1.0], d)
+    s, c = np.linalg.norm(axis), d[2]
+    if s < 1e-9:
+        return np.array([1.0, 0, 0, 0]) if c > 0 else np.array([0.0, 1, 0, 0])
+    half = np.arctan2(s, c) / 2
+    return np.concatenate([[np.cos(half)], np.sin(half) * axis / s])
+
+
+def _ring(centre: np.ndarray, radius: float, n: int = 48) -> np.ndarray:
+    """Line segments (n, 2, 3) of a circle in the sagittal (y, z) plane."""
+    a = np.linspace(0, 2 * np.pi, n + 1)
+    points = centre + radius * np.stack([np.zeros_like(a), np.cos(a), np.sin(a)], axis=1)
+    return np.stack([points[:-1], points[1:]], axis=1)
+
+
+class ArmScene:
+    """One viewer's nodes for one session; created once, then only moved."""
+
+    def __init__(self, scene: Any, root: str, arm: Arm, title: str) -> None:
+        self.arm = arm
+        self.title = title
+        self.scene = scene
+        scene.set_up_direction("+y")
+        scene.set_background_image(np.full((2, 2, 3), BACKGROUND, dtype=np.uint8), format="png")
+        scene.add_box(f"{root}/torso", TORSO, (0.34, 0.55, 0.2), position=(0.0, 0.95, -0.02))
+        scene.add_box(f"{root}/seat", SEAT, (0.5, 0.06, 0.45), position=(0.0, 0.47, 0.0))
+        scene.add_icosphere(f"{root}/head", 0.1, (222, 184, 160), position=(0.0, 1.42, 0.0))
+        scene.add_icosphere(f"{root}/targets/start", 0.02, RED, position=START_TARGET)
+        scene.add_icosphere(f"{root}/targets/end", 0.02, BLUE, position=END_TARGET)
+        scene.add_line_segments(
+            f"{root}/targets/completion",
+            _ring(END_TARGET, COMPLETION_RADIUS_M),
+            BLUE,
+            thickness=0.002,
+        )
+        self.end_error = scene.add_line_segments(
+            f"{root}/end_error", _ring(END_TARGET, 0.001), PATH, thickness=0.003, visible=False
+        )
+        self.shoulder = scene.add_icosphere(f"{root}/arm/shoulder", 0.035, SKIN)
+        self.upper_arm = scene.add_cylinder(f"{root}/arm/upper_arm", 0.03, arm.upper_arm_m, SKIN)
+        self.elbow = scene.add_icosphere(f"{root}/arm/elbow", 0.03, PROSTHESIS)
+        self.forearm = scene.add_cylinder(
+            f"{root}/arm/forearm", 0.025, arm.forearm_m, PROSTHESIS, material="toon3"
+        )
+        self.hand = scene.add_icosphere(f"{root}/arm/hand", 0.03, HAND)
+        self.path = scene.add_line_segments(
+            f"{root}/path", np.zeros((1, 2, 3)), PATH, thickness=0.004
+        )
+        # Under the reach, in front of the knees: read with the arm, never over it.
+        self.label = scene.add_label(
+            f"{root}/label", title, position=(SIDE_X, 0.72, 0.4), font_screen_scale=1.4
+        )
+        self.rest()
+
+    def rest(self) -> None:
+        """The arm at the start posture, hand on the start target."""
+        alpha0, phi0 = start_posture(self.arm)
+        self.pose(SHOULDER, alpha0, phi0)
+
+    def pose(self, shoulder: np.ndarray, alpha: float, phi: float) -> None:
+        """Shoulder joint at `shoulder` (it moves when the girdle compensates), angles α, φ."""
+        offset = shoulder - SHOULDER
+        elbow = elbow_position(self.arm, np.array(alpha)) + offset
+        hand = hand_position(self.arm, np.array(alpha), np.array(phi)) + offset
+        self.shoulder.position = shoulder
+        self.elbow.position = elbow
+        self.hand.position = hand
+        self.upper_arm.position = (shoulder + elbow) / 2
+        self.upper_arm.wxyz = _wxyz_from_z_to(elbow - shoulder)
+        self.forearm.position = (elbow + hand) / 2
+        self.forearm.wxyz = _wxyz_from_z_to(hand - elbow)
+
+    def show(self, iteration: dict[str, Any]) -> None:
+        """The latest reach's path (or end-error ring) and the label."""
+        score = iteration.get("score")
+        self.label.text = (
+            f"{self.title} · reach {iteration['index']} · θ = {iteration['theta']:.3f}"
+            + (" · discarded" if score is None else f" · score {score:.0f}")
+        )
+        trajectory = iteration.get("trajectory")
+        error = iteration.get("end_error_cm")
+        if trajectory:
+            hand = np.asarray(trajectory["hand"], dtype=float)
+            self.path.points = np.stack([hand[:-1], hand[1:]], axis=1)
+        self.end_error.visible = not trajectory and error is not None
+        if not trajectory and error is not None:
+            self.end_error.points = _ring(END_TARGET, max(error, 0.1) / 100)
+
+
+def frame_camera(server: viser.ViserServer) -> None:
+    """Everyone looks at the arm from its side, across the sagittal plane, close enough that
+    the shoulder, the hand path and both targets fill the view."""
+    camera = server.initial_camera
+    camera.position = (SIDE_X + 1.5, 1.2, 0.32)
+    camera.look_at = (SIDE_X - 0.05, 1.0, 0.14)
+    camera.up = (0.0, 1.0, 0.0)
+    camera.fov = np.radians(45.0)  # viser's 75° would show the whole room
+
+
+class SceneView:
+    """The viser server and the scenes of everyone watching a session."""
+
+    def __init__(self, host: str, port: int, key: str, sessions: sessionmaker[Session]) -> None:
+        self._key = key.encode()
+        self._sessions = sessions
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.port = self.server.get_port()  # viser moves to the next free port silently
+        self._scenes: dict[int, dict[int, tuple[viser.ClientHandle, ArmScene]]] = defaultdict(dict)
+        self._generation: dict[int, int] = defaultdict(int)
+        self._lock = threading.Lock()
+        frame_camera(self.server)
+        # A clinician watches the arm: viser's developer panel (connection, scene tree,
+        # dev settings) starts folded to its title bar.
+        self.server.gui.configure_theme(
+            control_width="small", show_logo=False, show_share_button=False
+        )
+        self.server.gui.main_panel.minimize()
+        self.server.on_client_connect(self._connect)
+        self.server.on_client_disconnect(self._disconnect)
+
+    def view_key(self, session_id: int) -> str:
+        return hmac.new(self._key, f"view:{session_id}".encode(), hashlib.sha256).hexdigest()[:32]
+
+    def path(self, session_id: int) -> str:
+        return f"/session/{session_id}/{self.view_key(session_id)}"
+
+    def _requested_session(self, client: viser.ClientHandle) -> int | None:
+        # viser does not hand the connection's URL to callbacks; its live connections are
+        # keyed by client id (viser 1.1). tests/backend/test_scene.py pins this.
+        connection = self.server._websock_server._live_connections.get(client.client_id)
+        parts = urlsplit(connection.request.path).path.strip("/").split("/")
+        if len(parts) != 3 or parts[0] != "session" or not parts[1].isdigit():
+            return None
+        session_id = int(parts[1])
+        return session_id if hmac.compare_digest(parts[2], self.view_key(session_id)) else None
+
+    def _connect(self, client: viser.ClientHandle) -> None:
+        session_id = self._requested_session(client)
+        if session_id is None:
+            client.add_notification("No session", "Open the 3D view from the dashboard.")
+            return
+        with self._sessions() as db:
+            info = session_info(db, session_id)
+        if info is None:
+            client.add_notification("No session", f"Session {session_id} does not exist.")
+            return
+        arm, title, latest = info
+        with client.atomic():
+            scene = ArmScene(client.scene, f"/session/{session_id}", arm, title)
+            if latest is not None:
+                scene.show(latest)
+        with self._lock:
+            self._scenes[session_id][client.client_id] = (client, scene)
+
+    def _disconnect(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            for viewers in self._scenes.values():
+                viewers.pop(client.client_id, None)
+
+    def watchers(self, session_id: int) -> int:
+        with self._lock:
+            return len(self._scenes.get(session_id, {}))
+
+    def reach(self, session_id: int, iteration: dict[str, Any], duration_s: float) -> None:
+        """Show a recorded reach to its watchers (any thread); animates in the background."""
+        with self._lock:
+            viewers = list(self._scenes.get(session_id, {}).values())
+            self._generation[session_id] += 1
+            generation = self._generation[session_id]
+        if not viewers:
+            return
+        for client, scene in viewers:
+            with client.atomic():
+                scene.show(iteration)
+        if iteration.get("trajectory"):
+            threading.Thread(
+                target=self._animate,
+                daemon=True,
+                args=(session_id, generation, viewers, iteration, duration_s),
+            ).start()
+
+    def _animate(self, session_id, generation, viewers, iteration, duration_s) -> None:
+        trajectory = iteration["trajectory"]
+        shoulder = np.asarray(
+            trajectory.get("shoulder_position") or [SHOULDER] * len(trajectory["t"]), dtype=float
+        )
+        alpha, phi = np.asarray(trajectory["shoulder"]), np.asarray(trajectory["elbow"])
+        frames = max(2, int(duration_s * FPS))
+        for k in np.linspace(0, len(alpha) - 1, frames).round().astype(int):
+            if self._generation[session_id] != generation:
+                return  # a newer reach took over
+            for client, scene in viewers:
+                with client.atomic():
+                    scene.pose(shoulder[k], alpha[k], phi[k])
+            time.sleep(duration_s / frames)
+        time.sleep(min(0.3, duration_s / 3))
+        if self._generation[session_id] == generation:
+            for client, scene in viewers:
+                with client.atomic():
+                    scene.rest()
+
+    def recorded(self, event: Event) -> None:
+        """The scene's fan-out handler (its own thread): show a just-recorded reach to its
+        watchers, at its speed or the session's; its trajectory is read from storage."""
+        if event.index is None or not self.watchers(event.session_id):
+            return
+        with self._sessions() as db:
+            row = storage.get_iteration(db, event.session_id, event.index)
+            if row is None:
+                return
+            view, reach_time_s = iteration_view(row), row.reach_time_s
+        speed = json.loads(event.text)["session"]["speed"]
+        duration = reach_time_s or 1.0
+        if speed:
+            duration = min(duration, 0.8 / speed)
+        self.reach(event.session_id, view, duration)
+
+    def stop(self) -> None:
+        self.server.stop()
+
+
+def iteration_view(row: Iteration) -> dict[str, Any]:
+    """What the scene shows of a stored reach."""
+    return {
+        "index": row.index,
+        "theta": row.theta,
+        "score": row.score,
+        "end_error_cm": row.end_error_cm,
+        "trajectory": row.trajectory,
+    }
+
+
+def session_info(db: Session, session_id: int) -> tuple[Arm, str, dict[str, Any] | None] | None:
+    """(arm, title, latest reach) of a session for a new viewer; None if there is none."""
+    session = db.get(FittingSession, session_id)
+    if session is None:
+        return None
+    patient = storage.get_patient(db, session.patient_id)
+    rows = storage.list_iterations(db, session_id)
+    latest = iteration_view(rows[-1]) if rows else None
+    return arm_of(session.subject), f"{patient.code} · session {session_id}", latest
+
+
+def arm_of(subject: dict[str, Any] | None) -> Arm:
+    """The arm a session's 3D view draws: its kinematic person, else the default arm."""
+    return Arm.from_dict(subject["arm"]) if subject and "arm" in subject else Arm()
