@@ -29,6 +29,7 @@ from backend.api.routes import (
 from backend.api.security import PasswordPool, SignInLimiter
 from backend.live.events import Dashboards, parse_event
 from backend.live.fanout import Fanout, ThreadSubscriber
+from backend.live.lifecycle import Lifecycle
 from backend.live.presence import Presence
 from backend.live.reach import Live
 from backend.live.revocation import Revocations
@@ -90,6 +91,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             )
             await asyncio.to_thread(listener.start)
         app.state.simulations = Simulations(app.state.sessions, app.state.live)
+        app.state.lifecycle = Lifecycle(app.state.live, app.state.simulations)
         await app.state.simulations.start()
         if settings.demo:
             from backend.local import demo

@@ -13,9 +13,9 @@ import storage
 from backend.api.errors import ApiError
 from backend.api.security import InvalidToken, token_clinician_id
 from backend.live.events import Dashboards
+from backend.live.lifecycle import Lifecycle
 from backend.live.presence import Presence
 from backend.live.reach import Live
-from backend.live.simulations import Simulations
 from backend.schemas import MAX_ID
 from backend.settings import Settings, get_settings
 from storage import Clinician, FittingSession, Patient, Role
@@ -45,6 +45,10 @@ def get_live(connection: HTTPConnection) -> Live:
     return connection.app.state.live
 
 
+def get_lifecycle(connection: HTTPConnection) -> Lifecycle:
+    return connection.app.state.lifecycle
+
+
 def get_presence(connection: HTTPConnection) -> Presence:
     return connection.app.state.live.presence
 
@@ -53,12 +57,8 @@ def get_dashboards(connection: HTTPConnection) -> Dashboards:
     return connection.app.state.dashboards
 
 
-def get_simulations(connection: HTTPConnection) -> Simulations:
-    return connection.app.state.simulations
-
-
 LiveDep = Annotated[Live, Depends(get_live)]
-SimulationsDep = Annotated[Simulations, Depends(get_simulations)]
+LifecycleDep = Annotated[Lifecycle, Depends(get_lifecycle)]
 PresenceDep = Annotated[Presence, Depends(get_presence)]
 DashboardsDep = Annotated[Dashboards, Depends(get_dashboards)]
 

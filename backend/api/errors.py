@@ -3,7 +3,7 @@
 `code` is stable and machine-readable (clients switch on it); `detail` says what was wrong
 in words, for people and logs, and may be reworded at any time. Lifecycle and ordering
 conflicts also carry what the client needs to recover: the session's state, or the
-iteration expected next. Domain errors (raised by `storage` and `fitting`, which know
+iteration expected next. Domain errors (raised by `storage` and `lifecycle`, which know
 nothing of HTTP) get their status and code here; the routes raise `ApiError`.
 Storage that cannot answer now (SQLite locked past its busy timeout, a full disk, PostgreSQL
 unreachable) is a 503 with ``Retry-After`` (code ``storage-unavailable``): nothing was
@@ -21,7 +21,7 @@ from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import storage
-from backend.live.fitting import InvalidDecision, InvalidSettings
+from backend.live.lifecycle import InvalidDecision, InvalidSettings
 
 log = logging.getLogger(__name__)
 

@@ -1,4 +1,4 @@
-"""Fitting-session use cases: create a session, apply one reach, end it, decide on its result.
+"""Applying one reach to a fitting session, and what the reach may end or pause.
 
 A reach takes one straight road, whatever its source: one read of the session row → the
 personalizer as its stored state says (kept warm from the previous reach) → one `update` →
@@ -22,11 +22,10 @@ After the commit, the session may end or pause:
 - a runaway guard: `FAILED_IN_A_ROW` failed reaches in a row pause it for the clinician to
   look; as many failed reaches as planned scored ones stop it (`too-many-failed-reaches`).
 The session's result (`personalizer.verdict`) stays on it until a clinician accepts it. It
-is computed from the few columns it needs of the scored reaches (`scored_rows`), read before
-the writer's turn (`writer`: the SQLite writer's lock, see `backend.live.gate`).
+is computed from the few columns it needs of the scored reaches (`results.scored_rows`), read
+before the writer's turn (`writer`: the SQLite writer's lock, see `backend.live.gate`).
 """
 
-import contextlib
 import dataclasses
 import json
 import math
@@ -41,90 +40,13 @@ from sqlalchemy.orm import Session
 
 import personalizer
 import storage
-from backend.live import events, task_sources
+from backend.live import events, lifecycle, results
 from backend.live.fanout import Event
 from backend.live.gate import WriteGate
-from backend.schemas import AcceptIn, IterationOut, ReachAnswer, ReachIn, SessionIn, SessionOut
+from backend.schemas import IterationOut, ReachAnswer, ReachIn, SessionOut
 from personalizer import base, task, verdict
-from storage import EndReason, FittingSession, Iteration, Patient, SessionState, TaskKind
+from storage import EndReason, FittingSession, Iteration, SessionState
 from storage.types import utcnow
-
-NO_TURN = contextlib.nullcontext()
-"""The writer's turn where nobody takes turns (PostgreSQL; tests)."""
-
-FAILED_IN_A_ROW = 10
-"""Failed reaches in a row after which the session pauses for the clinician to check the task."""
-PRIOR_SD_FLOOR = 0.05
-"""θ units: the least uncertainty a warm start assumes of an accepted θ (people change between
-sessions, so an accepted θ is never taken as exact)."""
-PRIOR_SD_UNKNOWN = 0.15
-"""θ units: the prior's sd when the accepted result had no interval."""
-
-
-class InvalidSettings(ValueError):
-    """The personalizer name or settings of a new session are not usable."""
-
-
-class InvalidDecision(ValueError):
-    """An accepted θ outside the range the session applied, or a result that cannot be accepted."""
-
-
-def warm_start(db: Session, patient_id: int) -> tuple[int, base.Prior] | None:
-    """The patient's accepted θ as a prior, with the session it came from; None without one."""
-    synergy = storage.accepted_synergy(db, patient_id)
-    if synergy is None:
-        return None
-    result = storage.get_session(db, synergy.session_id).result or {}
-    sd = result.get("sd")
-    sd = PRIOR_SD_UNKNOWN if sd is None else max(sd, PRIOR_SD_FLOOR)
-    return synergy.session_id, base.Prior(theta=task.clamp_theta(synergy.theta), sd=sd)
-
-
-def create_session(
-    db: Session, patient: Patient, clinician_id: int, body: SessionIn
-) -> FittingSession:
-    """A new session in state `created`, with its personalizer and task at their start: at the
-    patient's accepted θ with it as the prior, unless told where to start."""
-    known = warm_start(db, patient.id)
-    prior_session_id, prior = known if known else (None, None)
-    start = body.start_theta
-    if start is None:
-        start = prior.theta if prior else task.THETA_0
-    try:
-        p = personalizer.create(
-            body.personalizer,
-            prior=prior,
-            **(body.personalizer_settings or {}),
-            theta_0=task.clamp_theta(start),
-        )
-    except (TypeError, ValueError, ArithmeticError) as error:  # ArithmeticError: overflow
-        raise InvalidSettings(f"personalizer settings: {error}") from None
-    simulated = body.task in (TaskKind.simulated, TaskKind.kinematic)
-    seed = (body.seed if body.seed is not None else task_sources.new_seed()) if simulated else None
-    subject = None
-    if body.task == TaskKind.simulated:
-        subject = task_sources.subject_parameters(body.subject)
-    elif body.task == TaskKind.kinematic:
-        subject = {"arm": dataclasses.asdict(task_sources.patient_arm(patient))}
-    return storage.create_session(
-        db,
-        patient.id,
-        clinician_id,
-        task_kind=body.task,
-        personalizer_kind=body.personalizer or personalizer.registry.DEFAULT,
-        personalizer_settings=dataclasses.asdict(p.settings),
-        personalizer_state=p.changing_state,
-        theta=p.theta,
-        theta_hat=p.theta_hat,
-        planned_iterations=body.iterations,
-        start_theta=p.settings.theta_0,
-        seed=seed,
-        subject=subject,
-        speed=body.speed if simulated else None,
-        task_state=task_sources.initial_task_state(body.task, subject, seed),
-        stop_when_confident=body.stop_when_confident,
-        prior_session_id=prior_session_id,
-    )
 
 
 def resumed(tuning: str, settings: dict[str, Any], state: dict[str, Any]) -> base.Personalizer:
@@ -321,13 +243,13 @@ def after_reach(
         failed = row["index"] - scored
         if failed >= session.planned_iterations:
             return end_after_reach(db, session, EndReason.too_many_failed_reaches, writer)
-        if failed_in_a_row(db, session.id, row["index"]) >= FAILED_IN_A_ROW:
-            return pause_for_failures(db, session, writer)
+        if failed_in_a_row(db, session.id, row["index"]) >= lifecycle.FAILED_IN_A_ROW:
+            return lifecycle.pause_for_failures(db, session, writer)
     elif scored >= session.planned_iterations:
         return end_after_reach(db, session, EndReason.planned, writer)
     elif session.stop_when_confident and may_be_confident(p):
-        rows = scored_rows(db, session.id)
-        if verdict.stop_now(*rows, probe_amplitude=probe_amplitude(session)):
+        rows = results.scored_rows(db, session.id)
+        if verdict.stop_now(*rows, probe_amplitude=results.probe_amplitude(session)):
             return end_after_reach(db, session, EndReason.confident, writer)
     return None
 
@@ -336,7 +258,7 @@ def end_after_reach(
     db: Session, session: Any, reason: EndReason, writer: AbstractContextManager[object]
 ) -> FittingSession | None:
     try:
-        return end(db, session, reason, writer=writer)
+        return lifecycle.end(db, session, reason, writer=writer)
     except storage.WrongState:  # stopped meanwhile, or ended by another writer
         db.rollback()
         return None
@@ -358,133 +280,9 @@ def failed_in_a_row(db: Session, session_id: int, index: int) -> int:
         select(Iteration.discarded)
         .where(Iteration.session_id == session_id, Iteration.index <= index)
         .order_by(Iteration.index.desc())
-        .limit(FAILED_IN_A_ROW)
+        .limit(lifecycle.FAILED_IN_A_ROW)
     ).all()
     return next((k for k, failed in enumerate(recent) if not failed), len(recent))
-
-
-def pause_for_failures(
-    db: Session, session: Any, writer: AbstractContextManager[object]
-) -> FittingSession | None:
-    reason = (
-        f"{FAILED_IN_A_ROW} failed reaches in a row: check the task and the patient, "
-        "then resume or stop"
-    )
-    with writer:
-        try:
-            paused = storage.pause_session(db, session.id, reason)
-        except storage.WrongState:  # paused or stopped meanwhile
-            db.rollback()
-            return None
-        storage.audit(
-            db,
-            "pause",
-            None,
-            patient_id=session.patient_id,
-            session_id=session.id,
-            detail={"reason": "failed-reaches"},
-        )
-        db.commit()
-    return paused
-
-
-def probe_amplitude(session: Any) -> float:
-    """How far the personalizer's own probe moves θ from θ̂ (0 without a probe), from the
-    stored settings alone (a result must not need the personalizer rebuilt)."""
-    return session.personalizer_settings.get("dither_amplitude", 0.0)
-
-
-def scored_rows(db: Session, session_id: int) -> list[list[Any]]:
-    """[θ̂, its sd, the applied θ, the score] over the scored reaches in order: what a verdict
-    reads (only those columns, not the stored states and trajectories)."""
-    rows = db.execute(
-        select(Iteration.theta_hat, Iteration.uncertainty, Iteration.theta, Iteration.score)
-        .where(Iteration.session_id == session_id, Iteration.discarded.is_(False))
-        .order_by(Iteration.index)
-    ).all()
-    return [list(column) for column in zip(*rows, strict=True)] if rows else [[], [], [], []]
-
-
-def session_result(db: Session, session: Any) -> dict[str, Any]:
-    """The session's result from its scored reaches, with the counts it rests on."""
-    theta_hats, sds, applied, scores = scored_rows(db, session.id)
-    probe = probe_amplitude(session)
-    found = verdict.assess(theta_hats, sds, applied, scores, probe_amplitude=probe)
-    tried = found.applied_range
-    return {
-        **dataclasses.asdict(found),
-        "acceptable": tried is not None
-        and tried[0] - probe - verdict.EDGE_TOLERANCE <= found.theta <= tried[1] + probe,
-        "rule": verdict.RULE,
-        "scored_reaches": len(theta_hats),
-        "repeated_reaches": session.next_iteration - 1 - len(theta_hats),
-    }
-
-
-def end(
-    db: Session,
-    session: Any,
-    reason: EndReason,
-    clinician_id: int | None = None,
-    *,
-    writer: AbstractContextManager[object] = NO_TURN,
-) -> FittingSession:
-    """End the session with its result: finished (planned, confident) or stopped (by a
-    clinician, too many failed reaches). Raises `storage.WrongState` if it already ended.
-    The result's reads come before the writer's turn."""
-    result = session_result(db, session)
-    with writer:
-        if reason in (EndReason.planned, EndReason.confident):
-            ended = storage.finish_session(db, session.id, end_reason=reason, result=result)
-        else:
-            ended = storage.stop_session(db, session.id, end_reason=reason, result=result)
-        storage.audit(
-            db,
-            "finish" if ended.state == SessionState.finished else "stop",
-            clinician_id,
-            patient_id=session.patient_id,
-            session_id=session.id,
-            detail={
-                "end_reason": str(reason),
-                "theta": result["theta"],
-                "verdict": result["verdict"],
-            },
-        )
-        db.commit()
-    return ended
-
-
-def accept(db: Session, session: FittingSession, clinician_id: int, body: AcceptIn) -> float:
-    """Make the finished session's result (or a θ the clinician chose inside the range it
-    applied) the patient's personalized θ; returns the θ accepted."""
-    result = session.result
-    if session.state != SessionState.finished or result is None:
-        raise storage.WrongState(session.id, session.state, "accept its result")
-    if result.get("applied_range") is None:
-        raise InvalidDecision("the session has no scored reach: there is no θ to accept")
-    low, high = result["applied_range"]
-    if body.theta is None and not result.get("acceptable", True):
-        raise InvalidDecision(
-            f"the recommendation {result['theta']:.3f} lies outside the synergies the session "
-            f"applied ({low:.3f} to {high:.3f}): accept a θ inside that range"
-        )
-    if body.theta is not None and not low <= body.theta <= high:
-        raise InvalidDecision(
-            f"theta {body.theta:.3f} lies outside the synergies the session applied "
-            f"({low:.3f} to {high:.3f}): accept a θ inside that range"
-        )
-    theta = result["theta"] if body.theta is None else body.theta
-    storage.accept_result(db, session.id, clinician_id, theta)
-    storage.audit(
-        db,
-        "accept",
-        clinician_id,
-        patient_id=session.patient_id,
-        session_id=session.id,
-        detail={"theta": theta, "recommended": result["theta"], "verdict": result["verdict"]},
-    )
-    db.commit()
-    return theta
 
 
 def unfinished_after_restart(

@@ -13,7 +13,7 @@ from fastapi import FastAPI
 from sqlalchemy.orm import Session
 
 import storage
-from backend.live import fitting
+from backend.live import lifecycle
 from backend.schemas import SessionIn
 from backend.settings import Settings
 from storage import Role, SessionState, TaskKind
@@ -67,7 +67,7 @@ def prepare(app: FastAPI, settings: Settings) -> None:
         )
         if not open_sessions:  # a new one; else go on with the open one
             body = SessionIn(task=TaskKind.kinematic, seed=1, speed=1.0)
-            session = fitting.create_session(db, patient, clinician.id, body)
+            session = lifecycle.new_session(db, patient, clinician.id, body)
             storage.start_session(db, session.id)
         elif (session := open_sessions[0]).state == SessionState.paused:
             storage.resume_session(db, session.id)

@@ -11,7 +11,7 @@ import pytest
 from sqlalchemy import select
 
 import storage
-from backend.live.fitting import FAILED_IN_A_ROW
+from backend.live.lifecycle import FAILED_IN_A_ROW
 from backend.local.localserver import Clinic, LocalServer
 from personalizer import THETA_MAX, THETA_MIN
 

@@ -8,9 +8,8 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 import storage
-from backend.api.deps import ClinicianDep, DbDep, LiveDep, PatientDep
+from backend.api.deps import ClinicianDep, DbDep, LifecycleDep, LiveDep, PatientDep
 from backend.api.responses import RECORD, SIGNED_IN, errors
-from backend.live import fitting
 from backend.schemas import (
     LiveSessionOut,
     PatientFields,
@@ -126,12 +125,13 @@ def _archive(
     "/{patient_id}/sessions", status_code=status.HTTP_201_CREATED, responses=RECORD | errors(409)
 )
 def create_session(
-    patient: PatientDep, body: SessionIn, clinician: ClinicianDep, db: DbDep, live: LiveDep
+    patient: PatientDep,
+    body: SessionIn,
+    clinician: ClinicianDep,
+    db: DbDep,
+    lifecycle: LifecycleDep,
 ) -> SessionOut:
-    session = fitting.create_session(db, patient, clinician.id, body)
-    storage.audit(db, "create-session", clinician.id, patient_id=patient.id, session_id=session.id)
-    db.commit()
-    return live.session_out(db, session)
+    return lifecycle.create(db, patient, clinician.id, body)
 
 
 @router.get("/{patient_id}/sessions", responses=RECORD)

@@ -4,16 +4,13 @@ Every route loads the session through `FittingSessionDep`: a session whose patie
 another clinic is a 404, like one that does not exist.
 """
 
-from collections.abc import Callable
-
 from fastapi import APIRouter, Request, status
 from sqlalchemy.orm import Session
 
 import storage
-from backend.api.deps import ClinicianDep, DbDep, FittingSessionDep, LiveDep, SimulationsDep
+from backend.api.deps import ClinicianDep, DbDep, FittingSessionDep, LifecycleDep, LiveDep
 from backend.api.responses import LIFECYCLE, RECORD, SIGNED_IN
-from backend.live import fitting, revocation
-from backend.live.reach import Live
+from backend.live import revocation
 from backend.schemas import (
     AcceptIn,
     DeviceToken,
@@ -23,7 +20,7 @@ from backend.schemas import (
     NoteOut,
     SessionOut,
 )
-from storage import EndReason, FittingSession, SessionNote, SessionState, TaskKind
+from storage import SessionNote
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"], responses=SIGNED_IN | RECORD)
 
@@ -38,140 +35,99 @@ def list_iterations(session: FittingSessionDep, db: DbDep) -> list[IterationOut]
     return [IterationOut.from_row(row) for row in storage.list_iterations(db, session.id)]
 
 
-def _lifecycle(action: str, change: Callable[[Session, int], FittingSession], doc: str) -> None:
-    def route(
-        session: FittingSessionDep,
-        clinician: ClinicianDep,
-        db: DbDep,
-        live: LiveDep,
-        simulations: SimulationsDep,
-    ) -> SessionOut:
-        session = change(db, session.id)
-        storage.audit(
-            db, action, clinician.id, patient_id=session.patient_id, session_id=session.id
-        )
-        db.commit()
-        live.changed(db, session)
-        if session.task_kind != TaskKind.connected and session.state == SessionState.running:
-            simulations.wake(session.id)
-        return live.session_out(db, session)
-
-    route.__name__ = f"{action}_session"
-    route.__doc__ = doc
-    router.add_api_route(f"/{{session_id}}/{action}", route, methods=["POST"], responses=LIFECYCLE)
+@router.post("/{session_id}/start", responses=LIFECYCLE)
+def start_session(
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, lifecycle: LifecycleDep
+) -> SessionOut:
+    """Start the session (409 with its state if it cannot, or with `other_session_id` while
+    another session of the patient is running or paused)."""
+    return lifecycle.start(db, session, clinician.id)
 
 
-_lifecycle(
-    "start",
-    storage.start_session,
-    "Start the session (409 with its state if it cannot, or with `other_session_id` while "
-    "another session of the patient is running or paused).",
-)
-_lifecycle("pause", storage.pause_session, "Pause the session (409 with its state if it cannot).")
-_lifecycle("resume", storage.resume_session, "Resume the session (409 with its state if not).")
+@router.post("/{session_id}/pause", responses=LIFECYCLE)
+def pause_session(
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, lifecycle: LifecycleDep
+) -> SessionOut:
+    """Pause the session (409 with its state if it cannot)."""
+    return lifecycle.pause(db, session, clinician.id)
+
+
+@router.post("/{session_id}/resume", responses=LIFECYCLE)
+def resume_session(
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, lifecycle: LifecycleDep
+) -> SessionOut:
+    """Resume the session (409 with its state if not)."""
+    return lifecycle.resume(db, session, clinician.id)
 
 
 @router.post("/{session_id}/stop", responses=LIFECYCLE)
 def stop_session(
-    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, live: LiveDep
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, lifecycle: LifecycleDep
 ) -> SessionOut:
     """Stop the session before its plan; its result (from the reaches so far) is kept on it,
     and cannot be accepted (409 with its state if it already ended)."""
-    session = fitting.end(db, session, EndReason.stopped, clinician.id)
-    live.changed(db, session)
-    return live.session_out(db, session)
+    return lifecycle.stop(db, session, clinician.id)
 
 
 @router.post("/{session_id}/accept", responses=LIFECYCLE)
 def accept_result(
-    session: FittingSessionDep, body: AcceptIn, clinician: ClinicianDep, db: DbDep, live: LiveDep
+    session: FittingSessionDep,
+    body: AcceptIn,
+    clinician: ClinicianDep,
+    db: DbDep,
+    lifecycle: LifecycleDep,
 ) -> SessionOut:
     """Make the finished session's result (or `theta`, inside the range of θ the session
     applied) the patient's personalized θ. 409 unless finished and undecided; 422 for a θ
     outside the applied range."""
-    fitting.accept(db, session, clinician.id, body)
-    live.changed(db, session)
-    return live.session_out(db, session)
+    return lifecycle.accept(db, session, clinician.id, body)
 
 
 @router.post("/{session_id}/reject", responses=LIFECYCLE)
 def reject_result(
-    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, live: LiveDep
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, lifecycle: LifecycleDep
 ) -> SessionOut:
     """Keep the finished session's result on the session only: it never becomes the patient's
     θ. 409 unless finished and undecided."""
-    session = storage.reject_result(db, session.id, clinician.id)
-    storage.audit(db, "reject", clinician.id, patient_id=session.patient_id, session_id=session.id)
-    db.commit()
-    live.changed(db, session)
-    return live.session_out(db, session)
+    return lifecycle.reject(db, session, clinician.id)
 
 
 @router.post("/{session_id}/hold", responses=LIFECYCLE)
 def hold_theta(
-    session: FittingSessionDep, body: HoldIn, clinician: ClinicianDep, db: DbDep, live: LiveDep
+    session: FittingSessionDep,
+    body: HoldIn,
+    clinician: ClinicianDep,
+    db: DbDep,
+    lifecycle: LifecycleDep,
 ) -> SessionOut:
     """Hold θ at `theta` (absent: the θ about to be applied) while running or paused; θ
     moves there at ≤ 0.1 a reach, and the personalizer still learns from every held reach."""
-    theta = body.theta if body.theta is not None else session.theta
-    return _change_hold(db, live, session.id, clinician.id, theta)
+    return lifecycle.hold(db, session, clinician.id, body.theta)
 
 
 @router.post("/{session_id}/release", responses=LIFECYCLE)
 def release_theta(
-    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, live: LiveDep
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, lifecycle: LifecycleDep
 ) -> SessionOut:
     """Return θ to the personalizer (at ≤ 0.1 a reach) while running or paused."""
-    return _change_hold(db, live, session.id, clinician.id, None)
-
-
-def _change_hold(
-    db: Session, live: Live, session_id: int, clinician_id: int, theta: float | None
-) -> SessionOut:
-    session = storage.hold_theta(db, session_id, theta)
-    storage.audit(
-        db,
-        "hold" if theta is not None else "release",
-        clinician_id,
-        patient_id=session.patient_id,
-        session_id=session.id,
-        detail={"theta": theta},
-    )
-    db.commit()
-    live.changed(db, session)
-    return live.session_out(db, session)
+    return lifecycle.release(db, session, clinician.id)
 
 
 @router.post("/{session_id}/archive", responses=LIFECYCLE)
 def archive_session(
-    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, live: LiveDep
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, lifecycle: LifecycleDep
 ) -> SessionOut:
     """Take the session out of the patient's usual list, keeping every record (409 while it
     is running or paused: stop it first; or when already archived)."""
-    return _archive(db, live, storage.archive_session, "archive-session", session, clinician.id)
+    return lifecycle.archive(db, session, clinician.id)
 
 
 @router.post("/{session_id}/restore", responses=LIFECYCLE)
 def restore_session(
-    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, live: LiveDep
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, lifecycle: LifecycleDep
 ) -> SessionOut:
     """Bring an archived session back to the patient's usual list (409 when not archived)."""
-    return _archive(db, live, storage.restore_session, "restore-session", session, clinician.id)
-
-
-def _archive(
-    db: Session,
-    live: Live,
-    change: Callable[[Session, int], FittingSession],
-    action: str,
-    session: FittingSession,
-    clinician_id: int,
-) -> SessionOut:
-    session = change(db, session.id)
-    storage.audit(db, action, clinician_id, patient_id=session.patient_id, session_id=session.id)
-    db.commit()
-    live.changed(db, session)
-    return live.session_out(db, session)
+    return lifecycle.restore(db, session, clinician.id)
 
 
 def note_out(db: Session, note: SessionNote) -> NoteOut:

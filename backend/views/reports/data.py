@@ -1,7 +1,7 @@
 """What a report shows, gathered from storage once: rows and derived numbers, no layout.
 
 A report states the session as stored: its result (θ, interval, verdict) as the session ended
-with it, or, while it is open, computed by the same function (`fitting.session_result`) from
+with it, or, while it is open, computed by the same function (`results.session_result`) from
 the reaches so far; the clinician's decision on it; and the θ accepted from it, if any.
 """
 
@@ -15,7 +15,7 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 import storage
-from backend.live import fitting
+from backend.live import results
 from personalizer import preference_map
 from storage import (
     Clinician,
@@ -57,7 +57,7 @@ class SessionReport:
     iterations: Sequence[Iteration]
     """Every reach, discarded ones included, in order."""
     result: dict[str, Any]
-    """The session's result (`fitting.session_result`): stored when it ended, else so far."""
+    """The session's result (`results.session_result`): stored when it ended, else so far."""
     synergy: PersonalizedSynergy | None
     """The θ accepted from this session, if it was."""
     decided_by: Clinician | None
@@ -145,7 +145,7 @@ def session_report(db: Session, session_id: int, provenance: Provenance) -> Sess
         patient=storage.get_patient(db, session.patient_id),
         clinician=storage.get_clinician(db, session.clinician_id),
         iterations=storage.list_iterations(db, session.id),
-        result=session.result or fitting.session_result(db, session),
+        result=session.result or results.session_result(db, session),
         synergy=next((s for s in synergies if s.session_id == session.id), None),
         decided_by=session.decided_by_id and storage.get_clinician(db, session.decided_by_id),
         notes=[(n, authors[n.clinician_id]) for n in notes],

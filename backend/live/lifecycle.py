@@ -1,0 +1,318 @@
+"""Every transition of a fitting session, each in one place.
+
+A clinician's transition takes one road: the change in `storage` (which refuses a wrong
+state) → the audit entry → one commit → the committed change told to the session's
+watchers in every process (`Live.changed`) → the API's view of the session. A route is one
+call to a `Lifecycle` method; a simulated session that is now running is woken to be driven.
+
+    created ─start→ running ─pause→ paused ─resume→ running
+    running, paused ─stop→ stopped            running ─(its last reach)→ finished
+    running, paused: hold θ / release it      finished ─accept | reject→ decided
+    any ended session ─archive→ archived ─restore→ back in the usual list
+
+A reach's own transitions (its session finished, stopped or paused for failed reaches) are
+`end` and `pause_for_failures`, called by the live path inside the writer's turn; the live
+path announces them with the reach.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+from collections.abc import Callable
+from contextlib import AbstractContextManager
+from typing import TYPE_CHECKING
+
+from sqlalchemy.orm import Session
+
+import personalizer
+import storage
+from backend.live import task_sources
+from backend.live.results import session_result
+from backend.schemas import AcceptIn, SessionIn, SessionOut
+from personalizer import base, task
+from storage import EndReason, FittingSession, Patient, SessionState, TaskKind
+
+if TYPE_CHECKING:
+    from backend.live.reach import Live
+    from backend.live.simulations import Simulations
+
+NO_TURN = contextlib.nullcontext()
+"""The writer's turn where nobody takes turns (PostgreSQL; tests)."""
+
+FAILED_IN_A_ROW = 10
+"""Failed reaches in a row after which the session pauses for the clinician to check the task."""
+PRIOR_SD_FLOOR = 0.05
+"""θ units: the least uncertainty a warm start assumes of an accepted θ (people change between
+sessions, so an accepted θ is never taken as exact)."""
+PRIOR_SD_UNKNOWN = 0.15
+"""θ units: the prior's sd when the accepted result had no interval."""
+
+
+class InvalidSettings(ValueError):
+    """The personalizer name or settings of a new session are not usable."""
+
+
+class InvalidDecision(ValueError):
+    """An accepted θ outside the range the session applied, or a result that cannot be accepted."""
+
+
+class Lifecycle:
+    """The clinician's transitions, each committed, announced and answered with the session."""
+
+    def __init__(self, live: Live, simulations: Simulations) -> None:
+        self._live = live
+        self._simulations = simulations
+
+    def create(
+        self, db: Session, patient: Patient, clinician_id: int, body: SessionIn
+    ) -> SessionOut:
+        """A new session in state `created` (see `new_session`)."""
+        session = new_session(db, patient, clinician_id, body)
+        storage.audit(
+            db, "create-session", clinician_id, patient_id=patient.id, session_id=session.id
+        )
+        db.commit()
+        return self._live.session_out(db, session)
+
+    def start(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
+        return self._running(db, storage.start_session(db, session.id), "start", clinician_id)
+
+    def pause(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
+        return self._told(db, storage.pause_session(db, session.id), "pause", clinician_id)
+
+    def resume(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
+        return self._running(db, storage.resume_session(db, session.id), "resume", clinician_id)
+
+    def stop(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
+        """Stop before the plan, keeping the result of the reaches so far (audited by `end`)."""
+        session = end(db, session, EndReason.stopped, clinician_id)
+        return self._announced(db, session)
+
+    def hold(
+        self, db: Session, session: FittingSession, clinician_id: int, theta: float | None
+    ) -> SessionOut:
+        """Hold θ at `theta` (None: the θ about to be applied)."""
+        theta = session.theta if theta is None else theta
+        return self._told(
+            db,
+            storage.hold_theta(db, session.id, theta),
+            "hold",
+            clinician_id,
+            detail={"theta": theta},
+        )
+
+    def release(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
+        return self._told(
+            db,
+            storage.hold_theta(db, session.id, None),
+            "release",
+            clinician_id,
+            detail={"theta": None},
+        )
+
+    def accept(
+        self, db: Session, session: FittingSession, clinician_id: int, body: AcceptIn
+    ) -> SessionOut:
+        """The result (or `body.theta`) made the patient's θ (audited by `accept`)."""
+        accept(db, session, clinician_id, body)
+        return self._announced(db, session)
+
+    def reject(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
+        session = storage.reject_result(db, session.id, clinician_id)
+        return self._told(db, session, "reject", clinician_id)
+
+    def archive(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
+        return self._told(
+            db, storage.archive_session(db, session.id), "archive-session", clinician_id
+        )
+
+    def restore(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
+        return self._told(
+            db, storage.restore_session(db, session.id), "restore-session", clinician_id
+        )
+
+    def _running(
+        self, db: Session, session: FittingSession, action: str, clinician_id: int
+    ) -> SessionOut:
+        out = self._told(db, session, action, clinician_id)
+        if session.task_kind != TaskKind.connected and session.state == SessionState.running:
+            self._simulations.wake(session.id)
+        return out
+
+    def _told(
+        self,
+        db: Session,
+        session: FittingSession,
+        action: str,
+        clinician_id: int,
+        detail: dict[str, float | None] | None = None,
+    ) -> SessionOut:
+        """Audit the change just made to `session`, commit, announce, answer."""
+        storage.audit(
+            db,
+            action,
+            clinician_id,
+            patient_id=session.patient_id,
+            session_id=session.id,
+            detail=detail,
+        )
+        db.commit()
+        return self._announced(db, session)
+
+    def _announced(self, db: Session, session: FittingSession) -> SessionOut:
+        self._live.changed(db, session)
+        return self._live.session_out(db, session)
+
+
+def warm_start(db: Session, patient_id: int) -> tuple[int, base.Prior] | None:
+    """The patient's accepted θ as a prior, with the session it came from; None without one."""
+    synergy = storage.accepted_synergy(db, patient_id)
+    if synergy is None:
+        return None
+    result = storage.get_session(db, synergy.session_id).result or {}
+    sd = result.get("sd")
+    sd = PRIOR_SD_UNKNOWN if sd is None else max(sd, PRIOR_SD_FLOOR)
+    return synergy.session_id, base.Prior(theta=task.clamp_theta(synergy.theta), sd=sd)
+
+
+def new_session(
+    db: Session, patient: Patient, clinician_id: int, body: SessionIn
+) -> FittingSession:
+    """A new session in state `created`, with its personalizer and task at their start: at the
+    patient's accepted θ with it as the prior, unless told where to start."""
+    known = warm_start(db, patient.id)
+    prior_session_id, prior = known if known else (None, None)
+    start = body.start_theta
+    if start is None:
+        start = prior.theta if prior else task.THETA_0
+    try:
+        p = personalizer.create(
+            body.personalizer,
+            prior=prior,
+            **(body.personalizer_settings or {}),
+            theta_0=task.clamp_theta(start),
+        )
+    except (TypeError, ValueError, ArithmeticError) as error:  # ArithmeticError: overflow
+        raise InvalidSettings(f"personalizer settings: {error}") from None
+    simulated = body.task in (TaskKind.simulated, TaskKind.kinematic)
+    seed = (body.seed if body.seed is not None else task_sources.new_seed()) if simulated else None
+    subject = None
+    if body.task == TaskKind.simulated:
+        subject = task_sources.subject_parameters(body.subject)
+    elif body.task == TaskKind.kinematic:
+        subject = {"arm": dataclasses.asdict(task_sources.patient_arm(patient))}
+    return storage.create_session(
+        db,
+        patient.id,
+        clinician_id,
+        task_kind=body.task,
+        personalizer_kind=body.personalizer or personalizer.registry.DEFAULT,
+        personalizer_settings=dataclasses.asdict(p.settings),
+        personalizer_state=p.changing_state,
+        theta=p.theta,
+        theta_hat=p.theta_hat,
+        planned_iterations=body.iterations,
+        start_theta=p.settings.theta_0,
+        seed=seed,
+        subject=subject,
+        speed=body.speed if simulated else None,
+        task_state=task_sources.initial_task_state(body.task, subject, seed),
+        stop_when_confident=body.stop_when_confident,
+        prior_session_id=prior_session_id,
+    )
+
+
+def end(
+    db: Session,
+    session: FittingSession,
+    reason: EndReason,
+    clinician_id: int | None = None,
+    *,
+    writer: AbstractContextManager[object] = NO_TURN,
+) -> FittingSession:
+    """End the session with its result: finished (planned, confident) or stopped (by a
+    clinician, too many failed reaches). Raises `storage.WrongState` if it already ended.
+    The result's reads come before the writer's turn."""
+    result = session_result(db, session)
+    change: Callable[..., FittingSession] = (
+        storage.finish_session
+        if reason in (EndReason.planned, EndReason.confident)
+        else storage.stop_session
+    )
+    with writer:
+        ended = change(db, session.id, end_reason=reason, result=result)
+        storage.audit(
+            db,
+            "finish" if ended.state == SessionState.finished else "stop",
+            clinician_id,
+            patient_id=session.patient_id,
+            session_id=session.id,
+            detail={
+                "end_reason": str(reason),
+                "theta": result["theta"],
+                "verdict": result["verdict"],
+            },
+        )
+        db.commit()
+    return ended
+
+
+def pause_for_failures(
+    db: Session, session: FittingSession, writer: AbstractContextManager[object]
+) -> FittingSession | None:
+    """Pause after `FAILED_IN_A_ROW` failed reaches, for the clinician to look; the paused
+    session, or None when it was paused or stopped meanwhile."""
+    reason = (
+        f"{FAILED_IN_A_ROW} failed reaches in a row: check the task and the patient, "
+        "then resume or stop"
+    )
+    with writer:
+        try:
+            paused = storage.pause_session(db, session.id, reason)
+        except storage.WrongState:
+            db.rollback()
+            return None
+        storage.audit(
+            db,
+            "pause",
+            None,
+            patient_id=session.patient_id,
+            session_id=session.id,
+            detail={"reason": "failed-reaches"},
+        )
+        db.commit()
+    return paused
+
+
+def accept(db: Session, session: FittingSession, clinician_id: int, body: AcceptIn) -> float:
+    """Make the finished session's result (or a θ the clinician chose inside the range it
+    applied) the patient's personalized θ; returns the θ accepted."""
+    result = session.result
+    if session.state != SessionState.finished or result is None:
+        raise storage.WrongState(session.id, session.state, "accept its result")
+    if result.get("applied_range") is None:
+        raise InvalidDecision("the session has no scored reach: there is no θ to accept")
+    low, high = result["applied_range"]
+    if body.theta is None and not result.get("acceptable", True):
+        raise InvalidDecision(
+            f"the recommendation {result['theta']:.3f} lies outside the synergies the session "
+            f"applied ({low:.3f} to {high:.3f}): accept a θ inside that range"
+        )
+    if body.theta is not None and not low <= body.theta <= high:
+        raise InvalidDecision(
+            f"theta {body.theta:.3f} lies outside the synergies the session applied "
+            f"({low:.3f} to {high:.3f}): accept a θ inside that range"
+        )
+    theta = result["theta"] if body.theta is None else body.theta
+    storage.accept_result(db, session.id, clinician_id, theta)
+    storage.audit(
+        db,
+        "accept",
+        clinician_id,
+        patient_id=session.patient_id,
+        session_id=session.id,
+        detail={"theta": theta, "recommended": result["theta"], "verdict": result["verdict"]},
+    )
+    db.commit()
+    return theta

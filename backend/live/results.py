@@ -1,0 +1,48 @@
+"""A session's result: the verdict over its scored reaches, with the counts it rests on.
+
+Computed from the few columns of the scored reaches a verdict reads (`scored_rows`), never
+from the stored states and trajectories; stored on the session when it ends, computed the
+same way while it is open (reports).
+"""
+
+import dataclasses
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from personalizer import verdict
+from storage import Iteration
+
+
+def probe_amplitude(session: Any) -> float:
+    """How far the personalizer's own probe moves θ from θ̂ (0 without a probe), from the
+    stored settings alone (a result must not need the personalizer rebuilt)."""
+    return session.personalizer_settings.get("dither_amplitude", 0.0)
+
+
+def scored_rows(db: Session, session_id: int) -> list[list[Any]]:
+    """[θ̂, its sd, the applied θ, the score] over the scored reaches in order: what a verdict
+    reads (only those columns, not the stored states and trajectories)."""
+    rows = db.execute(
+        select(Iteration.theta_hat, Iteration.uncertainty, Iteration.theta, Iteration.score)
+        .where(Iteration.session_id == session_id, Iteration.discarded.is_(False))
+        .order_by(Iteration.index)
+    ).all()
+    return [list(column) for column in zip(*rows, strict=True)] if rows else [[], [], [], []]
+
+
+def session_result(db: Session, session: Any) -> dict[str, Any]:
+    """The session's result from its scored reaches, with the counts it rests on."""
+    theta_hats, sds, applied, scores = scored_rows(db, session.id)
+    probe = probe_amplitude(session)
+    found = verdict.assess(theta_hats, sds, applied, scores, probe_amplitude=probe)
+    tried = found.applied_range
+    return {
+        **dataclasses.asdict(found),
+        "acceptable": tried is not None
+        and tried[0] - probe - verdict.EDGE_TOLERANCE <= found.theta <= tried[1] + probe,
+        "rule": verdict.RULE,
+        "scored_reaches": len(theta_hats),
+        "repeated_reaches": session.next_iteration - 1 - len(theta_hats),
+    }
