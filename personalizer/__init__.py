@@ -13,6 +13,7 @@ from personalizer.bayes_quadratic import BayesQuadraticPersonalizer, BayesQuadra
 from personalizer.bayesopt import BayesOptPersonalizer, BayesOptSettings
 from personalizer.blackbox import BlackBoxPersonalizer, BlackBoxSettings
 from personalizer.greybox import PAPER, GreyBoxPersonalizer, GreyBoxSettings
+from personalizer.paper_as_run import PaperAsRunPersonalizer, PaperAsRunSettings
 from personalizer.patients import SUBJECTS, GreyBoxPatient, Subject, population
 from personalizer.registry import TUNINGS, create, from_state
 from personalizer.simulate import Trajectory, run, run_batch
@@ -35,6 +36,8 @@ __all__ = [
     "GreyBoxPatient",
     "GreyBoxPersonalizer",
     "GreyBoxSettings",
+    "PaperAsRunPersonalizer",
+    "PaperAsRunSettings",
     "Prior",
     "StepResult",
     "Subject",

@@ -7,10 +7,12 @@ from personalizer.bayes_quadratic import BayesQuadraticPersonalizer, BayesQuadra
 from personalizer.bayesopt import BayesOptPersonalizer, BayesOptSettings
 from personalizer.blackbox import BlackBoxPersonalizer, BlackBoxSettings
 from personalizer.greybox import PAPER, GreyBoxPersonalizer, GreyBoxSettings
+from personalizer.paper_as_run import PaperAsRunPersonalizer, PaperAsRunSettings
 
 TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] = {
     "grey-box": (GreyBoxPersonalizer, GreyBoxSettings()),
     "paper": (GreyBoxPersonalizer, PAPER),
+    "paper-as-run": (PaperAsRunPersonalizer, PaperAsRunSettings()),
     "black-box": (BlackBoxPersonalizer, BlackBoxSettings()),
     "bo": (BayesOptPersonalizer, BayesOptSettings()),
     "bo-limited": (BayesOptPersonalizer, BayesOptSettings(max_step=0.1)),
@@ -20,6 +22,7 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
 
 - ``bayes-quadratic``: the patient's quadratic map learnt from the whole session (issue 8);
 - ``grey-box``: the paper's grey-box extremum seeker, product tuning; ``paper``: as printed;
+- ``paper-as-run``: the extremum seeker the paper's authors ran in their study (`paper_as_run`);
 - ``black-box``: the earlier black-box extremum seeker the paper compares against;
 - ``bo`` / ``bo-limited``: Bayesian optimisation (GP-UCB), free / at the 0.1 step limit.
 """
@@ -38,6 +41,11 @@ PLAIN_WORDS: dict[str, tuple[str, str]] = {
     "paper": (
         "Paper's method, as published",
         "The same method with the settings printed in the paper, to compare with the study.",
+    ),
+    "paper-as-run": (
+        "Paper's method, as its authors ran it",
+        "The controller of the published study, to replay or compare with it; it may set θ "
+        "up to 2.6.",
     ),
     "black-box": (
         "Earlier method",

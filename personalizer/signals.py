@@ -38,6 +38,16 @@ class Biquad:
         return cls(tuple(b / a[0]), tuple(a / a[0]))
 
     @classmethod
+    def bilinear_bandpass(cls, centre: float, quality: float) -> "Biquad":
+        """The analogue band-pass ``(ω_c/Q)s / (s² + (ω_c/Q)s + ω_c²)``, ω_c = `centre`
+        (rad/iteration), Q = `quality`, discretised by the bilinear transform with T = 1 reach
+        and no prewarping (so its peak sits a little below ω_c)."""
+        from scipy import signal
+
+        b, a = signal.bilinear([centre / quality, 0.0], [1.0, centre / quality, centre**2], fs=1)
+        return cls(tuple(b / a[0]), tuple(a / a[0]))
+
+    @classmethod
     def highpass(cls, corner: float) -> "Biquad":
         """A first-order Butterworth high-pass at `corner` (rad/iteration), as a biquad."""
         from scipy import signal

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from personalizer import TUNINGS, Prior, create, from_state
+from personalizer import TUNINGS, Prior, create, from_state, task
 
 PRIOR = Prior(theta=1.7, sd=0.05)
 
@@ -48,8 +48,10 @@ def test_with_any_prior_and_held_reaches_theta_stays_in_the_safe_range(
     name, prior_theta, prior_sd, reaches
 ):
     p = create(name, prior=Prior(prior_theta, prior_sd))
-    assert 0.8 <= p.theta <= 2.4
+    lo, hi = p.settings.theta_min, p.settings.theta_max  # the tuning's range (paper-as-run: 2.6)
+    assert lo >= task.THETA_HARD_MIN and hi <= task.THETA_HARD_MAX
+    assert lo <= p.theta <= hi
     for score, held in reaches:
         theta = p.update(score, theta=held)
-        assert 0.8 <= theta <= 2.4 and theta == p.theta and math.isfinite(p.theta_hat)
-        assert 0.8 <= p.theta_hat <= 2.4
+        assert lo <= theta <= hi and theta == p.theta and math.isfinite(p.theta_hat)
+        assert lo <= p.theta_hat <= hi
