@@ -66,7 +66,7 @@ import math
 import numpy as np
 
 from personalizer import base
-from personalizer.signals import Biquad
+from personalizer.signals import Biquad, rotate
 
 _NEWTON, _GRADIENT, _INIT = base.MODES.index("newton"), base.MODES.index("gradient"), 0
 
@@ -137,12 +137,6 @@ def initial_state(settings: GreyBoxSettings, n: int) -> GreyBoxState:
     )
 
 
-def _rotate(x: np.ndarray, y: np.ndarray, angle: float) -> tuple[np.ndarray, np.ndarray]:
-    """One step of a sampled oscillator: (x, y) = amp·(sin, cos)(φ) → amp·(sin, cos)(φ + angle)."""
-    c, s = math.cos(angle), math.sin(angle)
-    return c * x + s * y, c * y - s * x
-
-
 @functools.lru_cache(maxsize=16)
 def _design(settings: GreyBoxSettings) -> tuple[Biquad, complex, complex]:
     """The band-pass and the known θ → u_f response at ω_o and 2ω_o (made once per tuning)."""
@@ -183,8 +177,8 @@ def step(
     z = state.observer_state
     dc, s1, c1, s2, c2 = (z[:, k] for k in range(5))
     error = filtered - (dc + s1 - 0.25 * c2)
-    s1, c1 = _rotate(s1, c1, w)
-    s2, c2 = _rotate(s2, c2, 2 * w)
+    s1, c1 = rotate(s1, c1, w)
+    s2, c2 = rotate(s2, c2, 2 * w)
     gain = settings.observer_gain
     z = np.stack(
         [dc + gain[0] * error]

@@ -90,7 +90,7 @@ import math
 import numpy as np
 
 from personalizer import base
-from personalizer.signals import Biquad
+from personalizer.signals import Biquad, rotate
 
 _NEWTON, _GRADIENT = base.MODES.index("newton"), base.MODES.index("gradient")
 
@@ -177,17 +177,12 @@ def band_pass(settings: PaperAsRunSettings) -> Biquad:
     return Biquad.bilinear_bandpass(settings.filter_centre, settings.filter_quality)
 
 
-def _rotate(x: np.ndarray, y: np.ndarray, angle: float) -> tuple[np.ndarray, np.ndarray]:
-    c, s = math.cos(angle), math.sin(angle)
-    return c * x + s * y, c * y - s * x
-
-
 def observe(settings: PaperAsRunSettings, z: np.ndarray, u: np.ndarray) -> np.ndarray:
     """ẑ after one update on the filtered cost `u` (n,): ω_o·(R ẑ + L (u − Ψ ẑ))."""
     dc, s1, c1, s2, c2 = (z[:, k] for k in range(5))
     error = u - (dc + s1 - 0.25 * c2)
-    s1, c1 = _rotate(s1, c1, settings.observer_angle)
-    s2, c2 = _rotate(s2, c2, 2 * settings.observer_angle)
+    s1, c1 = rotate(s1, c1, settings.observer_angle)
+    s2, c2 = rotate(s2, c2, 2 * settings.observer_angle)
     parts = [
         x + g * error for x, g in zip((dc, s1, c1, s2, c2), settings.observer_gain, strict=True)
     ]

@@ -5,6 +5,7 @@ simulated population; a single session is a population of one. The arithmetic is
 (no BLAS), so a subject's numbers do not depend on how many others share the batch.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,6 +14,12 @@ import numpy as np
 def dither(amplitude: float, omega_o: float, iteration: int) -> float:
     """The probing perturbation added to θ̂ at reach `iteration`: ``a·sin(ω_o·i)`` (paper IV-D)."""
     return amplitude * np.sin(omega_o * iteration)
+
+
+def rotate(x: np.ndarray, y: np.ndarray, angle: float) -> tuple[np.ndarray, np.ndarray]:
+    """One step of a sampled oscillator: (x, y) = amp·(sin, cos)(φ) → amp·(sin, cos)(φ + angle)."""
+    c, s = math.cos(angle), math.sin(angle)
+    return c * x + s * y, c * y - s * x
 
 
 @dataclass(frozen=True)
