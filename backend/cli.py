@@ -20,6 +20,7 @@ SUBCOMMANDS = {
     "clinic": ("backend.clinic", "add a clinic and its first admin"),
     "benchmark": ("personalizer.benchmark.cli", "closed-loop sessions on simulated patients"),
     "kinematic": ("personalizer.kinematic_map", "the kinematic patient's θ → score map, sessions"),
+    "analyse": ("backend.views.analyse", "what SynergyFit makes of a session recorded elsewhere"),
     "loadtest": ("backend.clients.loadtest", "concurrent devices on a server"),
 }
 

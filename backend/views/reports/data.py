@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 
 import storage
 from backend.live import results
-from personalizer import preference_map
+from personalizer import preference_map, task
 from storage import (
     Clinician,
     FittingSession,
@@ -95,6 +95,11 @@ class SessionReport:
         k = MOVING_AVERAGE_REACHES
         return float(np.mean(scores[:k])), float(np.mean(scores[-k:]))
 
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """The session's safe θ range."""
+        return task.THETA_MIN, task.THETA_MAX
+
     @cached_property
     def preference_map(self) -> preference_map.PreferenceMap | None:
         return preference_map.fit([r.theta for r in self.scored], [r.score for r in self.scored])
@@ -129,6 +134,11 @@ class PatientReport:
     """Who ran each session or decided on its result, by id."""
     latest: SessionReport | None
     """The newest session that has started (else the newest), None without any session."""
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """The safe θ range of every session: the default, widened to each session's own."""
+        return task.THETA_MIN, task.THETA_MAX
 
 
 def session_report(db: Session, session_id: int, provenance: Provenance) -> SessionReport:

@@ -8,6 +8,7 @@ neither hides data or the safe bounds.
 """
 
 import io
+from collections.abc import Sequence
 
 import matplotlib
 import numpy as np
@@ -15,7 +16,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from backend.views.reports.data import MOVING_AVERAGE_REACHES, PatientReport, SessionReport
-from personalizer import THETA_MAX, THETA_MIN
+from personalizer import preference_map
 from personalizer.preference_map import PreferenceMap
 
 matplotlib.use("Agg")
@@ -33,8 +34,14 @@ STYLE = {
 }
 THETA_COLOUR, THETA_HAT_COLOUR, RESULT_COLOUR = "#1f77b4", "#d62728", "#2ca02c"
 DISCARDED_COLOUR, BOUNDS_COLOUR, HELD_COLOUR = "#ff7f0e", "#888888", "#9467bd"
-THETA_LIMITS = (THETA_MIN - 0.1, THETA_MAX + 0.1)
 SCORE_LIMITS = (0, 210)
+Bounds = tuple[float, float]
+"""A session's safe θ range (lowest, highest)."""
+
+
+def theta_limits(bounds: Bounds) -> Bounds:
+    """The θ axis: the safe range and a margin beyond it."""
+    return bounds[0] - 0.1, bounds[1] + 0.1
 
 
 def to_pdf(fig: Figure) -> bytes:
@@ -60,15 +67,16 @@ def _label(fig: Figure, ax: Axes, title: str, ncols: int = 3) -> None:
     fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=ncols)
 
 
-def _safe_bounds(ax: Axes, axis: str = "y") -> None:
+def _safe_bounds(ax: Axes, bounds: Bounds, axis: str = "y") -> None:
     """Shade what lies outside the safe θ range, and mark its bounds."""
     span, line = (ax.axhspan, ax.axhline) if axis == "y" else (ax.axvspan, ax.axvline)
-    low, high = THETA_LIMITS
-    span(low, THETA_MIN, color=BOUNDS_COLOUR, alpha=0.15, lw=0)
-    span(THETA_MAX, high, color=BOUNDS_COLOUR, alpha=0.15, lw=0)
-    for bound in (THETA_MIN, THETA_MAX):
+    (low, high), (theta_min, theta_max) = theta_limits(bounds), bounds
+    span(low, theta_min, color=BOUNDS_COLOUR, alpha=0.15, lw=0)
+    span(theta_max, high, color=BOUNDS_COLOUR, alpha=0.15, lw=0)
+    for bound in bounds:
         line(bound, color=BOUNDS_COLOUR, lw=0.8, ls="--")
-    ax.plot([], [], color=BOUNDS_COLOUR, lw=0.8, ls="--", label="safe bounds [0.8, 2.4]")
+    label = f"safe bounds [{theta_min:g}, {theta_max:g}]"
+    ax.plot([], [], color=BOUNDS_COLOUR, lw=0.8, ls="--", label=label)
 
 
 def theta_figure(report: SessionReport) -> Figure:
@@ -77,7 +85,7 @@ def theta_figure(report: SessionReport) -> Figure:
         fig, ax = _axes(2.8)
         rows = report.iterations
         index = [r.index for r in rows]
-        _safe_bounds(ax)
+        _safe_bounds(ax, report.bounds)
         hat = [r.theta_hat for r in rows]
         ax.plot(index, hat, color=THETA_HAT_COLOUR, lw=1.8, label=r"$\hat\theta$ after the reach")
         theta = [r.theta for r in rows]
@@ -99,7 +107,8 @@ def theta_figure(report: SessionReport) -> Figure:
             ax.axhline(
                 result, color=RESULT_COLOUR, lw=1, ls=":", label=f"recommended θ {result:.3f}"
             )
-        ax.set(xlabel="reach", ylabel=r"$\theta$", ylim=THETA_LIMITS, xlim=(0.5, len(rows) + 0.5))
+        limits = theta_limits(report.bounds)
+        ax.set(xlabel="reach", ylabel=r"$\theta$", ylim=limits, xlim=(0.5, len(rows) + 0.5))
         _label(fig, ax, r"Synergy $\theta$ over the session")
     return fig
 
@@ -139,11 +148,17 @@ def _binned(theta: np.ndarray, score: np.ndarray, bins: int = 8) -> np.ndarray:
 
 def map_figure(report: SessionReport) -> Figure:
     """The fitted preference map over the session's (θ, score) pairs, as in the paper."""
-    theta = np.array([r.theta for r in report.scored])
-    score = np.array([r.score for r in report.scored])
+    theta = [r.theta for r in report.scored]
+    return preference_figure(theta, [r.score for r in report.scored], report.bounds)
+
+
+def preference_figure(theta: Sequence[float], score: Sequence[float], bounds: Bounds) -> Figure:
+    """The preference map fitted to (θ, score) pairs, over them, on the safe range `bounds`."""
+    fitted = preference_map.fit(theta, score)
+    theta, score = np.asarray(theta, dtype=float), np.asarray(score, dtype=float)
     with matplotlib.rc_context(STYLE):
         fig, ax = _axes(3.6)
-        _safe_bounds(ax, "x")
+        _safe_bounds(ax, bounds, "x")
         ax.plot(theta, score, ".", color=BOUNDS_COLOUR, ms=3, alpha=0.7, label="reach (θ, score)")
         bins = _binned(theta, score)
         if len(bins):
@@ -158,18 +173,18 @@ def map_figure(report: SessionReport) -> Figure:
                 lw=1,
                 label="mean ± SD in a θ bin",
             )
-        if report.preference_map is not None:
-            _draw_fit(ax, report.preference_map)
+        if fitted is not None:
+            _draw_fit(ax, fitted, theta_limits(bounds))
         span = max(np.ptp(score), 20.0)
         ylim = (score.min() - 0.15 * span, score.max() + 0.15 * span)
-        ax.set(xlabel=r"$\theta$", ylabel="score J", xlim=THETA_LIMITS, ylim=ylim)
+        ax.set(xlabel=r"$\theta$", ylabel="score J", xlim=theta_limits(bounds), ylim=ylim)
         _label(fig, ax, "Fitted preference map  u(θ) = λ0·θ² + λ1·θ + λ2")
     return fig
 
 
-def _draw_fit(ax: Axes, fitted: PreferenceMap) -> None:
+def _draw_fit(ax: Axes, fitted: PreferenceMap, limits: Bounds) -> None:
     level = f"{fitted.confidence:.0%}"
-    grid = np.linspace(*THETA_LIMITS, 400)
+    grid = np.linspace(*limits, 400)
     inside = (grid >= fitted.theta_range[0]) & (grid <= fitted.theta_range[1])
     lower, upper = fitted.band(grid)
     band = f"{level} confidence band"
@@ -182,7 +197,7 @@ def _draw_fit(ax: Axes, fitted: PreferenceMap) -> None:
     outside = np.where(inside, np.nan, u)
     ax.plot(grid, outside, color="black", lw=1, ls=":", label="fitted map, extrapolated")
     star = fitted.theta_star
-    if star is not None and THETA_LIMITS[0] <= star <= THETA_LIMITS[1]:
+    if star is not None and limits[0] <= star <= limits[1]:
         label = f"optimum θ* {star:.3f}, interval undetermined"
         if fitted.theta_star_interval is not None:
             ax.axvspan(*fitted.theta_star_interval, color=RESULT_COLOUR, alpha=0.12, lw=0)
@@ -205,7 +220,7 @@ def history_figure(report: PatientReport) -> Figure:
     accepted = {s.session_id: s.theta for s in report.synergies}
     with matplotlib.rc_context(STYLE):
         fig, ax = _axes(2.8)
-        _safe_bounds(ax)
+        _safe_bounds(ax, report.bounds)
         order = np.arange(1, len(ended) + 1)
         current, steps = None, []
         for s in ended:
@@ -238,7 +253,7 @@ def history_figure(report: PatientReport) -> Figure:
             )
         labels = [f"#{s.id}\n{s.ended_at:%Y-%m-%d}" for s in ended]
         ax.set_xticks(order, labels)
-        ax.set(ylabel="θ", ylim=THETA_LIMITS, xlim=(0.5, len(order) + 0.5))
+        ax.set(ylabel="θ", ylim=theta_limits(report.bounds), xlim=(0.5, len(order) + 0.5))
         ax.set_xlabel("session, ended on")
         _label(fig, ax, "Results and the accepted θ, session by session")
     return fig
