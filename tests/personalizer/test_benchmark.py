@@ -36,6 +36,10 @@ def test_scenarios_print_every_personalizer_with_coverage_verdicts_and_the_goals
     assert "goals (issue 12) for bayes-quadratic" in text
     table = text.split("subject jump")[1].split("subject")[0]
     assert {line.split()[0] for line in table.splitlines()[2:] if line} == {*TUNINGS, "oracle"}
+    verdicts = text.split("verdicts (")[1].split("subject jump")[1].split("subject")[0]
+    assert {line.split()[0] for line in verdicts.splitlines()[2:] if line} == set(TUNINGS)
+    glance = text.split("at a glance")[1].splitlines()[1].split()
+    assert glance == ["group", *TUNINGS]  # paper-as-run too: every registered personalizer
 
 
 def test_json_rows_carry_the_verdict_stop_and_warm_start_figures(capsys):
