@@ -13,7 +13,6 @@ from personalizer.bayes_quadratic import BayesQuadraticPersonalizer, BayesQuadra
 from personalizer.bayesopt import BayesOptPersonalizer, BayesOptSettings
 from personalizer.blackbox import BlackBoxPersonalizer, BlackBoxSettings
 from personalizer.greybox import PAPER, GreyBoxPersonalizer, GreyBoxSettings
-from personalizer.open_loop import replay
 from personalizer.paper_as_run import PaperAsRunPersonalizer, PaperAsRunSettings
 from personalizer.patients import SUBJECTS, GreyBoxPatient, Subject, population
 from personalizer.registry import TUNINGS, create, from_state
@@ -46,7 +45,6 @@ __all__ = [
     "create",
     "from_state",
     "population",
-    "replay",
     "run",
     "run_batch",
     "score",

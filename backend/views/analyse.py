@@ -1,17 +1,24 @@
 """`synergyfit analyse FILE.csv`: what SynergyFit makes of a session recorded elsewhere.
 
 Reads the reaches of the file (`personalizer.recorded`: columns ``theta`` and ``score``, an
-optional ``failed``), replays them through the product's personalizer and prints the
-recommended θ, its 95 % interval, the verdict and its reason; ``--plot FILE.png`` writes the
-preference-map figure of the reports. A file that cannot be read is refused with the line
-that breaks it (exit status 1).
+optional ``failed``), replays them through the product's personalizer (``--personalizer``:
+another) and prints the recommended θ, its 95 % interval, the verdict and its reason;
+``--plot FILE.png`` writes the preference-map figure of the reports. ``--proposals OUT.csv``
+also runs the personalizer open loop on the recorded scores (`personalizer.open_loop`: its own
+θ from the recorded first one, inside ``--theta-min``/``--theta-max``), writes
+``iteration,theta_recorded,theta_proposed`` for every reach and prints the median and largest
+|θ_proposed − θ_recorded|. A file that cannot be read, or proposals that cannot be made, are
+refused before anything is printed (exit status 1).
 """
 
 import argparse
+import csv
 import sys
 from pathlib import Path
 
-from personalizer import recorded, verdict
+import numpy as np
+
+from personalizer import open_loop, recorded, registry, verdict
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -22,6 +29,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--cost", action="store_true", help="the score column is a cost: lower is better"
     )
     parser.add_argument("--plot", type=Path, metavar="FILE.png", help="the preference map")
+    parser.add_argument(
+        "--personalizer",
+        choices=list(registry.TUNINGS),
+        default=registry.DEFAULT,
+        help=f"the personalizer to replay the session through (default {registry.DEFAULT})",
+    )
+    parser.add_argument(
+        "--proposals",
+        type=Path,
+        metavar="OUT.csv",
+        help="write the θ the personalizer, running free on the recorded scores, sets per reach",
+    )
+    for bound in ("min", "max"):
+        parser.add_argument(
+            f"--theta-{bound}",
+            type=float,
+            metavar="θ",
+            help=f"the proposals' {bound}imum θ (default: the personalizer's own, 0.8–2.4; "
+            "paper-as-run 0.8–2.6)",
+        )
     parser.set_defaults(handler=analyse)
 
 
@@ -54,15 +81,50 @@ def summary(replayed: recorded.Replayed, result: verdict.Result) -> list[str]:
     return lines
 
 
+def propose(args: argparse.Namespace, reaches: list[recorded.Reach]) -> np.ndarray:
+    """The θ the personalizer proposes for each reach, open loop; `ValueError` when the range
+    or the first θ does not allow it."""
+    return open_loop.proposals(
+        args.personalizer,
+        [r.theta for r in reaches],
+        [r.score for r in reaches],
+        args.theta_min,
+        args.theta_max,
+    )
+
+
+def write_proposals(path: Path, reaches: list[recorded.Reach], proposed: np.ndarray) -> list[str]:
+    """`path` written, one row per reach; the lines `analyse` prints about it."""
+    recorded_thetas = np.array([r.theta for r in reaches])
+    with path.open("w", newline="") as file:
+        writer = csv.writer(file)
+        writer.writerow(["iteration", "theta_recorded", "theta_proposed"])
+        rows = zip(recorded_thetas.tolist(), proposed.tolist(), strict=True)
+        writer.writerows([i, *row] for i, row in enumerate(rows, start=1))
+    distance = np.abs(proposed - recorded_thetas)
+    return [
+        f"proposals        median |θ_proposed − θ_recorded| {np.median(distance):.3f}, "
+        f"largest {distance.max():.3f}",
+        f"wrote {path}",
+    ]
+
+
 def analyse(args: argparse.Namespace) -> int:
     try:
         reaches = read(args)
     except (recorded.RecordedFileError, OSError) as error:
         print(f"synergyfit analyse: {args.file}: {error}", file=sys.stderr)
         return 1
-    replayed = recorded.replay(reaches)
+    notes: list[str] = []
+    if args.proposals is not None:
+        try:
+            notes = write_proposals(args.proposals, reaches, propose(args, reaches))
+        except (ValueError, OSError) as error:
+            print(f"synergyfit analyse: --proposals: {error}", file=sys.stderr)
+            return 1
+    replayed = recorded.replay(reaches, args.personalizer)
     result = recorded.assess(replayed)
-    print("\n".join(summary(replayed, result)))
+    print("\n".join([*summary(replayed, result), *notes]))
     if args.plot is not None:
         from backend.views.reports import figures  # matplotlib: not for --help
 

@@ -2,9 +2,12 @@
 
 from pathlib import Path
 
+import numpy as np
 import pytest
+from numpy.testing import assert_allclose, assert_array_equal
 
 from backend import cli
+from tests.personalizer.test_paper_as_run import plain_session
 from tests.personalizer.test_recorded import sweep_csv
 
 
@@ -52,3 +55,99 @@ def test_analyse_names_the_line_of_a_bad_file(
     captured = capsys.readouterr()
     assert captured.out == ""
     assert captured.err == f"synergyfit analyse: {file}: line 3: score 'fifty' is not a number\n"
+
+
+def _study_file(tmp_path: Path) -> tuple[Path, np.ndarray]:
+    """A session of paper-as-run's plain equations as a file of θ and cost, with one failed
+    reach, written at full precision."""
+    thetas, scores, _ = plain_session()
+    rows = [f"{t!r},{-s!r},0" for t, s in zip(thetas.tolist(), scores.tolist(), strict=True)]
+    rows.insert(30, f"{float(thetas[30])!r},,1")  # failed: repeated at the same θ
+    file = tmp_path / "study.csv"
+    file.write_text("\n".join(["theta,cost,failed", *rows]))
+    return file, np.insert(thetas, 30, thetas[30])
+
+
+def _proposals(path: Path) -> tuple[list[str], np.ndarray]:
+    header, *rows = path.read_text().splitlines()
+    return header.split(","), np.array([[float(v) for v in row.split(",")] for row in rows])
+
+
+def test_proposals_of_the_controller_that_ran_are_the_recorded_theta(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    file, thetas = _study_file(tmp_path)
+    out = tmp_path / "proposals.csv"
+    argv = [
+        "analyse",
+        str(file),
+        "--score-column",
+        "cost",
+        "--cost",
+        "--personalizer",
+        "paper-as-run",
+    ]
+    assert cli.main([*argv, "--proposals", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "personalizer     paper-as-run" in printed
+    assert "proposals        median |θ_proposed − θ_recorded| 0.000, largest 0.000" in printed
+    assert f"wrote {out}" in printed
+    header, table = _proposals(out)
+    assert header == ["iteration", "theta_recorded", "theta_proposed"]
+    assert_array_equal(table[:, 0], np.arange(1, len(thetas) + 1))
+    assert_array_equal(table[:, 1], thetas)
+    assert_allclose(table[:, 2], thetas, rtol=0, atol=1e-9)
+
+
+def test_proposals_of_another_personalizer_say_how_far_it_is_from_what_ran(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    file, thetas = _study_file(tmp_path)
+    out = tmp_path / "proposals.csv"
+    argv = [
+        "analyse",
+        str(file),
+        "--score-column",
+        "cost",
+        "--cost",
+        "--personalizer",
+        "grey-box",
+        "--proposals",
+        str(out),
+    ]
+    assert cli.main([*argv, "--theta-min", "0.9", "--theta-max", "2.2"]) == 0
+    printed = capsys.readouterr().out
+    _, table = _proposals(out)
+    distance = np.abs(table[:, 2] - thetas)
+    line = next(line for line in printed.splitlines() if line.startswith("proposals"))
+    assert line.endswith(f"{np.median(distance):.3f}, largest {distance.max():.3f}")
+    assert distance.max() > 0.1 and table[:, 2].min() >= 0.9 and table[:, 2].max() <= 2.2
+    assert table[30, 2] == table[31, 2]  # the failed reach: the same θ proposed again
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--theta-min", "1.2"], "the first recorded θ 1.0 is outside the range [1.2, 2.6]"),
+        (["--theta-max", "3.5"], "must stay within [0.5, 3.0]"),
+    ],
+)
+def test_proposals_that_cannot_be_made_are_refused_before_anything_is_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], flags: list[str], message: str
+) -> None:
+    file, _ = _study_file(tmp_path)
+    out = tmp_path / "proposals.csv"
+    argv = [
+        "analyse",
+        str(file),
+        "--score-column",
+        "cost",
+        "--cost",
+        "--personalizer",
+        "paper-as-run",
+    ]
+    assert cli.main([*argv, "--proposals", str(out), *flags]) == 1
+    captured = capsys.readouterr()
+    assert captured.out == "" and not out.exists()
+    assert captured.err.startswith("synergyfit analyse: --proposals: ")
+    assert message in captured.err
