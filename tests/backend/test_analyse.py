@@ -68,6 +68,12 @@ def _study_file(tmp_path: Path) -> tuple[Path, np.ndarray]:
     return file, np.insert(thetas, 30, thetas[30])
 
 
+def _analyse_proposals(file: Path, out: Path, personalizer: str, *flags: str) -> int:
+    """`analyse` on the study file (its cost column) with --proposals `out`."""
+    argv = ["analyse", str(file), "--score-column", "cost", "--cost"]
+    return cli.main([*argv, "--personalizer", personalizer, "--proposals", str(out), *flags])
+
+
 def _proposals(path: Path) -> tuple[list[str], np.ndarray]:
     header, *rows = path.read_text().splitlines()
     return header.split(","), np.array([[float(v) for v in row.split(",")] for row in rows])
@@ -78,16 +84,7 @@ def test_proposals_of_the_controller_that_ran_are_the_recorded_theta(
 ) -> None:
     file, thetas = _study_file(tmp_path)
     out = tmp_path / "proposals.csv"
-    argv = [
-        "analyse",
-        str(file),
-        "--score-column",
-        "cost",
-        "--cost",
-        "--personalizer",
-        "paper-as-run",
-    ]
-    assert cli.main([*argv, "--proposals", str(out)]) == 0
+    assert _analyse_proposals(file, out, "paper-as-run") == 0
     printed = capsys.readouterr().out
     assert "personalizer     paper-as-run" in printed
     assert "proposals        median |θ_proposed − θ_recorded| 0.000, largest 0.000" in printed
@@ -104,18 +101,9 @@ def test_proposals_of_another_personalizer_say_how_far_it_is_from_what_ran(
 ) -> None:
     file, thetas = _study_file(tmp_path)
     out = tmp_path / "proposals.csv"
-    argv = [
-        "analyse",
-        str(file),
-        "--score-column",
-        "cost",
-        "--cost",
-        "--personalizer",
-        "grey-box",
-        "--proposals",
-        str(out),
-    ]
-    assert cli.main([*argv, "--theta-min", "0.9", "--theta-max", "2.2"]) == 0
+    assert (
+        _analyse_proposals(file, out, "grey-box", "--theta-min", "0.9", "--theta-max", "2.2") == 0
+    )
     printed = capsys.readouterr().out
     _, table = _proposals(out)
     distance = np.abs(table[:, 2] - thetas)
@@ -137,16 +125,7 @@ def test_proposals_that_cannot_be_made_are_refused_before_anything_is_written(
 ) -> None:
     file, _ = _study_file(tmp_path)
     out = tmp_path / "proposals.csv"
-    argv = [
-        "analyse",
-        str(file),
-        "--score-column",
-        "cost",
-        "--cost",
-        "--personalizer",
-        "paper-as-run",
-    ]
-    assert cli.main([*argv, "--proposals", str(out), *flags]) == 1
+    assert _analyse_proposals(file, out, "paper-as-run", *flags) == 1
     captured = capsys.readouterr()
     assert captured.out == "" and not out.exists()
     assert captured.err.startswith("synergyfit analyse: --proposals: ")
