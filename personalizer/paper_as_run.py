@@ -128,7 +128,9 @@ class PaperAsRunSettings(base.Limits):
     )
     """L: the dead-beat gain for rotations of 1 and 2 rad, to four decimals."""
     integrated_dither: bool = True
-    """Whether the dither is summed into the optimizer's state (True: what ran)."""
+    """Whether the dither is summed into the optimizer's state (True: what the study's sessions
+    show). False puts it on top of x instead, as the adaptation manager of the authors' public
+    code reads."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
