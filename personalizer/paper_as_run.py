@@ -138,13 +138,20 @@ class PaperAsRunSettings(base.Limits):
             raise ValueError("observer_gain has five entries")
         if self.filter_delay not in (0, 1):
             raise ValueError("filter_delay is 0 or 1 reach")
-        if self.dither_amplitude <= 0 or self.omega_o <= 0 or self.newton_region <= 0:
-            raise ValueError("dither_amplitude, omega_o and newton_region must be > 0")
-        if self.filter_centre <= 0 or self.filter_quality <= 0:
-            raise ValueError("filter_centre and filter_quality must be > 0")
-        numbers = (self.optimizer_gain, self.observer_angle, *self.observer_gain)
-        if not all(math.isfinite(v) for v in numbers):
-            raise ValueError("optimizer_gain, observer_angle and observer_gain must be finite")
+        if not isinstance(self.integrated_dither, bool):
+            raise ValueError("integrated_dither is true or false")
+        a = self.dither_amplitude
+        if not (a > 0 and self.theta_min + 2 * a < self.theta_max):
+            raise ValueError("dither_amplitude must be > 0 and fit inside [theta_min, theta_max]")
+        for name in ("omega_o", "filter_centre", "observer_angle"):
+            if not 0 < getattr(self, name) <= math.pi:
+                raise ValueError(f"{name} must be in (0, π] rad")
+        if not 0.1 <= self.filter_quality <= 100:
+            raise ValueError("filter_quality must be in [0.1, 100]")
+        if not 0 < self.newton_region < math.inf:
+            raise ValueError("newton_region must be a finite number > 0")
+        if not all(math.isfinite(v) for v in (self.optimizer_gain, *self.observer_gain)):
+            raise ValueError("optimizer_gain and observer_gain must be finite")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -190,3 +190,25 @@ def test_theta_stays_in_its_range_whatever_the_scores(scores):
 def test_its_range_may_not_pass_the_hard_limits():
     with pytest.raises(ValueError, match="must stay within"):
         create("paper-as-run", theta_max=3.1)
+
+
+@pytest.mark.parametrize(
+    "setting",
+    [
+        {"omega_o": 4.0},
+        {"omega_o": 1e308},
+        {"observer_angle": 0.0},
+        {"filter_centre": math.inf},
+        {"filter_quality": 1e-300},
+        {"dither_amplitude": 0.0},
+        {"dither_amplitude": 1.0},
+        {"newton_region": math.inf},
+        {"optimizer_gain": math.nan},
+        {"observer_gain": (1.0, 2.0, 3.0)},
+        {"filter_delay": 2},
+        {"integrated_dither": "no"},
+    ],
+)
+def test_a_setting_it_cannot_run_with_is_refused(setting):
+    with pytest.raises(ValueError):
+        create("paper-as-run", **setting)
