@@ -56,6 +56,10 @@ Where we had to interpret the paper (each checked in ``tests/personalizer``):
    ``paper`` tuning has c = 1 and no limit.
 6. *Bounds.* θ̂ is clipped to [θ_min + a, θ_max − a] so that θ̂ + dither stays in range and θ̂
    never winds up past a bound.
+
+The controller the paper's authors ran in their study is another reading of the same section,
+differing at almost every point above: ``paper-as-run`` (`personalizer.paper_as_run`), whose
+module doc tables the printed text, this reading and what ran side by side.
 """
 
 import cmath
