@@ -62,6 +62,14 @@ recursive) from a Gaussian prior, with:
   errors, ``σ̂² = (n_0 σ_0² + Σ w e² σ̂²/s) / ((n_0 + Σ w) c_ν)`` with s the prediction
   variance and ``c_ν = E[w z²]/E[w]`` for Gaussian z (0.84 for ν = 8): the weighted mean
   square alone would report Gaussian noise 16 % too small, and every sd with it;
+- *learning* (w > 0, the ``bayes-learning`` tuning): a patient who learns the task during the
+  session costs several times more on the first reaches, whatever θ, and their noise grows
+  with the cost; reach i's observation variance is taken as ``σ̂² (1 + w (1 − i/R)²₊)²``, so
+  the first reaches, made while the patient learns, count little against the learnt ones
+  (σ̂ itself is estimated on the learnt scale). The unit S, measured on those first reaches,
+  is then far above the learnt noise, so the tuning also gives σ_0 little weight (n_0 = 0.5).
+  It assumes the learning is over by reach R; a patient who does not learn pays for it with
+  a slower start (the stationary suite settles later);
 - *adaptation*: candidate k's log evidence ``ℓ_k = Σ log t_ν(e_i; s_i)`` (the prediction
   errors' Student-t density) gives its posterior weight ``π_k ∝ exp(ℓ_k)``.
 
@@ -120,6 +128,7 @@ g_c                        θ units       ``change_gate``: the CUSUM runs while 
 τ                          θ units       ``prior_floor``: between-session move of θ*
 s_T, c_T, H                —, θ, reaches ``explore_scale``, ``explore_cap``, ``explore_hold``
 S_q                        —             ``samples``: quasi-random posterior samples
+w, R                       —, reaches    ``learning_weight``, ``learning_reaches``
 =========================  ============  ==================================================
 
 The defaults were chosen on the tuning populations only (`personalizer.scenarios`, population
@@ -225,6 +234,10 @@ class BayesQuadraticSettings(base.Settings):
     """H, reaches: a target is kept this long (adaptation settles; the move costs less)."""
     samples: int = 32
     """S: quasi-random samples of the posterior used for θ̂ and its sd."""
+    learning_weight: float = 0.0
+    """w: how much noisier the first reach is than a learnt one (sd ratio 1 + w; 0: none)."""
+    learning_reaches: float = 30.0
+    """R, reaches: the reach from which the noise is a learnt patient's."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -265,11 +278,13 @@ class BayesQuadraticSettings(base.Settings):
             self.change_jump,
             self.prior_floor,
         )
-        if min(nonnegative) < 0:
+        if min(nonnegative) < 0 or self.learning_weight < 0:
             raise ValueError(
-                "drift, explore_scale, explore_cap, change_allowance, change_jump and "
-                "prior_floor must be >= 0"
+                "drift, explore_scale, explore_cap, change_allowance, change_jump, "
+                "prior_floor and learning_weight must be >= 0"
             )
+        if not self.learning_reaches > 0:
+            raise ValueError("learning_reaches must be > 0")
         if not 0 <= self.novelty_decay < 1:
             raise ValueError("novelty_decay must be in [0, 1)")
         if len(self.lag_pole) > MAX_CANDIDATES:
@@ -540,8 +555,10 @@ def _learn(
     theta: np.ndarray,
     y: np.ndarray,
     first: bool,
+    reach: int,
 ) -> BayesQuadraticState:
-    """The model told one reach: θ applied, y its score in units of S relative to J_1."""
+    """The model told reach `reach` (from 1): θ applied, y its score in units of S relative
+    to J_1."""
     d, mid = settings.relative_degree, _midpoint(settings)
     poles, gamma = _candidates(settings)
     x_old = state.history[:, d] - mid
@@ -585,6 +602,10 @@ def _learn(
     ]
     spread = cov_phi[0] + cov_phi[1] * phi[1] + cov_phi[2] * phi[2] + cov_phi[3] * phi[3]
     error = y - (mean[0] + mean[1] * phi[1] + mean[2] * phi[2] + mean[3] * phi[3])
+    # a learner's first reaches are noisier: their variance is scaled by (1 + w (1 − i/R)²₊)²
+    early = max(0.0, 1 - reach / settings.learning_reaches)
+    learnt = sigma2
+    sigma2 = sigma2 * (1 + settings.learning_weight * early * early) ** 2
     variance = sigma2 + spread
     z2 = np.minimum(error * error / variance, _SCORE_LIMIT)
     nu = settings.outlier_dof
@@ -634,7 +655,7 @@ def _learn(
         lagged=np.stack([slow_linear, slow_square]).transpose(2, 1, 0),
         novelty=novelty,
         **_subjects_first(mean, updated),
-        noise_sum=(noise_sum + weight * z2 * sigma2).T,
+        noise_sum=(noise_sum + weight * z2 * learnt).T,
         weight_sum=(weight_sum + weight).T,
         log_evidence=log_evidence.T,
         cusum=cusum.T,
@@ -684,9 +705,10 @@ def step(
         unit = _score_unit(first[:, :, 1])
         for j in range(n_s):
             y = _standardised(first[:, j, 1], score_ref, unit)
-            model = _learn(settings, model, first[:, j, 0], y, first=j == 0)
+            model = _learn(settings, model, first[:, j, 0], y, j == 0, j + 1)
     elif i > n_s:
-        model = _learn(settings, model, theta, _standardised(scores, score_ref, unit), False)
+        y = _standardised(scores, score_ref, unit)
+        model = _learn(settings, model, theta, y, False, i)
 
     mean, cov = _components(model)
     weights = _weights(model.log_evidence.T)

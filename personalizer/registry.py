@@ -17,10 +17,17 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
     "bo": (BayesOptPersonalizer, BayesOptSettings()),
     "bo-limited": (BayesOptPersonalizer, BayesOptSettings(max_step=0.1)),
     "bayes-quadratic": (BayesQuadraticPersonalizer, BayesQuadraticSettings()),
+    "bayes-learning": (
+        BayesQuadraticPersonalizer,
+        BayesQuadraticSettings(learning_weight=10.0, sigma_weight=0.5),
+    ),
 }
 """Each named personalizer: its algorithm and settings. `DEFAULT` is the product's.
 
-- ``bayes-quadratic``: the patient's quadratic map learnt from the whole session (issue 8);
+- ``bayes-quadratic``: the patient's quadratic map learnt from the whole session;
+- ``bayes-learning``: the same for a patient who learns the task during the session: the
+  first 30 reaches count less (their noise is taken as up to 11× larger) and the noise prior
+  weighs half a reach (`bayes_quadratic`, "learning");
 - ``grey-box``: the paper's grey-box extremum seeker, product tuning; ``paper``: as printed;
 - ``paper-as-run``: the extremum seeker the paper's authors ran in their study (`paper_as_run`);
 - ``black-box``: the earlier black-box extremum seeker the paper compares against;
@@ -32,6 +39,11 @@ PLAIN_WORDS: dict[str, tuple[str, str]] = {
         "Preference curve",
         "Learns how the patient's score changes with θ from every reach and moves toward the "
         "best, at most 0.1 a reach.",
+    ),
+    "bayes-learning": (
+        "Preference curve, learning patient",
+        "The preference curve for a patient still learning the task: the first reaches count "
+        "less; moves at most 0.1 a reach.",
     ),
     "grey-box": (
         "Paper's method, tuned",

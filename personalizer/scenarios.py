@@ -41,6 +41,21 @@ noise-growing   σ_r = σ·(1 + 2 r/(N − 1)): three times the noise at the end
 
 The scaled, offset, short and noise-growing scenarios use the stationary people and noise
 draws unchanged, so their rows differ from the stationary one only by what they change.
+
+**The realistic family** (`FAMILIES["realistic"]`) is built from real patients instead of the
+grey-box model (`personalizer.realistic`: asymmetric bathtub maps, noise that grows with the
+cost and is right-skewed and shared by neighbouring reaches, learning during the session,
+θ* ~ U(1.3, 2.5)), run in the session range 0.8–2.6 that holds every θ*:
+
+================  ==========================================================================
+scenario          what it is
+================  ==========================================================================
+realistic         relative degree 0, 150 reaches from θ_0 = 1.0
+realistic-60      the same sessions, 60 reaches
+realistic-lag     relative degree 1: the score shows the previous reach's θ
+realistic-warm    a warm start: the accepted θ is θ* ∓ U(0.3, 0.6) (cut to 0.8–2.4), the
+                  session starts there with it as its prior (sd 0.05)
+================  ==========================================================================
 """
 
 import dataclasses
@@ -49,6 +64,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from personalizer import realistic, task
 from personalizer.patients import GreyBoxPatient, Subject, population
 
 TUNING = 1
@@ -56,6 +72,8 @@ TUNING = 1
 HELD_OUT = 2
 """Population seed of the held-out populations: report these, never tune on them."""
 ITERATIONS = 150
+WARM_PRIOR_SD = 0.05
+"""θ units: sd of the accepted θ of the realistic warm start (a converged verdict's)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,6 +176,8 @@ class Scenario:
     name: str
     build: Build
     iterations: int = ITERATIONS
+    theta_range = (task.THETA_MIN, task.THETA_MAX)
+    """The session range the scenario is run in."""
 
     def patient(
         self,
@@ -229,5 +249,49 @@ def _scenarios() -> dict[str, Scenario]:
     }
 
 
-SCENARIOS = _scenarios()
+@dataclasses.dataclass(frozen=True)
+class RealisticScenario:
+    """A scenario of the realistic family (module doc): `patient` as `Scenario.patient`."""
+
+    name: str
+    iterations: int = ITERATIONS
+    relative_degree: int = 0
+    warm: bool = False
+    theta_range = realistic.THETA_RANGE
+
+    def patient(
+        self,
+        population_seed: int,
+        people: int = 100,
+        seeds: int = 10,
+        noise_seed: int = 0,
+        noise_scale: float = 1.0,
+    ) -> realistic.RealisticPatient:
+        """`seeds` sessions of each of `people` realistic people (the same people in every
+        scenario of the family); `noise_seed` seeds the reaches."""
+        rng = np.random.default_rng([population_seed, sum(map(ord, "realistic"))])
+        sessions = [p for p in realistic.people(people, rng) for _ in range(seeds)]
+        accepted = None
+        if self.warm:
+            star = np.array([p.theta_star for p in sessions])
+            move = rng.uniform(*realistic.WARM_MOVE, len(star)) * _signs(rng, len(star))
+            accepted = np.clip(star - move, task.THETA_MIN, task.THETA_MAX)
+        return realistic.RealisticPatient(
+            sessions, noise_seed, noise_scale, self.relative_degree, accepted
+        )
+
+
+def _realistic() -> dict[str, RealisticScenario]:
+    family = [
+        RealisticScenario("realistic"),
+        RealisticScenario("realistic-60", iterations=60),
+        RealisticScenario("realistic-lag", relative_degree=1),
+        RealisticScenario("realistic-warm", warm=True),
+    ]
+    return {s.name: s for s in family}
+
+
+SCENARIOS: dict[str, Scenario | RealisticScenario] = {**_scenarios(), **_realistic()}
 """Every scenario by name, in the order the benchmark prints them (see the module doc)."""
+FAMILIES = {"realistic": [name for name in SCENARIOS if name.startswith("realistic")]}
+"""Names that stand for several scenarios (`synergyfit benchmark --scenarios realistic`)."""

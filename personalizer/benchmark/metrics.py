@@ -13,7 +13,7 @@ Over the sessions of one group, personalizer and noise level:
 - ``coverage``: share of sessions whose final θ* lies within θ̂ ± 2 sd of the reported
   uncertainty (None for a personalizer that reports none);
 - ``max_step``: largest |θ_{i+1} − θ_i| of any session; ``out_of_range``: reaches whose θ or θ̂
-  left the safe range [0.8, 2.4] (must be 0);
+  left the session's range (0.8–2.4 unless the group sets another; must be 0);
 - ``converged``: share of sessions whose final verdict (`personalizer.verdict`) is
   ``converged``; ``precision``: of those, the share within ±`BAND` (None when none);
 - ``stop_reach``: median reach at which a session that stops when confident
@@ -70,18 +70,25 @@ def summarise(
     traj: Trajectory,
     noise_scale: float = 1.0,
     probe_amplitude: float = 0.0,
+    theta_range: tuple[float, float] = (task.THETA_MIN, task.THETA_MAX),
 ) -> Summary:
-    """One row for the sessions of `traj` (arrays (reaches, sessions))."""
+    """One row for the sessions of `traj` (arrays (reaches, sessions)) run in `theta_range`."""
     error = np.abs(traj.theta_hat - traj.theta_star)
     within = error[-1] <= BAND
     regret = traj.regret.sum(axis=0)
     settle = float(np.median(settle_reach(traj)))
     sd = traj.uncertainty[-1]
     reported = ~np.isnan(sd)
-    lo, hi = task.THETA_MIN, task.THETA_MAX
+    lo, hi = theta_range
     out = sum(int(np.sum(~((lo <= a) & (a <= hi)))) for a in (traj.theta, traj.theta_hat))
     e = verdict.evidence(
-        traj.theta_hat, traj.uncertainty, traj.theta, traj.score, probe_amplitude=probe_amplitude
+        traj.theta_hat,
+        traj.uncertainty,
+        traj.theta,
+        traj.score,
+        probe_amplitude=probe_amplitude,
+        theta_min=lo,
+        theta_max=hi,
     )
     converged = e.verdict[-1] == 1
     stops = verdict.stopped(e.verdict)

@@ -15,11 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from personalizer import base, registry
+from personalizer import base, registry, task
 from personalizer.benchmark.metrics import Summary, summarise, with_ratios
-from personalizer.oracle import Oracle
+from personalizer.oracle import Oracle, OracleSettings
 from personalizer.patients import SUBJECTS, GreyBoxPatient, Subject
-from personalizer.scenarios import HELD_OUT, SCENARIOS, TUNING
+from personalizer.scenarios import FAMILIES, HELD_OUT, SCENARIOS, TUNING, WARM_PRIOR_SD
 from personalizer.simulate import Batched, Trajectory, drive
 
 ORACLE = "oracle"
@@ -35,6 +35,10 @@ class Group:
     iterations: int = 150
     hard_ratio: float | None = None
     """Also report the sessions of people with σ/|λ0| ≥ this (None: not a population)."""
+    theta_range: tuple[float, float] = (task.THETA_MIN, task.THETA_MAX)
+    """The session range every personalizer (and the oracle) is run in."""
+    warm: bool = False
+    """Whether each session starts from its patients' `accepted` θ as a `base.Prior`."""
 
 
 def names(personalizers: str | Iterable[str] | None = None) -> list[str]:
@@ -60,11 +64,16 @@ def sessions(
     name: str,
     iterations: int,
     priors: Sequence[base.Prior] | None = None,
+    theta_range: tuple[float, float] = (task.THETA_MIN, task.THETA_MAX),
 ) -> Trajectory:
-    """Every session of `patients` with personalizer `name` (or the oracle)."""
+    """Every session of `patients` with personalizer `name` (or the oracle) in `theta_range`."""
+    lo, hi = theta_range
     if name == ORACLE:
-        return drive(patients, Oracle(patients), iterations)
+        return drive(
+            patients, Oracle(patients, OracleSettings(theta_min=lo, theta_max=hi)), iterations
+        )
     algorithm, settings = registry.TUNINGS[name]
+    settings = dataclasses.replace(settings, theta_min=lo, theta_max=hi)
     return drive(patients, Batched(algorithm, settings, len(patients.subjects), priors), iterations)
 
 
@@ -91,6 +100,8 @@ def scenario_group(
         lambda noise: scenario.patient(population_seed, people, seeds, seed, noise),
         scenario.iterations,
         hard_ratio if name == "stationary" else None,
+        scenario.theta_range,
+        getattr(scenario, "warm", False),
     )
 
 
@@ -129,8 +140,9 @@ def scenario_groups(
     seeds: int = 10,
     seed: int = 0,
 ) -> list[Group]:
-    """The chosen scenarios (None: all of them) as groups."""
+    """The chosen scenarios (None: all of them; a family's name: its scenarios) as groups."""
     chosen = list(SCENARIOS) if chosen is None else chosen
+    chosen = [scenario for name in chosen for scenario in FAMILIES.get(name, [name])]
     for name in chosen:
         if name not in SCENARIOS:
             raise ValueError(f"unknown scenario {name!r}; use {list(SCENARIOS)}")
@@ -145,15 +157,20 @@ def hard_ratio(subject: Subject) -> float:
 def group_rows(group: Group, name: str, noise_scale: float) -> list[Summary]:
     """The group's row for personalizer `name`, and its hard part's when it has one."""
     patients = group.patients(noise_scale)
-    traj = sessions(patients, name, group.iterations)
+    priors = None
+    if group.warm and name != ORACLE:
+        priors = [base.Prior(float(t), WARM_PRIOR_SD) for t in patients.accepted]
+    traj = sessions(patients, name, group.iterations, priors, group.theta_range)
     probe = probe_amplitude(name)
-    rows = [summarise(group.label, name, traj, noise_scale, probe)]
+    rows = [summarise(group.label, name, traj, noise_scale, probe, group.theta_range)]
     if group.hard_ratio is not None:
         hard = np.array([hard_ratio(s) >= group.hard_ratio for s in patients.subjects])
         if hard.any():
             people = len({s for s, h in zip(patients.subjects, hard, strict=True) if h})
             label = f"{group.label}, hard part: σ/|λ0| ≥ {group.hard_ratio} ({people} people)"
-            rows.append(summarise(label, name, traj.columns(hard), noise_scale, probe))
+            rows.append(
+                summarise(label, name, traj.columns(hard), noise_scale, probe, group.theta_range)
+            )
     return rows
 
 

@@ -1,0 +1,123 @@
+"""The realistic scenario family: what real patients do, pinned on seeded populations."""
+
+import numpy as np
+from numpy.testing import assert_allclose
+from scipy import stats
+
+from backend.cli import main
+from personalizer import TUNINGS, realistic
+from personalizer.benchmark.suite import run_suite, scenario_groups
+from personalizer.scenarios import FAMILIES, SCENARIOS, TUNING
+
+
+def patients(name: str = "realistic", people: int = 30, seeds: int = 1, noise_seed: int = 0):
+    return SCENARIOS[name].patient(TUNING, people, seeds, noise_seed)
+
+
+def learnt_scores(patient, theta: np.ndarray, reaches: int = 400) -> np.ndarray:
+    """Scores at a fixed θ per session, after the learning (reaches, sessions)."""
+    while patient.learning_factor(patient.reaches).max() > 1:
+        patient.reach(theta)
+    return np.array([patient.reach(theta) for _ in range(reaches)])
+
+
+def test_the_family_is_four_scenarios_in_a_range_that_holds_every_optimum():
+    assert FAMILIES["realistic"] == [
+        "realistic",
+        "realistic-60",
+        "realistic-lag",
+        "realistic-warm",
+    ]
+    patient = patients(people=200)
+    low, high = SCENARIOS["realistic"].theta_range
+    assert low <= 1.3 <= patient.theta_star.min() and patient.theta_star.max() <= 2.5 <= high
+    assert patient.theta_star.max() > 2.4  # above the default range: the family's own range
+
+
+def test_the_noise_grows_with_the_cost():
+    patient = patients(people=10)
+    star = patient.theta_star
+    near = learnt_scores(patients(people=10), star)
+    away = learnt_scores(patients(people=10, noise_seed=1), star - 0.5)
+    ratio = away.std(axis=0) / near.std(axis=0)
+    cost_ratio = patient.steady_cost(star - 0.5) / patient.steady_cost(star)
+    power = np.array([p.noise_power for p in patient.subjects])
+    assert np.all(ratio > 1.5)
+    # sd ∝ J^α, measured from 400 reaches at each θ (sd's sampling error ≈ 4 %, skew widens it)
+    assert_allclose(ratio, cost_ratio**power, rtol=0.25)
+
+
+def test_the_noise_is_right_skewed_in_the_cost_and_shared_by_neighbouring_reaches():
+    patient = patients(people=10)
+    residual = -learnt_scores(patient, patient.theta_star, 2000)
+    residual = residual - residual.mean(axis=0)
+    assert np.all(stats.skew(residual, axis=0) > 0)
+    lag_one = np.mean(residual[1:] * residual[:-1], axis=0) / residual.var(axis=0)
+    shared = np.array([p.shared for p in patient.subjects])
+    assert np.all(lag_one > 0)
+    assert_allclose(lag_one, realistic.SHARED_NOISE_ARC * shared, atol=0.1)
+
+
+def test_the_map_is_an_asymmetric_bathtub_steeper_below_its_optimum():
+    patient = patients(people=50)
+    star, noise = patient.theta_star, np.array([p.noise_at_best for p in patient.subjects])
+    rise = {
+        d: (patient.steady_cost(star + d) - patient.steady_cost(star)) / noise
+        for d in (-0.3, 0.3, -0.1, 0.1)
+    }
+    asymmetry = np.array([p.asymmetry for p in patient.subjects])
+    assert_allclose(rise[-0.3] / rise[0.3], asymmetry, rtol=1e-12)
+    assert asymmetry.min() >= 1.2 and asymmetry.max() <= 4
+    # a flat bottom (a small rise at ±0.1 in noise sds) and steep walls (6–20 sds at 0.6)
+    assert np.median((rise[-0.1] + rise[0.1]) / 2) < 0.5
+    wall = (patient.steady_cost(star - 0.6) + patient.steady_cost(star + 0.6)) / 2
+    assert_allclose((wall - patient.steady_cost(star)) / noise, [p.wall for p in patient.subjects])
+
+
+def test_the_patient_learns_the_cost_falls_by_the_learning_factor_at_an_unchanged_theta():
+    patient = patients(people=1, seeds=400)
+    person = patient.subjects[0]
+    theta = np.full(400, person.theta_star + 0.2)
+    first = -patient.reach(theta)
+    for _ in range(int(person.learning_reaches)):
+        patient.reach(theta)
+    learnt = -np.array([patient.reach(theta) for _ in range(5)]).ravel()
+    assert 3 <= person.learning <= 20
+    assert_allclose(first.mean() / learnt.mean(), person.learning, rtol=0.15)
+    factor = [patient.learning_factor(r)[0] for r in range(60)]
+    assert factor[0] == person.learning and np.all(np.diff(factor) <= 0)
+    assert factor[int(np.ceil(person.learning_reaches))] == 1
+
+
+def test_the_lag_variant_scores_the_previous_reach_and_the_warm_variant_has_moved():
+    now, lagged = patients(people=5), patients("realistic-lag", people=5)
+    for theta in (1.0, 1.0, 1.8):
+        score_now, score_lagged = now.reach(theta), lagged.reach(theta)
+    # the same noise draws: the lagged patient scored θ = 1.0 on the reach made at 1.8
+    assert np.all(score_lagged < score_now)
+    warm = patients("realistic-warm", people=100)
+    moved = np.abs(warm.theta_star - warm.accepted)
+    inside = (warm.accepted > 0.8) & (warm.accepted < 2.4)
+    assert np.all((moved[inside] >= 0.3) & (moved[inside] <= 0.6))
+
+
+def test_bayes_learning_finds_more_realistic_optima_than_bayes_quadratic():
+    # the tuning population, 30 people × 2 sessions (at 40 × 3: 48 % against 88 %)
+    rows = run_suite(
+        scenario_groups(["realistic"], TUNING, 30, 2), ["bayes-quadratic", "bayes-learning"]
+    )
+    within = {r.personalizer: r.within for r in rows}
+    assert within["bayes-learning"] >= within["bayes-quadratic"] + 0.25, within
+    assert all(r.out_of_range == 0 and r.max_step <= 0.1 + 1e-12 for r in rows)
+
+
+def test_benchmark_realistic_prints_the_family_for_every_registered_personalizer(capsys):
+    small = ["--population", "3", "--population-seeds", "1", "--speed-subjects", "0"]
+    assert main(["benchmark", "--scenarios", "realistic", *small]) == 0
+    text = capsys.readouterr().out
+    for name in FAMILIES["realistic"]:
+        table = text.split(f"subject {name} (held-out 3×1, seed=2)\n")[1].split("\n\n")[0]
+        assert {line.split()[0] for line in table.splitlines()[1:]} == {
+            *TUNINGS,
+            "oracle",
+        }
