@@ -24,7 +24,14 @@ from pydantic import (
 )
 
 from personalizer import THETA_MAX, THETA_MIN
-from personalizer.task import COMPLETION_RADIUS_CM, REACH_TIME_MAX_S
+from personalizer.task import (
+    COMPLETION_RADIUS_CM,
+    HARD_MAX_STEP,
+    MAX_STEP,
+    REACH_TIME_MAX_S,
+    THETA_HARD_MAX,
+    THETA_HARD_MIN,
+)
 from storage import EndReason, FittingSession, Iteration, SessionState, Side, TaskKind
 
 SCORE_MAX = 0.25 * 10**2 / 0.25 + 16.67 * 3 / 0.5
@@ -204,6 +211,10 @@ and products of settings stay far from overflow), or a short list of them. Each 
 bounds what its values may cost (`personalizer.base.MAX_STATE_NUMBERS`)."""
 
 
+HardTheta = Annotated[float, Field(ge=THETA_HARD_MIN, le=THETA_HARD_MAX)]
+"""A θ inside the hard limits: where a session's own range may reach."""
+
+
 class SessionIn(Strict):
     task: Annotated[TaskKind, Lax]
     personalizer: Annotated[str | None, Field(max_length=64)] = None
@@ -218,8 +229,15 @@ class SessionIn(Strict):
     """Simulated tasks: the noise seed (default: drawn, and stored)."""
     speed: Annotated[float | None, Field(gt=0, le=1000)] = None
     """Simulated tasks: reaches per second; absent = real time."""
-    start_theta: Annotated[float | None, Field(ge=THETA_MIN, le=THETA_MAX)] = None
-    """Default: the patient's personalized (accepted) θ, else 1.0."""
+    theta_min: HardTheta = THETA_MIN
+    theta_max: HardTheta = THETA_MAX
+    """The session's safe range: every θ it applies lies in it (inside the hard limits
+    0.5-3.0, `theta_min` below `theta_max`; 422 `invalid-range` otherwise)."""
+    max_step: Annotated[float, Field(gt=0, le=HARD_MAX_STEP)] = MAX_STEP
+    """The largest change of θ between two reaches (at most 0.25)."""
+    start_theta: HardTheta | None = None
+    """Inside the session's range. Default: the patient's personalized (accepted) θ, else
+    1.0 (either taken to the nearest θ of the range)."""
     stop_when_confident: bool = True
     """End the session once its verdict is converged and stays so."""
 
@@ -259,6 +277,11 @@ class SessionOut(Out):
     subject: dict[str, Any] | None
     speed: float | None
     start_theta: float
+    theta_min: float
+    theta_max: float
+    """The session's safe range: every θ it applies lies in it."""
+    max_step: float
+    """The largest change of θ between two reaches."""
     state: SessionState
     failure: str | None
     iteration: int
@@ -350,13 +373,14 @@ def discard_reason(end_error_cm: float | None, reach_time_s: float | None) -> st
 
 
 class AcceptIn(Strict):
-    theta: Annotated[float | None, Field(ge=THETA_MIN, le=THETA_MAX)] = None
+    theta: HardTheta | None = None
     """Another θ than the recommendation, inside the range the session applied."""
 
 
 class HoldIn(Strict):
-    theta: Annotated[float | None, Field(ge=THETA_MIN, le=THETA_MAX)] = None
-    """Where to hold θ (reached at ≤ 0.1 a reach); absent: the θ about to be applied."""
+    theta: HardTheta | None = None
+    """Where to hold θ, inside the session's range (reached at the session's step); absent:
+    the θ about to be applied."""
 
 
 class NoteIn(Strict):

@@ -153,6 +153,8 @@ export const releaseTheta = (id) => request("POST", `/api/sessions/${id}/release
 export const listNotes = (id) => request("GET", `/api/sessions/${id}/notes`);
 export const addNote = (id, text) => request("POST", `/api/sessions/${id}/notes`, { json: { text } });
 export const listPersonalizers = () => request("GET", "/api/personalizers");
+/** A session's safe range and step: their defaults and the hard limits. */
+export const safeRange = () => request("GET", "/api/safe-range");
 /** The address of the session's live 3D view (a viser page, embedded in a frame). */
 export const getView = (id) => request("GET", `/api/sessions/${id}/view`);
 /** A short-lived signed link to the session's replay, to open in a new tab. */

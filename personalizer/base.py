@@ -31,6 +31,17 @@ the model-based personalizers (`bayes_quadratic`, `bayesopt`, `oracle`).
 """
 
 
+RANGE_FIELDS = ("theta_min", "theta_max", "max_step")
+"""The settings a session's safe range sets (`task.SafeRange`), never a tuning's own choice."""
+
+
+def range_settings(settings_type: type, safe: task.SafeRange) -> dict[str, float]:
+    """The settings of `settings_type` that `safe` sets: its range, and its step where the
+    personalizer limits its own step (the live path limits every step to it as well)."""
+    names = {f.name for f in dataclasses.fields(settings_type)}
+    return {name: getattr(safe, name) for name in RANGE_FIELDS if name in names}
+
+
 def check_safe_range(theta_min: float, theta_max: float) -> None:
     """A tuning's range lies within the hard limits `task.THETA_HARD_MIN`-`THETA_HARD_MAX`."""
     if theta_min < task.THETA_HARD_MIN or theta_max > task.THETA_HARD_MAX:
@@ -167,7 +178,8 @@ class Prior:
     sd: float
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.theta) and task.THETA_MIN <= self.theta <= task.THETA_MAX):
+        hard = task.THETA_HARD_MIN, task.THETA_HARD_MAX
+        if not (math.isfinite(self.theta) and hard[0] <= self.theta <= hard[1]):
             raise ValueError(f"prior theta {self.theta} is outside the safe range")
         if not (math.isfinite(self.sd) and self.sd > 0):
             raise ValueError(f"prior sd must be a positive number, got {self.sd}")

@@ -152,10 +152,11 @@ from typing import Any
 import numpy as np
 from scipy.special import ndtri
 
-from personalizer import base
+from personalizer import base, task
 
-MAX_STEP = 0.1
-"""θ units: the largest change of θ between two reaches a patient is asked to accept."""
+MAX_STEP = task.MAX_STEP
+"""θ units: the default largest change of θ between two reaches (a session may allow up to
+`task.HARD_MAX_STEP`)."""
 MAX_PROBE = 0.05
 """θ units: the largest probe amplitude subjects accept (paper, section V)."""
 MAX_CANDIDATES, MAX_REACHES_KEPT, MAX_SAMPLES = 8, 64, 4096
@@ -188,7 +189,7 @@ class BayesQuadraticSettings(base.Settings):
     init_iterations: int = 0
     """Reaches held at θ_0 before the first move (the model needs no initialisation period)."""
     max_step: float = MAX_STEP
-    """Δθ_max, θ units: the largest |θ_{i+1} − θ_i|, probe included (at most 0.1)."""
+    """Δθ_max, θ units: the largest |θ_{i+1} − θ_i|, probe included (at most 0.25)."""
     relative_degree: int = 1
     """d, reaches: the score of reach i shows θ from reach i − d back (grey-box model: 1)."""
     lag_feedthrough: tuple[float, ...] = (-0.2, 0.9, 0.3, 0.15, 0.05)
@@ -241,8 +242,8 @@ class BayesQuadraticSettings(base.Settings):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not 0 < self.max_step <= MAX_STEP:
-            raise ValueError(f"max_step must be in (0, {MAX_STEP}]")
+        if not 0 < self.max_step <= task.HARD_MAX_STEP:
+            raise ValueError(f"max_step must be in (0, {task.HARD_MAX_STEP}]")
         if not self.dither_amplitude <= MAX_PROBE:
             raise ValueError(f"dither_amplitude must be at most {MAX_PROBE}")
         if len(self.lag_feedthrough) != len(self.lag_pole) or not self.lag_pole:

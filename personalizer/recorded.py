@@ -154,8 +154,8 @@ def parse(text: str, columns: Columns = Columns()) -> list[Reach]:
         last = line
         if len(reaches) == MAX_REACHES:
             raise RecordedFileError(line, f"more than {MAX_REACHES} reaches in one file")
-        if len(row) <= max(theta_at, score_at, failed_at or 0):
-            raise RecordedFileError(line, f"{len(row)} values; the header names more")
+        if len(row) <= max(theta_at, score_at):
+            raise RecordedFileError(line, f"{len(row)} values; the header names {len(first[1])}")
         theta = _number(line, columns.theta, row[theta_at])
         if not task.THETA_HARD_MIN <= theta <= task.THETA_HARD_MAX:
             raise RecordedFileError(
@@ -163,7 +163,8 @@ def parse(text: str, columns: Columns = Columns()) -> list[Reach]:
                 f"{columns.theta} {theta} is outside the hard limits "
                 f"{task.THETA_HARD_MIN}-{task.THETA_HARD_MAX}",
             )
-        if failed_at is not None and _failed(line, columns.failed, row[failed_at]):
+        failed = row[failed_at] if failed_at is not None and failed_at < len(row) else ""
+        if _failed(line, columns.failed, failed):
             reaches.append(Reach(line, theta, None))
             continue
         value = _number(line, columns.score, row[score_at])
@@ -173,10 +174,10 @@ def parse(text: str, columns: Columns = Columns()) -> list[Reach]:
     return reaches
 
 
-def safe_range(reaches: list[Reach]) -> tuple[float, float]:
-    """The default safe range, widened to every θ the session applied."""
+def safe_range(reaches: list[Reach]) -> task.SafeRange:
+    """The default safe range, widened to every θ the session applied, at the default step."""
     thetas = [r.theta for r in reaches]
-    return min(task.THETA_MIN, *thetas), max(task.THETA_MAX, *thetas)
+    return task.SafeRange(min(task.THETA_MIN, *thetas), max(task.THETA_MAX, *thetas))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -190,14 +191,15 @@ class Replayed:
     personalizer: base.Personalizer
     """After the last reach."""
     name: str
+    safe_range: task.SafeRange
 
 
 def replay(reaches: list[Reach], name: str | None = None) -> Replayed:
     """`reaches` fed in order to the personalizer `name` (None: the product's default), on the
     session's `safe_range`, starting at the first reach's θ."""
     name = registry.DEFAULT if name is None else name
-    theta_min, theta_max = safe_range(reaches)
-    p = registry.create(name, theta_min=theta_min, theta_max=theta_max, theta_0=reaches[0].theta)
+    safe = safe_range(reaches)
+    p = registry.create(name, safe_range=safe, theta_0=reaches[0].theta)
     steps: list[base.StepResult | None] = []
     for reach in reaches:
         if reach.score is None:
@@ -205,7 +207,7 @@ def replay(reaches: list[Reach], name: str | None = None) -> Replayed:
             continue
         p.update(reach.score, theta=reach.theta)
         steps.append(p.last)
-    return Replayed(reaches, steps, p, name)
+    return Replayed(reaches, steps, p, name, safe)
 
 
 def probe_amplitude(settings: object) -> float:
@@ -216,13 +218,12 @@ def probe_amplitude(settings: object) -> float:
 def assess(replayed: Replayed) -> verdict.Result:
     """The recorded session's result, read as a live session's is."""
     scored = [(r, s) for r, s in zip(replayed.reaches, replayed.steps, strict=True) if s]
-    settings = replayed.personalizer.settings
     return verdict.assess(
         [s.theta_hat for _, s in scored],
         [s.uncertainty for _, s in scored],
         [r.theta for r, _ in scored],
         [r.score for r, _ in scored],
-        probe_amplitude=probe_amplitude(settings),
-        theta_min=settings.theta_min,
-        theta_max=settings.theta_max,
+        probe_amplitude=probe_amplitude(replayed.personalizer.settings),
+        theta_min=replayed.safe_range.theta_min,
+        theta_max=replayed.safe_range.theta_max,
     )

@@ -2,7 +2,7 @@
 
 from typing import Any
 
-from personalizer import base
+from personalizer import base, task
 from personalizer.bayes_quadratic import BayesQuadraticPersonalizer, BayesQuadraticSettings
 from personalizer.bayesopt import BayesOptPersonalizer, BayesOptSettings
 from personalizer.blackbox import BlackBoxPersonalizer, BlackBoxSettings
@@ -80,14 +80,24 @@ of sessions within ±0.1 of θ* (grey-box: 14 %); README, "What the paper's clai
 
 
 def create(
-    name: str | None = None, *, prior: base.Prior | None = None, **overrides: Any
+    name: str | None = None,
+    *,
+    prior: base.Prior | None = None,
+    safe_range: task.SafeRange | None = None,
+    **overrides: Any,
 ) -> base.Personalizer:
     """A new personalizer by name (None: the product's default), settings overridable, started
-    from an earlier session's `prior` if given (see `base.Prior`)."""
+    from an earlier session's `prior` if given (see `base.Prior`), kept to `safe_range` if
+    given (its range and step are then not overridable: they are the session's)."""
     name = DEFAULT if name is None else name
     if name not in TUNINGS:
         raise ValueError(f"unknown personalizer {name!r}; choose from {sorted(TUNINGS)}")
     algorithm, settings = TUNINGS[name]
+    if safe_range is not None:
+        taken = sorted(set(overrides) & set(base.RANGE_FIELDS))
+        if taken:
+            raise ValueError(f"{taken[0]} is the session's, not the personalizer's")
+        overrides |= base.range_settings(algorithm.settings_type, safe_range)
     return algorithm(settings, prior=prior, **overrides)
 
 

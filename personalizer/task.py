@@ -13,6 +13,7 @@ t_max = 3                 s       time normaliser, and the time limit of one rea
 ========================  ======  =====================================================
 """
 
+import dataclasses
 import math
 
 THETA_MIN = 0.8
@@ -28,12 +29,61 @@ THETA_HARD_MAX = 3.0
 inside `THETA_HARD_MIN`-`THETA_HARD_MAX` (a study run to 2.6, say), never beyond it."""
 THETA_0 = 1.0
 """Initial synergy of a first session."""
+MAX_STEP = 0.1
+"""θ units: the default largest change of θ between two reaches a patient is asked to accept."""
+HARD_MAX_STEP = 0.25
+"""θ units: the largest step any session may allow (the real sessions of the paper's method
+stepped by up to 0.23)."""
 
 END_ERROR_MAX_CM = 10.0
 REACH_TIME_MAX_S = 3.0
 """A reach that takes longer is discarded and repeated (paper, section V-A)."""
 COMPLETION_RADIUS_CM = 5.0
 """A reach is complete when the hand stops this close to the target (paper, section V-A)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SafeRange:
+    """A session's safe range and step: every θ applied lies in [theta_min, theta_max], and
+    moves at most `max_step` between two reaches. Raises `ValueError` outside the hard limits.
+    """
+
+    theta_min: float = THETA_MIN
+    theta_max: float = THETA_MAX
+    max_step: float = MAX_STEP
+
+    def __post_init__(self) -> None:
+        values = (self.theta_min, self.theta_max, self.max_step)
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError("theta_min, theta_max and max_step must be finite numbers")
+        if not THETA_HARD_MIN <= self.theta_min < self.theta_max <= THETA_HARD_MAX:
+            raise ValueError(
+                f"the range must lie within the hard limits {THETA_HARD_MIN}-{THETA_HARD_MAX}, "
+                f"its lowest θ below its highest (got {self.theta_min}-{self.theta_max})"
+            )
+        if not 0 < self.max_step <= HARD_MAX_STEP:
+            raise ValueError(f"max_step must be more than 0 and at most {HARD_MAX_STEP}")
+
+    @classmethod
+    def of(cls, session: object) -> "SafeRange":
+        """The range a session row (or any object with these three attributes) holds."""
+        return cls(session.theta_min, session.theta_max, session.max_step)
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        return self.theta_min, self.theta_max
+
+    def clamp(self, theta: float) -> float:
+        """`theta` limited to the range."""
+        return min(max(theta, self.theta_min), self.theta_max)
+
+    def step_towards(self, theta: float, target: float) -> float:
+        """`target`, reached from `theta` by at most `max_step`, in the range."""
+        return self.clamp(min(max(target, theta - self.max_step), theta + self.max_step))
+
+
+DEFAULT_RANGE = SafeRange()
+"""The default range and step, 0.8-2.4 at 0.1 a reach."""
 
 
 def clamp_theta(theta: float) -> float:

@@ -75,6 +75,7 @@ class TaskKind(enum.StrEnum):
     simulated = "simulated"  # grey-box simulated subject
     kinematic = "kinematic"  # simulated two-link arm
     connected = "connected"  # a VR application or device over the task endpoints
+    imported = "imported"  # recorded by another system, read from a file; read-only
 
 
 class EndReason(enum.StrEnum):
@@ -150,7 +151,9 @@ class FittingSession(Base):
     session reads this one row: no replay, and nothing to derive from the iteration history.
     At creation they hold the initial personalizer and task state. The personalizer's kind and
     settings are the columns `personalizer_kind` and `personalizer_settings` only: the state
-    holds what changes from reach to reach, nothing else.
+    holds what changes from reach to reach, nothing else. The session's safe range and step
+    are the columns `theta_min`, `theta_max` and `max_step` only: the stored settings leave
+    them out (`personalizer.base.RANGE_FIELDS`).
 
     A simulated session is driven by one server process at a time: `driver` names it, and its
     lease runs until `lease_expires_at` (renewed while it lives; another process takes an
@@ -182,6 +185,9 @@ class FittingSession(Base):
     subject: Mapped[Json | None]  # simulated-subject parameters (named subjects expanded)
     speed: Mapped[float | None]  # simulated iterations per second; None = real time
     start_theta: Mapped[float]
+    theta_min: Mapped[float]  # the session's safe range: every θ it applies lies in it
+    theta_max: Mapped[float]
+    max_step: Mapped[float]  # the largest change of θ between two reaches
     planned_iterations: Mapped[int]
     state: Mapped[SessionState] = mapped_column(
         _enum(SessionState, "state"), default=SessionState.created

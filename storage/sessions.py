@@ -20,7 +20,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from storage.errors import AnotherSessionLive, Archived, NotFound, WrongState
-from storage.models import EndReason, FittingSession, Patient, SessionState, TaskKind
+from storage.models import EndReason, FittingSession, Iteration, Patient, SessionState, TaskKind
 from storage.patients import get_patient
 from storage.types import utcnow
 
@@ -40,6 +40,7 @@ def create_session(
     theta: float,
     theta_hat: float,
     planned_iterations: int,
+    safe_range: tuple[float, float, float],
     start_theta: float | None = None,
     seed: int | None = None,
     subject: dict[str, Any] | None = None,
@@ -51,7 +52,8 @@ def create_session(
     """A new session in state `created`, holding the personalizer's (and task's) initial state.
 
     `theta` is the θ of the first reach (dither included); `theta_hat` the starting estimate;
-    `start_theta` where the session was asked to start (default: `theta_hat`).
+    `start_theta` where the session was asked to start (default: `theta_hat`);
+    `safe_range` (theta_min, theta_max, max_step) the session's range and step.
     """
     if get_patient(db, patient_id).archived_at is not None:
         raise Archived("patient", patient_id, "give them a new session")
@@ -65,6 +67,9 @@ def create_session(
         theta=theta,
         theta_hat=theta_hat,
         start_theta=theta_hat if start_theta is None else start_theta,
+        theta_min=safe_range[0],
+        theta_max=safe_range[1],
+        max_step=safe_range[2],
         planned_iterations=planned_iterations,
         seed=seed,
         subject=subject,
@@ -213,6 +218,36 @@ def finish_session(
     if end_reason not in (EndReason.planned, EndReason.confident):
         raise ValueError(f"a session does not finish as {end_reason}")
     return _end(db, session_id, "finish", _LIVE, SessionState.finished, end_reason, result)
+
+
+def finish_imported(
+    db: Session,
+    session_id: int,
+    reaches: Sequence[dict[str, Any]],
+    result: dict[str, Any],
+) -> FittingSession:
+    """A created session of task `imported` given its reaches (iteration rows' columns, in
+    order) and finished at once with the `result` they make. It was never running: it holds
+    a recording, and no reach, start or hold ever changes it."""
+    now = utcnow()
+    db.add_all(
+        Iteration(session_id=session_id, index=k, received_at=now, **reach)
+        for k, reach in enumerate(reaches, start=1)
+    )
+    db.flush()
+    return _transition(
+        db,
+        session_id,
+        "finish",
+        (SessionState.created,),
+        FittingSession.task_kind == TaskKind.imported,
+        state=SessionState.finished,
+        next_iteration=len(reaches) + 1,
+        started_at=now,
+        ended_at=now,
+        end_reason=EndReason.planned,
+        result=result,
+    )
 
 
 def stop_session(

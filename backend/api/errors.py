@@ -21,7 +21,7 @@ from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import storage
-from backend.live.lifecycle import InvalidDecision, InvalidSettings
+from backend.live.lifecycle import InvalidDecision, InvalidRange, InvalidSettings
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +45,7 @@ _DOMAIN: dict[type[Exception], tuple[int, str]] = {
     storage.PatientHasLiveSession: (status.HTTP_409_CONFLICT, "session-live"),
     InvalidSettings: (status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-settings"),
     InvalidDecision: (status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-decision"),
+    InvalidRange: (status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-range"),
 }
 
 _BY_STATUS = {

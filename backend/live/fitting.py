@@ -49,16 +49,17 @@ from storage import EndReason, FittingSession, Iteration, SessionState
 from storage.types import utcnow
 
 
-def resumed(tuning: str, settings: dict[str, Any], state: dict[str, Any]) -> base.Personalizer:
-    """The personalizer of a session, from its tuning name, settings and stored state."""
-    algorithm, _ = personalizer.TUNINGS[tuning]
+def resumed(session: Any, state: dict[str, Any]) -> base.Personalizer:
+    """The personalizer of a session (a row), from its tuning name, settings, safe range and
+    the stored `state`."""
+    algorithm, _ = personalizer.TUNINGS[session.personalizer_kind]
+    safe = base.range_settings(algorithm.settings_type, task.SafeRange.of(session))
+    settings = session.personalizer_settings | safe
     return algorithm.from_state({"kind": algorithm.kind, "settings": settings, **state})
 
 
 def personalizer_of(session: FittingSession) -> base.Personalizer:
-    return resumed(
-        session.personalizer_kind, session.personalizer_settings, session.personalizer_state
-    )
+    return resumed(session, session.personalizer_state)
 
 
 def encode(value: Any) -> str:
@@ -86,11 +87,7 @@ class WarmPersonalizers:
             entry = self._entries.pop(session.id, None)
         if entry is not None and entry[0] == session.personalizer_state:
             return entry[1]
-        return resumed(
-            session.personalizer_kind,
-            session.personalizer_settings,
-            json.loads(session.personalizer_state),
-        )
+        return resumed(session, json.loads(session.personalizer_state))
 
     def keep(self, session_id: int, state: str, p: base.Personalizer) -> None:
         with self._lock:
@@ -113,7 +110,7 @@ class Recorded:
 def answer(session: Any) -> ReachAnswer:
     return ReachAnswer(
         iteration=session.next_iteration,
-        theta=task.clamp_theta(session.theta),
+        theta=task.SafeRange.of(session).clamp(session.theta),
         state=session.state,
     )
 
@@ -122,21 +119,21 @@ def stored_answer(db: Session, session: Any, index: int) -> ReachAnswer:
     """The answer that acknowledged reach `index` when it was recorded."""
     following = storage.get_iteration(db, session.id, index + 1)
     theta = following.theta if following is not None else session.theta
-    return ReachAnswer(iteration=index + 1, theta=task.clamp_theta(theta), state=session.state)
+    theta = task.SafeRange.of(session).clamp(theta)
+    return ReachAnswer(iteration=index + 1, theta=theta, state=session.state)
 
 
-def next_theta(p: base.Personalizer, applied: float, own: float, held: float | None) -> float:
-    """θ for the reach after one made at `applied`, when the personalizer had asked for `own`.
+def next_theta(
+    p: base.Personalizer, applied: float, held: float | None, safe: task.SafeRange
+) -> float:
+    """θ for the reach after one made at `applied`: the personalizer's, or the one a clinician
+    holds, reached at the session's step at most, inside its range (`safe`).
 
-    On its own road the personalizer's θ is taken as it is. While a clinician holds θ, and
-    after a release until the personalizer's θ is reached again, θ moves at most
-    `MAX_STEP` a reach: towards the held θ, then back.
+    A personalizer that limits its own step is given the session's, so on its own road its θ
+    is taken as it is; while a clinician holds θ, and after a release until the
+    personalizer's θ is reached again, θ moves towards the held θ, then back.
     """
-    target = held if held is not None else p.theta
-    if held is None and math.isclose(applied, own, abs_tol=1e-12):
-        return task.clamp_theta(target)
-    step = personalizer.bayes_quadratic.MAX_STEP
-    return task.clamp_theta(min(max(target, applied - step), applied + step))
+    return safe.step_towards(applied, held if held is not None else p.theta)
 
 
 def apply_reach(
@@ -159,7 +156,8 @@ def apply_reach(
     if reach.iteration < session.next_iteration:
         return Recorded(stored_answer(db, session, reach.iteration))
     p = warm.take(session)
-    applied = task.clamp_theta(session.theta)
+    safe = task.SafeRange.of(session)
+    applied = safe.clamp(session.theta)
     row: dict[str, Any] = {
         "session_id": session.id,
         "index": reach.iteration,
@@ -198,7 +196,7 @@ def apply_reach(
             "mode": last.mode,
             "uncertainty": last.uncertainty,
         }
-        following = next_theta(p, applied, own, session.held_theta)
+        following = next_theta(p, applied, session.held_theta, safe)
     state = encode(p.changing_state)
     after = SimpleNamespace(
         **{

@@ -21,7 +21,7 @@ import contextlib
 import dataclasses
 from collections.abc import Callable
 from contextlib import AbstractContextManager
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy.orm import Session
 
@@ -55,6 +55,10 @@ class InvalidSettings(ValueError):
 
 class InvalidDecision(ValueError):
     """An accepted θ outside the range the session applied, or a result that cannot be accepted."""
+
+
+class InvalidRange(ValueError):
+    """A session's safe range or step outside the hard limits, or a θ outside the range."""
 
 
 class Lifecycle:
@@ -92,8 +96,9 @@ class Lifecycle:
     def hold(
         self, db: Session, session: FittingSession, clinician_id: int, theta: float | None
     ) -> SessionOut:
-        """Hold θ at `theta` (None: the θ about to be applied)."""
+        """Hold θ at `theta` (None: the θ about to be applied), inside the session's range."""
         theta = session.theta if theta is None else theta
+        check_inside(task.SafeRange.of(session), theta, "the held θ")
         return self._told(
             db,
             storage.hold_theta(db, session.id, theta),
@@ -173,16 +178,43 @@ def warm_start(db: Session, patient_id: int) -> tuple[int, base.Prior] | None:
     result = storage.get_session(db, synergy.session_id).result or {}
     sd = result.get("sd")
     sd = PRIOR_SD_UNKNOWN if sd is None else max(sd, PRIOR_SD_FLOOR)
-    return synergy.session_id, base.Prior(theta=task.clamp_theta(synergy.theta), sd=sd)
+    return synergy.session_id, base.Prior(theta=synergy.theta, sd=sd)
+
+
+def check_inside(safe: task.SafeRange, theta: float, what: str) -> None:
+    if not safe.theta_min <= theta <= safe.theta_max:
+        raise InvalidRange(
+            f"{what} {theta} lies outside the session's range {safe.theta_min}-{safe.theta_max}"
+        )
+
+
+def safe_range_of(body: SessionIn) -> task.SafeRange:
+    try:
+        return task.SafeRange(body.theta_min, body.theta_max, body.max_step)
+    except ValueError as error:
+        raise InvalidRange(str(error)) from None
+
+
+def stored_settings(p: base.Personalizer) -> dict[str, Any]:
+    """The personalizer's settings as a session stores them: without its range, which the
+    session's own columns hold."""
+    settings = dataclasses.asdict(p.settings)
+    return {k: v for k, v in settings.items() if k not in base.RANGE_FIELDS}
 
 
 def new_session(
     db: Session, patient: Patient, clinician_id: int, body: SessionIn
 ) -> FittingSession:
     """A new session in state `created`, with its personalizer and task at their start: at the
-    patient's accepted θ with it as the prior, unless told where to start."""
+    patient's accepted θ with it as the prior (both taken into the session's range), unless
+    told where to start."""
+    safe = safe_range_of(body)
+    if body.start_theta is not None:
+        check_inside(safe, body.start_theta, "start_theta")
     known = warm_start(db, patient.id)
     prior_session_id, prior = known if known else (None, None)
+    if prior is not None:
+        prior = dataclasses.replace(prior, theta=safe.clamp(prior.theta))
     start = body.start_theta
     if start is None:
         start = prior.theta if prior else task.THETA_0
@@ -190,8 +222,9 @@ def new_session(
         p = personalizer.create(
             body.personalizer,
             prior=prior,
+            safe_range=safe,
             **(body.personalizer_settings or {}),
-            theta_0=task.clamp_theta(start),
+            theta_0=safe.clamp(start),
         )
     except (TypeError, ValueError, ArithmeticError) as error:  # ArithmeticError: overflow
         raise InvalidSettings(f"personalizer settings: {error}") from None
@@ -208,11 +241,12 @@ def new_session(
         clinician_id,
         task_kind=body.task,
         personalizer_kind=body.personalizer or personalizer.registry.DEFAULT,
-        personalizer_settings=dataclasses.asdict(p.settings),
+        personalizer_settings=stored_settings(p),
         personalizer_state=p.changing_state,
         theta=p.theta,
         theta_hat=p.theta_hat,
         planned_iterations=body.iterations,
+        safe_range=(safe.theta_min, safe.theta_max, safe.max_step),
         start_theta=p.settings.theta_0,
         seed=seed,
         subject=subject,

@@ -34,9 +34,23 @@ def scored_rows(db: Session, session_id: int) -> list[list[Any]]:
 
 def session_result(db: Session, session: Any) -> dict[str, Any]:
     """The session's result from its scored reaches, with the counts it rests on."""
-    theta_hats, sds, applied, scores = scored_rows(db, session.id)
+    return result_of(session, scored_rows(db, session.id), session.next_iteration - 1)
+
+
+def result_of(session: Any, rows: list[list[Any]], reaches: int) -> dict[str, Any]:
+    """The result of `session` from `rows` (as `scored_rows` gives them) of its `reaches`
+    (failed ones included), read on the session's range with its personalizer's probe."""
+    theta_hats, sds, applied, scores = rows
     probe = probe_amplitude(session)
-    found = verdict.assess(theta_hats, sds, applied, scores, probe_amplitude=probe)
+    found = verdict.assess(
+        theta_hats,
+        sds,
+        applied,
+        scores,
+        probe_amplitude=probe,
+        theta_min=session.theta_min,
+        theta_max=session.theta_max,
+    )
     tried = found.applied_range
     return {
         **dataclasses.asdict(found),
@@ -44,5 +58,5 @@ def session_result(db: Session, session: Any) -> dict[str, Any]:
         and tried[0] - probe - verdict.EDGE_TOLERANCE <= found.theta <= tried[1] + probe,
         "rule": verdict.RULE,
         "scored_reaches": len(theta_hats),
-        "repeated_reaches": session.next_iteration - 1 - len(theta_hats),
+        "repeated_reaches": reaches - len(theta_hats),
     }

@@ -130,7 +130,7 @@ def analyse(args: argparse.Namespace) -> int:
 
         scored = [r for r in reaches if r.score is not None]
         figure = figures.preference_figure(
-            [r.theta for r in scored], [r.score for r in scored], recorded.safe_range(reaches)
+            [r.theta for r in scored], [r.score for r in scored], replayed.safe_range.bounds
         )
         figure.savefig(args.plot, dpi=150)
         print(f"wrote {args.plot}")

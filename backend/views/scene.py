@@ -296,7 +296,11 @@ def session_info(db: Session, session_id: int) -> tuple[Arm, str, dict[str, Any]
     patient = storage.get_patient(db, session.patient_id)
     rows = storage.list_iterations(db, session_id)
     latest = iteration_view(rows[-1]) if rows else None
-    return arm_of(session.subject), f"{patient.code} · session {session_id}", latest
+    title = (
+        f"{patient.code} · session {session_id} · "
+        f"safe θ {session.theta_min:g}–{session.theta_max:g}"
+    )
+    return arm_of(session.subject), title, latest
 
 
 def arm_of(subject: dict[str, Any] | None) -> Arm:

@@ -17,6 +17,7 @@ import {
 } from "../forms.js";
 import { rememberDeviceToken } from "./device.js";
 import { personalizerFields } from "./personalizer-fields.js";
+import { safeRangeFields } from "./safe-range-fields.js";
 import { SUBJECT_FIELDS, subjectFields, symbols } from "./subject-fields.js";
 
 const FIELDS = [
@@ -26,6 +27,9 @@ const FIELDS = [
   "seed",
   "speed",
   "start_theta",
+  "theta_min",
+  "theta_max",
+  "max_step",
   ...SUBJECT_FIELDS,
 ];
 
@@ -34,7 +38,11 @@ function segment(cm) {
 }
 
 export async function render(view, [id]) {
-  const [patient, personalizers] = await Promise.all([api.getPatient(id), api.listPersonalizers()]);
+  const [patient, personalizers, limits] = await Promise.all([
+    api.getPatient(id),
+    api.listPersonalizers(),
+    api.safeRange(),
+  ]);
   const form = h("form", { class: "panel form new-session", novalidate: true });
   const radio = (name) => form.querySelector(`input[name="${name}"]:checked`)?.value;
 
@@ -102,8 +110,9 @@ export async function render(view, [id]) {
     id: "stop-when-confident",
     checked: true,
   });
+  const range = safeRangeFields(limits, showTask);
   const last = patient.personalized_theta;
-  const otherTheta = input({ type: "number", min: "0.8", max: "2.4", step: "0.01", value: "1.0" });
+  const otherTheta = input({ type: "number", step: "0.01", value: "1.0" });
   const startChoice = choices({
     name: "start_theta",
     legend: "Start from",
@@ -126,8 +135,9 @@ export async function render(view, [id]) {
     name: "start_theta",
     label: "Start θ",
     control: otherTheta,
-    hint: "Within the safe range, 0.8 to 2.4.",
+    hint: "Within the session’s safe range.",
   });
+  const otherThetaHint = otherThetaField.querySelector(".hint");
   const speedField = field({
     name: "speed",
     label: "Speed, reaches per second",
@@ -179,6 +189,7 @@ export async function render(view, [id]) {
           ),
         ),
         speedField,
+        range.element,
         startChoice,
         otherThetaField,
       ),
@@ -201,6 +212,10 @@ export async function render(view, [id]) {
     speedField.hidden = task === "connected";
     seedField.hidden = task === "connected";
     otherThetaField.hidden = radio("start_theta") !== "other";
+    const { low, high } = range.shown();
+    otherTheta.min = String(low);
+    otherTheta.max = String(high);
+    otherThetaHint.textContent = `Within the session’s safe range, ${low} to ${high}.`;
   }
 
   /** The request body and the problems found before sending it. */
@@ -227,11 +242,15 @@ export async function render(view, [id]) {
     if (task === "simulated") {
       body.subject = radio("subject") === "custom" ? custom.read(errors) : radio("subject");
     }
-    if (radio("start_theta") === "1.0") body.start_theta = 1.0;
+    Object.assign(body, range.read(errors));
+    const { low, high } = range.shown();
+    if (radio("start_theta") === "1.0" && !(low <= 1.0 && 1.0 <= high)) {
+      errors.set("start_theta", `θ 1.0 lies outside the range ${low} to ${high}: choose a θ in it.`);
+    } else if (radio("start_theta") === "1.0") body.start_theta = 1.0;
     if (radio("start_theta") === "other") {
       const start = numberValue(otherTheta);
-      if (start === null || !(start >= 0.8 && start <= 2.4)) {
-        errors.set("start_theta", "A θ from 0.8 to 2.4.");
+      if (start === null || !(start >= low && start <= high)) {
+        errors.set("start_theta", `A θ from ${low} to ${high}.`);
       } else body.start_theta = start;
     }
     if ([...errors.keys()].some((k) => k === "seed" || k.startsWith("personalizer_settings."))) {
@@ -241,7 +260,9 @@ export async function render(view, [id]) {
   }
 
   function refused(error) {
-    if (error.code === "invalid-settings") {
+    if (error.code === "invalid-range") {
+      showErrors(form, new Map(), [], `The safe range was not accepted: ${describe(error)}`);
+    } else if (error.code === "invalid-settings") {
       advanced.open = true;
       tuning.refused(describe(error));
       showErrors(form, new Map(), [], "The personalizer settings were not accepted: see below.");

@@ -104,7 +104,7 @@ def test_unknown_ids(client, auth, method, path, status):
     ("body", "phrase"),
     [
         ({"task": "teleport"}, "Input should be"),
-        ({"task": "simulated", "start_theta": 3.0}, "less than or equal to 2.4"),
+        ({"task": "simulated", "start_theta": 3.5}, "less than or equal to 3"),
         ({"task": "simulated", "iterations": 0}, "greater than or equal to 1"),
         ({"task": "simulated", "speed": -1}, "greater than 0"),
         ({"task": "simulated", "subject": "Z"}, "Input should be"),

@@ -191,7 +191,7 @@ def http_cases(settings, auth, device, patient_id, session_id):
     notes = f"/api/sessions/{session_id}/notes"
     for text in ["\x00", "seen\x00", "\x1b[2J", "", "n" * 5001]:
         cases.append(("note", "POST", notes, {"json": {"text": text}, "headers": auth}, 422))
-    for raw in ['{"theta": NaN}', '{"theta": "1.2"}', '{"theta": 3.0}', '{"theta": true}']:
+    for raw in ['{"theta": NaN}', '{"theta": "1.2"}', '{"theta": 3.5}', '{"theta": true}']:
         headers = {**auth, "Content-Type": "application/json"}
         for action in ("hold", "accept"):
             path = f"/api/sessions/{session_id}/{action}"

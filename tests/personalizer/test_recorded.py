@@ -96,6 +96,7 @@ def test_replay_finds_the_optimum_of_a_recorded_session() -> None:
 
 def test_a_recorded_session_beyond_the_default_range_is_analysed_on_its_own_range() -> None:
     reaches = recorded.parse("theta,score\n1.0,50\n2.7,60\n2.8,61\n")
-    assert recorded.safe_range(reaches) == (task.THETA_MIN, 2.8)
+    assert recorded.safe_range(reaches) == task.SafeRange(task.THETA_MIN, 2.8, task.MAX_STEP)
     settings = recorded.replay(reaches).personalizer.settings
     assert (settings.theta_min, settings.theta_max) == (task.THETA_MIN, 2.8)
+    assert settings.max_step == task.MAX_STEP

@@ -90,6 +90,7 @@ def new_session(db: Session, patient: storage.Patient, clinician: storage.Clinic
             theta=1.0,
             theta_hat=1.0,
             planned_iterations=150,
+            safe_range=(0.8, 2.4, 0.1),
             seed=3,
             subject={"name": "A"},
             task_state={"x": [0.0, 0.0]},

@@ -197,11 +197,12 @@ def test_0005_stores_the_personalizer_once_and_iterations_without_state_copies(d
         )
         with storage.make_sessionmaker(engine)() as db:
             session = storage.get_session(db, 1)
-            assert session.personalizer_settings == settings
+            ranged = {"theta_min": session.theta_min, "theta_max": session.theta_max}
+            assert session.personalizer_settings | ranged == settings  # the range: columns
             assert "kind" not in session.personalizer_state
             assert "settings" not in session.personalizer_state
             again = personalizer.from_state(
-                {"kind": p.kind, "settings": session.personalizer_settings}
+                {"kind": p.kind, "settings": session.personalizer_settings | ranged}
                 | session.personalizer_state
             )
             assert (again.theta, again.theta_hat, again.iteration) == (
@@ -283,6 +284,85 @@ def test_0008_adds_archiving_without_touching_the_rows_and_downgrades_keeping_th
             # still one live session a patient: the index kept its condition
             with pytest.raises(IntegrityError), db.begin_nested():
                 db.execute(text("UPDATE fitting_sessions SET state = 'paused' WHERE id = 2"))
+        upgrade(engine)
+        assert schema_differences(engine) == []
+    finally:
+        engine.dispose()
+
+
+def test_0009_moves_the_range_out_of_the_settings_into_the_session(database_url):
+    """The range a session's settings held becomes its columns (the default where they held
+    none) and leaves the settings; `imported` is a task; going back puts the range back."""
+    engine = storage.make_engine(database_url)
+    try:
+        upgrade(engine, "0008_archive")
+        now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
+        with engine.begin() as db:
+            db.execute(
+                text("INSERT INTO clinics (id, name, created_at) VALUES (1, 'North', :now)"),
+                {"now": now},
+            )
+            db.execute(
+                text(
+                    "INSERT INTO clinicians (id, clinic_id, email, display_name, password_hash, "
+                    "role, active, created_at) VALUES (1, 1, 'a@b.c', 'A', 'x', 'admin', true, "
+                    ":now)"
+                ),
+                {"now": now},
+            )
+            db.execute(
+                text(
+                    "INSERT INTO patients (id, clinic_id, code, created_by_id, created_at) "
+                    "VALUES (1, 1, 'P-1', 1, :now)"
+                ),
+                {"now": now},
+            )
+            for session_id, kind, settings in (
+                (1, "bayes-quadratic", {"theta_min": 0.9, "theta_max": 2.2, "max_step": 0.05}),
+                (2, "grey-box", {"theta_min": 0.8, "theta_max": 2.4, "dither_amplitude": 0.02}),
+                (3, "grey-box", {}),
+            ):
+                db.execute(
+                    text(
+                        "INSERT INTO fitting_sessions (id, patient_id, clinician_id, task_kind, "
+                        "personalizer_kind, personalizer_settings, start_theta, "
+                        "planned_iterations, state, created_at, next_iteration, theta, "
+                        "theta_hat, personalizer_state, stop_when_confident) VALUES (:id, 1, 1, "
+                        "'connected', :kind, :settings, 1.0, 40, 'finished', :now, 41, 1.2, 1.3, "
+                        "'{}', false)"
+                    ),
+                    {"id": session_id, "kind": kind, "settings": dumps(settings), "now": now},
+                )
+        upgrade(engine)
+        assert schema_differences(engine) == []
+        with storage.make_sessionmaker(engine)() as db:
+            sessions = {s.id: s for s in storage.list_sessions(db, patient_id=1)}
+            ranges = {k: (s.theta_min, s.theta_max, s.max_step) for k, s in sessions.items()}
+            assert ranges == {1: (0.9, 2.2, 0.05), 2: (0.8, 2.4, 0.1), 3: (0.8, 2.4, 0.1)}
+            assert [sessions[k].personalizer_settings for k in (1, 2, 3)] == [
+                {},
+                {"dither_amplitude": 0.02},
+                {},
+            ]
+            sessions[3].task_kind = storage.TaskKind.imported
+            db.commit()
+        downgrade(engine, "0008_archive")
+        assert "max_step" not in {
+            c["name"] for c in inspect(engine).get_columns("fitting_sessions")
+        }
+        with engine.connect() as db:
+            rows = db.execute(
+                text(
+                    "SELECT id, task_kind, personalizer_settings FROM fitting_sessions ORDER BY id"
+                )
+            ).all()
+        settings = [r[2] if isinstance(r[2], dict) else loads(r[2]) for r in rows]
+        assert settings == [
+            {"theta_min": 0.9, "theta_max": 2.2, "max_step": 0.05},
+            {"theta_min": 0.8, "theta_max": 2.4, "dither_amplitude": 0.02},
+            {"theta_min": 0.8, "theta_max": 2.4},
+        ]
+        assert [r[1] for r in rows] == ["connected"] * 3
         upgrade(engine)
         assert schema_differences(engine) == []
     finally:

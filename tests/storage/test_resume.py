@@ -74,6 +74,7 @@ def test_a_session_rebuilt_from_the_database_continues_bit_identically(
         theta=p.theta,
         theta_hat=p.theta_hat,
         planned_iterations=BEFORE + AFTER,
+        safe_range=(0.8, 2.4, 0.1),
         seed=3,
         subject=subject.state["subjects"][0],
         task_state=subject.state,

@@ -3,13 +3,15 @@
 from collections.abc import Callable
 from typing import Annotated
 
-from fastapi import APIRouter, Query, status
+from fastapi import APIRouter, Depends, Query, Request, status
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 import storage
 from backend.api.deps import ClinicianDep, DbDep, LifecycleDep, LiveDep, PatientDep
+from backend.api.errors import ApiError
 from backend.api.responses import RECORD, SIGNED_IN, errors
+from backend.live import imported
 from backend.schemas import (
     LiveSessionOut,
     PatientFields,
@@ -18,6 +20,7 @@ from backend.schemas import (
     SessionIn,
     SessionOut,
 )
+from personalizer import recorded
 from storage import FittingSession, Patient
 
 router = APIRouter(prefix="/api/patients", tags=["patients"], responses=SIGNED_IN)
@@ -132,6 +135,55 @@ def create_session(
     lifecycle: LifecycleDep,
 ) -> SessionOut:
     return lifecycle.create(db, patient, clinician.id, body)
+
+
+async def csv_body(request: Request) -> bytes:
+    """The request's body, read no further than one byte past `recorded.MAX_BYTES` (a larger
+    file is refused by `recorded.decode` without being read whole)."""
+    body = bytearray()
+    async for chunk in request.stream():
+        body += chunk
+        if len(body) > recorded.MAX_BYTES:
+            break
+    return bytes(body)
+
+
+CSV_BODY = {
+    "requestBody": {
+        "required": True,
+        "content": {"text/csv": {"schema": {"type": "string"}}},
+        "description": "One reach a line after a header: `theta`, `score`, optional `failed`.",
+    }
+}
+
+
+@router.post(
+    "/{patient_id}/sessions/import",
+    status_code=status.HTTP_201_CREATED,
+    responses=RECORD | errors(409),
+    openapi_extra=CSV_BODY,
+)
+def import_session(
+    patient: PatientDep,
+    body: Annotated[bytes, Depends(csv_body)],
+    clinician: ClinicianDep,
+    db: DbDep,
+    live: LiveDep,
+    cost: Annotated[bool, Query(description="The score column is a cost: lower is better")] = False,
+) -> SessionOut:
+    """A session recorded by another system, from its CSV file (body `text/csv`: columns
+    `theta` and `score`, or a cost with `cost=true`; an optional `failed`; at most 1000
+    reaches, 1 MiB): stored as a finished, read-only session of task `imported` with its
+    result. A file that cannot be read is a 422 `invalid-file` whose `line` names the line."""
+    try:
+        reaches = recorded.parse(recorded.decode(body), recorded.Columns(cost=cost))
+    except recorded.RecordedFileError as error:
+        raise ApiError(
+            status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-file", str(error), line=error.line
+        ) from None
+    session = imported.import_session(db, patient, clinician.id, reaches)
+    db.commit()
+    return live.session_out(db, session)
 
 
 @router.get("/{patient_id}/sessions", responses=RECORD)

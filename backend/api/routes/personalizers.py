@@ -1,7 +1,8 @@
 """The personalizers a session can use, with their default settings, for the new-session form.
 
 Read from `personalizer.TUNINGS`, so a tuning added there shows up here with no other change.
-``theta_0`` is not listed: a session sets it from its ``start_theta``.
+``theta_0``, ``theta_min``, ``theta_max`` and ``max_step`` are not listed: a session sets them
+(its ``start_theta`` and safe range, whose limits `GET /api/safe-range` gives).
 """
 
 import dataclasses
@@ -15,11 +16,12 @@ from pydantic import BaseModel
 import personalizer
 from backend.api.deps import ClinicianDep
 from backend.api.responses import SIGNED_IN
-from personalizer import registry
+from personalizer import base, registry, task
 
 router = APIRouter(prefix="/api", tags=["personalizers"], responses=SIGNED_IN)
 
-NOT_A_SETTING = frozenset({"theta_0"})
+NOT_A_SETTING = frozenset({"theta_0", *base.RANGE_FIELDS})
+"""Set by the session (its start θ, safe range and step), not among a tuning's settings."""
 
 
 Kind = Literal["number", "integer", "numbers", "other"]
@@ -83,6 +85,34 @@ def describe(name: str) -> PersonalizerOut:
         algorithm=algorithm.kind,
         default=name == registry.DEFAULT,
         settings=rows,
+    )
+
+
+class SafeRangeLimits(BaseModel):
+    """What a session's safe range and step may be, and what they are by default."""
+
+    theta_min: float
+    theta_max: float
+    """The default range."""
+    max_step: float
+    """The default step."""
+    hard_theta_min: float
+    hard_theta_max: float
+    """The hard limits no session's range may pass."""
+    hard_max_step: float
+    """The largest step any session may allow."""
+
+
+@router.get("/safe-range")
+def safe_range_limits(clinician: ClinicianDep) -> SafeRangeLimits:
+    """The limits of a session's `theta_min`, `theta_max` and `max_step`, and their defaults."""
+    return SafeRangeLimits(
+        theta_min=task.THETA_MIN,
+        theta_max=task.THETA_MAX,
+        max_step=task.MAX_STEP,
+        hard_theta_min=task.THETA_HARD_MIN,
+        hard_theta_max=task.THETA_HARD_MAX,
+        hard_max_step=task.HARD_MAX_STEP,
     )
 
 

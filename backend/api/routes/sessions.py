@@ -101,7 +101,8 @@ def hold_theta(
     lifecycle: LifecycleDep,
 ) -> SessionOut:
     """Hold θ at `theta` (absent: the θ about to be applied) while running or paused; θ
-    moves there at ≤ 0.1 a reach, and the personalizer still learns from every held reach."""
+    moves there at the session's step, and the personalizer still learns from every held
+    reach. 422 `invalid-range` for a θ outside the session's range."""
     return lifecycle.hold(db, session, clinician.id, body.theta)
 
 
@@ -109,7 +110,7 @@ def hold_theta(
 def release_theta(
     session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, lifecycle: LifecycleDep
 ) -> SessionOut:
-    """Return θ to the personalizer (at ≤ 0.1 a reach) while running or paused."""
+    """Return θ to the personalizer (at the session's step) while running or paused."""
     return lifecycle.release(db, session, clinician.id)
 
 

@@ -98,7 +98,7 @@ class SessionReport:
     @property
     def bounds(self) -> tuple[float, float]:
         """The session's safe θ range."""
-        return task.THETA_MIN, task.THETA_MAX
+        return self.session.theta_min, self.session.theta_max
 
     @cached_property
     def preference_map(self) -> preference_map.PreferenceMap | None:
@@ -138,7 +138,9 @@ class PatientReport:
     @property
     def bounds(self) -> tuple[float, float]:
         """The safe θ range of every session: the default, widened to each session's own."""
-        return task.THETA_MIN, task.THETA_MAX
+        low = min((s.theta_min for s in self.sessions), default=task.THETA_MIN)
+        high = max((s.theta_max for s in self.sessions), default=task.THETA_MAX)
+        return min(low, task.THETA_MIN), max(high, task.THETA_MAX)
 
 
 def session_report(db: Session, session_id: int, provenance: Provenance) -> SessionReport:

@@ -24,7 +24,6 @@ from backend.views.reports import figures, layout
 from backend.views.reports.data import SessionReport
 from backend.views.reports.layout import key_values, table, text
 from backend.views.reports.summary import facts, heading, notes, number, optimum, result
-from personalizer import THETA_MAX, THETA_MIN
 
 
 def _setting(value: object) -> str:
@@ -37,9 +36,9 @@ def _setting(value: object) -> str:
 
 def _settings(report: SessionReport) -> Flowable:
     """Every setting (name, value), in two side-by-side columns read top to bottom."""
-    pairs = [
-        (name, _setting(v)) for name, v in sorted(report.session.personalizer_settings.items())
-    ]
+    s = report.session
+    every = {**s.personalizer_settings, "theta_min": s.theta_min, "theta_max": s.theta_max}
+    pairs = [(name, _setting(v)) for name, v in sorted((every | {"max_step": s.max_step}).items())]
     half = (len(pairs) + 1) // 2
     right = pairs[half:] + [("", "")] * (2 * half - len(pairs))
     rows = [(*a, *b) for a, b in zip(pairs[:half], right, strict=True)]
@@ -60,8 +59,9 @@ def _map_notes(report: SessionReport) -> list[str]:
     star = fitted.theta_star
     if star is not None and not fitted.theta_range[0] <= star <= fitted.theta_range[1]:
         notes.append(f"θ* = {star:.3f} lies outside the θ the session reached: an extrapolation.")
-    if star is not None and not THETA_MIN <= star <= THETA_MAX:
-        notes.append(f"θ* lies outside the safe range [{THETA_MIN}, {THETA_MAX}].")
+    low, high = report.bounds
+    if star is not None and not low <= star <= high:
+        notes.append(f"θ* lies outside the session's safe range [{low:g}, {high:g}].")
     if star is not None and fitted.theta_star_interval is None:
         notes.append(
             f"The curvature λ0 is not significantly below 0 (at {fitted.confidence:.0%}): the "
@@ -160,7 +160,11 @@ def story(report: SessionReport) -> list[Flowable]:
             heading("Over the session"),
             layout.FigureSlot(figures.theta_figure(report)),
             layout.FigureSlot(figures.score_figure(report)),
-            text("θ is kept inside the safe bounds [0.8, 2.4] (shaded outside them).", "small"),
+            text(
+                f"θ is kept inside the session's safe bounds [{report.bounds[0]:g}, "
+                f"{report.bounds[1]:g}] (shaded outside them).",
+                "small",
+            ),
         ]
     else:
         parts += [heading("Over the session"), text("No reach was recorded: nothing to plot.")]

@@ -53,7 +53,16 @@ def task_description(session: FittingSession) -> str:
         upper, forearm = arm.get("upper_arm_m", 0), arm.get("forearm_m", 0)
         lengths = f"upper arm {upper:.2f} m, forearm {forearm:.2f} m"
         return f"simulated kinematic arm ({lengths}, seed {seed}{pace})"
+    if session.task_kind == TaskKind.imported:
+        return "imported: recorded by another system, read from a file (read-only)"
     return "connected device (VR application or prosthesis)"
+
+
+def safe_range(session: FittingSession) -> str:
+    return (
+        f"θ from {session.theta_min:g} to {session.theta_max:g}, "
+        f"at most {session.max_step:g} a reach"
+    )
 
 
 def optimum(fitted: PreferenceMap | None) -> str:
@@ -92,6 +101,7 @@ def facts(report: SessionReport) -> Flowable:
             ("Task", task_description(s)),
             ("Method", f"{method_label(s.personalizer_kind)}; started at θ {s.start_theta:.3f}"),
             ("Planned reaches", str(s.planned_iterations)),
+            ("Safe range", safe_range(s)),
         ]
     )
 
