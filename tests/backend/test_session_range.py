@@ -118,9 +118,7 @@ def test_every_personalizer_keeps_theta_in_the_sessions_range_at_its_step(
         assert max(thetas) > task.THETA_MAX
 
 
-def test_a_hold_is_inside_the_range_and_reached_at_the_sessions_step(
-    client, auth, patient
-) -> None:
+def test_a_hold_is_inside_the_range_and_reached_at_the_sessions_step(client, auth, patient) -> None:
     body = {"task": "connected", "theta_min": 1.0, "theta_max": 2.8, "max_step": 0.25}
     response = client.post(f"/api/patients/{patient['id']}/sessions", json=body, headers=auth)
     session = response.json()
@@ -136,7 +134,9 @@ def test_a_hold_is_inside_the_range_and_reached_at_the_sessions_step(
     theta = session["theta"]
     for index in range(1, 9):
         answer = client.post(
-            f"/api/sessions/{sid}/reaches", json={"iteration": index, **DEVICE_REACH}, headers=device
+            f"/api/sessions/{sid}/reaches",
+            json={"iteration": index, **DEVICE_REACH},
+            headers=device,
         ).json()
         assert abs(answer["theta"] - theta) <= 0.25 + 1e-9
         theta = answer["theta"]
