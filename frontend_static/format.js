@@ -13,6 +13,7 @@ export const TASK_WORDS = {
   simulated: "Simulated person",
   kinematic: "Simulated arm (kinematic)",
   connected: "Connected device",
+  imported: "Imported (recorded elsewhere)",
 };
 
 export const MODE_WORDS = {
@@ -25,7 +26,7 @@ export const MODE_WORDS = {
 
 export const SIDE_WORDS = { left: "Left", right: "Right" };
 
-/** The safe range of θ (SPEC: [0.8, 2.4]); drawn on the θ chart. */
+/** The default safe range of θ (a session may have its own: its theta_min, theta_max). */
 export const THETA_MIN = 0.8;
 export const THETA_MAX = 2.4;
 

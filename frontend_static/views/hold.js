@@ -1,10 +1,10 @@
 // Holding θ by hand during a session: at the θ about to be applied or at a chosen one (in the
-// safe range, reached at most 0.1 a reach), and releasing it back to the personalizer.
+// session's safe range, reached at its step), and releasing it back to the personalizer.
 
 import * as api from "../api.js";
 import { h, replace } from "../dom.js";
 import { describe } from "../errors.js";
-import { THETA_MAX, THETA_MIN, theta } from "../format.js";
+import { theta } from "../format.js";
 
 const LIVE = new Set(["running", "paused"]);
 
@@ -16,8 +16,6 @@ export function holdPanel(sessionId, changed) {
     type: "number",
     id: "hold-theta",
     step: "0.01",
-    min: String(THETA_MIN),
-    max: String(THETA_MAX),
   });
 
   async function call(request) {
@@ -52,10 +50,12 @@ export function holdPanel(sessionId, changed) {
       return;
     }
     if (!chosen.value) chosen.value = theta(session.theta);
+    chosen.min = String(session.theta_min);
+    chosen.max = String(session.theta_max);
     replace(
       element,
       button(`Hold θ at ${theta(session.theta)}`, () => call(() => api.holdTheta(sessionId))),
-      h("label", { for: "hold-theta" }, `or at (${THETA_MIN} to ${THETA_MAX})`),
+      h("label", { for: "hold-theta" }, `or at (${session.theta_min} to ${session.theta_max})`),
       chosen,
       button("Hold there", () => call(() => api.holdTheta(sessionId, Number(chosen.value)))),
       h("span", { class: "hint" }, "θ moves there at most 0.1 a reach."),

@@ -76,7 +76,7 @@ export async function render(view, [id], app) {
     mode: h("dd", { class: "big-number mode" }),
   };
   const chartsRoot = h("div", { class: "charts" });
-  const charts = sessionCharts(chartsRoot, session.iterations);
+  const charts = sessionCharts(chartsRoot, session);
   const dialog = stopDialog(() => act("stop"));
   const deviceSetup =
     session.task === "connected" ? devicePanel(sessionId, takeDeviceToken(sessionId)) : null;
@@ -93,7 +93,7 @@ export async function render(view, [id], app) {
         h(
           "p",
           { class: "subtitle" },
-          `${TASK_WORDS[session.task]} · ${method?.label ?? session.personalizer} · started at θ ${theta(session.start_theta)} · created ${dateTime(session.created_at)}`,
+          `${TASK_WORDS[session.task]} · ${method?.label ?? session.personalizer} · started at θ ${theta(session.start_theta)} · safe θ ${session.theta_min}–${session.theta_max} · created ${dateTime(session.created_at)}`,
         ),
       ),
       h(

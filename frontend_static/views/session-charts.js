@@ -13,7 +13,7 @@ import {
   WHOLE_STEPS,
 } from "../charts.js";
 import { h } from "../dom.js";
-import { MODE_WORDS, number, THETA_MAX, THETA_MIN, theta } from "../format.js";
+import { MODE_WORDS, number, theta } from "../format.js";
 
 // In the order of personalizer.base.MODES (their integer codes).
 const MODES = ["init", "gradient", "newton", "explore", "exploit"];
@@ -56,7 +56,11 @@ function band(iteration, sign) {
   return sd === null || sd === undefined ? null : iteration.theta_hat + sign * sd;
 }
 
-export function sessionCharts(root, planned) {
+/** The charts of `session` (as GET /api/sessions/{id} gives it): its planned reaches set the
+ * axis, its safe range the θ chart's bounds. */
+export function sessionCharts(root, session) {
+  const planned = session.iterations;
+  const [low, high] = [session.theta_min, session.theta_max];
   const x = {
     time: false,
     range: (_u, min, max) => [1, Math.max(planned, max ?? 1, 2)],
@@ -71,7 +75,7 @@ export function sessionCharts(root, planned) {
     theta: figure(
       "theta",
       "Synergy θ",
-      `the θ each reach used, and the best θ estimated so far (thin dashes: how sure), inside the safe range ${THETA_MIN}–${THETA_MAX} (red dashes)`,
+      `the θ each reach used, and the best θ estimated so far (thin dashes: how sure), inside the session’s safe range ${low}–${high} (red dashes)`,
     ),
     estimates: figure(
       "estimates",
@@ -107,7 +111,7 @@ export function sessionCharts(root, planned) {
       ],
     }),
     theta: createChart(figures.theta, {
-      scales: { x, y: { range: [THETA_MIN - 0.1, THETA_MAX + 0.1] } },
+      scales: { x, y: { range: [low - 0.1, high + 0.1] } },
       axes: [xAxis, axis("θ")],
       series: [
         { label: "Reach" },
@@ -116,7 +120,7 @@ export function sessionCharts(root, planned) {
         { label: "+ 1 sd", stroke: COLORS.primary, width: 1, dash: [4, 4], spanGaps: true },
         { label: "− 1 sd", stroke: COLORS.primary, width: 1, dash: [4, 4], spanGaps: true },
       ],
-      hooks: { draw: [safeBounds(THETA_MIN, THETA_MAX)] },
+      hooks: { draw: [safeBounds(low, high)] },
     }),
     estimates: createChart(figures.estimates, {
       scales: { x, g: { auto: true }, c: { auto: true } },

@@ -16,7 +16,7 @@ import storage
 from backend import cli
 from backend.live import task_sources
 from backend.views.reports import data, export
-from personalizer import GreyBoxPatient, task
+from personalizer import GreyBoxPatient, base, task
 from storage import TaskKind
 
 SIMULATED = {
@@ -237,13 +237,16 @@ def test_json_round_trips_and_is_enough_to_rerun_the_simulated_session(client, a
     assert document["result"]["theta"] == finished["result"]["theta"]
     assert [n["text"] for n in document["notes"]] == ["Patient tired after reach 40."]
 
-    # Re-run: the personalizer from its kind and full settings, the patient from subject + seed.
+    # Re-run: the personalizer from its kind, settings and the session's range, the patient
+    # from subject + seed.
     algorithm, _ = personalizer.TUNINGS[session["personalizer_kind"]]
+    safe = task.SafeRange(session["theta_min"], session["theta_max"], session["max_step"])
     settings = algorithm.settings_type(
         **{
             k: tuple(v) if isinstance(v, list) else v
             for k, v in session["personalizer_settings"].items()
-        }
+        },
+        **base.range_settings(algorithm.settings_type, safe),
     )
     p = algorithm(settings)
     patient = GreyBoxPatient.from_state(

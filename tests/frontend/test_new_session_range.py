@@ -7,6 +7,7 @@ from playwright.sync_api import expect
 
 from tests.frontend.conftest import screenshot
 from tests.frontend.test_dashboard import sign_in
+from tests.personalizer.test_recorded import sweep_csv
 
 
 def test_the_new_session_form_sets_the_sessions_range_and_step(page, server, watch):
@@ -50,3 +51,24 @@ def test_the_new_session_form_sets_the_sessions_range_and_step(page, server, wat
     session = api.get(f"/api/sessions/{session_id}").json()
     assert (session["theta_min"], session["theta_max"], session["max_step"]) == (0.8, 2.8, 0.2)
     assert session["start_theta"] == 2.6
+
+
+def test_an_imported_session_is_marked_as_imported(page, server, watch):
+    api = server.api()
+    patient = api.post("/api/patients", json={"code": "P-IMPORT"}).json()
+    response = api.post(
+        f"/api/patients/{patient['id']}/sessions/import",
+        content=sweep_csv(theta_star=1.6).encode(),
+        headers={"Content-Type": "text/csv"},
+    )
+    assert response.status_code == 201, response.text
+    session = response.json()
+    sign_in(page, server)
+    page.goto(f"{server.url}/#/patients/{patient['id']}")
+    row = page.locator("tr", has_text=f"Session {session['id']}")
+    expect(row.first).to_contain_text("Imported (recorded elsewhere)")
+    page.goto(f"{server.url}/#/sessions/{session['id']}")
+    expect(page.locator(".subtitle")).to_contain_text("Imported (recorded elsewhere)")
+    expect(page.locator(".subtitle")).to_contain_text("safe θ 0.8–2.4")
+    expect(page.get_by_text("Finished").first).to_be_visible()
+    screenshot(page, "imported-session")

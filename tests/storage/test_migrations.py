@@ -99,6 +99,28 @@ def add_clinician_and_patient(db: Connection, now: datetime) -> None:
     )
 
 
+def add_clinic_clinician_and_patient(db: Connection, now: datetime) -> None:
+    """Clinic 1 with clinician 1 and patient 1, as SQL (from 0007 on: clinics)."""
+    db.execute(
+        text("INSERT INTO clinics (id, name, created_at) VALUES (1, 'North', :now)"),
+        {"now": now},
+    )
+    db.execute(
+        text(
+            "INSERT INTO clinicians (id, clinic_id, email, display_name, password_hash, "
+            "role, active, created_at) VALUES (1, 1, 'a@b.c', 'A', 'x', 'admin', true, :now)"
+        ),
+        {"now": now},
+    )
+    db.execute(
+        text(
+            "INSERT INTO patients (id, clinic_id, code, created_by_id, created_at) "
+            "VALUES (1, 1, 'P-1', 1, :now)"
+        ),
+        {"now": now},
+    )
+
+
 def test_0003_keeps_converged_synergies_and_leaves_unconverged_ones_for_a_decision(database_url):
     """Issue 11: an earlier version made every finished session's θ the patient's; after the
     migration only the converged ones stay accepted, the others wait for a clinician."""
@@ -227,25 +249,7 @@ def test_0008_adds_archiving_without_touching_the_rows_and_downgrades_keeping_th
         upgrade(engine, "0007_clinics")
         now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
         with engine.begin() as db:
-            db.execute(
-                text("INSERT INTO clinics (id, name, created_at) VALUES (1, 'North', :now)"),
-                {"now": now},
-            )
-            db.execute(
-                text(
-                    "INSERT INTO clinicians (id, clinic_id, email, display_name, password_hash, "
-                    "role, active, created_at) VALUES (1, 1, 'a@b.c', 'A', 'x', 'admin', true, "
-                    ":now)"
-                ),
-                {"now": now},
-            )
-            db.execute(
-                text(
-                    "INSERT INTO patients (id, clinic_id, code, created_by_id, created_at) "
-                    "VALUES (1, 1, 'P-1', 1, :now)"
-                ),
-                {"now": now},
-            )
+            add_clinic_clinician_and_patient(db, now)
             for session_id, state in ((1, "finished"), (2, "finished"), (3, "running")):
                 db.execute(
                     text(
@@ -298,25 +302,7 @@ def test_0009_moves_the_range_out_of_the_settings_into_the_session(database_url)
         upgrade(engine, "0008_archive")
         now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
         with engine.begin() as db:
-            db.execute(
-                text("INSERT INTO clinics (id, name, created_at) VALUES (1, 'North', :now)"),
-                {"now": now},
-            )
-            db.execute(
-                text(
-                    "INSERT INTO clinicians (id, clinic_id, email, display_name, password_hash, "
-                    "role, active, created_at) VALUES (1, 1, 'a@b.c', 'A', 'x', 'admin', true, "
-                    ":now)"
-                ),
-                {"now": now},
-            )
-            db.execute(
-                text(
-                    "INSERT INTO patients (id, clinic_id, code, created_by_id, created_at) "
-                    "VALUES (1, 1, 'P-1', 1, :now)"
-                ),
-                {"now": now},
-            )
+            add_clinic_clinician_and_patient(db, now)
             for session_id, kind, settings in (
                 (1, "bayes-quadratic", {"theta_min": 0.9, "theta_max": 2.2, "max_step": 0.05}),
                 (2, "grey-box", {"theta_min": 0.8, "theta_max": 2.4, "dither_amplitude": 0.02}),
