@@ -1,11 +1,12 @@
 """The realistic scenario family: what real patients do, pinned on seeded populations."""
 
 import numpy as np
+import pytest
 from numpy.testing import assert_allclose
 from scipy import stats
 
 from backend.cli import main
-from personalizer import TUNINGS, realistic
+from personalizer import TUNINGS, create, realistic, verdict
 from personalizer.benchmark.suite import run_suite, scenario_groups
 from personalizer.scenarios import FAMILIES, SCENARIOS, TUNING
 
@@ -121,3 +122,20 @@ def test_benchmark_realistic_prints_the_family_for_every_registered_personalizer
             *TUNINGS,
             "oracle",
         }
+
+
+@pytest.mark.parametrize("name", ["bayes-quadratic", "bayes-learning"])
+def test_a_session_of_pure_noise_never_ends_converged(name):
+    # 100 + N(0, 40²) whatever θ, 30 reaches, θ held at 2.0 on reaches 6-20: no optimum at all
+    for seed in range(100):
+        rng = np.random.default_rng(seed)
+        p = create(name)
+        rows = []
+        for reach in range(1, 31):
+            held = 6 <= reach <= 20
+            theta = 2.0 if held else p.theta
+            score = 100 + 40 * rng.standard_normal()
+            p.update(score, theta=theta if held else None)
+            rows.append((p.theta_hat, p.last.uncertainty, theta, score))
+        result = verdict.assess(*zip(*rows, strict=True), probe_amplitude=0.02)
+        assert result.verdict != "converged", (seed, result)
