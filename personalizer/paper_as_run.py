@@ -79,8 +79,9 @@ bounds          θ ∈ [0.8, 2.4]           θ̂ kept in [0.8+a, 2.4−a]   θ =
 ==============  =======================  ==========================  =========================
 
 The product's limits still apply around it: the range is checked against the hard limits
-(`base.check_safe_range`), and a session that applies a narrower range than 0.8–2.6 clamps θ
-there (the personalizer keeps its own x and learns nothing from the clamp, as in the study).
+(`base.check_safe_range`), and a session gives it the session's range instead of 0.8–2.6 and
+limits every step to the session's step. Where those are narrower than the study's, θ is
+clamped there while x goes on as it would (no anti-windup, as in the study).
 """
 
 import dataclasses
