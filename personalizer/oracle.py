@@ -30,12 +30,20 @@ class OracleSettings(base.Limits):
 
 class Oracle:
     """The oracle as a `simulate.Loop` over `patients`, aiming at the θ* of the next reach
-    (so it follows an optimum that moves during the session)."""
+    (so it follows an optimum that moves during the session). `start` (one θ per session)
+    replaces θ_0 where the sessions start elsewhere (a warm start from an accepted θ)."""
 
-    def __init__(self, patients: Any, settings: OracleSettings | None = None) -> None:
+    def __init__(
+        self,
+        patients: Any,
+        settings: OracleSettings | None = None,
+        start: np.ndarray | None = None,
+    ) -> None:
         self.patients = patients
         self.settings = OracleSettings() if settings is None else settings
-        self.theta = np.full(np.shape(patients.theta_star), self.settings.theta_0)
+        theta_0 = self.settings.theta_0 if start is None else start
+        shape = np.shape(patients.theta_star)
+        self.theta = np.array(np.broadcast_to(theta_0, shape), dtype=float)
 
     @property
     def theta_hat(self) -> np.ndarray:

@@ -66,12 +66,13 @@ def sessions(
     priors: Sequence[base.Prior] | None = None,
     theta_range: tuple[float, float] = (task.THETA_MIN, task.THETA_MAX),
 ) -> Trajectory:
-    """Every session of `patients` with personalizer `name` (or the oracle) in `theta_range`."""
+    """Every session of `patients` with personalizer `name` (or the oracle) in `theta_range`,
+    each started from its `priors` if given (the oracle only starts at their θ)."""
     lo, hi = theta_range
     if name == ORACLE:
-        return drive(
-            patients, Oracle(patients, OracleSettings(theta_min=lo, theta_max=hi)), iterations
-        )
+        start = None if priors is None else np.array([p.theta for p in priors])
+        oracle = Oracle(patients, OracleSettings(theta_min=lo, theta_max=hi), start)
+        return drive(patients, oracle, iterations)
     algorithm, settings = registry.TUNINGS[name]
     settings = dataclasses.replace(settings, theta_min=lo, theta_max=hi)
     return drive(patients, Batched(algorithm, settings, len(patients.subjects), priors), iterations)
@@ -158,7 +159,7 @@ def group_rows(group: Group, name: str, noise_scale: float) -> list[Summary]:
     """The group's row for personalizer `name`, and its hard part's when it has one."""
     patients = group.patients(noise_scale)
     priors = None
-    if group.warm and name != ORACLE:
+    if group.warm:
         priors = [base.Prior(float(t), WARM_PRIOR_SD) for t in patients.accepted]
     traj = sessions(patients, name, group.iterations, priors, group.theta_range)
     probe = probe_amplitude(name)

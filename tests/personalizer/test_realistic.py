@@ -7,8 +7,9 @@ from scipy import stats
 
 from backend.cli import main
 from personalizer import TUNINGS, create, realistic, verdict
-from personalizer.benchmark.suite import run_suite, scenario_groups
-from personalizer.scenarios import FAMILIES, SCENARIOS, TUNING
+from personalizer.base import Prior
+from personalizer.benchmark.suite import run_suite, scenario_groups, sessions
+from personalizer.scenarios import FAMILIES, SCENARIOS, TUNING, WARM_PRIOR_SD
 
 
 def patients(name: str = "realistic", people: int = 30, seeds: int = 1, noise_seed: int = 0):
@@ -100,6 +101,11 @@ def test_the_lag_variant_scores_the_previous_reach_and_the_warm_variant_has_move
     moved = np.abs(warm.theta_star - warm.accepted)
     inside = (warm.accepted > 0.8) & (warm.accepted < 2.4)
     assert np.all((moved[inside] >= 0.3) & (moved[inside] <= 0.6))
+    # the benchmark starts every warm session there, the oracle's too
+    priors = [Prior(float(t), WARM_PRIOR_SD) for t in warm.accepted]
+    for name in ("bayes-learning", "oracle"):
+        first = sessions(patients("realistic-warm", people=100), name, 1, priors).theta[0]
+        assert_allclose(first, warm.accepted)
 
 
 def test_bayes_learning_finds_more_realistic_optima_than_bayes_quadratic():
