@@ -145,3 +145,22 @@ def test_a_session_of_pure_noise_never_ends_converged(name):
             rows.append((p.theta_hat, p.last.uncertainty, theta, score))
         result = verdict.assess(*zip(*rows, strict=True), probe_amplitude=0.02)
         assert result.verdict != "converged", (seed, result)
+
+
+class _InOtherUnits:
+    """Realistic patients whose scores are a·score + b."""
+
+    def __init__(self, patient, a: float, b: float) -> None:
+        self.patient, self.a, self.b = patient, a, b
+        self.subjects, self.theta_star = patient.subjects, patient.theta_star
+
+    def reach(self, theta):
+        return self.a * self.patient.reach(theta) + self.b
+
+
+def test_bayes_learning_is_the_same_on_scores_in_other_units():
+    reference = sessions(patients(people=10, seeds=2), "bayes-learning", 150)
+    for a, b in ((0.1, 0.0), (10.0, 0.0), (1.0, 500.0)):
+        other = sessions(_InOtherUnits(patients(people=10, seeds=2), a, b), "bayes-learning", 150)
+        assert np.max(np.abs(other.theta - reference.theta)) <= 1e-9
+        assert np.max(np.abs(other.theta_hat - reference.theta_hat)) <= 1e-9
