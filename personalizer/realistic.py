@@ -7,8 +7,8 @@ J = 0.5·x_T² + 0.5·x_S² (trunk and shoulder compensation, cm², lower is bet
 ===========================================  ===============================================
 property (real people)                       how the patients here reproduce it
 ===========================================  ===============================================
-cost at θ₀ = 1.0 → at θ*: 35 → 7, 88 → 10,   J* ~ U(6, 18) cm²; the walls below
-64 → 16 cm²
+cost at θ₀ = 1.0 → at θ*: 35 → 7, 88 → 10,   J* ~ U(6, 18) cm²; the learnt cost at θ₀ follows
+64 → 16 cm²                                  from the walls: 42–700 cm² (10th–90th centile)
 noise sd near θ* / near θ₀: 3.2 / 10.1,      sd = s*·(J/J*)^α, s* = ρ J*, ρ ~ U(0.3, 0.45),
 3.8 / 15.3, 7.1 / 25.6 cm²                   α ~ U(0.6, 0.9): it grows with the cost
 gain from θ₀ to θ*: 6.7–20.5 noise sd        G ~ LogU(6, 20) noise sds at 0.6 from θ*
@@ -38,6 +38,12 @@ score is minus the cost because personalizers maximise it. `preference(θ)` is t
 
 The family is run in a session range of 0.8–2.6 (`THETA_RANGE`), which holds every θ*: a
 clinician widens the default 0.8–2.4 for a patient whose best θ is high.
+
+Where these patients are not the real ones: their costs at θ₀ run higher (θ* goes up to 2.5,
+and the walls keep rising with |d|^p where the real sweeps flatten out); the learning scales
+the whole map by one factor, where a real person may also change its shape; the shared noise
+is one AR(1) for every person, fitted to the sweeps' intraclass correlation rather than to
+the on-line sessions' autocorrelation.
 """
 
 import dataclasses
