@@ -40,10 +40,10 @@ The family is run in a session range of 0.8–2.6 (`THETA_RANGE`), which holds e
 clinician widens the default 0.8–2.4 for a patient whose best θ is high.
 
 Where these patients are not the real ones: their costs at θ₀ run higher (θ* goes up to 2.5,
-and the walls keep rising with |d|^p where the real sweeps flatten out); the learning scales
-the whole map by one factor, where a real person may also change its shape; the shared noise
-is one AR(1) for every person, fitted to the sweeps' intraclass correlation rather than to
-the on-line sessions' autocorrelation.
+and the walls rise as |d|^p however far θ₀ is: the measured rises pin the shape only out to
+θ₀); the learning scales the whole map by one factor, where a real person may also change
+its shape; the shared noise is one AR(1) for every person, set from the sweeps' intraclass
+correlation rather than from the on-line sessions' autocorrelation.
 """
 
 import dataclasses
