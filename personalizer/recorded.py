@@ -5,7 +5,7 @@ in the order they were made:
 
 - ``theta``: the synergy applied on the reach (within `task.THETA_HARD_MIN`-`THETA_HARD_MAX`);
 - ``score``: its score, higher is better (with ``cost``: a cost such as trunk and shoulder
-  compensation, lower is better, read as score = −cost);
+  compensation, lower is better, read as score = −cost), of magnitude at most `MAX_SCORE`;
 - ``failed`` (optional): ``1``/``true``/``yes`` for a reach that failed and was repeated (its
   score may be empty; the personalizer does not see it), ``0``/``false``/``no``/empty else.
 
@@ -31,6 +31,9 @@ from personalizer import base, registry, task, verdict
 
 MAX_REACHES = 1000
 """The most reaches one file may hold (as many as a session may plan)."""
+MAX_SCORE = 1e6
+"""The largest magnitude of a score or cost (squares and sums of them stay far from overflow;
+the paper's score is at most 200, a compensation cost some hundred cm²)."""
 MAX_BYTES = 1 << 20
 """The largest file read, in bytes (1 MiB: a thousand reaches with room for other columns)."""
 TRUE, FALSE = ("1", "true", "yes", "y"), ("0", "false", "no", "n", "")
@@ -168,6 +171,8 @@ def parse(text: str, columns: Columns = Columns()) -> list[Reach]:
             reaches.append(Reach(line, theta, None))
             continue
         value = _number(line, columns.score, row[score_at])
+        if abs(value) > MAX_SCORE:
+            raise RecordedFileError(line, f"{columns.score} {value:g} is beyond ±{MAX_SCORE:g}")
         reaches.append(Reach(line, theta, -value if columns.cost else value))
     if not any(r.score is not None for r in reaches):
         raise RecordedFileError(last + 1 if not reaches else last, "no scored reach")

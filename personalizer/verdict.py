@@ -278,10 +278,21 @@ def stop_now(
     scores: Sequence[float],
     *,
     probe_amplitude: float,
+    theta_min: float = task.THETA_MIN,
+    theta_max: float = task.THETA_MAX,
 ) -> bool:
     """Whether a session that stops when confident may stop after its latest scored reach:
-    the verdict has been `converged` after each of the last `DEFAULT.confirm` of them."""
+    the verdict (on the session's range) has been `converged` after each of the last
+    `DEFAULT.confirm` of them."""
     if not theta_hats:
         return False
-    e = _one(theta_hats, sds, applied, scores, probe_amplitude=probe_amplitude)
+    e = _one(
+        theta_hats,
+        sds,
+        applied,
+        scores,
+        probe_amplitude=probe_amplitude,
+        theta_min=theta_min,
+        theta_max=theta_max,
+    )
     return bool(stopped(e.verdict)[-1, 0])

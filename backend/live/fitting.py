@@ -247,7 +247,9 @@ def after_reach(
         return end_after_reach(db, session, EndReason.planned, writer)
     elif session.stop_when_confident and may_be_confident(p):
         rows = results.scored_rows(db, session.id)
-        if verdict.stop_now(*rows, probe_amplitude=results.probe_amplitude(session)):
+        probe = results.probe_amplitude(session)
+        bounds = {"theta_min": session.theta_min, "theta_max": session.theta_max}
+        if verdict.stop_now(*rows, probe_amplitude=probe, **bounds):
             return end_after_reach(db, session, EndReason.confident, writer)
     return None
 

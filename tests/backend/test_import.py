@@ -8,7 +8,9 @@ import io
 import pytest
 from fastapi.testclient import TestClient
 
+from backend.views.reports import data, figures
 from personalizer import recorded
+from tests.backend.test_reports import pdf_text
 from tests.personalizer.test_recorded import sweep_csv
 
 
@@ -52,7 +54,7 @@ def test_an_imported_file_becomes_a_finished_session_with_its_result(client, aut
 
 
 def test_an_imported_session_is_exported_reported_and_accepted_like_any_other(
-    client, auth, patient
+    client, auth, patient, tmp_path
 ) -> None:
     session = send(client, auth, patient, sweep_csv(theta_star=1.5)).json()
     sid = session["id"]
@@ -63,21 +65,35 @@ def test_an_imported_session_is_exported_reported_and_accepted_like_any_other(
     whole = client.get(f"/api/sessions/{sid}/export.json", headers=auth).json()
     assert whole["session"]["task_kind"] == "imported"
     pdf = client.get(f"/api/sessions/{sid}/report.pdf", headers=auth)
-    assert pdf.status_code == 200 and pdf.content.startswith(b"%PDF")
+    assert pdf.status_code == 200
+    words = " ".join(pdf_text(pdf.content, tmp_path).split())
+    assert "imported: recorded by another system" in words
+    assert "θ from 0.8 to 2.4, at most 0.1 a reach" in words
+    assert client.get(f"/api/sessions/{sid}/fhir", headers=auth).status_code == 200
+    link = client.post(f"/api/sessions/{sid}/replay-link", headers=auth).json()["url"]
+    assert client.get(link).status_code == 200
     theta = (session["result"]["applied_range"][0] + 1.5) / 2
     accepted = client.post(f"/api/sessions/{sid}/accept", json={"theta": theta}, headers=auth)
     assert accepted.status_code == 200, accepted.text
     again = client.get(f"/api/patients/{patient['id']}", headers=auth).json()
     assert (again["personalized_theta"], again["personalized_session_id"]) == (theta, sid)
+    patient_pdf = client.get(f"/api/patients/{patient['id']}/report.pdf", headers=auth)
+    assert patient_pdf.status_code == 200 and patient_pdf.content.startswith(b"%PDF")
 
 
-def test_a_cost_is_imported_as_its_negative(client, auth, patient) -> None:
+def test_a_cost_is_imported_as_its_negative(client, auth, patient, db) -> None:
     _, *rows = sweep_csv(theta_star=1.9).splitlines()
-    costs = "theta,score\n" + "".join(f"{t},{-float(s)}\n" for t, s in (r.split(",") for r in rows))
+    costs = "theta,score\n" + "".join(
+        f"{t},{150 - float(s)}\n" for t, s in (r.split(",") for r in rows)
+    )
     session = send(client, auth, patient, costs, cost="true").json()
     assert abs(session["result"]["theta"] - 1.9) <= 0.1
     rows = client.get(f"/api/sessions/{session['id']}/iterations", headers=auth).json()
-    assert rows[0]["score"] == pytest.approx(float(costs.splitlines()[1].split(",")[1]) * -1)
+    assert rows[0]["score"] == pytest.approx(-float(costs.splitlines()[1].split(",")[1]))
+    # the report's score plot holds them, though they are not the paper's 0-200
+    report = data.session_report(db, session["id"], data.Provenance("North", "a test"))
+    low, high = figures.score_figure(report).axes[0].get_ylim()
+    assert low < min(r["score"] for r in rows) and max(r["score"] for r in rows) < high < 0
 
 
 BAD_FILES = [

@@ -145,10 +145,12 @@ def test_a_hold_is_inside_the_range_and_reached_at_the_sessions_step(client, aut
 
 def test_the_verdict_is_not_found_at_the_sessions_own_bound(client, auth, patient) -> None:
     """Subject A's best θ is near 1.6: kept to 1.8-2.4, the estimate rests on 1.8, and the
-    verdict says the best θ may lie beyond that bound, the session's own."""
+    verdict says the best θ may lie beyond that bound, the session's own; a session that stops
+    when confident does not stop there."""
     body = {"theta_min": 1.8, "theta_max": 2.4, "start_theta": 2.0, "iterations": 80}
-    session = create(client, auth, patient, stop_when_confident=False, **body)
+    session = create(client, auth, patient, stop_when_confident=True, **body)
     ended = drive(client, auth, session["id"])
+    assert ended["end_reason"] == "planned"
     result = ended["result"]
     assert result["verdict"] == "not-found"
     assert "1.80" in result["reason"]

@@ -41,6 +41,7 @@ def test_a_cost_is_read_as_its_negative() -> None:
         ("theta,score\n1.0,nan\n", 2, "not a finite number"),
         ("theta,score\n1.0,50\ninf,50\n", 3, "not a finite number"),
         ("theta,score\n1.0,50\n3.5,50\n", 3, "outside the hard limits"),
+        ("theta,score\n1.0,50\n1.1,1e308\n", 3, "beyond ±1e+06"),
         ("theta,score\n1.0,50\n1.1\n", 3, "1 values"),
         ("theta,score\n", 2, "no scored reach"),
         ("theta,score,failed\n1.0,,1\n", 2, "no scored reach"),

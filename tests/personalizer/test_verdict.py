@@ -124,3 +124,13 @@ def test_precision_of_converged_on_a_fixed_held_out_population():
     (row, _hard) = run_suite([group], ["bayes-quadratic"])
     assert row.converged > 0.3  # the verdict is reached, not only never wrong
     assert row.precision >= 0.95
+
+
+def test_a_session_does_not_stop_confident_at_its_own_bound() -> None:
+    """θ̂ settled at 1.81 with a narrow interval: confident on the default range 0.8-2.4, but
+    at the bound of a session kept to 1.8-2.4, where the best θ may lie beyond."""
+    applied = [1.8 + 0.03 * (1 + np.sin(k)) for k in range(30)]
+    scores = [100 - 50 * (t - 1.6) ** 2 for t in applied]
+    rows = ([1.81] * 30, [0.01] * 30, applied, scores)
+    assert verdict.stop_now(*rows, probe_amplitude=0.02)
+    assert not verdict.stop_now(*rows, probe_amplitude=0.02, theta_min=1.8, theta_max=2.4)

@@ -115,26 +115,35 @@ def theta_figure(report: SessionReport) -> Figure:
 
 def score_figure(report: SessionReport) -> Figure:
     """Each scored reach's score, its moving average, and where reaches were discarded."""
+    index = [r.index for r in report.scored]
+    scores = [r.score for r in report.scored]
+    inside = all(SCORE_LIMITS[0] <= s <= SCORE_LIMITS[1] for s in scores)
+    ylim = SCORE_LIMITS if inside or not scores else _padded(np.array(scores))
     with matplotlib.rc_context(STYLE):
         fig, ax = _axes(2.6)
-        index = [r.index for r in report.scored]
-        scores = [r.score for r in report.scored]
         ax.plot(index, scores, ".", color=THETA_COLOUR, ms=3.5, label="score of a reach")
         average = f"moving average ({MOVING_AVERAGE_REACHES} scored reaches)"
         ax.plot(index, report.score_moving_average(), color=THETA_HAT_COLOUR, lw=1.6, label=average)
         if report.discarded:
             ax.vlines(
                 [r.index for r in report.discarded],
-                *SCORE_LIMITS,
+                *ylim,
                 color=DISCARDED_COLOUR,
                 lw=1,
                 alpha=0.7,
                 label="discarded reach (no score)",
             )
         xlim = (0.5, len(report.iterations) + 0.5)
-        ax.set(xlabel="reach", ylabel="score J", ylim=SCORE_LIMITS, xlim=xlim)
+        ax.set(xlabel="reach", ylabel="score J", ylim=ylim, xlim=xlim)
         _label(fig, ax, "Score over the session")
     return fig
+
+
+def _padded(score: np.ndarray) -> tuple[float, float]:
+    """A score axis around `score`, with a margin (scores of another scale than the paper's: a
+    session recorded elsewhere, a cost read as its negative)."""
+    span = max(np.ptp(score), 20.0)
+    return score.min() - 0.15 * span, score.max() + 0.15 * span
 
 
 def _binned(theta: np.ndarray, score: np.ndarray, bins: int = 8) -> np.ndarray:
@@ -175,9 +184,7 @@ def preference_figure(theta: Sequence[float], score: Sequence[float], bounds: Bo
             )
         if fitted is not None:
             _draw_fit(ax, fitted, theta_limits(bounds))
-        span = max(np.ptp(score), 20.0)
-        ylim = (score.min() - 0.15 * span, score.max() + 0.15 * span)
-        ax.set(xlabel=r"$\theta$", ylabel="score J", xlim=theta_limits(bounds), ylim=ylim)
+        ax.set(xlabel=r"$\theta$", ylabel="score J", xlim=theta_limits(bounds), ylim=_padded(score))
         _label(fig, ax, "Fitted preference map  u(θ) = λ0·θ² + λ1·θ + λ2")
     return fig
 
