@@ -10,6 +10,8 @@ from pathlib import Path
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 from sqlalchemy.orm import Session
+from starlette.routing import Match, Mount
+from starlette.types import Scope
 
 import storage
 from backend.api import docs, errors, headers
@@ -140,5 +142,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(module.router)
     app.include_router(fhir.router)
     if (STATIC / "index.html").exists():
-        app.mount("/", StaticFiles(directory=STATIC, html=True), name="dashboard")
+        dashboard = DashboardMount("/", StaticFiles(directory=STATIC, html=True), name="dashboard")
+        app.router.routes.append(dashboard)
     return app
+
+
+class DashboardMount(Mount):
+    """The dashboard at /, but never under /api/: a path there that no route serves is the
+    API's own 404, or its 405 naming the methods the path has."""
+
+    def matches(self, scope: Scope) -> tuple[Match, Scope]:
+        if scope["type"] == "http" and scope["path"].startswith("/api/"):
+            return Match.NONE, {}
+        return super().matches(scope)

@@ -7,12 +7,13 @@ is not text, and PostgreSQL refuses to store one); only free text keeps tabs and
 """
 
 import unicodedata
-from datetime import datetime
+from datetime import UTC, datetime
 from typing import Annotated, Any, Literal, Self
 
 import numpy as np
 from pydantic import (
     AfterValidator,
+    AwareDatetime,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -44,10 +45,22 @@ MAX_ID = 2**31 - 1
 CONTROL = r"\x00-\x08\x0b\x0c\x0e-\x1f\x7f"
 """Control characters refused in free text (tab, newline and carriage return are allowed)."""
 
-Line = Annotated[str, Field(pattern=rf"^[^{CONTROL}\t\n\r]*$")]
+LINE = rf"^[^{CONTROL}\t\n\r]*$"
+Line = Annotated[str, Field(pattern=LINE)]
 """One line of text: no control character at all."""
 Text = Annotated[str, Field(pattern=rf"^[^{CONTROL}]*$")]
 """Free text: lines, tabs, no other control character."""
+
+
+def _in_utc(moment: datetime) -> datetime:
+    try:
+        return moment.astimezone(UTC)
+    except OverflowError:
+        raise ValueError("the moment lies outside the years 1 to 9999 in UTC") from None
+
+
+Moment = Annotated[AwareDatetime, AfterValidator(_in_utc)]
+"""A moment with its UTC offset (a plain date or a time without one is ambiguous), in UTC."""
 
 PATIENT_CODE = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
 """ASCII letters and digits, then also '.', '_' and '-': after NFKC normalisation, so a
@@ -59,8 +72,9 @@ def _nfkc(value: object) -> object:
 
 
 class Strict(BaseModel):
-    """A request body: exact JSON types (``true`` is not 1, ``"120"`` is not 120), no unknown
-    field, finite numbers. (Pydantic's strict mode also wants Python tuples and enum members,
+    """A request body: exact JSON types (``true`` is not 1, ``"120"`` is not 120, and an
+    integer field takes an integer literal: ``7.0`` is refused), no unknown field, finite
+    numbers. (Pydantic's strict mode also wants Python tuples and enum members,
     which JSON cannot send: `Lax` marks those containers, their elements stay strict.)"""
 
     model_config = ConfigDict(allow_inf_nan=False, extra="forbid", strict=True)
@@ -144,7 +158,14 @@ class PatientFields(Strict):
 
 class PatientIn(PatientFields):
     code: Annotated[
-        str, BeforeValidator(_nfkc), Field(min_length=1, max_length=64, pattern=PATIENT_CODE)
+        str,
+        BeforeValidator(_nfkc),
+        Field(
+            min_length=1,
+            max_length=64,
+            pattern=PATIENT_CODE,
+            json_schema_extra={"pattern": PATIENT_CODE},
+        ),
     ]
     """Pseudonymous code: ASCII letters, digits, '.', '_' and '-' (`PATIENT_CODE`)."""
 
@@ -180,6 +201,11 @@ class PatientOut(Out):
     """The patient's running or paused session, if there is one."""
 
 
+SUBJECT_MAGNITUDE = 1e4
+"""The largest |parameter| of a simulated person (the paper's are below 600): its scores
+stay finite numbers at every θ."""
+
+
 class SubjectIn(Strict):
     """A grey-box simulated person (SPEC §2)."""
 
@@ -191,6 +217,8 @@ class SubjectIn(Strict):
 
     @model_validator(mode="after")
     def _a_person(self) -> Self:
+        if max(map(abs, (*self.lam, *self.gamma, *self.psi))) > SUBJECT_MAGNITUDE:
+            raise ValueError(f"lam, gamma and psi must lie within ±{SUBJECT_MAGNITUDE:g}")
         if self.lam[0] >= 0:
             raise ValueError("lam[0] must be < 0: the preference map is concave")
         if np.abs(np.linalg.eigvals(np.array(self.phi))).max() >= 1:
@@ -421,6 +449,8 @@ class TrajectoryIn(Strict):
                 raise ValueError(
                     f"trajectory.{name} has {len(samples)} samples, t has {len(self.t)}"
                 )
+        if any(later < earlier for earlier, later in zip(self.t, self.t[1:], strict=False)):
+            raise ValueError("trajectory.t must never decrease")
         if not self.t[-1] - self.t[0] <= TRAJECTORY_SPAN_S:
             raise ValueError(f"trajectory.t spans more than {TRAJECTORY_SPAN_S:.0f} s")
         return self

@@ -16,11 +16,17 @@ from backend.settings import Settings
 class RedactTokens(logging.Filter):
     """No token reaches a log, whichever logger writes the line: the service takes tokens
     from headers only (replay links excepted: ``?link=``), but a client may still put one in a
-    URL (``?token=``, ``access_token=``) or an error may quote a header (``Bearer …``). Set on
-    every handler, so it sees the records of every logger (uvicorn's access and error logs,
-    ours, libraries')."""
+    URL under any name or in a path, or an error may quote a header (``Bearer …``). Tokens are
+    found by their shape, whatever carries them: a JWT, or a run of 20 or more URL-safe
+    characters with both letters and digits (every token and key the service issues is one).
+    Set on every handler, so it sees the records of every logger (uvicorn's access and error
+    logs, ours, libraries')."""
 
-    _token = re.compile(r"((?:token|access_token|link)=|[Bb]earer[ .])[^&\s\"',]+")
+    _token = re.compile(
+        r"((?:token|access_token|link)=|[Bb]earer[ .])[^&\s\"',]+"
+        r"|eyJ[\w-]*\.[\w-]+\.[\w-]*"
+        r"|(?<![\w-])(?=[\w-]*[0-9])(?=[\w-]*[A-Za-z])[A-Za-z0-9_-]{20,}(?![\w-])"
+    )
 
     def filter(self, record: logging.LogRecord) -> bool:
         # Message and arguments each, keeping the arguments' shape: uvicorn's access

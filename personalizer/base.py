@@ -7,9 +7,12 @@ session survives a restart as one stored row.
 """
 
 import dataclasses
+import functools
 import math
 import numbers
-from collections.abc import Callable
+import types
+import typing
+from collections.abc import Callable, Mapping
 from typing import Any, ClassVar, Self
 
 import numpy as np
@@ -42,18 +45,97 @@ def range_settings(settings_type: type, safe: task.SafeRange) -> dict[str, float
     return {name: getattr(safe, name) for name in RANGE_FIELDS if name in names}
 
 
-def check_safe_range(theta_min: float, theta_max: float) -> None:
-    """A tuning's range lies within the hard limits `task.THETA_HARD_MIN`-`THETA_HARD_MAX`."""
-    if theta_min < task.THETA_HARD_MIN or theta_max > task.THETA_HARD_MAX:
-        raise ValueError(
-            f"theta_min and theta_max must stay within "
-            f"[{task.THETA_HARD_MIN}, {task.THETA_HARD_MAX}]"
-        )
+Bounds = Mapping[str, tuple[float, float]]
+"""Each setting's inclusive [low, high] (every entry of a list setting; None is not bounded)."""
+
+THETA_BOUNDS = (task.THETA_HARD_MIN, task.THETA_HARD_MAX)
+"""Where a tuning's θ range may lie: within the hard limits."""
+
+
+def setting_bounds(settings_type: type) -> Bounds:
+    """Every setting's bounds: each class's ``BOUNDS``, a subclass's overriding its bases'."""
+    merged: dict[str, tuple[float, float]] = {}
+    for cls in reversed(settings_type.__mro__):
+        merged.update(vars(cls).get("BOUNDS", {}))
+    return merged
+
+
+@functools.cache
+def _annotations(settings_type: type) -> dict[str, Any]:
+    return typing.get_type_hints(settings_type)
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _conforms(value: object, annotation: Any) -> bool:
+    """Whether `value` has the JSON type `annotation` names: a bool is not a number, and an
+    integer setting refuses 1.0."""
+    args = typing.get_args(annotation)
+    if isinstance(annotation, types.UnionType) or typing.get_origin(annotation) is typing.Union:
+        return any(_conforms(value, a) for a in args)
+    if typing.get_origin(annotation) is tuple:
+        if not isinstance(value, tuple):
+            return False
+        entries = args[:1] * len(value) if args[-1] is Ellipsis else args
+        return len(entries) == len(value) and all(map(_conforms, value, entries))
+    if annotation is type(None):
+        return value is None
+    if annotation is int:
+        return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+    if annotation is float:
+        return _is_number(value)
+    return isinstance(value, annotation)
+
+
+def takes_numbers(annotation: Any) -> bool:
+    """Whether a setting of this type holds numbers (and so has bounds)."""
+    return annotation in (int, float) or any(map(takes_numbers, typing.get_args(annotation)))
+
+
+def _type_words(annotation: Any) -> str:
+    args = typing.get_args(annotation)
+    if isinstance(annotation, types.UnionType):
+        return " or ".join(_type_words(a) for a in args)
+    if typing.get_origin(annotation) is tuple:
+        return "a list of numbers"
+    words = {int: "an integer", float: "a number", bool: "true or false", type(None): "null"}
+    return words.get(annotation, annotation.__name__)
+
+
+def check_settings(settings: object) -> None:
+    """Every setting of the right JSON type and within its class's bounds (`setting_bounds`),
+    so that the personalizer is well defined for any settings it accepts; ValueError if not.
+    A settings class that leaves a field without bounds fails here on its defaults."""
+    hints, bounds = _annotations(type(settings)), setting_bounds(type(settings))
+    for field in dataclasses.fields(settings):  # type: ignore[arg-type]
+        name, value = field.name, getattr(settings, field.name)
+        if not _conforms(value, hints[name]):
+            raise ValueError(f"{name} must be {_type_words(hints[name])}, got {value!r}")
+        if name not in bounds:
+            if takes_numbers(hints[name]):
+                raise TypeError(f"{type(settings).__name__}.{name} has no bounds")
+            continue
+        low, high = bounds[name]
+        entries = value if isinstance(value, tuple) else (value,)
+        if any(_is_number(v) and not low <= v <= high for v in entries):
+            raise ValueError(f"{name} must lie within [{low:g}, {high:g}], got {value!r}")
 
 
 @dataclasses.dataclass(frozen=True)
 class Settings:
     """Settings every dither-based personalizer has (paper IV-D, V-A)."""
+
+    BOUNDS: ClassVar[Bounds] = {
+        "dither_amplitude": (0.001, 0.25),
+        "omega_o": (0.05, math.pi / 2),
+        "optimizer_gain": (0.0, 10.0),
+        "init_iterations": (0, 1000),
+        "theta_0": THETA_BOUNDS,
+        "theta_min": THETA_BOUNDS,
+        "theta_max": THETA_BOUNDS,
+    }
 
     dither_amplitude: float = 0.02
     """a, in θ units: amplitude of the sinusoidal dither (subjects accept a ≤ 0.05)."""
@@ -71,7 +153,7 @@ class Settings:
     """Highest θ ever applied."""
 
     def __post_init__(self) -> None:
-        check_safe_range(self.theta_min, self.theta_max)
+        check_settings(self)
         if not self.theta_min + 2 * self.dither_amplitude < self.theta_max:
             raise ValueError("the dither must fit inside [theta_min, theta_max]")
         if not self.theta_min <= self.theta_0 <= self.theta_max:
@@ -84,6 +166,12 @@ class Settings:
 class Limits:
     """Settings every personalizer without a dither has: where it starts and the safe range."""
 
+    BOUNDS: ClassVar[Bounds] = {
+        "theta_0": THETA_BOUNDS,
+        "theta_min": THETA_BOUNDS,
+        "theta_max": THETA_BOUNDS,
+    }
+
     theta_0: float = task.THETA_0
     """θ of the first reach."""
     theta_min: float = task.THETA_MIN
@@ -92,7 +180,7 @@ class Limits:
     """Highest θ ever applied."""
 
     def __post_init__(self) -> None:
-        check_safe_range(self.theta_min, self.theta_max)
+        check_settings(self)
         if not self.theta_min < self.theta_max:
             raise ValueError("theta_min must be below theta_max")
         if not self.theta_min <= self.theta_0 <= self.theta_max:

@@ -147,7 +147,7 @@ reproducible from its scores alone.
 import dataclasses
 import functools
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.special import ndtri
@@ -239,6 +239,36 @@ class BayesQuadraticSettings(base.Settings):
     """w: how much noisier the first reach is than a learnt one (sd ratio 1 + w; 0: none)."""
     learning_reaches: float = 30.0
     """R, reaches: the reach from which the noise is a learnt patient's."""
+
+    BOUNDS: ClassVar[base.Bounds] = {
+        "dither_amplitude": (0.001, MAX_PROBE),
+        "optimizer_gain": (1e-3, 1.0),
+        "max_step": (1e-3, MAX_STEP),
+        "relative_degree": (0, MAX_REACHES_KEPT),
+        "lag_feedthrough": (-10.0, 10.0),
+        "lag_pole": (0.0, 0.999),
+        "unit_reaches": (2, MAX_REACHES_KEPT),
+        "prior_mean": (-1e3, 1e3),
+        "prior_std": (1e-3, 1e3),
+        "novelty_prior_std": (1e-3, 1e3),
+        "novelty_decay": (0.0, 0.999),
+        "sigma_0": (1e-3, 1e3),
+        "sigma_weight": (1e-3, 1e4),
+        "outlier_dof": (0.1, math.inf),
+        "drift": (0.0, 1.0),
+        "change_allowance": (0.0, 100.0),
+        "change_threshold": (1e-3, math.inf),
+        "change_jump": (0.0, 2.5),
+        "change_gate": (0.0, 2.5),
+        "change_drift": (0.0, 1.0),
+        "prior_floor": (0.0, 2.5),
+        "explore_scale": (0.0, 100.0),
+        "explore_cap": (0.0, 2.5),
+        "explore_hold": (1, 1000),
+        "samples": (3, MAX_SAMPLES),
+        "learning_weight": (0.0, 100.0),
+        "learning_reaches": (1.0, 1000.0),
+    }
 
     def __post_init__(self) -> None:
         super().__post_init__()

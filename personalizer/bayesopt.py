@@ -40,7 +40,7 @@ patient, and with 150 noisy reaches it is itself unstable.
 
 import dataclasses
 import functools
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -74,6 +74,16 @@ class BayesOptSettings(base.Limits):
     """Largest |θ_{i+1} − θ_i|, θ units; None: free BO, any θ on the grid."""
     relative_degree: int = 1
     """d, reaches: a score is attributed to the θ of d reaches before (grey-box model: 1)."""
+
+    BOUNDS: ClassVar[base.Bounds] = {
+        "grid_step": (0.005, 1.0),
+        "lengthscale": (0.01, 10.0),
+        "signal_std": (1e-3, 1e4),
+        "noise_std": (1e-3, 1e4),
+        "exploration_weight": (0.0, 100.0),
+        "max_step": (0.005, 2.5),
+        "relative_degree": (0, 1),
+    }
 
     def __post_init__(self) -> None:
         super().__post_init__()

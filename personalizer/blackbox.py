@@ -18,6 +18,7 @@ estimate), there is no curvature.
 import dataclasses
 import functools
 import math
+from typing import ClassVar
 
 import numpy as np
 
@@ -33,6 +34,8 @@ class BlackBoxSettings(base.Settings):
     """k, per score unit: integrator gain."""
     highpass_corner: float = math.pi / 16
     """Corner of the high-pass, rad/iteration."""
+
+    BOUNDS: ClassVar[base.Bounds] = {"highpass_corner": (0.01, 3.0)}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -66,6 +66,7 @@ import cmath
 import dataclasses
 import functools
 import math
+from typing import ClassVar
 
 import numpy as np
 
@@ -99,6 +100,16 @@ class GreyBoxSettings(base.Settings):
     """Δ_max, θ units: largest |Δ| per update (so |θ̂ change| ≤ k ω_o Δ_max); None: no limit."""
     relative_degree: int = 1
     """d, reaches: delay from θ to the score in the grey-box model (paper's Condition 2)."""
+
+    BOUNDS: ClassVar[base.Bounds] = {
+        "filter_centre": (0.05, 3.0),
+        "filter_quality": (0.1, 100.0),
+        "observer_gain": (-100.0, 100.0),
+        "newton_region": (1e-6, 10.0),
+        "gradient_scale": (1e-6, 10.0),
+        "step_limit": (1e-3, 10.0),
+        "relative_degree": (0, 16),
+    }
 
     def __post_init__(self) -> None:
         super().__post_init__()

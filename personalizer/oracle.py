@@ -12,7 +12,7 @@ step limit can have.
 """
 
 import dataclasses
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -26,6 +26,8 @@ _EXPLOIT = base.MODES.index("exploit")
 class OracleSettings(base.Limits):
     max_step: float = 0.1
     """Δθ_max, θ units: the same step limit as the personalizers."""
+
+    BOUNDS: ClassVar[base.Bounds] = {"max_step": (0.001, 2.5)}
 
 
 class Oracle:

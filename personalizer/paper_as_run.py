@@ -79,7 +79,7 @@ bounds          θ ∈ [0.8, 2.4]           θ̂ kept in [0.8+a, 2.4−a]   θ =
 ==============  =======================  ==========================  =========================
 
 The product's limits still apply around it: the range is checked against the hard limits
-(`base.check_safe_range`), and a session gives it the session's range instead of 0.8–2.6 and
+(`base.THETA_BOUNDS`), and a session gives it the session's range instead of 0.8–2.6 and
 limits every step to the session's step. Where those are narrower than the study's, θ is
 clamped there while x goes on as it would (no anti-windup, as in the study).
 """
@@ -87,6 +87,7 @@ clamped there while x goes on as it would (no anti-windup, as in the study).
 import dataclasses
 import functools
 import math
+from typing import ClassVar
 
 import numpy as np
 
@@ -132,6 +133,18 @@ class PaperAsRunSettings(base.Limits):
     """Whether the dither is summed into the optimizer's state (True: what the study's sessions
     show). False puts it on top of x instead, as the adaptation manager of the authors' public
     code reads."""
+
+    BOUNDS: ClassVar[base.Bounds] = {
+        "dither_amplitude": (0.001, 0.25),
+        "omega_o": (0.01, math.pi),
+        "optimizer_gain": (-1.0, 1.0),
+        "newton_region": (1e-6, 10.0),
+        "filter_centre": (0.01, math.pi),
+        "filter_quality": (0.1, 100.0),
+        "filter_delay": (0, 1),
+        "observer_angle": (0.01, math.pi),
+        "observer_gain": (-100.0, 100.0),
+    }
 
     def __post_init__(self) -> None:
         super().__post_init__()

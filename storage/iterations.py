@@ -41,7 +41,7 @@ _MOVE_ON = (
         _sessions.c.next_iteration == bindparam("index"),
     )
     .values(
-        next_iteration=bindparam("index") + 1,
+        next_iteration=_sessions.c.next_iteration + 1,
         theta=bindparam("next_theta"),
         theta_hat=bindparam("next_theta_hat"),
         personalizer_state=bindparam("next_personalizer_state", type_=EncodedJSON()),

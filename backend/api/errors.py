@@ -19,6 +19,7 @@ from fastapi.responses import JSONResponse
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
 import storage
 from backend.live.lifecycle import InvalidDecision, InvalidRange, InvalidSettings
@@ -73,9 +74,26 @@ class ApiError(HTTPException):
         self.extra = extra
 
 
+def encodable(value: Any) -> Any:
+    """`value` with every string encodable as UTF-8: a lone surrogate (valid in a JSON
+    string, not in UTF-8) echoed from the input is written as its escape, ``\\ud800``."""
+    if isinstance(value, str):
+        return value.encode("utf-8", "backslashreplace").decode("utf-8")
+    if isinstance(value, dict):
+        return {encodable(k): encodable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [encodable(v) for v in value]
+    return value
+
+
 def error_body(error: Exception) -> tuple[int, dict[str, Any]]:
     """(HTTP status, body) of a domain error or an HTTP refusal; the WebSocket routes send
     the same body in their error messages."""
+    status_code, body = _error_body(error)
+    return status_code, encodable(body)
+
+
+def _error_body(error: Exception) -> tuple[int, dict[str, Any]]:
     if isinstance(error, StarletteHTTPException):
         code = getattr(error, "code", None) or _BY_STATUS.get(error.status_code, "refused")
         return error.status_code, {
@@ -101,7 +119,20 @@ def error_body(error: Exception) -> tuple[int, dict[str, Any]]:
 
 async def _handle(request: Request, error: Exception) -> JSONResponse:
     status_code, body = error_body(error)
-    return JSONResponse(body, status_code=status_code, headers=getattr(error, "headers", None))
+    headers = getattr(error, "headers", None)
+    if status_code == status.HTTP_405_METHOD_NOT_ALLOWED and request.url.path.startswith("/api/"):
+        headers = {**(headers or {}), "Allow": _allowed_methods(request)}
+    return JSONResponse(body, status_code=status_code, headers=headers)
+
+
+def _allowed_methods(request: Request) -> str:
+    """Every method some route takes at this path (Starlette names only the first route's)."""
+    routes = request.app.router.routes
+    return ", ".join(
+        method
+        for method in ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE")
+        if any(r.matches({**request.scope, "method": method})[0] == Match.FULL for r in routes)
+    )
 
 
 async def _invalid_request(request: Request, error: RequestValidationError) -> JSONResponse:
@@ -109,7 +140,7 @@ async def _invalid_request(request: Request, error: RequestValidationError) -> J
     be a NaN, which JSON cannot carry, or a password)."""
     detail = [{"loc": list(e["loc"]), "msg": e["msg"], "type": e["type"]} for e in error.errors()]
     return JSONResponse(
-        {"code": "invalid-input", "detail": detail},
+        {"code": "invalid-input", "detail": encodable(detail)},
         status_code=status.HTTP_422_UNPROCESSABLE_CONTENT,
     )
 

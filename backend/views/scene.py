@@ -19,6 +19,7 @@ reported end error around the end target.
 import hashlib
 import hmac
 import json
+import re
 import threading
 import time
 from collections import defaultdict
@@ -45,6 +46,8 @@ from personalizer.kinematic import (
 from storage import FittingSession, Iteration
 
 FPS = 30
+SESSION_ID = re.compile(r"[1-9][0-9]{0,9}")
+"""A session id in a viewer's path: ten ASCII digits at most (a longer one is no session)."""
 SKIN, PROSTHESIS, HAND = (222, 184, 160), (90, 110, 130), (40, 50, 60)
 TORSO, SEAT = (120, 130, 150), (80, 80, 90)
 RED, BLUE, PATH = (220, 40, 40), (40, 90, 220), (255, 170, 0)
@@ -187,7 +190,7 @@ class SceneView:
         # keyed by client id (viser 1.1). tests/backend/test_scene.py pins this.
         connection = self.server._websock_server._live_connections.get(client.client_id)
         parts = urlsplit(connection.request.path).path.strip("/").split("/")
-        if len(parts) != 3 or parts[0] != "session" or not parts[1].isdigit():
+        if len(parts) != 3 or parts[0] != "session" or not SESSION_ID.fullmatch(parts[1]):
             return None
         session_id = int(parts[1])
         return session_id if hmac.compare_digest(parts[2], self.view_key(session_id)) else None

@@ -116,7 +116,7 @@ def test_unknown_ids(client, auth, method, path, status):
             "concave",
         ),
         ({"task": "simulated", "personalizer": "magic"}, "unknown personalizer"),
-        ({"task": "simulated", "personalizer_settings": {"optimizer_gain": -1}}, "must be > 0"),
+        ({"task": "simulated", "personalizer_settings": {"optimizer_gain": -1}}, "lie within"),
         ({"task": "simulated", "personalizer_settings": {"warp": 9}}, "warp"),
     ],
 )

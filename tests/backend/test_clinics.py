@@ -28,6 +28,13 @@ def add_clinic(settings, monkeypatch, name: str, email: str) -> None:
     assert args.handler(args) == 0
 
 
+def test_each_clinic_is_told_its_own_name(client, settings, monkeypatch):
+    add_clinic(settings, monkeypatch, "South clinic", SOUTH_ADMIN)
+    south = sign_in(client, SOUTH_ADMIN, SOUTH_PASSWORD)
+    assert client.get("/api/clinic", headers=south).json()["name"] == "South clinic"
+    assert client.get("/api/clinic", headers=sign_in(client)).json()["name"] != "South clinic"
+
+
 def test_a_clinician_sees_only_their_clinics_patients(any_database, monkeypatch):
     with TestClient(create_app(any_database)) as client:
         north = sign_in(client)

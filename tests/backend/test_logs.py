@@ -2,13 +2,37 @@
 every token it issued looked for in what it wrote; zero found."""
 
 import json
+import logging
+import secrets
 import subprocess
 
 import httpx
 from websockets.sync.client import connect
 
 from backend.local.localserver import ADMIN_EMAIL, ADMIN_PASSWORD, LocalServer
+from backend.serve import RedactTokens
 from tests.backend.conftest import device_command, device_env
+
+
+def redacted(message: str) -> str:
+    record = logging.LogRecord("test", logging.INFO, __file__, 1, message, None, None)
+    RedactTokens().filter(record)
+    return record.getMessage()
+
+
+def test_tokens_are_redacted_by_their_shape_wherever_they_are():
+    token, key = secrets.token_urlsafe(32), secrets.token_hex(16)
+    jwt = "eyJhbGciOiJIUzI1NiJ9.eyJzdWIiOiIxIn0.c2lnbmF0dXJlLW9mLWl0"
+    for line in (
+        f"GET /api/patients?t={token} HTTP/1.1",
+        f"WebSocket /session/12/{key}",
+        f"GET /api/sessions/1/{token}/events",
+        f"an error quoting {jwt} in passing",
+    ):
+        assert token not in redacted(line) and key not in redacted(line)
+        assert jwt not in redacted(line) and "[redacted]" in redacted(line)
+    plain = "POST /api/sessions/12/iterations 200 stop_when_confident python3.11"
+    assert redacted(plain) == plain
 
 
 def test_a_whole_session_writes_no_token_to_the_log(tmp_path):

@@ -18,6 +18,8 @@ def test_every_tuning_is_listed_default_first_with_its_settings(client, auth):
         "default": 0.1,
         "kind": "number",
         "nullable": False,
+        "minimum": 0.0,
+        "maximum": 10.0,
     }
     assert grey["init_iterations"]["kind"] == "integer"
     assert grey["init_iterations"]["default"] == 8

@@ -188,7 +188,7 @@ def test_theta_stays_in_its_range_whatever_the_scores(scores):
 
 
 def test_its_range_may_not_pass_the_hard_limits():
-    with pytest.raises(ValueError, match="must stay within"):
+    with pytest.raises(ValueError, match="must lie within"):
         create("paper-as-run", theta_max=3.1)
 
 

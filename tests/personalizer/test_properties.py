@@ -78,7 +78,7 @@ def test_a_state_of_another_kind_is_refused():
 @pytest.mark.parametrize("name", ["grey-box", "black-box", "bayes-quadratic", "bo"])
 @pytest.mark.parametrize("bounds", [{"theta_min": 0.49}, {"theta_max": 3.01}])
 def test_a_tuning_cannot_pass_the_hard_limits(name, bounds):
-    with pytest.raises(ValueError, match="must stay within"):
+    with pytest.raises(ValueError, match="must lie within"):
         create(name, **bounds)
 
 

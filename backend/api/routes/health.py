@@ -1,7 +1,8 @@
 from fastapi import APIRouter
 from pydantic import BaseModel
 
-from backend.api.deps import ClinicianDep, SettingsDep
+import storage
+from backend.api.deps import ClinicianDep, DbDep, SettingsDep
 from backend.api.responses import SIGNED_IN
 
 router = APIRouter(prefix="/api", tags=["health"])
@@ -24,6 +25,7 @@ def health() -> Health:
 
 
 @router.get("/clinic", responses=SIGNED_IN)
-def clinic(clinician: ClinicianDep, settings: SettingsDep) -> Clinic:
-    """The clinic's name and time zone, for the dashboard."""
-    return Clinic(name=settings.clinic_name, timezone=settings.clinic_timezone)
+def clinic(clinician: ClinicianDep, db: DbDep, settings: SettingsDep) -> Clinic:
+    """The signed-in clinician's clinic's name, and the time zone, for the dashboard."""
+    name = storage.get_clinic(db, clinician.clinic_id).name
+    return Clinic(name=name, timezone=settings.clinic_timezone)

@@ -6,6 +6,7 @@ Read from `personalizer.TUNINGS`, so a tuning added there shows up here with no 
 """
 
 import dataclasses
+import math
 import types
 import typing
 from typing import Literal
@@ -34,6 +35,10 @@ class SettingOut(BaseModel):
     """``numbers``: a fixed-length list of numbers; ``other``: anything else (shown as is)."""
     nullable: bool
     """May be ``null`` (for example ``step_limit``: no limit)."""
+    minimum: float | None
+    maximum: float | None
+    """The value's bounds (each entry's, for ``numbers``), inclusive; a session is refused a
+    value outside them (null: no bound, or not a number)."""
 
 
 class PersonalizerOut(BaseModel):
@@ -63,18 +68,22 @@ def _kind(annotation: object) -> tuple[Kind, bool]:
 def describe(name: str) -> PersonalizerOut:
     algorithm, settings = personalizer.TUNINGS[name]
     hints = typing.get_type_hints(type(settings))
+    bounds = base.setting_bounds(type(settings))
     rows = []
     for field in dataclasses.fields(settings):
         if field.name in NOT_A_SETTING:
             continue
         kind, nullable = _kind(hints[field.name])
         value = getattr(settings, field.name)
+        low, high = bounds.get(field.name, (None, None))
         rows.append(
             SettingOut(
                 name=field.name,
                 default=list(value) if isinstance(value, tuple) else value,
                 kind=kind,
                 nullable=nullable,
+                minimum=low,
+                maximum=high if high is not None and math.isfinite(high) else None,
             )
         )
     label, description = registry.PLAIN_WORDS[name]
