@@ -29,6 +29,7 @@ from backend.api.routes import (
     view,
 )
 from backend.api.security import PasswordPool, SignInLimiter
+from backend.live import revocation
 from backend.live.events import Dashboards, parse_event
 from backend.live.fanout import Fanout, ThreadSubscriber
 from backend.live.lifecycle import Lifecycle
@@ -86,11 +87,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         fanout.subscribe(scene_feed)
         listener = None
         if fanout.cross_process:  # every process's events, this one's too, in commit order
-            listener = storage.notify.Listener(
-                engine,
-                lambda text: fanout.publish(parse_event(text)),
-                app.state.dashboards.drop_all,
-            )
+
+            def delivered(text: str) -> None:
+                grant = revocation.grant_of(text)
+                if grant is not None:
+                    app.state.revocations.revoke(grant)
+                else:
+                    fanout.publish(parse_event(text))
+
+            listener = storage.notify.Listener(engine, delivered, app.state.dashboards.drop_all)
             await asyncio.to_thread(listener.start)
         app.state.simulations = Simulations(app.state.sessions, app.state.live)
         app.state.lifecycle = Lifecycle(app.state.live, app.state.simulations)

@@ -39,13 +39,25 @@ export function token() {
   return sessionStorage.getItem(TOKEN_KEY);
 }
 
-export function signOut() {
+function forgetToken() {
   sessionStorage.removeItem(TOKEN_KEY);
+}
+
+/** End this sign-in on the server (the token dies, its live streams close), then forget the
+ * token; it is forgotten even when the server cannot be reached. */
+export async function signOut() {
+  try {
+    if (token()) await request("POST", "/api/auth/sign-out");
+  } catch {
+    // already refused, or unreachable: the token is dropped all the same
+  } finally {
+    forgetToken();
+  }
 }
 
 /** The server refused the token (`code` says why): drop it and leave for the sign-in page. */
 export function refused(code) {
-  signOut();
+  forgetToken();
   signedOutHandler(code);
 }
 

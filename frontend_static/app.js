@@ -91,8 +91,8 @@ function toSignIn(message, { comeBack = true } = {}) {
 
 api.onSignedOut((code) => toSignIn(signedOutMessage(code)));
 
-document.getElementById("sign-out").addEventListener("click", () => {
-  api.signOut();
+document.getElementById("sign-out").addEventListener("click", async () => {
+  await api.signOut();
   toSignIn("You have signed out.", { comeBack: false });
 });
 

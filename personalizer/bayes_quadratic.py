@@ -243,7 +243,7 @@ class BayesQuadraticSettings(base.Settings):
     BOUNDS: ClassVar[base.Bounds] = {
         "dither_amplitude": (0.001, MAX_PROBE),
         "optimizer_gain": (1e-3, 1.0),
-        "max_step": (1e-3, MAX_STEP),
+        "max_step": (1e-3, task.HARD_MAX_STEP),
         "relative_degree": (0, MAX_REACHES_KEPT),
         "lag_feedthrough": (-10.0, 10.0),
         "lag_pole": (0.0, 0.999),

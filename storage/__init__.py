@@ -96,6 +96,7 @@ from storage.sessions import (
     start_session,
     stop_session,
 )
+from storage.sign_ins import end_sign_ins, sign_out, signed_out
 
 __all__ = [
     "DEFAULT_DATABASE_URL",
@@ -145,6 +146,7 @@ __all__ = [
     "create_session",
     "delete_patient",
     "device_token_matches",
+    "end_sign_ins",
     "fail_session",
     "finish_imported",
     "finish_session",
@@ -178,6 +180,8 @@ __all__ = [
     "restore_session",
     "resume_session",
     "set_password",
+    "sign_out",
+    "signed_out",
     "start_session",
     "stop_session",
     "upgrade",

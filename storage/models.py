@@ -117,6 +117,18 @@ class Clinician(Base):
     role: Mapped[Role] = mapped_column(_enum(Role, "role"), default=Role.clinician)
     active: Mapped[bool] = mapped_column(default=True)  # clinicians are deactivated, never deleted
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    sign_in_generation: Mapped[int] = mapped_column(default=0, server_default="0")
+    """Carried by each token issued; raised to end every sign-in at once (a password reset,
+    a deactivation or reactivation)."""
+
+
+class SignOut(Base):
+    """A token signed out before its expiry, kept until then (a later check refuses it)."""
+
+    __tablename__ = "sign_outs"
+
+    token_id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    expires_at: Mapped[datetime] = mapped_column(index=True)
 
 
 class Patient(Base):

@@ -11,7 +11,7 @@ from starlette.requests import HTTPConnection
 
 import storage
 from backend.api.errors import ApiError
-from backend.api.security import InvalidToken, token_clinician_id
+from backend.api.security import InvalidToken, SignIn, token_sign_in
 from backend.live.events import Dashboards
 from backend.live.lifecycle import Lifecycle
 from backend.live.presence import Presence
@@ -63,17 +63,23 @@ PresenceDep = Annotated[Presence, Depends(get_presence)]
 DashboardsDep = Annotated[Dashboards, Depends(get_dashboards)]
 
 
-def clinician_for_token(db: Session, settings: Settings, token: str) -> Clinician:
-    """The active clinician a bearer token belongs to, else 401 saying why."""
+def signed_in(db: Session, settings: Settings, token: str) -> tuple[Clinician, SignIn]:
+    """The active clinician a bearer token belongs to and its sign-in, else 401 saying why:
+    a token signed out, or issued before its clinician's sign-ins were ended, is refused."""
     try:
-        clinician = storage.get_clinician(db, token_clinician_id(token, settings.signing_key()))
+        sign_in = token_sign_in(token, settings.signing_key())
+        clinician = storage.get_clinician(db, sign_in.clinician_id)
     except InvalidToken as error:
         raise unauthorized(error.code, str(error)) from None
     except storage.NotFound:
         raise unauthorized("sign-in-invalid", "no such clinician") from None
     if not clinician.active:
         raise unauthorized("account-deactivated", "this account is deactivated")
-    return clinician
+    if sign_in.generation != clinician.sign_in_generation or storage.signed_out(
+        db, sign_in.token_id
+    ):
+        raise unauthorized("signed-out", "this sign-in has ended: sign in again")
+    return clinician, sign_in
 
 
 def websocket_token(websocket: WebSocket) -> str:
@@ -102,10 +108,17 @@ def unauthorized(code: str, detail: str) -> ApiError:
 def current_clinician(
     db: DbDep, settings: SettingsDep, token: Annotated[str, Depends(oauth2)]
 ) -> Clinician:
-    return clinician_for_token(db, settings, token)
+    return signed_in(db, settings, token)[0]
+
+
+def current_sign_in(
+    db: DbDep, settings: SettingsDep, token: Annotated[str, Depends(oauth2)]
+) -> SignIn:
+    return signed_in(db, settings, token)[1]
 
 
 ClinicianDep = Annotated[Clinician, Depends(current_clinician)]
+SignInDep = Annotated[SignIn, Depends(current_sign_in)]
 
 
 def current_admin(clinician: ClinicianDep) -> Clinician:

@@ -2,6 +2,8 @@
 pool that hashes passwords."""
 
 import asyncio
+import dataclasses
+import secrets
 import threading
 import time
 from collections import defaultdict, deque
@@ -11,8 +13,13 @@ from datetime import UTC, datetime, timedelta
 from typing import Any, TypeVar
 
 import jwt
+from fastapi import Request, status
+from sqlalchemy.orm import Session
 
+import storage
+from backend.api.errors import ApiError
 from backend.schemas import MAX_ID
+from storage import Clinician
 
 ALGORITHM = "HS256"
 T = TypeVar("T")
@@ -26,21 +33,48 @@ class InvalidToken(Exception):
         self.code = code
 
 
-def issue_token(clinician_id: int, key: str, minutes: int) -> str:
+@dataclasses.dataclass(frozen=True)
+class SignIn:
+    """What a clinician's token says: who, which token, of which sign-in generation, until
+    when (`storage.sign_ins` ends a token or a generation early)."""
+
+    clinician_id: int
+    token_id: str
+    generation: int
+    expires_at: datetime
+
+
+def issue_token(clinician_id: int, generation: int, key: str, minutes: int) -> str:
     now = datetime.now(UTC)
-    claims = {"sub": str(clinician_id), "iat": now, "exp": now + timedelta(minutes=minutes)}
+    claims = {
+        "sub": str(clinician_id),
+        "jti": secrets.token_urlsafe(16),
+        "gen": generation,
+        "iat": now,
+        "exp": now + timedelta(minutes=minutes),
+    }
     return jwt.encode(claims, key, algorithm=ALGORITHM)
 
 
-def token_clinician_id(token: str, key: str) -> int:
-    """The clinician a token was issued to; `InvalidToken` says why it is not accepted."""
+def token_sign_in(token: str, key: str) -> SignIn:
+    """The sign-in a token carries; `InvalidToken` says why it is not accepted."""
     try:
         claims = jwt.decode(token, key, algorithms=[ALGORITHM], options={"require": ["exp", "sub"]})
     except jwt.ExpiredSignatureError:
         raise InvalidToken("sign-in-expired", "your sign-in has expired: sign in again") from None
     except jwt.InvalidTokenError:
         raise InvalidToken("sign-in-invalid", "not a valid sign-in token") from None
-    return _clinician_id(claims["sub"], "sign-in-invalid")
+    token_id, generation = claims.get("jti"), claims.get("gen")
+    if not (isinstance(token_id, str) and 0 < len(token_id) <= 64):
+        raise InvalidToken("sign-in-invalid", "not a valid sign-in token")
+    if isinstance(generation, bool) or not isinstance(generation, int):
+        raise InvalidToken("sign-in-invalid", "not a valid sign-in token")
+    return SignIn(
+        clinician_id=_clinician_id(claims["sub"], "sign-in-invalid"),
+        token_id=token_id,
+        generation=generation,
+        expires_at=datetime.fromtimestamp(claims["exp"], UTC),
+    )
 
 
 def _clinician_id(sub: object, code: str) -> int:
@@ -151,3 +185,35 @@ class PasswordPool:
 
     def stop(self) -> None:
         self._executor.shutdown(wait=True, cancel_futures=True)
+
+
+async def checked_password(request: Request, db: Session, email: str, password: str) -> Clinician:
+    """The clinician whose email and password these are, for a sign-in or any action that
+    asks for the password again.
+
+    An attempt counts against the limit of the (email, client) pair before the password is
+    checked (429 past it); the check waits in the password pool, never in the live path's
+    threads (503 when the pool is full); a wrong email or password is a 401.
+    """
+    client = request.client.host if request.client else ""
+    key = f"{email.strip().lower()}|{client}"
+    limiter, passwords = request.app.state.sign_in_limiter, request.app.state.passwords
+    if (wait := limiter.attempt(key)) > 0:
+        seconds = int(wait) + 1
+        raise ApiError(
+            status.HTTP_429_TOO_MANY_REQUESTS,
+            "too-many-sign-ins",
+            f"too many failed sign-ins: try again in {seconds} s",
+            {"Retry-After": str(seconds)},
+            retry_after_s=seconds,
+        )
+    try:
+        clinician = await passwords.run(storage.authenticate, db, email, password)
+    except Busy as error:
+        raise ApiError(
+            status.HTTP_503_SERVICE_UNAVAILABLE, "sign-ins-busy", str(error), {"Retry-After": "1"}
+        ) from None
+    if clinician is None:
+        raise ApiError(status.HTTP_401_UNAUTHORIZED, "wrong-credentials", "wrong email or password")
+    limiter.succeeded(key)
+    return clinician

@@ -1,27 +1,57 @@
-"""Open WebSockets by the grant that let them in, so revoking a grant closes them at once.
+"""Open WebSockets by the grants that let them in, so revoking a grant closes them at once, in
+every server process.
 
 A socket is authorised when it connects; what it streams afterwards would outlive a
-replaced device token or a deactivated account. Each socket handler holds an `asyncio.Event`
-per connection (`held`) and ends, with close code 4401, when its grant is revoked.
+replaced device token, a signed-out token or an ended account. Each socket handler holds an
+`asyncio.Event` per connection (`held`) and ends, with close code 4401, when one of its
+grants is revoked. A revocation is announced inside the transaction that makes it (`announce`):
+PostgreSQL delivers it to every process when that commits (`storage.notify`), and each
+process's listener passes it to its `Revocations` (`grant_of`); this process revokes at once.
 """
 
 import asyncio
+import json
 from collections import defaultdict
 from collections.abc import Hashable, Iterator
 from contextlib import contextmanager
 
+from sqlalchemy.orm import Session
+
+import storage
+
 REVOKED = 4401
 """Close code of a socket whose token or account was revoked (the code of a refused token)."""
 
+Grant = tuple[str, int | str]
+_ANNOUNCED = '{"revoke": '
 
-def device(session_id: int) -> tuple[str, int]:
+
+def device(session_id: int) -> Grant:
     """The grant of a session's device token (replaced by the next one issued)."""
     return ("device", session_id)
 
 
-def clinician(clinician_id: int) -> tuple[str, int]:
-    """The grant of a clinician's sign-in (revoked by deactivation)."""
+def clinician(clinician_id: int) -> Grant:
+    """Every sign-in of a clinician (ended by deactivation, reactivation, a password reset)."""
     return ("clinician", clinician_id)
+
+
+def sign_in(token_id: str) -> Grant:
+    """One sign-in token (ended by signing out)."""
+    return ("sign-in", token_id)
+
+
+def announce(db: Session, grant: Grant) -> None:
+    """Tell every other process to revoke `grant` when the caller's transaction commits."""
+    storage.notify.announce(db, json.dumps({"revoke": list(grant)}))
+
+
+def grant_of(message: str) -> Grant | None:
+    """The grant an announced message revokes; None for any other message."""
+    if not message.startswith(_ANNOUNCED):
+        return None
+    kind, key = json.loads(message)["revoke"]
+    return (kind, key)
 
 
 class Revocations:
@@ -30,21 +60,23 @@ class Revocations:
         self._held: dict[Hashable, set[asyncio.Event]] = defaultdict(set)
 
     @contextmanager
-    def held(self, grant: Hashable) -> Iterator[asyncio.Event]:
-        """An event set when `grant` is revoked while the caller's socket is open."""
+    def held(self, *grants: Grant) -> Iterator[asyncio.Event]:
+        """An event set when one of `grants` is revoked while the caller's socket is open."""
         revoked = asyncio.Event()
-        self._held[grant].add(revoked)
+        for grant in grants:
+            self._held[grant].add(revoked)
         try:
             yield revoked
         finally:
-            self._held[grant].discard(revoked)
-            if not self._held[grant]:
-                del self._held[grant]
+            for grant in grants:
+                self._held[grant].discard(revoked)
+                if not self._held[grant]:
+                    del self._held[grant]
 
-    def revoke(self, grant: Hashable) -> None:
-        """Close every socket holding `grant`; callable from any thread (a route's)."""
+    def revoke(self, grant: Grant) -> None:
+        """Close every socket of this process holding `grant`; callable from any thread."""
         self._loop.call_soon_threadsafe(self._revoke, grant)
 
-    def _revoke(self, grant: Hashable) -> None:
+    def _revoke(self, grant: Grant) -> None:
         for revoked in self._held.get(grant, ()):
             revoked.set()

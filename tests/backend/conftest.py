@@ -88,6 +88,20 @@ def live_server(tmp_path) -> Iterator[LocalServer]:
         server.stop(timeout_s=10)
 
 
+@pytest.fixture
+def two_servers(tmp_path, postgres_server) -> Iterator[list[LocalServer]]:
+    """Two `synergyfit serve` processes over one fresh PostgreSQL database."""
+    url = postgres_server.create_database()
+    servers = [LocalServer(tmp_path, database_url=url, name=f"server-{k}") for k in (0, 1)]
+    try:
+        for server in servers:  # one after the other: the first makes the signing key
+            server.start(timeout_s=180)
+        yield servers
+    finally:
+        for server in servers:
+            server.stop(timeout_s=10)
+
+
 def device_command(server: LocalServer, session_id: int, *options: str) -> list[str]:
     """`synergyfit device` against `server`; give the token in $SYNERGYFIT_DEVICE_TOKEN."""
     return [

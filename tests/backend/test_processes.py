@@ -5,28 +5,13 @@ is killed with SIGKILL goes on, on the other, within 5 s, and loses no reach."""
 import asyncio
 import time
 
-import pytest
 from sqlalchemy import text
 
 import storage
 from backend.clients.loadtest import Dashboard, run_devices
-from backend.local.localserver import LocalServer
 
 REACHES = 25
 TAKEOVER_S = 5.0
-
-
-@pytest.fixture
-def two_servers(tmp_path, postgres_server):
-    url = postgres_server.create_database()
-    servers = [LocalServer(tmp_path, database_url=url, name=f"server-{k}") for k in (0, 1)]
-    try:
-        for server in servers:  # one after the other: the first makes the signing key
-            server.start(timeout_s=180)
-        yield servers
-    finally:
-        for server in servers:
-            server.stop(timeout_s=10)
 
 
 def stored(url: str, session_id: int) -> tuple[list[int], str | None]:

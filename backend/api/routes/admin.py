@@ -3,7 +3,8 @@
 Creating a clinician stays ``POST /api/clinicians`` (routes/auth.py). An admin manages the
 clinicians of their own clinic only (another clinic's is a 404, like a missing one). A
 clinician is deactivated, never deleted (their sessions and audit entries name them), and
-their open live streams close at once; an admin cannot deactivate their own account, so a
+their sign-ins end and open live streams close at once, in every process (so too when they
+are reactivated or their password is reset); an admin cannot deactivate their own account, so a
 clinic never locks its last admin out by mistake.
 """
 
@@ -12,13 +13,14 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request, status
 from pydantic import Field, model_validator
+from sqlalchemy.orm import Session
 
 import storage
 from backend.api.deps import AdminDep, ClinicianId, DbDep
 from backend.api.errors import ApiError
 from backend.api.responses import ADMIN, RECORD, SIGNED_IN, errors
 from backend.live import revocation
-from backend.schemas import MAX_ID, ClinicianOut, Line, Out, Strict
+from backend.schemas import LINE, MAX_ID, ClinicianOut, Line, Moment, Out, Strict
 
 router = APIRouter(prefix="/api", tags=["administration"], responses=SIGNED_IN | ADMIN)
 RecordId = Annotated[int | None, Query(ge=1, le=MAX_ID)]
@@ -77,6 +79,8 @@ def change_clinician(
         )
     for name, value in changes.items():
         setattr(clinician, name, storage.Role(value) if name == "role" else value)
+    if "active" in changes:
+        end_sign_ins(db, clinician)
     storage.audit(
         db,
         "update-clinician",
@@ -84,7 +88,7 @@ def change_clinician(
         detail={"clinician_id": clinician.id, "fields": sorted(changes)},
     )
     db.commit()
-    if changes.get("active") is False:
+    if "active" in changes:
         request.app.state.revocations.revoke(revocation.clinician(clinician.id))
     return ClinicianOut.model_validate(clinician)
 
@@ -95,14 +99,23 @@ def change_clinician(
     responses=RECORD,
 )
 def reset_password(
-    clinician_id: ClinicianId, body: NewPassword, admin: AdminDep, db: DbDep
+    clinician_id: ClinicianId, body: NewPassword, admin: AdminDep, db: DbDep, request: Request
 ) -> None:
     """Set a new password for a clinician of the admin's clinic (tell it to them another way);
-    their sign-ins go on until they expire."""
-    storage.get_clinician(db, clinician_id, clinic_id=admin.clinic_id)
+    every sign-in of theirs ends, their open live streams close."""
+    clinician = storage.get_clinician(db, clinician_id, clinic_id=admin.clinic_id)
     storage.set_password(db, clinician_id, body.password)
+    end_sign_ins(db, clinician)
     storage.audit(db, "reset-password", admin.id, detail={"clinician_id": clinician_id})
     db.commit()
+    request.app.state.revocations.revoke(revocation.clinician(clinician_id))
+
+
+def end_sign_ins(db: Session, clinician: storage.Clinician) -> None:
+    """End every token of `clinician`, in every process once the caller commits (this
+    process's sockets: revoke `revocation.clinician` after the commit)."""
+    storage.end_sign_ins(db, clinician)
+    revocation.announce(db, revocation.clinician(clinician.id))
 
 
 @router.get("/audit")
@@ -110,11 +123,11 @@ def audit_log(
     admin: AdminDep,
     db: DbDep,
     clinician_id: RecordId = None,
-    action: Annotated[str | None, Query(max_length=32)] = None,
+    action: Annotated[str | None, Query(max_length=32, pattern=LINE)] = None,
     patient_id: RecordId = None,
     session_id: RecordId = None,
-    since: datetime | None = None,
-    until: datetime | None = None,
+    since: Moment | None = None,
+    until: Moment | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 200,
 ) -> list[AuditOut]:
     """Who did what in the admin's clinic, newest first, matching every filter given

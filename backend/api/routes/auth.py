@@ -7,10 +7,10 @@ from fastapi.concurrency import run_in_threadpool
 from sqlalchemy.orm import Session
 
 import storage
-from backend.api.deps import AdminDep, ClinicianDep, DbDep, SettingsDep
-from backend.api.errors import ApiError
+from backend.api.deps import AdminDep, ClinicianDep, DbDep, SettingsDep, SignInDep
 from backend.api.responses import ADMIN, SIGNED_IN, errors
-from backend.api.security import Busy, issue_token
+from backend.api.security import checked_password, issue_token
+from backend.live import revocation
 from backend.schemas import ClinicianIn, ClinicianOut, SignInForm, Token
 from storage import Role
 
@@ -26,33 +26,26 @@ def _record_sign_in(db: Session, clinician_id: int) -> None:
 async def sign_in(
     form: Annotated[SignInForm, Form()], request: Request, db: DbDep, settings: SettingsDep
 ) -> Token:
-    """An attempt counts against the limit of the (email, client) pair before the password
-    is checked; the check waits in the password pool, never in the live path's threads."""
-    client = request.client.host if request.client else ""
-    key = f"{form.username.strip().lower()}|{client}"
-    if (wait := request.app.state.sign_in_limiter.attempt(key)) > 0:
-        seconds = int(wait) + 1
-        raise ApiError(
-            status.HTTP_429_TOO_MANY_REQUESTS,
-            "too-many-sign-ins",
-            f"too many failed sign-ins: try again in {seconds} s",
-            {"Retry-After": str(seconds)},
-            retry_after_s=seconds,
-        )
-    try:
-        clinician = await request.app.state.passwords.run(
-            storage.authenticate, db, form.username, form.password
-        )
-    except Busy as error:
-        raise ApiError(
-            status.HTTP_503_SERVICE_UNAVAILABLE, "sign-ins-busy", str(error), {"Retry-After": "1"}
-        ) from None
-    if clinician is None:
-        raise ApiError(status.HTTP_401_UNAUTHORIZED, "wrong-credentials", "wrong email or password")
-    request.app.state.sign_in_limiter.succeeded(key)
+    """The password is checked by `security.checked_password`: rate-limited per (email,
+    client), off the live path's threads."""
+    clinician = await checked_password(request, db, form.username, form.password)
     await run_in_threadpool(_record_sign_in, db, clinician.id)
-    token = issue_token(clinician.id, settings.signing_key(), settings.token_minutes)
+    token = issue_token(
+        clinician.id, clinician.sign_in_generation, settings.signing_key(), settings.token_minutes
+    )
     return Token(access_token=token, expires_in=settings.token_minutes * 60)
+
+
+@router.post("/auth/sign-out", status_code=status.HTTP_204_NO_CONTENT, responses=SIGNED_IN)
+def sign_out(sign_in: SignInDep, db: DbDep, request: Request) -> None:
+    """End this token's sign-in (its open live streams close), in every process; the
+    clinician's other sign-ins go on."""
+    storage.sign_out(db, sign_in.token_id, sign_in.expires_at)
+    grant = revocation.sign_in(sign_in.token_id)
+    revocation.announce(db, grant)
+    storage.audit(db, "sign-out", sign_in.clinician_id)
+    db.commit()
+    request.app.state.revocations.revoke(grant)
 
 
 @router.get("/auth/me", responses=SIGNED_IN)

@@ -13,7 +13,7 @@ from backend.api.deps import (
     SessionId,
     SettingsDep,
     accept,
-    clinician_for_token,
+    signed_in,
 )
 from backend.api.deps import websocket_token as token_of
 from backend.api.errors import STORAGE_UNAVAILABLE, close_unavailable, error_body
@@ -41,16 +41,17 @@ async def events(
     `since`), then ``{"type": "iteration", "iteration", "session"}`` and
     ``{"type": "session", "session"}`` as they commit, with no gap and no repeat (a stream
     that would have one closes with `FELL_BEHIND` instead). Closes with 4401 when the
-    clinician's account is deactivated meanwhile."""
+    sign-in ends meanwhile (signed out, the account deactivated or reactivated, its password
+    reset), whichever process ended it."""
     await accept(websocket)
     watcher = dashboards.watch(session_id)  # before the snapshot: nothing falls between
-    clinician_id = None
+    grants: tuple[revocation.Grant, ...] = ()
 
     def snapshot() -> dict:
-        nonlocal clinician_id
+        nonlocal grants
         with websocket.app.state.sessions() as db:
-            clinician = clinician_for_token(db, settings, token_of(websocket))
-            clinician_id = clinician.id
+            clinician, sign_in = signed_in(db, settings, token_of(websocket))
+            grants = (revocation.clinician(clinician.id), revocation.sign_in(sign_in.token_id))
             session = storage.get_session(db, session_id, clinic_id=clinician.clinic_id)
             rows = [r for r in storage.list_iterations(db, session_id) if r.index > since]
             return {
@@ -73,7 +74,7 @@ async def events(
         await websocket.send_json(first)
         seen = max([since] + [row["index"] for row in first["iterations"]])
         revocations = websocket.app.state.revocations
-        with revocations.held(revocation.clinician(clinician_id)) as revoked:
+        with revocations.held(*grants) as revoked:
             closed = asyncio.ensure_future(_wait_closed(websocket))
             ended = asyncio.ensure_future(revoked.wait())
             while True:
@@ -83,7 +84,7 @@ async def events(
                     for pending in (getter, closed, ended):
                         pending.cancel()
                     if revoked.is_set():
-                        await websocket.close(revocation.REVOKED, "this account was deactivated")
+                        await websocket.close(revocation.REVOKED, "this sign-in has ended")
                     return
                 event = getter.result()
                 if event is not None and event.index is not None:

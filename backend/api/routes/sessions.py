@@ -167,11 +167,12 @@ def issue_device_token(
     session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, request: Request
 ) -> DeviceToken:
     """A token for this session's task endpoints only, replacing any earlier one (whose open
-    task socket is closed at once); shown once."""
+    task socket is closed at once, in every process); shown once."""
     token = storage.issue_device_token(db, session.id)
     storage.audit(
         db, "device-token", clinician.id, patient_id=session.patient_id, session_id=session.id
     )
+    revocation.announce(db, revocation.device(session.id))
     db.commit()
     request.app.state.revocations.revoke(revocation.device(session.id))
     return DeviceToken(token=token, task_url=f"/api/sessions/{session.id}/task")
