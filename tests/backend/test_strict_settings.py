@@ -4,6 +4,7 @@ every registered personalizer (generated from the registry, so a new tuning is c
 import pytest
 
 import personalizer
+from backend.api.routes.personalizers import NOT_A_SETTING
 from tests.personalizer.test_setting_bounds import TUNINGS, fields, numeric_kind, shaped
 
 
@@ -12,7 +13,7 @@ def wrong_values(name: str) -> list[tuple[str, object]]:
     wrong = []
     for setting, default, (low, _) in fields(name):
         kind = numeric_kind(name, setting)
-        if kind is None or setting == "theta_0":
+        if kind is None or setting in NOT_A_SETTING:
             continue
         wrong += [(setting, shaped(default, True)), (setting, shaped(default, False))]
         if kind is int:
@@ -49,5 +50,5 @@ def test_the_bounds_are_published_with_the_settings(client, auth):
     for name in personalizer.TUNINGS:
         published = {s["name"]: (s["minimum"], s["maximum"]) for s in listed[name]["settings"]}
         for setting, _, (low, high) in fields(name):
-            if setting != "theta_0":
+            if setting not in NOT_A_SETTING:
                 assert published[setting] == (low, high if high != float("inf") else None)
