@@ -30,6 +30,14 @@ export const SIDE_WORDS = { left: "Left", right: "Right" };
 export const THETA_MIN = 0.8;
 export const THETA_MAX = 2.4;
 
+/** [lowest, highest]: the default range widened to every session's own (for a chart of many). */
+export function widestRange(sessions) {
+  return [
+    Math.min(THETA_MIN, ...sessions.map((s) => s.theta_min)),
+    Math.max(THETA_MAX, ...sessions.map((s) => s.theta_max)),
+  ];
+}
+
 export function theta(value) {
   return value === null || value === undefined ? "—" : Number(value).toFixed(3);
 }

@@ -13,7 +13,7 @@ import {
   WHOLE_STEPS,
 } from "../charts.js";
 import { h, heading, patientCrumbs } from "../dom.js";
-import { dateTime, number, stateWord, THETA_MAX, THETA_MIN, theta } from "../format.js";
+import { dateTime, number, stateWord, theta, widestRange } from "../format.js";
 import { figure, MOVING_AVERAGE, movingAverage } from "./session-charts.js";
 import { reachCount, VERDICT, verdictAndDecision } from "./session-outcome.js";
 
@@ -80,6 +80,7 @@ export async function render(view, [patientId, list]) {
     );
   }
   const sessions = ids.map((id) => all.find((s) => s.id === id));
+  const [low, high] = widestRange(sessions);
   const reaches = await Promise.all(sessions.map((s) => api.listIterations(s.id)));
   const longest = Math.max(2, ...reaches.map((rows) => rows.length));
   const x = { time: false, range: () => [1, longest] };
@@ -96,7 +97,7 @@ export async function render(view, [patientId, list]) {
     theta: figure(
       "compare-theta",
       "Best θ so far",
-      `after each reach, one line per session, inside the safe range ${THETA_MIN}–${THETA_MAX} (red dashes)`,
+      `after each reach, one line per session, inside the safe range ${low}–${high} (red dashes)`,
     ),
     score: figure(
       "compare-score",
@@ -144,11 +145,11 @@ export async function render(view, [patientId, list]) {
   const legend = { markers: { width: 3, dash: (_u, i) => (i ? LINES[i - 1][2] : "solid") } };
   const charts = [
     createChart(figures.theta, {
-      scales: { x, y: { range: [THETA_MIN - 0.1, THETA_MAX + 0.1] } },
+      scales: { x, y: { range: [low - 0.1, high + 0.1] } },
       axes: [xAxis, axis("θ")],
       series: [{ label: "Reach" }, ...series],
       legend,
-      hooks: { draw: [safeBounds(THETA_MIN, THETA_MAX)] },
+      hooks: { draw: [safeBounds(low, high)] },
     }),
     createChart(figures.score, {
       scales: { x, y: { auto: true } },

@@ -13,9 +13,8 @@ import {
   SIDE_WORDS,
   stateWord,
   TASK_WORDS,
-  THETA_MAX,
-  THETA_MIN,
   theta,
+  widestRange,
 } from "../format.js";
 import { patientSessions } from "./patient-sessions.js";
 import { DECISION_WORDS, VERDICT } from "./session-outcome.js";
@@ -205,6 +204,7 @@ export async function render(view, [id], app) {
 /** The chart and table of each ended session's result, in `panel`; the chart (or null). */
 function resultsChart(panel, sessions) {
   const ended = [...sessions].sort((a, b) => a.id - b.id);
+  const [low, high] = widestRange(ended);
   if (!ended.length) {
     const none = "The result of each ended session will be plotted here.";
     replace(panel, h("p", { class: "muted" }, none));
@@ -245,7 +245,7 @@ function resultsChart(panel, sessions) {
     {
       scales: {
         x: { time: false, range: (_u, min, max) => [min - 0.5, max + 0.5] },
-        y: { range: [THETA_MIN - 0.1, THETA_MAX + 0.1] },
+        y: { range: [low - 0.1, high + 0.1] },
       },
       axes: [
         axis("Session, by date", {
@@ -293,7 +293,7 @@ function resultsChart(panel, sessions) {
           points: { show: true, size: 12, fill: "#d5dade", width: 2 },
         },
       ],
-      hooks: { draw: [safeBounds(THETA_MIN, THETA_MAX)] },
+      hooks: { draw: [safeBounds(low, high)] },
     },
     200,
   );

@@ -72,3 +72,25 @@ def test_an_imported_session_is_marked_as_imported(page, server, watch):
     expect(page.locator(".subtitle")).to_contain_text("safe θ 0.8–2.4")
     expect(page.get_by_text("Finished").first).to_be_visible()
     screenshot(page, "imported-session")
+
+
+def test_the_patient_and_comparison_charts_hold_every_sessions_range(page, server, watch):
+    api = server.api()
+    patient = api.post("/api/patients", json={"code": "P-WIDE"}).json()
+    ids = []
+    for top in (2.2, 2.8):  # the second recorded up to 2.8, past the usual 2.4
+        thetas = [round(1.0 + (top - 1.0) * k / 59, 3) for k in range(60)]
+        body = "theta,score\n" + "".join(f"{t},{100 - 40 * (t - 2.0) ** 2:.3f}\n" for t in thetas)
+        answer = api.post(
+            f"/api/patients/{patient['id']}/sessions/import",
+            content=body.encode(),
+            headers={"Content-Type": "text/csv"},
+        )
+        assert answer.status_code == 201, answer.text
+        ids.append(answer.json()["id"])
+    sign_in(page, server)
+    page.goto(f"{server.url}/#/patients/{patient['id']}/compare/{ids[0]},{ids[1]}")
+    expect(page.locator("figure[data-chart='compare-theta']")).to_contain_text(
+        "inside the safe range 0.8–2.8"
+    )
+    screenshot(page, "compare-wider-range")
