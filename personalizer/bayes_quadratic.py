@@ -110,7 +110,7 @@ symbol                     unit          setting / meaning
 a                          θ units       ``dither_amplitude``: probe amplitude, ≤ 0.05
 ω_o                        rad/iter      ``omega_o``: probe frequency
 k                          —             ``optimizer_gain``: share of the way to T per reach
-Δθ_max                     θ units       ``max_step``: largest change of θ per reach, ≤ 0.1
+Δθ_max                     θ units       ``max_step``: largest change of θ per reach, ≤ 0.25
 d                          reaches       ``relative_degree``: first lag the score shows
 γ_k, p_k                   —, —          ``lag_feedthrough``, ``lag_pole``: candidate h
 N_S                        reaches       ``unit_reaches``: first scores whose spread is S
@@ -154,9 +154,6 @@ from scipy.special import ndtri
 
 from personalizer import base, task
 
-MAX_STEP = task.MAX_STEP
-"""θ units: the default largest change of θ between two reaches (a session may allow up to
-`task.HARD_MAX_STEP`)."""
 MAX_PROBE = 0.05
 """θ units: the largest probe amplitude subjects accept (paper, section V)."""
 MAX_CANDIDATES, MAX_REACHES_KEPT, MAX_SAMPLES = 8, 64, 4096
@@ -188,7 +185,7 @@ class BayesQuadraticSettings(base.Settings):
     """k: share of the distance from C to the target covered per reach, before the step limit."""
     init_iterations: int = 0
     """Reaches held at θ_0 before the first move (the model needs no initialisation period)."""
-    max_step: float = MAX_STEP
+    max_step: float = task.MAX_STEP
     """Δθ_max, θ units: the largest |θ_{i+1} − θ_i|, probe included (at most 0.25)."""
     relative_degree: int = 1
     """d, reaches: the score of reach i shows θ from reach i − d back (grey-box model: 1)."""

@@ -117,7 +117,7 @@ def test_proposals_of_another_personalizer_say_how_far_it_is_from_what_ran(
     ("flags", "message"),
     [
         (["--theta-min", "1.2"], "the first recorded θ 1.0 is outside the range [1.2, 2.6]"),
-        (["--theta-max", "3.5"], "must stay within [0.5, 3.0]"),
+        (["--theta-max", "3.5"], "must lie within [0.5, 3]"),
     ],
 )
 def test_proposals_that_cannot_be_made_are_refused_before_anything_is_written(
