@@ -12,8 +12,6 @@ const LABELS = {
   omega_o: "Dither frequency ω_o (rad/reach)",
   optimizer_gain: "Optimizer gain k",
   init_iterations: "Warm-up reaches",
-  theta_min: "Lowest θ",
-  theta_max: "Highest θ",
   filter_centre: "Filter centre (rad/reach)",
   filter_quality: "Filter quality Q",
   observer_gain: "Observer gain L",
@@ -23,8 +21,6 @@ const LABELS = {
   relative_degree: "Relative degree d (reaches)",
   highpass_corner: "High-pass corner (rad/reach)",
 };
-/** Settings that are the product's, not the session's: shown, not edited. */
-const FIXED = new Set(["theta_min", "theta_max"]);
 
 /** A default as shown (six significant digits); left as shown, it is not sent. */
 function shown(value) {
@@ -36,13 +32,12 @@ function fixedSetting(name, label, setting) {
   const value = Array.isArray(setting.default)
     ? setting.default.join(", ")
     : shown(setting.default);
-  const why = FIXED.has(setting.name) ? "The safe range: fixed." : "Fixed at the default.";
   return h(
     "div",
     { class: "field fixed", dataset: { field: name } },
     h("span", { class: "label" }, label),
     h("p", { class: "static mono" }, value),
-    h("p", { class: "hint" }, why),
+    h("p", { class: "hint" }, "Fixed at the default."),
   );
 }
 
@@ -69,7 +64,7 @@ export function personalizerFields(personalizers) {
       tuning.settings.map((setting) => {
         const name = `personalizer_settings.${setting.name}`;
         const label = LABELS[setting.name] ?? setting.name.replaceAll("_", " ");
-        if (setting.kind === "numbers" || setting.kind === "other" || FIXED.has(setting.name)) {
+        if (setting.kind === "numbers" || setting.kind === "other") {
           return fixedSetting(name, label, setting);
         }
         const control = input({
