@@ -33,7 +33,7 @@ from personalizer.task import (
     THETA_HARD_MAX,
     THETA_HARD_MIN,
 )
-from storage import EndReason, FittingSession, Iteration, SessionState, Side, TaskKind
+from storage import EndReason, FittingSession, Iteration, SessionState, Side, Signed, TaskKind
 
 SCORE_MAX = 0.25 * 10**2 / 0.25 + 16.67 * 3 / 0.5
 """The paper's score at its best (both terms at their maximum): 200.02."""
@@ -194,6 +194,8 @@ class PatientOut(Out):
     """The patient's personalized θ: the newest one a clinician accepted, if any."""
     personalized_session_id: int | None = None
     """The session whose result that θ was accepted from."""
+    personalized_verdict: Literal["converged", "not-converged", "not-found"] | None = None
+    """That session's verdict: a θ accepted from a result that had not converged says so."""
     last_session_at: datetime | None = None
     archived_at: datetime | None
     """When the patient was archived (out of the usual lists); null: not archived."""
@@ -293,6 +295,23 @@ class ResultOut(Out):
     """Failed (discarded) reaches, each repeated at the same θ."""
 
 
+class SignatureOut(Out):
+    """A clinician's signed decision on a session's result."""
+
+    id: int
+    action: Signed
+    clinician_id: int
+    signed_by: str
+    """The clinician's display name."""
+    meaning: str
+    """The sentence they signed ("accepted θ = 1.750 as the patient's personalized θ")."""
+    reason: str | None
+    override: bool
+    """Accepted although the verdict was not converged (the reason says why)."""
+    theta: float | None
+    at: datetime
+
+
 class SessionOut(Out):
     id: int
     patient_id: int
@@ -330,7 +349,11 @@ class SessionOut(Out):
     accepted: bool | None
     """A clinician's decision on the result: true (accepted), false (rejected), null (not yet)."""
     personalized_theta: float | None
-    """The θ accepted from this session's result, if it was."""
+    """The θ accepted from this session's result, if it was (and the acceptance stands)."""
+    revoked_at: datetime | None = None
+    """When the acceptance was revoked: accepted, then revoked (`accepted` stays true)."""
+    signatures: list[SignatureOut] = []
+    """The signed decisions on its result, oldest first."""
     converged: bool | None
     """Whether the result's verdict is converged (null before there is a result)."""
     created_at: datetime
@@ -342,9 +365,15 @@ class SessionOut(Out):
 
     @classmethod
     def from_row(
-        cls, session: FittingSession, *, accepted_theta: float | None, device_connected: bool
+        cls,
+        session: FittingSession,
+        *,
+        accepted_theta: float | None,
+        device_connected: bool,
+        **decision: Any,
     ) -> Self:
-        """The API's view of a session row; `accepted_theta` is the θ accepted from it."""
+        """The API's view of a session row; `accepted_theta` is the θ accepted from it;
+        `decision`: its `signatures` and `revoked_at`, where it has any."""
         columns = {c: getattr(session, c) for c in cls.model_fields if hasattr(session, c)}
         result = session.result
         return cls.model_validate(
@@ -357,6 +386,7 @@ class SessionOut(Out):
                 "personalized_theta": accepted_theta,
                 "converged": None if result is None else result["verdict"] == "converged",
                 "device_connected": device_connected,
+                **decision,
             }
         )
 
@@ -400,9 +430,34 @@ def discard_reason(end_error_cm: float | None, reach_time_s: float | None) -> st
     return " and ".join(reasons) or "reported as failed by the device"
 
 
+def _not_blank(value: str) -> str:
+    if not value.strip():
+        raise ValueError("must say something, not only spaces")
+    return value.strip()
+
+
+Reason = Annotated[Text, Field(min_length=1, max_length=2000), AfterValidator(_not_blank)]
+"""A clinician's reason for a decision, in words."""
+Password = Annotated[Line, Field(min_length=1, max_length=200)]
+"""The signed-in clinician's password, signing a decision (checked like a sign-in)."""
+
+
 class AcceptIn(Strict):
+    password: Password
     theta: HardTheta | None = None
     """Another θ than the recommendation, inside the range the session applied."""
+    override_reason: Reason | None = None
+    """Needed when the verdict is not converged (else 409 `needs-override`): why accept it."""
+
+
+class RejectIn(Strict):
+    password: Password
+    reason: Reason
+
+
+class RevokeIn(Strict):
+    password: Password
+    reason: Reason
 
 
 class HoldIn(Strict):

@@ -3,8 +3,12 @@
 // The bearer token lives in sessionStorage (this tab only, gone when the browser closes).
 // A 401 on any call means the sign-in is over (expired, or the account was deactivated): the
 // token is dropped and `onSignedOut` (set by app.js) takes the clinician to the sign-in page.
+// The one exception is a decision signed with a wrong password (`wrong-password`): the
+// sign-in stands, and the dialog asks again.
 
 const TOKEN_KEY = "synergyfit.token";
+/** The code of a decision whose password was not the clinician's: not a sign-out. */
+export const WRONG_PASSWORD = "wrong-password";
 
 export class ApiError extends Error {
   /** `status` is the HTTP status (0: the server could not be reached); `body` the parsed
@@ -90,7 +94,9 @@ async function request(method, path, { json, form, authenticated = true, blob = 
   }
   if (!response.ok) {
     const error = new ApiError(response.status, parsed, path);
-    if (response.status === 401 && authenticated) refused(error.code);
+    if (response.status === 401 && authenticated && error.code !== WRONG_PASSWORD) {
+      refused(error.code);
+    }
     throw error;
   }
   return parsed;
@@ -154,10 +160,10 @@ export const listIterations = (id) => request("GET", `/api/sessions/${id}/iterat
 /** action: "start", "pause", "resume", "stop", "archive" or "restore". */
 export const changeSession = (id, action) => request("POST", `/api/sessions/${id}/${action}`);
 export const issueDeviceToken = (id) => request("POST", `/api/sessions/${id}/device-token`);
-/** `theta` null: accept the recommendation; else a θ inside the range the session applied. */
-export const acceptResult = (id, theta = null) =>
-  request("POST", `/api/sessions/${id}/accept`, { json: theta === null ? {} : { theta } });
-export const rejectResult = (id) => request("POST", `/api/sessions/${id}/reject`);
+/** A decision on a session's result, signed with the clinician's password: `action` is
+ * "accept" (`body`: {theta?, override_reason?}), "reject" or "revoke" (`body`: {reason}). */
+export const decide = (id, action, password, body) =>
+  request("POST", `/api/sessions/${id}/${action}`, { json: { ...body, password } });
 /** `theta` null: hold the θ about to be applied. */
 export const holdTheta = (id, theta = null) =>
   request("POST", `/api/sessions/${id}/hold`, { json: theta === null ? {} : { theta } });

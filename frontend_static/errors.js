@@ -26,6 +26,9 @@ export function describe(error, context = {}) {
   if (code === "wrong-credentials") {
     return "The email or password is not right. Check them and try again.";
   }
+  if (code === "wrong-password") {
+    return "That is not your password: nothing was signed or changed. Type it again.";
+  }
   if (status === 401) return signedOutMessage(code);
   if (status === 403) return "Your account is not allowed to do this. Ask an administrator.";
   if (status === 404) {
@@ -75,6 +78,12 @@ function conflict(error, context) {
   }
   if (error.code === "not-archived") {
     return "This is not archived (any more). The screen shows it as it is now.";
+  }
+  if (error.code === "needs-override") {
+    return "This result did not converge: accepting it needs your reason for the override.";
+  }
+  if (error.code === "not-accepted") {
+    return "This result is not accepted (or its acceptance was already revoked). The screen shows it as it is now.";
   }
   if (error.code === "already-decided") {
     return "This result was already accepted or rejected. The screen shows the decision.";

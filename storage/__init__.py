@@ -28,6 +28,7 @@ from storage.errors import (
     Archived,
     DuplicateIteration,
     IterationOutOfOrder,
+    NotAccepted,
     NotArchived,
     NotFound,
     PatientHasLiveSession,
@@ -57,6 +58,8 @@ from storage.models import (
     SessionNote,
     SessionState,
     Side,
+    Signature,
+    Signed,
     TaskKind,
 )
 from storage.notify import announce
@@ -75,6 +78,8 @@ from storage.results import (
     list_notes,
     personalized_synergies,
     reject_result,
+    revoke_acceptance,
+    signatures_of,
 )
 from storage.sessions import (
     claim_simulations,
@@ -113,6 +118,7 @@ __all__ = [
     "FittingSession",
     "Iteration",
     "IterationOutOfOrder",
+    "NotAccepted",
     "NotArchived",
     "NotFound",
     "Patient",
@@ -124,6 +130,8 @@ __all__ = [
     "SessionNote",
     "SessionState",
     "Side",
+    "Signature",
+    "Signed",
     "StorageError",
     "TaskKind",
     "WrongState",
@@ -179,8 +187,10 @@ __all__ = [
     "restore_patient",
     "restore_session",
     "resume_session",
+    "revoke_acceptance",
     "set_password",
     "sign_out",
+    "signatures_of",
     "signed_out",
     "start_session",
     "stop_session",

@@ -61,10 +61,10 @@ class IterationOutOfOrder(StorageError):
 class AnotherSessionLive(StorageError):
     """The patient already has a running or paused session: one runs at a time."""
 
-    def __init__(self, session_id: int, other_session_id: int | None) -> None:
+    def __init__(self, session_id: int | None, other_session_id: int | None) -> None:
         super().__init__(
             f"session {other_session_id} of this patient is running or paused: "
-            "stop or finish it before starting another"
+            f"stop or finish it before {'starting' if session_id else 'creating'} another"
         )
         self.session_id = session_id
         self.other_session_id = other_session_id
@@ -72,6 +72,17 @@ class AnotherSessionLive(StorageError):
 
 class AlreadyDecided(StorageError):
     """The session's result was already accepted or rejected."""
+
+
+class NotAccepted(StorageError):
+    """Revoking an acceptance that does not exist, or was already revoked."""
+
+    def __init__(self, session_id: int, *, revoked: bool) -> None:
+        super().__init__(
+            f"session {session_id}'s acceptance was already revoked"
+            if revoked
+            else f"session {session_id}'s result was not accepted: there is nothing to revoke"
+        )
 
 
 class Archived(StorageError):

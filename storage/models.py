@@ -1,5 +1,5 @@
 """The tables: clinics, clinicians, patients, fitting sessions, iterations, session notes,
-personalized synergies, audit.
+personalized synergies, signatures, audit.
 
 Conventions:
 - Every timestamp is an aware UTC `datetime` (`UTCDateTime`), set by Python, not the server,
@@ -85,6 +85,14 @@ class EndReason(enum.StrEnum):
     confident = "confident"  # stopped early: the verdict was converged and stayed so
     stopped = "stopped"  # a clinician stopped it
     too_many_failed_reaches = "too-many-failed-reaches"
+
+
+class Signed(enum.StrEnum):
+    """What a clinician's signature decided about a session's result."""
+
+    accept = "accept"
+    reject = "reject"
+    revoke = "revoke"
 
 
 class SessionState(enum.StrEnum):
@@ -281,10 +289,12 @@ class SessionNote(Base):
 class PersonalizedSynergy(Base):
     """A θ a clinician accepted for the patient from a finished session's result.
 
-    The newest is the patient's personalized synergy; the rows are its history. `theta` is the
-    accepted value (the result's, or one the clinician chose inside the range the session
-    applied); the evidence is the session's `result`. `accepted_by_id` is None only for
-    synergies recorded before results needed a clinician's acceptance (migration 0003).
+    The newest one not revoked is the patient's personalized synergy; the rows are its
+    history. `theta` is the accepted value (the result's, or one the clinician chose inside the
+    range the session applied); the evidence is the session's `result`. `accepted_by_id` is
+    None only for synergies recorded before results needed a clinician's acceptance (migration
+    0003). A revoked one (`revoked_at`) stays in the history and is nobody's θ; the signed
+    revocation is a `Signature` of its session.
     """
 
     __tablename__ = "personalized_synergies"
@@ -295,6 +305,29 @@ class PersonalizedSynergy(Base):
     theta: Mapped[float]
     accepted_by_id: Mapped[int | None] = mapped_column(ForeignKey("clinicians.id"))
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    revoked_at: Mapped[datetime | None]
+
+
+class Signature(Base):
+    """A clinician's signed decision on a session's result: who, when, what it means, why.
+
+    The clinician confirmed it with their password. `meaning` is the sentence they signed
+    ("accepted as the patient's personalized θ"), kept as it was shown; `reason` is theirs (a
+    rejection's, a revocation's, or an override's when the verdict was not converged:
+    `override` true). `theta` is the θ accepted or revoked.
+    """
+
+    __tablename__ = "signatures"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    session_id: Mapped[int] = mapped_column(ForeignKey("fitting_sessions.id"), index=True)
+    clinician_id: Mapped[int] = mapped_column(ForeignKey("clinicians.id"))
+    action: Mapped[Signed] = mapped_column(_enum(Signed, "signed_action"))
+    meaning: Mapped[str] = mapped_column(Text)
+    reason: Mapped[str | None] = mapped_column(Text)
+    override: Mapped[bool] = mapped_column(default=False)
+    theta: Mapped[float | None]
+    at: Mapped[datetime] = mapped_column(default=utcnow)
 
 
 class AuditEntry(Base):

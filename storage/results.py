@@ -1,9 +1,12 @@
 """A session's result and the clinician's decision on it; the patient's personalized synergy.
 
 A result becomes the patient's personalized synergy only when a clinician accepts it: the
-accepted θ is a new `PersonalizedSynergy` row, and the newest such row is the patient's θ.
-Accepting and rejecting are conditional UPDATEs (`... WHERE state = finished AND accepted
-IS NULL`), so a result is decided once. Add and flush, never commit.
+accepted θ is a new `PersonalizedSynergy` row, and the newest such row not revoked is the
+patient's θ. Accepting and rejecting are conditional UPDATEs (`... WHERE state = finished
+AND accepted IS NULL`), so a result is decided once; revoking an acceptance is one too
+(`... WHERE revoked_at IS NULL`), so it is revoked once, and the patient's θ is the one
+accepted before it again. Each decision is a `Signature` in the same transaction. Add and
+flush, never commit.
 """
 
 from collections.abc import Sequence
@@ -11,9 +14,48 @@ from collections.abc import Sequence
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
-from storage.errors import AlreadyDecided, NotFound, WrongState
-from storage.models import FittingSession, PersonalizedSynergy, SessionNote, SessionState
+from storage.errors import AlreadyDecided, NotAccepted, NotFound, WrongState
+from storage.models import (
+    FittingSession,
+    PersonalizedSynergy,
+    SessionNote,
+    SessionState,
+    Signature,
+    Signed,
+)
 from storage.types import utcnow
+
+
+def meaning(action: Signed, theta: float | None) -> str:
+    """The sentence a clinician signs for a decision."""
+    if action == Signed.accept:
+        return f"accepted θ = {theta:.3f} as the patient's personalized θ"
+    if action == Signed.reject:
+        return "rejected: the result is not the patient's θ"
+    return f"revoked the acceptance of θ = {theta:.3f}: it is no longer the patient's θ"
+
+
+def _sign(
+    db: Session,
+    session_id: int,
+    clinician_id: int,
+    action: Signed,
+    *,
+    theta: float | None = None,
+    reason: str | None = None,
+    override: bool = False,
+) -> Signature:
+    signature = Signature(
+        session_id=session_id,
+        clinician_id=clinician_id,
+        action=action,
+        meaning=meaning(action, theta),
+        reason=reason,
+        override=override,
+        theta=theta,
+    )
+    db.add(signature)
+    return signature
 
 
 def _decide(db: Session, session_id: int, clinician_id: int, accepted: bool) -> FittingSession:
@@ -38,10 +80,20 @@ def _decide(db: Session, session_id: int, clinician_id: int, accepted: bool) -> 
 
 
 def accept_result(
-    db: Session, session_id: int, clinician_id: int, theta: float
+    db: Session,
+    session_id: int,
+    clinician_id: int,
+    theta: float,
+    *,
+    reason: str | None = None,
+    override: bool = False,
 ) -> PersonalizedSynergy:
-    """The finished session's result accepted at `theta`: the patient's new synergy."""
+    """The finished session's result accepted at `theta`, signed: the patient's new synergy.
+    `override` with its `reason`: accepted although its verdict was not converged."""
     session = _decide(db, session_id, clinician_id, accepted=True)
+    _sign(
+        db, session_id, clinician_id, Signed.accept, theta=theta, reason=reason, override=override
+    )
     synergy = PersonalizedSynergy(
         patient_id=session.patient_id,
         session_id=session_id,
@@ -53,9 +105,44 @@ def accept_result(
     return synergy
 
 
-def reject_result(db: Session, session_id: int, clinician_id: int) -> FittingSession:
+def reject_result(db: Session, session_id: int, clinician_id: int, reason: str) -> FittingSession:
     """The finished session's result stays on the session and never becomes the patient's."""
-    return _decide(db, session_id, clinician_id, accepted=False)
+    session = _decide(db, session_id, clinician_id, accepted=False)
+    _sign(db, session_id, clinician_id, Signed.reject, reason=reason)
+    db.flush()
+    return session
+
+
+def revoke_acceptance(
+    db: Session, session_id: int, clinician_id: int, reason: str
+) -> PersonalizedSynergy:
+    """Undo the acceptance of the session's result, signed: its θ stays in the history and
+    is no longer the patient's (`NotAccepted` when there is none, or it was revoked)."""
+    moved = db.execute(
+        update(PersonalizedSynergy)
+        .where(
+            PersonalizedSynergy.session_id == session_id,
+            PersonalizedSynergy.revoked_at.is_(None),
+        )
+        .values(revoked_at=utcnow())
+    )
+    synergy = db.scalars(
+        select(PersonalizedSynergy)
+        .where(PersonalizedSynergy.session_id == session_id)
+        .execution_options(populate_existing=True)
+    ).first()
+    if moved.rowcount != 1 or synergy is None:
+        raise NotAccepted(session_id, revoked=synergy is not None)
+    _sign(db, session_id, clinician_id, Signed.revoke, theta=synergy.theta, reason=reason)
+    db.flush()
+    return synergy
+
+
+def signatures_of(db: Session, session_id: int) -> Sequence[Signature]:
+    """The session's signed decisions, oldest first."""
+    return db.scalars(
+        select(Signature).where(Signature.session_id == session_id).order_by(Signature.id)
+    ).all()
 
 
 def personalized_synergies(db: Session, patient_id: int) -> Sequence[PersonalizedSynergy]:
@@ -68,18 +155,23 @@ def personalized_synergies(db: Session, patient_id: int) -> Sequence[Personalize
 
 
 def accepted_synergy(db: Session, patient_id: int) -> PersonalizedSynergy | None:
-    """The patient's personalized synergy (the newest accepted), or None."""
+    """The patient's personalized synergy (the newest accepted and not revoked), or None."""
     return db.scalars(
         select(PersonalizedSynergy)
-        .where(PersonalizedSynergy.patient_id == patient_id)
+        .where(
+            PersonalizedSynergy.patient_id == patient_id,
+            PersonalizedSynergy.revoked_at.is_(None),
+        )
         .order_by(PersonalizedSynergy.created_at.desc(), PersonalizedSynergy.id.desc())
     ).first()
 
 
 def accepted_theta_of(db: Session, session: FittingSession) -> float | None:
-    """The θ accepted from this session's result, if it was."""
+    """The θ accepted from this session's result, if it was and was not revoked."""
     return db.scalars(
-        select(PersonalizedSynergy.theta).where(PersonalizedSynergy.session_id == session.id)
+        select(PersonalizedSynergy.theta).where(
+            PersonalizedSynergy.session_id == session.id, PersonalizedSynergy.revoked_at.is_(None)
+        )
     ).first()
 
 

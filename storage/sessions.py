@@ -54,9 +54,13 @@ def create_session(
     `theta` is the θ of the first reach (dither included); `theta_hat` the starting estimate;
     `start_theta` where the session was asked to start (default: `theta_hat`);
     `safe_range` (theta_min, theta_max, max_step) the session's range and step.
+    `AnotherSessionLive` while the patient has a running or paused session: a new one could
+    not start before it ends, and would only wait as a stray.
     """
     if get_patient(db, patient_id).archived_at is not None:
         raise Archived("patient", patient_id, "give them a new session")
+    if (other := live_session_of(db, patient_id)) is not None:
+        raise AnotherSessionLive(None, other)
     session = FittingSession(
         patient_id=patient_id,
         clinician_id=clinician_id,

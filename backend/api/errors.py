@@ -22,7 +22,12 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
 import storage
-from backend.live.lifecycle import InvalidDecision, InvalidRange, InvalidSettings
+from backend.live.lifecycle import (
+    InvalidDecision,
+    InvalidRange,
+    InvalidSettings,
+    NeedsOverride,
+)
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +46,8 @@ _DOMAIN: dict[type[Exception], tuple[int, str]] = {
     storage.DuplicateIteration: (status.HTTP_409_CONFLICT, "duplicate-iteration"),
     storage.AnotherSessionLive: (status.HTTP_409_CONFLICT, "another-session-live"),
     storage.AlreadyDecided: (status.HTTP_409_CONFLICT, "already-decided"),
+    storage.NotAccepted: (status.HTTP_409_CONFLICT, "not-accepted"),
+    NeedsOverride: (status.HTTP_409_CONFLICT, "needs-override"),
     storage.Archived: (status.HTTP_409_CONFLICT, "archived"),
     storage.NotArchived: (status.HTTP_409_CONFLICT, "not-archived"),
     storage.PatientHasLiveSession: (status.HTTP_409_CONFLICT, "session-live"),

@@ -8,7 +8,10 @@ call to a `Lifecycle` method; a simulated session that is now running is woken t
     created ─start→ running ─pause→ paused ─resume→ running
     running, paused ─stop→ stopped            running ─(its last reach)→ finished
     running, paused: hold θ / release it      finished ─accept | reject→ decided
+    accepted ─revoke→ accepted, then revoked (the patient's θ: the one accepted before)
     any ended session ─archive→ archived ─restore→ back in the usual list
+
+A decision on a result is signed: the route has checked the clinician's password first.
 
 A reach's own transitions (its session finished, stopped or paused for failed reaches) are
 `end` and `pause_for_failures`, called by the live path inside the writer's turn; the live
@@ -29,7 +32,7 @@ import personalizer
 import storage
 from backend.live import task_sources
 from backend.live.results import session_result
-from backend.schemas import AcceptIn, SessionIn, SessionOut
+from backend.schemas import AcceptIn, RejectIn, RevokeIn, SessionIn, SessionOut
 from personalizer import base, task
 from storage import EndReason, FittingSession, Patient, SessionState, TaskKind
 
@@ -59,6 +62,10 @@ class InvalidDecision(ValueError):
 
 class InvalidRange(ValueError):
     """A session's safe range or step outside the hard limits, or a θ outside the range."""
+
+
+class NeedsOverride(ValueError):
+    """Accepting a result whose verdict is not converged, without a reason to override it."""
 
 
 class Lifecycle:
@@ -123,9 +130,22 @@ class Lifecycle:
         accept(db, session, clinician_id, body)
         return self._announced(db, session)
 
-    def reject(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
-        session = storage.reject_result(db, session.id, clinician_id)
+    def reject(
+        self, db: Session, session: FittingSession, clinician_id: int, body: RejectIn
+    ) -> SessionOut:
+        """The result kept on the session only, with the clinician's reason."""
+        session = storage.reject_result(db, session.id, clinician_id, body.reason)
         return self._told(db, session, "reject", clinician_id)
+
+    def revoke(
+        self, db: Session, session: FittingSession, clinician_id: int, body: RevokeIn
+    ) -> SessionOut:
+        """Undo the acceptance of the result, with the clinician's reason: the patient's θ is
+        again the one accepted before it (or none)."""
+        revoked = storage.revoke_acceptance(db, session.id, clinician_id, body.reason)
+        now = storage.accepted_synergy(db, session.patient_id)
+        detail = {"theta": revoked.theta, "patient_theta": now and now.theta}
+        return self._told(db, session, "revoke", clinician_id, detail=detail)
 
     def archive(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
         return self._told(
@@ -321,7 +341,8 @@ def pause_for_failures(
 
 def accept(db: Session, session: FittingSession, clinician_id: int, body: AcceptIn) -> float:
     """Make the finished session's result (or a θ the clinician chose inside the range it
-    applied) the patient's personalized θ; returns the θ accepted."""
+    applied) the patient's personalized θ; returns the θ accepted. A verdict other than
+    converged needs the clinician's `override_reason` (`NeedsOverride`)."""
     result = session.result
     if session.state != SessionState.finished or result is None:
         raise storage.WrongState(session.id, session.state, "accept its result")
@@ -338,15 +359,27 @@ def accept(db: Session, session: FittingSession, clinician_id: int, body: Accept
             f"theta {body.theta:.3f} lies outside the synergies the session applied "
             f"({low:.3f} to {high:.3f}): accept a θ inside that range"
         )
+    override = result["verdict"] != "converged"
+    if override and body.override_reason is None:
+        raise NeedsOverride(
+            f"the verdict is {result['verdict']}: accepting it needs an override_reason"
+        )
     theta = result["theta"] if body.theta is None else body.theta
-    storage.accept_result(db, session.id, clinician_id, theta)
+    storage.accept_result(
+        db, session.id, clinician_id, theta, reason=body.override_reason, override=override
+    )
     storage.audit(
         db,
         "accept",
         clinician_id,
         patient_id=session.patient_id,
         session_id=session.id,
-        detail={"theta": theta, "recommended": result["theta"], "verdict": result["verdict"]},
+        detail={
+            "theta": theta,
+            "recommended": result["theta"],
+            "verdict": result["verdict"],
+            "override": override,
+        },
     )
     db.commit()
     return theta

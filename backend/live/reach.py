@@ -30,7 +30,7 @@ from backend.live import events, fitting, task_sources
 from backend.live.fanout import Event, Fanout
 from backend.live.gate import WriteGate
 from backend.live.presence import Presence
-from backend.schemas import ReachIn, SessionOut
+from backend.schemas import ReachIn, SessionOut, SignatureOut
 from storage import FittingSession, SessionState
 
 
@@ -98,8 +98,12 @@ class Live:
     def session_out(self, db: Session, session: FittingSession) -> SessionOut:
         """The API's view of a session, with what only this process knows (its devices)."""
         accepted = storage.accepted_theta_of(db, session) if session.accepted else None
+        decision = decision_of(db, session) if session.accepted is not None else {}
         return SessionOut.from_row(
-            session, accepted_theta=accepted, device_connected=session.id in self.presence
+            session,
+            accepted_theta=accepted,
+            device_connected=session.id in self.presence,
+            **decision,
         )
 
     def changed(self, db: Session, session: FittingSession) -> None:
@@ -154,3 +158,16 @@ class Live:
                 session = storage.fail_session(db, session_id, failure)
                 db.commit()
             self.changed(db, session)
+
+
+def decision_of(db: Session, session: FittingSession) -> dict[str, object]:
+    """A decided session's signatures (each with its signer's name) and revocation."""
+    signatures = [
+        SignatureOut.model_validate(
+            {c: getattr(s, c) for c in SignatureOut.model_fields if hasattr(s, c)}
+            | {"signed_by": storage.get_clinician(db, s.clinician_id).display_name}
+        )
+        for s in storage.signatures_of(db, session.id)
+    ]
+    revoked = next((s.at for s in signatures if s.action == storage.Signed.revoke), None)
+    return {"signatures": signatures, "revoked_at": revoked}

@@ -16,8 +16,9 @@ import {
   theta,
   widestRange,
 } from "../format.js";
+import { acceptedFrom } from "./decision.js";
 import { patientSessions } from "./patient-sessions.js";
-import { DECISION_WORDS, VERDICT } from "./session-outcome.js";
+import { decisionWords, VERDICT } from "./session-outcome.js";
 
 export async function render(view, [id], app) {
   const [patient, personalizers] = await Promise.all([
@@ -180,8 +181,11 @@ export async function render(view, [id], app) {
           { class: "hint" },
           patient.personalized_theta === null
             ? "No accepted result yet: a new session starts from θ 1.0."
-            : `Accepted from session ${patient.personalized_session_id}; a new session starts ` +
-                "here and confirms or refines it.",
+            : [
+                "Accepted: ",
+                acceptedFrom(patient),
+                ". A new session starts here and confirms or refines it.",
+              ],
         ),
       ),
     ),
@@ -216,7 +220,7 @@ function resultsChart(panel, sessions) {
     ["Result θ", (s) => theta(s.result.theta)],
     ["Interval", (s) => `${theta(s.result.lower)} to ${theta(s.result.upper)}`],
     ["Verdict", (s) => VERDICT[s.result.verdict]?.[0] ?? s.result.verdict],
-    ["Decision", (s) => DECISION_WORDS[s.accepted]],
+    ["Decision", (s) => decisionWords(s)],
   ]);
   resultsTable.update(ended);
   const chartFigure = h(
@@ -299,7 +303,7 @@ function resultsChart(panel, sessions) {
   );
   let accepted = null;
   const acceptedSoFar = ended.map((s) => {
-    if (s.accepted) accepted = s.personalized_theta;
+    if (s.accepted && !s.revoked_at) accepted = s.personalized_theta;
     return accepted;
   });
   const shown = (s, keep) => (keep(s) ? s.result.theta : null);

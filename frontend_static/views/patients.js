@@ -5,6 +5,7 @@ import * as api from "../api.js";
 import { h, heading, replace } from "../dom.js";
 import { describe } from "../errors.js";
 import { dateTime, SIDE_WORDS, theta } from "../format.js";
+import { acceptedFrom } from "./decision.js";
 
 /** How often the list asks again, so a running session's reach count moves on by itself. */
 export const REFRESH_MS = 4000;
@@ -79,7 +80,7 @@ export async function render(view) {
           : h("span", { class: "muted" }, "—"),
       ),
       h("td", {}, p.last_session_at ? dateTime(p.last_session_at) : "No session yet"),
-      h("td", { class: "num theta" }, theta(p.personalized_theta)),
+      h("td", { class: "num theta" }, theta(p.personalized_theta), h("br"), acceptedFrom(p)),
     );
   }
 

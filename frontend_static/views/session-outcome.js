@@ -1,11 +1,10 @@
 // How a session ended, shown big on the live view: its result with the interval and the
-// verdict in plain words, and the clinician's decision on it (accept, another θ, reject);
-// and the confirmation before stopping one.
+// verdict in plain words, and the clinician's signed decision on it (decision.js); and the
+// confirmation before stopping one.
 
-import * as api from "../api.js";
 import { h, replace } from "../dom.js";
-import { describe } from "../errors.js";
 import { theta } from "../format.js";
+import { decision, decided as decidedPanel } from "./decision.js";
 
 /** A clinician's decision on a result (`accepted`: true, false or null), in words. */
 export const DECISION_WORDS = {
@@ -13,6 +12,11 @@ export const DECISION_WORDS = {
   false: "rejected",
   null: "awaiting a decision",
 };
+
+/** A session's decision in words, "accepted, then revoked" included. */
+export function decisionWords(session) {
+  return session.revoked_at ? "accepted, then revoked" : DECISION_WORDS[String(session.accepted)];
+}
 
 export const VERDICT = {
   converged: ["✓ Converged", "The estimate settled and its 95 % interval is narrow."],
@@ -43,7 +47,7 @@ export function verdictAndDecision(session) {
     h(
       "span",
       { class: "hint decision-words" },
-      session.state === "finished" ? DECISION_WORDS[String(session.accepted)] : "stopped early",
+      session.state === "finished" ? decisionWords(session) : "stopped early",
     ),
   ];
 }
@@ -74,91 +78,6 @@ function evidence(session) {
   ];
 }
 
-/** Accept (the recommendation or a θ inside the range applied) or reject a finished result;
- * `decided` gets the session as the server returns it. */
-function decision(session, decided) {
-  const result = session.result;
-  const [low, high] = result.applied_range ?? [null, null];
-  const error = h("p", { class: "action-error", role: "alert", hidden: true });
-  const inRange = low !== null && low <= result.theta && result.theta <= high;
-  const acceptable = result.acceptable;
-  const other = h("input", {
-    type: "number",
-    id: "accept-theta",
-    step: "0.001",
-    min: low === null ? undefined : low.toFixed(3),
-    max: high === null ? undefined : high.toFixed(3),
-    value: inRange ? theta(result.theta) : theta(Math.min(Math.max(result.theta, low), high)),
-  });
-  async function decide(call) {
-    error.hidden = true;
-    try {
-      decided(await call());
-    } catch (failure) {
-      if (failure.status === 401) return;
-      error.textContent = describe(failure, { thing: "session", action: "decide" });
-      error.hidden = false;
-    }
-  }
-  return h(
-    "div",
-    { class: "decide", role: "group", "aria-label": "Decide on the result" },
-    h(
-      "p",
-      {},
-      "Nothing changes for the patient until you decide: an accepted θ becomes their " +
-        "personalized synergy and the start of their next session.",
-    ),
-    h(
-      "div",
-      { class: "actions" },
-      acceptable
-        ? h(
-            "button",
-            {
-              type: "button",
-              class: "button big primary",
-              onclick: () => decide(() => api.acceptResult(session.id)),
-            },
-            `Accept θ = ${theta(result.theta)}`,
-          )
-        : null,
-      h(
-        "button",
-        {
-          type: "button",
-          class: "button big secondary",
-          onclick: () => decide(() => api.rejectResult(session.id)),
-        },
-        "Reject",
-      ),
-    ),
-    low === null
-      ? null
-      : h(
-          "div",
-          { class: "accept-other" },
-          h("label", { for: "accept-theta" }, `Or accept another θ (${theta(low)} to ${theta(high)})`),
-          other,
-          h(
-            "button",
-            {
-              type: "button",
-              class: "button secondary",
-              onclick: () => decide(() => api.acceptResult(session.id, Number(other.value))),
-            },
-            "Accept this θ",
-          ),
-        ),
-    error,
-  );
-}
-
-const DECIDED = {
-  true: (s) => `✓ Accepted: θ ${theta(s.personalized_theta)} is now the patient’s personalized synergy.`,
-  false: () => "Rejected: the result stays on this session; the patient’s θ is unchanged.",
-};
-
 /** Fill `panel` for an ended `session` (finished, stopped or failed); `decided` gets the
  * session after the clinician accepts or rejects its result. */
 export function showOutcome(panel, session, decided) {
@@ -168,13 +87,7 @@ export function showOutcome(panel, session, decided) {
       panel,
       h("h2", {}, "Result of this session"),
       evidence(session),
-      session.accepted === null
-        ? decision(session, decided)
-        : h(
-            "p",
-            { class: `decision ${session.accepted ? "accepted" : "rejected"}` },
-            DECIDED[session.accepted](session),
-          ),
+      session.accepted === null ? decision(session, decided) : decidedPanel(session, decided),
     );
   } else if (session.state === "stopped") {
     replace(

@@ -12,7 +12,7 @@ from backend.clients.device import ReferenceDevice, task_url
 from backend.schemas import SCORE_MAX
 from personalizer import SUBJECTS, THETA_MAX, THETA_MIN, GreyBoxPatient
 from storage import PersonalizedSynergy
-from tests.backend.conftest import device_command, device_env, reach_lines
+from tests.backend.conftest import ADMIN_PASSWORD, device_command, device_env, reach_lines
 
 ITERATIONS = 150
 
@@ -50,7 +50,8 @@ def test_the_reference_device_plays_a_whole_session(live_server):
     assert session["iteration"] == ITERATIONS + 1
     assert session["result"]["theta"] == pytest.approx(rows[-1]["theta_hat"])
     assert session["end_reason"] == "planned" and session["personalized_theta"] is None
-    accepted = clinic.call("POST", f"/api/sessions/{session_id}/accept", json={})
+    signed = {"password": ADMIN_PASSWORD, "override_reason": "a short test session"}
+    accepted = clinic.call("POST", f"/api/sessions/{session_id}/accept", json=signed)
     assert accepted["personalized_theta"] == session["result"]["theta"]
     patient = clinic.call("GET", f"/api/patients/{session['patient_id']}")
     assert patient["personalized_theta"] == accepted["personalized_theta"]

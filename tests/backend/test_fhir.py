@@ -14,7 +14,7 @@ from fhir.resources.R4B.bundle import Bundle
 
 import storage
 from backend import cli
-from tests.backend.conftest import sign_in
+from tests.backend.conftest import ADMIN_PASSWORD, sign_in
 from tests.backend.test_reports import SIMULATED, create_session, pdf_text, wait_until_finished
 
 SYSTEM = "https://clinic.example/fhir/patient-code"
@@ -66,9 +66,11 @@ def sessions(client, auth, patient) -> list[dict[str, Any]]:
     notes = [(auth, "Tired after reach 40"), (sign_in(client, second["email"], "x" * 12), "ok")]
     for author, text in notes:
         call(client, "POST", f"/api/sessions/{simulated}/notes", author, json={"text": text})
-    call(client, "POST", f"/api/sessions/{simulated}/accept", auth, json={})
+    signed = {"password": ADMIN_PASSWORD, "override_reason": "flat curve"}
+    call(client, "POST", f"/api/sessions/{simulated}/accept", auth, json=signed)
     connected = play_connected(client, auth, patient, slow=(3, 7, 8))
-    call(client, "POST", f"/api/sessions/{connected}/reject", auth)
+    rejection = {"password": ADMIN_PASSWORD, "reason": "slow reaches"}
+    call(client, "POST", f"/api/sessions/{connected}/reject", auth, json=rejection)
     create_session(client, auth, patient, SIMULATED)
     found = call(client, "GET", f"/api/patients/{patient['id']}/sessions", auth)
     return sorted(found, key=lambda s: s["id"])

@@ -18,6 +18,7 @@ from backend.live import task_sources
 from backend.views.reports import data, export
 from personalizer import GreyBoxPatient, base, task
 from storage import TaskKind
+from tests.backend.conftest import ADMIN_PASSWORD
 
 SIMULATED = {
     "task": "simulated",
@@ -27,6 +28,8 @@ SIMULATED = {
     "iterations": 60,
     "stop_when_confident": False,
 }
+SIGNED = {"password": ADMIN_PASSWORD, "override_reason": "60 reaches were enough here"}
+"""A signed acceptance, overriding a verdict that did not converge."""
 
 
 def poppler(tool: str) -> str:
@@ -104,7 +107,7 @@ def accepted(client, auth, finished) -> dict:
     """`finished`, its result accepted by the admin, with a clinician's note."""
     note = {"text": "Patient tired after reach 40."}
     assert client.post(f"/api/sessions/{finished['id']}/notes", json=note, headers=auth).is_success
-    response = client.post(f"/api/sessions/{finished['id']}/accept", json={}, headers=auth)
+    response = client.post(f"/api/sessions/{finished['id']}/accept", json=SIGNED, headers=auth)
     assert response.status_code == 200, response.text
     return response.json()
 
@@ -171,11 +174,13 @@ def test_session_pdf_states_the_result_awaiting_a_decision_then_accepted(
     assert "60 scored" in words and "Personalized θ =" not in words
     assert "the planned reaches were done" in words
     client.post(f"/api/sessions/{finished['id']}/notes", json={"text": "Good day."}, headers=auth)
-    client.post(f"/api/sessions/{finished['id']}/accept", json={}, headers=auth)
+    client.post(f"/api/sessions/{finished['id']}/accept", json=SIGNED, headers=auth)
     response = client.get(f"/api/sessions/{finished['id']}/report.pdf", headers=auth)
     words = pdf_text(response.content, tmp_path)
     assert f"Personalized θ = {theta:.3f}, accepted by Administrator" in words
     assert "Good day." in words and "Decision" in words
+    signed = f"“accepted θ = {theta:.3f} as the patient's personalized θ”"
+    assert "confirmed with their password" in words and signed in flat(words)
     assert "Fitted preference map" in words and "delta method" in words
     pages, pngs = render_pages(response.content, tmp_path / "pages")
     assert pages >= 3 and len(pngs) == pages

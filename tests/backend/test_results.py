@@ -12,10 +12,12 @@ from sqlalchemy import select
 
 import storage
 from backend.live.lifecycle import FAILED_IN_A_ROW
-from backend.local.localserver import Clinic, LocalServer
+from backend.local.localserver import ADMIN_PASSWORD, Clinic, LocalServer
 from personalizer import THETA_MAX, THETA_MIN
 
 MAX_STEP = 0.1
+SIGNED = {"password": ADMIN_PASSWORD, "override_reason": "signed in the tests"}
+"""A signed acceptance, overriding a verdict that did not converge."""
 
 
 @pytest.fixture(scope="module")
@@ -107,13 +109,18 @@ def test_a_result_is_the_patients_only_when_accepted_and_a_rejected_one_never(se
     low, high = result["applied_range"]
     assert clinic.call("GET", f"/api/patients/{patient['id']}")["personalized_theta"] is None
 
-    outside = clinic.http.post(f"/api/sessions/{first['id']}/accept", json={"theta": high + 0.05})
+    beyond = {"theta": high + 0.05, **SIGNED}
+    outside = clinic.http.post(f"/api/sessions/{first['id']}/accept", json=beyond)
     assert outside.status_code == 422 and "outside the synergies" in outside.text
     assert clinic.session(first["id"])["accepted"] is None
     chosen = round((low + high) / 2, 3)
-    accepted = clinic.call("POST", f"/api/sessions/{first['id']}/accept", json={"theta": chosen})
+    accepted = clinic.call(
+        "POST", f"/api/sessions/{first['id']}/accept", json={"theta": chosen, **SIGNED}
+    )
     assert (accepted["accepted"], accepted["personalized_theta"]) == (True, chosen)
-    again = clinic.http.post(f"/api/sessions/{first['id']}/reject", json={})
+    again = clinic.http.post(
+        f"/api/sessions/{first['id']}/reject", json={"reason": "x", "password": ADMIN_PASSWORD}
+    )
     assert again.status_code == 409 and "already accepted" in again.text
     record = clinic.call("GET", f"/api/patients/{patient['id']}")
     assert (record["personalized_theta"], record["personalized_session_id"]) == (
@@ -126,7 +133,11 @@ def test_a_result_is_the_patients_only_when_accepted_and_a_rejected_one_never(se
     assert second["start_theta"] == chosen and second["prior_session_id"] == first["id"]
     assert second["result"]["verdict"] != "converged" and second["accepted"] is None
     assert clinic.call("GET", f"/api/patients/{patient['id']}")["personalized_theta"] == chosen
-    rejected = clinic.call("POST", f"/api/sessions/{second['id']}/reject")
+    rejected = clinic.call(
+        "POST",
+        f"/api/sessions/{second['id']}/reject",
+        json={"reason": "too short", "password": ADMIN_PASSWORD},
+    )
     assert rejected["accepted"] is False and rejected["personalized_theta"] is None
     assert clinic.call("GET", f"/api/patients/{patient['id']}")["personalized_theta"] == chosen
     admin = clinic.call("GET", "/api/auth/me")["id"]
@@ -137,13 +148,14 @@ def test_a_result_is_the_patients_only_when_accepted_and_a_rejected_one_never(se
 def test_an_unfinished_or_undecidable_result_cannot_be_accepted(clinic):
     patient = new_patient(clinic)
     session = new_session(clinic, patient, task="connected")
-    for state_action in ("accept", "reject"):
-        refused = clinic.http.post(f"/api/sessions/{session['id']}/{state_action}", json={})
+    rejection = {"reason": "x", "password": ADMIN_PASSWORD}
+    for state_action, body in (("accept", SIGNED), ("reject", rejection)):
+        refused = clinic.http.post(f"/api/sessions/{session['id']}/{state_action}", json=body)
         assert refused.status_code == 409 and refused.json()["state"] == "created"
     clinic.call("POST", f"/api/sessions/{session['id']}/start")
     stopped = clinic.call("POST", f"/api/sessions/{session['id']}/stop")
     assert stopped["end_reason"] == "stopped" and stopped["result"]["scored_reaches"] == 0
-    refused = clinic.http.post(f"/api/sessions/{session['id']}/accept", json={})
+    refused = clinic.http.post(f"/api/sessions/{session['id']}/accept", json=SIGNED)
     assert refused.status_code == 409 and refused.json()["state"] == "stopped"
 
 
@@ -171,6 +183,14 @@ def test_one_running_session_per_patient(clinic):
         assert refused.status_code == 409, refused.text
         assert refused.json()["other_session_id"] == first["id"]
         assert clinic.session(second["id"])["state"] == "created"
+        # and no new session is created meanwhile: refused at once, naming the live one
+        sessions = f"/api/patients/{patient['id']}/sessions"
+        created = clinic.http.post(sessions, json={"task": "connected"})
+        assert created.status_code == 409, created.text
+        assert created.json()["code"] == "another-session-live"
+        assert created.json()["other_session_id"] == first["id"]
+        assert "before creating another" in created.json()["detail"]
+        assert len(clinic.call("GET", sessions)) == 2
     clinic.call("POST", f"/api/sessions/{first['id']}/stop")
     assert clinic.call("POST", f"/api/sessions/{second['id']}/start")["state"] == "running"
 

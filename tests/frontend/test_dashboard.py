@@ -260,8 +260,13 @@ def test_a_simulated_session_end_to_end(page, server, watch):
     assert result.text_content() == f"θ = {finished['result']['theta']:.3f}"
     assert finished["personalized_theta"] is None  # nothing is the patient's until accepted
     screenshot(page, "09-live-finished")
-    page.get_by_role("button", name=f"Accept θ = {finished['result']['theta']:.3f}").click()
-    expect(page.locator(".decision.accepted")).to_contain_text("is now the patient’s")
+    page.get_by_role("button", name=f"Accept θ = {finished['result']['theta']:.3f}…").click()
+    dialog = page.locator("dialog.sign")
+    if finished["result"]["verdict"] != "converged":  # this seed's verdict: an override
+        dialog.get_by_label("Why accept it anyway").fill("Good enough for today.")
+    dialog.get_by_label("Your password, to sign").fill(ADMIN_PASSWORD)
+    dialog.get_by_role("button", name=re.compile("^(Override and accept|Accept) θ")).click()
+    expect(page.locator(".decision.accepted")).to_contain_text("is the patient’s")
     finished = api.get(f"/api/sessions/{session_id}").json()
     assert finished["accepted"] is True
     assert finished["personalized_theta"] == finished["result"]["theta"]
@@ -417,7 +422,11 @@ def test_hold_release_notes_and_reject_on_the_live_page(page, server, watch):
     rows = api.get(f"/api/sessions/{session['id']}/iterations").json()
     held = [r["theta"] for r in rows if r["held"]]
     assert held and held[-1] == 1.6
-    page.get_by_role("button", name="Reject").click()
+    page.get_by_role("button", name="Reject…").click()
+    dialog = page.get_by_role("dialog", name="Reject this result?")
+    dialog.get_by_label("Why reject it").fill("θ was held for most of it.")
+    dialog.get_by_label("Your password, to sign").fill(ADMIN_PASSWORD)
+    dialog.get_by_role("button", name="Reject the result").click()
     expect(page.locator(".decision.rejected")).to_contain_text("the patient’s θ is unchanged")
     screenshot(page, "17-live-rejected")
     assert api.get(f"/api/sessions/{session['id']}").json()["accepted"] is False

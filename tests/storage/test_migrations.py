@@ -353,3 +353,45 @@ def test_0009_moves_the_range_out_of_the_settings_into_the_session(database_url)
         assert schema_differences(engine) == []
     finally:
         engine.dispose()
+
+
+def test_0011_adds_signatures_keeping_earlier_decisions_and_downgrades_keeping_them(database_url):
+    """An acceptance made before signatures stays the patient's θ, unsigned and not revoked;
+    a signed revocation made after is dropped with its table going back, the acceptance kept."""
+    engine = storage.make_engine(database_url)
+    try:
+        upgrade(engine, "0010_sign_outs")
+        now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
+        with engine.begin() as db:
+            add_clinic_clinician_and_patient(db, now)
+            for statement in (
+                "INSERT INTO fitting_sessions (id, patient_id, clinician_id, task_kind, "
+                "personalizer_kind, personalizer_settings, start_theta, planned_iterations, "
+                "state, created_at, next_iteration, theta, theta_hat, personalizer_state, "
+                "stop_when_confident, accepted, decided_by_id, decided_at, theta_min, theta_max, "
+                "max_step) VALUES (1, 1, 1, 'connected', 'grey-box', '{}', 1.0, 40, 'finished', "
+                ":now, 41, 1.2, 1.3, '{}', false, true, 1, :now, 0.8, 2.4, 0.1)",
+                "INSERT INTO personalized_synergies (id, patient_id, session_id, theta, "
+                "accepted_by_id, created_at) VALUES (1, 1, 1, 1.62, 1, :now)",
+            ):
+                db.execute(text(statement), {"now": now})
+        upgrade(engine)
+        assert schema_differences(engine) == []
+        with storage.make_sessionmaker(engine)() as db:
+            synergy = storage.accepted_synergy(db, 1)
+            assert (synergy.theta, synergy.revoked_at) == (1.62, None)
+            assert storage.signatures_of(db, 1) == []
+            storage.revoke_acceptance(db, 1, 1, "wrong arm")
+            db.commit()
+            assert storage.accepted_synergy(db, 1) is None
+            [signature] = storage.signatures_of(db, 1)
+            assert (signature.action, signature.reason) == ("revoke", "wrong arm")
+        downgrade(engine, "0010_sign_outs")
+        assert "signatures" not in inspect(engine).get_table_names()
+        with engine.begin() as db:
+            kept = db.execute(text("SELECT session_id, theta FROM personalized_synergies")).all()
+            assert [tuple(row) for row in kept] == [(1, 1.62)]
+        upgrade(engine)
+        assert schema_differences(engine) == []
+    finally:
+        engine.dispose()

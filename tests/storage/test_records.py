@@ -154,12 +154,12 @@ def test_a_result_is_accepted_or_rejected_once_and_the_newest_accepted_is_the_pa
         thetas.append((session.id, theta))
     (first, theta_1), (second, _), (third, theta_3) = thetas
     storage.accept_result(db, first, clinician.id, theta_1)
-    storage.reject_result(db, second, clinician.id)
+    storage.reject_result(db, second, clinician.id, "noisy reaches")
     db.commit()
     assert storage.accepted_synergy(db, patient.id).theta == theta_1
     for decide in (
         lambda: storage.accept_result(db, second, clinician.id, 1.7),
-        lambda: storage.reject_result(db, first, clinician.id),
+        lambda: storage.reject_result(db, first, clinician.id, "again"),
     ):
         with pytest.raises(storage.AlreadyDecided):
             decide()
@@ -173,6 +173,14 @@ def test_a_result_is_accepted_or_rejected_once_and_the_newest_accepted_is_the_pa
     )
     assert [s.session_id for s in storage.personalized_synergies(db, patient.id)] == [first, third]
     assert storage.get_session(db, second).accepted is False
+    storage.revoke_acceptance(db, third, clinician.id, "wrong arm")
+    db.commit()
+    assert storage.accepted_synergy(db, patient.id).session_id == first  # the one before
+    assert [s.session_id for s in storage.personalized_synergies(db, patient.id)] == [first, third]
+    with pytest.raises(storage.NotAccepted):
+        storage.revoke_acceptance(db, third, clinician.id, "twice")
+    actions = [(s.session_id, s.action, s.reason) for s in storage.signatures_of(db, third)]
+    assert actions == [(third, "accept", None), (third, "revoke", "wrong arm")]
 
 
 def test_one_live_session_per_patient_even_past_the_check(db, clinician, patient, new_session):

@@ -31,6 +31,7 @@ def patient_out(db: Session, patient: Patient) -> PatientOut:
         select(func.max(FittingSession.created_at)).where(FittingSession.patient_id == patient.id)
     )
     synergy = storage.accepted_synergy(db, patient.id)
+    source = synergy and storage.get_session(db, synergy.session_id)
     live_id = storage.live_session_of(db, patient.id)
     live = None
     if live_id is not None:
@@ -45,6 +46,7 @@ def patient_out(db: Session, patient: Patient) -> PatientOut:
         update={
             "personalized_theta": synergy and synergy.theta,
             "personalized_session_id": synergy and synergy.session_id,
+            "personalized_verdict": source and (source.result or {}).get("verdict"),
             "last_session_at": last,
             "live_session": live,
         }
@@ -134,6 +136,8 @@ def create_session(
     db: DbDep,
     lifecycle: LifecycleDep,
 ) -> SessionOut:
+    """A new session of the patient, ready to start (409 `another-session-live` with its
+    `other_session_id` while another of theirs is running or paused)."""
     return lifecycle.create(db, patient, clinician.id, body)
 
 

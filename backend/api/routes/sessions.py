@@ -5,11 +5,13 @@ another clinic is a 404, like one that does not exist.
 """
 
 from fastapi import APIRouter, Request, status
+from fastapi.concurrency import run_in_threadpool
 from sqlalchemy.orm import Session
 
 import storage
 from backend.api.deps import ClinicianDep, DbDep, FittingSessionDep, LifecycleDep, LiveDep
-from backend.api.responses import LIFECYCLE, RECORD, SIGNED_IN
+from backend.api.responses import LIFECYCLE, RECORD, SIGNED_IN, errors
+from backend.api.signing import confirm_signature
 from backend.live import revocation
 from backend.schemas import (
     AcceptIn,
@@ -18,6 +20,8 @@ from backend.schemas import (
     IterationOut,
     NoteIn,
     NoteOut,
+    RejectIn,
+    RevokeIn,
     SessionOut,
 )
 from storage import SessionNote
@@ -69,27 +73,57 @@ def stop_session(
     return lifecycle.stop(db, session, clinician.id)
 
 
-@router.post("/{session_id}/accept", responses=LIFECYCLE)
-def accept_result(
+DECISION = LIFECYCLE | errors(401, 429)
+
+
+@router.post("/{session_id}/accept", responses=DECISION)
+async def accept_result(
     session: FittingSessionDep,
     body: AcceptIn,
     clinician: ClinicianDep,
     db: DbDep,
     lifecycle: LifecycleDep,
+    request: Request,
 ) -> SessionOut:
     """Make the finished session's result (or `theta`, inside the range of θ the session
-    applied) the patient's personalized θ. 409 unless finished and undecided; 422 for a θ
-    outside the applied range."""
-    return lifecycle.accept(db, session, clinician.id, body)
+    applied) the patient's personalized θ, signed with the clinician's `password` (401
+    `wrong-password`: nothing changed). 409 unless finished and undecided, or `needs-override`
+    for a verdict other than converged without an `override_reason`; 422 for a θ outside the
+    applied range."""
+    await confirm_signature(request, db, clinician, body.password)
+    return await run_in_threadpool(lifecycle.accept, db, session, clinician.id, body)
 
 
-@router.post("/{session_id}/reject", responses=LIFECYCLE)
-def reject_result(
-    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, lifecycle: LifecycleDep
+@router.post("/{session_id}/reject", responses=DECISION)
+async def reject_result(
+    session: FittingSessionDep,
+    body: RejectIn,
+    clinician: ClinicianDep,
+    db: DbDep,
+    lifecycle: LifecycleDep,
+    request: Request,
 ) -> SessionOut:
     """Keep the finished session's result on the session only: it never becomes the patient's
-    θ. 409 unless finished and undecided."""
-    return lifecycle.reject(db, session, clinician.id)
+    θ. Needs a `reason` and is signed with the `password` (401 `wrong-password`). 409 unless
+    finished and undecided."""
+    await confirm_signature(request, db, clinician, body.password)
+    return await run_in_threadpool(lifecycle.reject, db, session, clinician.id, body)
+
+
+@router.post("/{session_id}/revoke", responses=DECISION)
+async def revoke_acceptance(
+    session: FittingSessionDep,
+    body: RevokeIn,
+    clinician: ClinicianDep,
+    db: DbDep,
+    lifecycle: LifecycleDep,
+    request: Request,
+) -> SessionOut:
+    """Undo the acceptance of the session's result, with a `reason`, signed with the
+    `password` (401 `wrong-password`): the patient's personalized θ is again the one accepted
+    before it, or none. 409 `not-accepted` when it was not accepted, or already revoked."""
+    await confirm_signature(request, db, clinician, body.password)
+    return await run_in_threadpool(lifecycle.revoke, db, session, clinician.id, body)
 
 
 @router.post("/{session_id}/hold", responses=LIFECYCLE)

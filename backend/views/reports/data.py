@@ -24,6 +24,7 @@ from storage import (
     Patient,
     PersonalizedSynergy,
     SessionNote,
+    Signature,
 )
 from storage.types import utcnow
 
@@ -59,9 +60,11 @@ class SessionReport:
     result: dict[str, Any]
     """The session's result (`results.session_result`): stored when it ended, else so far."""
     synergy: PersonalizedSynergy | None
-    """The θ accepted from this session, if it was."""
+    """The θ accepted from this session, if it was and the acceptance was not revoked."""
     decided_by: Clinician | None
     """Who accepted or rejected the result."""
+    signatures: Sequence[tuple[Signature, str]]
+    """The signed decisions on the result, oldest first, each with its signer's name."""
     notes: Sequence[tuple[SessionNote, str]]
     """The clinicians' notes, oldest first, each with its author's name."""
 
@@ -129,7 +132,9 @@ class PatientReport:
     sessions: Sequence[FittingSession]
     """Newest first, as everywhere else."""
     synergies: Sequence[PersonalizedSynergy]
-    """Oldest first: the accepted θ over time."""
+    """Oldest first: the accepted θ over time, revoked ones (`revoked_at`) included."""
+    personalized: PersonalizedSynergy | None
+    """The patient's personalized θ now: the newest accepted and not revoked."""
     clinicians: dict[int, Clinician]
     """Who ran each session or decided on its result, by id."""
     latest: SessionReport | None
@@ -148,8 +153,10 @@ def session_report(db: Session, session_id: int, provenance: Provenance) -> Sess
     session = storage.get_session(db, session_id)
     synergies = storage.personalized_synergies(db, session.patient_id)
     notes = storage.list_notes(db, session.id)
+    signatures = storage.signatures_of(db, session.id)
     authors = {
-        c: storage.get_clinician(db, c).display_name for c in {n.clinician_id for n in notes}
+        c: storage.get_clinician(db, c).display_name
+        for c in {n.clinician_id for n in notes} | {s.clinician_id for s in signatures}
     }
     return SessionReport(
         provenance=provenance,
@@ -158,9 +165,12 @@ def session_report(db: Session, session_id: int, provenance: Provenance) -> Sess
         clinician=storage.get_clinician(db, session.clinician_id),
         iterations=storage.list_iterations(db, session.id),
         result=session.result or results.session_result(db, session),
-        synergy=next((s for s in synergies if s.session_id == session.id), None),
+        synergy=next(
+            (s for s in synergies if s.session_id == session.id and s.revoked_at is None), None
+        ),
         decided_by=session.decided_by_id and storage.get_clinician(db, session.decided_by_id),
         notes=[(n, authors[n.clinician_id]) for n in notes],
+        signatures=[(s, authors[s.clinician_id]) for s in signatures],
     )
 
 
@@ -176,6 +186,7 @@ def patient_report(db: Session, patient: Patient, provenance: Provenance) -> Pat
         patient=patient,
         sessions=sessions,
         synergies=storage.personalized_synergies(db, patient.id),
+        personalized=storage.accepted_synergy(db, patient.id),
         clinicians={c: storage.get_clinician(db, c) for c in clinicians},
         latest=session_report(db, latest.id, provenance) if latest else None,
     )

@@ -224,7 +224,7 @@ def history_figure(report: PatientReport) -> Figure:
     """Every ended session's result in time order, drawn by verdict (rejected ones crossed
     out), and the accepted θ as a step line: what the patient's θ was after each session."""
     ended = [s for s in reversed(report.sessions) if s.result is not None]
-    accepted = {s.session_id: s.theta for s in report.synergies}
+    accepted = {s.session_id: s.theta for s in report.synergies if s.revoked_at is None}
     with matplotlib.rc_context(STYLE):
         fig, ax = _axes(2.8)
         _safe_bounds(ax, report.bounds)

@@ -16,7 +16,7 @@ def _patient(report: PatientReport) -> Flowable:
         for name, value in (("upper arm", p.upper_arm_cm), ("forearm", p.forearm_cm))
         if value is not None
     )
-    latest = report.synergies[-1] if report.synergies else None
+    latest = report.personalized
     finished = sum(s.state == "finished" for s in report.sessions)
     return key_values(
         [

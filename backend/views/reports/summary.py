@@ -8,7 +8,7 @@ from backend.views.reports.data import Provenance, SessionReport
 from backend.views.reports.layout import key_values, lines, text
 from personalizer import registry
 from personalizer.preference_map import PreferenceMap
-from storage import EndReason, FittingSession, SessionState, TaskKind
+from storage import EndReason, FittingSession, SessionState, Signature, TaskKind
 
 
 def how_long(span: timedelta | None) -> str:
@@ -139,6 +139,8 @@ def headline(report: SessionReport) -> str:
         return f"Personalized θ = {report.synergy.theta:.3f}, accepted by {who}"
     if s.accepted is False:
         return f"Result θ = {result['theta']:.3f}, rejected: not the patient's θ"
+    if s.accepted:
+        return f"Result θ = {result['theta']:.3f}, accepted, then revoked: not the patient's θ"
     if s.state in (SessionState.finished, SessionState.stopped):
         waiting = ": awaiting a clinician's decision" if s.state == SessionState.finished else ""
         return f"Recommended θ = {result['theta']:.3f}{waiting}"
@@ -170,7 +172,17 @@ def result(report: SessionReport) -> list[Flowable]:
         verb = "accepted" if s.accepted else "rejected"
         who = report.decided_by.display_name
         rows.append(("Decision", f"{verb} by {who}, {report.provenance.at(s.decided_at)}"))
+    rows += [("Signed", signed(report, signature, name)) for signature, name in report.signatures]
     return [text(headline(report), "result"), key_values(rows)]
+
+
+def signed(report: SessionReport, signature: Signature, name: str) -> str:
+    """A signature as the record keeps it: who, when, the sentence they signed, and why."""
+    why = f"; {'override' if signature.override else 'reason'}: {signature.reason}"
+    return (
+        f"{name}, {report.provenance.at(signature.at)}, confirmed with their password: "
+        f"“{signature.meaning}”{why if signature.reason else ''}"
+    )
 
 
 END_WORDS = {
