@@ -421,12 +421,21 @@ class IterationOut(Out):
 
 
 def discard_reason(end_error_cm: float | None, reach_time_s: float | None) -> str:
-    """A failed reach in a clinician's words: the miss (its error), the time, or both."""
+    """A failed reach in a clinician's words, the one wording every view shows (table, 3D
+    label, PDF, CSV): missed by how much, too slow by how much, or both, with the task's
+    thresholds; else the device's own verdict."""
     reasons = []
     if end_error_cm is not None and end_error_cm > COMPLETION_RADIUS_CM:
-        reasons.append(f"missed the target by {end_error_cm:.1f} cm")
+        miss = end_error_cm - COMPLETION_RADIUS_CM
+        reasons.append(
+            f"missed the {COMPLETION_RADIUS_CM:g} cm zone by {miss:.2f} cm "
+            f"(ended {end_error_cm:.2f} cm from the target)"
+        )
     if reach_time_s is not None and reach_time_s > REACH_TIME_MAX_S:
-        reasons.append(f"too slow ({reach_time_s:.2f} s)")
+        reasons.append(
+            f"too slow by {reach_time_s - REACH_TIME_MAX_S:.2f} s ({reach_time_s:.2f} s, "
+            f"the limit is {REACH_TIME_MAX_S:g} s)"
+        )
     return " and ".join(reasons) or "reported as failed by the device"
 
 

@@ -136,7 +136,11 @@ class ArmScene:
         score = iteration.get("score")
         self.label.text = (
             f"{self.title} · reach {iteration['index']} · θ = {iteration['theta']:.3f}"
-            + (" · discarded" if score is None else f" · score {score:.0f}")
+            + (
+                f" · failed: {iteration.get('discard_reason')}"
+                if score is None
+                else f" · score {score:.0f}"
+            )
         )
         trajectory = iteration.get("trajectory")
         error = iteration.get("end_error_cm")

@@ -145,7 +145,7 @@ export function signatureLine(signature) {
   );
 }
 
-/** Beside a patient's personalized θ: "accepted from session 12 · converged" (linked), or
+/** Beside a patient's personalized θ: "Accepted from session 12 · converged" (linked), or
  * null without one. */
 export function acceptedFrom(patient) {
   if (patient.personalized_theta === null) return null;
@@ -154,7 +154,7 @@ export function acceptedFrom(patient) {
   return h(
     "span",
     { class: `accepted-from ${patient.personalized_verdict ?? ""}` },
-    "accepted from ",
+    "Accepted from ",
     h("a", { href: `#/sessions/${id}` }, `session ${id}`),
     ` · ${verdict}`,
   );

@@ -148,7 +148,9 @@ export async function render(view, [id], app) {
     }
     const scored = iterations.filter((it) => !it.discarded).length;
     const discarded = iterations.length - scored;
-    progressText.textContent = `Reach ${scored} of ${session.iterations}`;
+    progressText.textContent = discarded
+      ? `Scored reach ${scored} of ${session.iterations} · reach ${iterations.length} with ${discarded} repeated`
+      : `Reach ${scored} of ${session.iterations}`;
     progressBar.value = scored;
     progressBar.setAttribute("aria-valuetext", `${scored} of ${session.iterations} reaches`);
     progressNote.textContent = [

@@ -182,7 +182,6 @@ export async function render(view, [id], app) {
           patient.personalized_theta === null
             ? "No accepted result yet: a new session starts from θ 1.0."
             : [
-                "Accepted: ",
                 acceptedFrom(patient),
                 ". A new session starts here and confirms or refines it.",
               ],

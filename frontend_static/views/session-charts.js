@@ -88,7 +88,7 @@ export function sessionCharts(root, session) {
     ["Reach", (it) => String(it.index)],
     ["θ used", (it) => theta(it.theta)],
     ["Best θ so far", (it) => theta(it.theta_hat)],
-    ["Score", (it) => (it.discarded ? "discarded (too slow)" : number(it.score))],
+    ["Score", (it) => (it.discarded ? `failed: ${it.discard_reason}` : number(it.score))],
     ["End error, cm", (it) => number(it.end_error_cm)],
     ["Reach time, s", (it) => number(it.reach_time_s, 2)],
   ]);

@@ -289,7 +289,7 @@ def test_discarded_reaches_are_exported_and_listed_in_the_report(
     assert "3 reaches failed" in words
     discarded_table = words[words.index("Failed reaches") :]
     assert all(f" {i} " in discarded_table for i in (3, 7, 8)) and "3.40" in discarded_table
-    assert discarded_table.count("too slow (3.40 s)") == 3
+    assert flat(discarded_table).count("too slow by 0.40 s (3.40 s, the limit is 3 s)") == 3
 
 
 def test_a_session_with_no_iteration_exports_and_reports(client, auth, patient, tmp_path):

@@ -262,9 +262,10 @@ def test_failed_reaches_pause_the_session_then_stop_it_and_say_why(clinic):
     assert "failed reaches in a row" in paused["pause_reason"]
     reasons = [r["discard_reason"] for r in clinic.iterations(session["id"])]
     assert reasons[:3] == [
-        "too slow (3.40 s)",
-        "missed the target by 6.0 cm and too slow (3.20 s)",
-        "missed the target by 7.5 cm",
+        "too slow by 0.40 s (3.40 s, the limit is 3 s)",
+        "missed the 5 cm zone by 1.00 cm (ended 6.00 cm from the target) and too slow by "
+        "0.20 s (3.20 s, the limit is 3 s)",
+        "missed the 5 cm zone by 2.50 cm (ended 7.50 cm from the target)",
     ]
     clinic.call("POST", f"/api/sessions/{session['id']}/resume")
     device.reach(score=100.0)  # one scored reach resets the run, not the total

@@ -6,7 +6,7 @@ import re
 
 from playwright.sync_api import expect
 
-from tests.frontend.conftest import ADMIN_PASSWORD, screenshot
+from tests.frontend.conftest import ADMIN_PASSWORD, element_screenshot, screenshot
 from tests.frontend.test_dashboard import sign_in
 
 
@@ -27,7 +27,10 @@ def finished_connected(api, patient: dict, reaches: int = 8) -> dict:
     return session
 
 
-def test_override_dialog_signs_with_the_password_and_a_wrong_one_changes_nothing(page, server):
+def test_override_dialog_signs_with_the_password_and_a_wrong_one_changes_nothing(
+    page, server, watch
+):
+    watch.allow_http_errors.append((401, r"/api/sessions/\d+/accept$"))  # the wrong password
     api = server.api()
     patient = api.post("/api/patients", json={"code": "P-SIGN"}).json()
     session = finished_connected(api, patient)
@@ -45,6 +48,7 @@ def test_override_dialog_signs_with_the_password_and_a_wrong_one_changes_nothing
     expect(dialog.get_by_role("alert")).to_have_text("Write your reason first.")
     dialog.get_by_label("Why accept it anyway").fill("Patient prefers it; the curve is flat.")
     dialog.get_by_label("Your password, to sign").fill("not my password")
+    element_screenshot(page, dialog, "decision-override")
     confirm.click()
     expect(dialog.get_by_role("alert")).to_contain_text("nothing was signed or changed")
     expect(dialog.get_by_label("Your password, to sign")).to_have_value("")
@@ -52,7 +56,6 @@ def test_override_dialog_signs_with_the_password_and_a_wrong_one_changes_nothing
     assert api.get(f"/api/sessions/{session['id']}").json()["accepted"] is None
     assert page.url.endswith(f"#/sessions/{session['id']}")  # still signed in
     dialog.get_by_label("Your password, to sign").fill(ADMIN_PASSWORD)
-    screenshot(page, "decision-override-dialog", full_page=False)
     confirm.click()
     expect(dialog).to_have_count(0)
     decided = page.locator(".decision.accepted")
@@ -70,7 +73,7 @@ def test_override_dialog_signs_with_the_password_and_a_wrong_one_changes_nothing
     expect(dialog).to_contain_text(f"revoked the acceptance of θ = {theta}")
     dialog.get_by_label("Why revoke it").fill("Fitted with the wrong socket.")
     dialog.get_by_label("Your password, to sign").fill(ADMIN_PASSWORD)
-    screenshot(page, "decision-revoke-dialog", full_page=False)
+    element_screenshot(page, dialog, "decision-revoke")
     dialog.get_by_role("button", name="Revoke the acceptance").click()
     revoked = page.locator(".decision.revoked")
     expect(revoked).to_contain_text("Accepted, then revoked")
@@ -98,7 +101,7 @@ def test_reject_dialog_needs_a_reason_and_cancel_changes_nothing(page, server):
     expect(dialog).to_contain_text("“rejected: the result is not the patient's θ”")
     dialog.get_by_label("Why reject it").fill("The socket slipped from reach 3.")
     dialog.get_by_label("Your password, to sign").fill(ADMIN_PASSWORD)
-    screenshot(page, "decision-reject-dialog", full_page=False)
+    element_screenshot(page, dialog, "decision-reject")
     dialog.get_by_role("button", name="Reject the result").click()
     rejected = page.locator(".decision.rejected")
     expect(rejected).to_contain_text("the patient’s θ is unchanged")

@@ -205,11 +205,19 @@ def test_one_live_session_per_patient_even_past_the_check(db, clinician, patient
     db.commit()
 
 
-def test_hold_only_while_live(db, new_session, running_session):
+def test_hold_only_while_live(db, clinician, new_session, running_session):
     assert storage.hold_theta(db, running_session.id, 1.6).held_theta == 1.6
     assert storage.hold_theta(db, running_session.id, None).held_theta is None
+    other = storage.create_patient(db, "P-002", clinician.id)
     with pytest.raises(WrongState):
-        storage.hold_theta(db, new_session().id, 1.6)
+        storage.hold_theta(db, new_session(other.id).id, 1.6)
+
+
+def test_no_new_session_while_the_patient_has_a_live_one(db, new_session, running_session):
+    with pytest.raises(storage.AnotherSessionLive) as refused:
+        new_session()
+    assert refused.value.other_session_id == running_session.id
+    assert "before creating another" in str(refused.value)
 
 
 def test_notes_are_kept_in_order_with_their_author(db, clinician, running_session):

@@ -23,7 +23,8 @@ from backend.schemas import discard_reason
 from backend.views.reports import figures, layout
 from backend.views.reports.data import SessionReport
 from backend.views.reports.layout import key_values, table, text
-from backend.views.reports.summary import facts, heading, notes, number, optimum, result
+from backend.views.reports.summary import facts, heading, notes, optimum, result
+from personalizer.task import COMPLETION_RADIUS_CM, REACH_TIME_MAX_S
 
 
 def _setting(value: object) -> str:
@@ -96,13 +97,11 @@ def _map(report: SessionReport) -> list[Flowable]:
 def _discarded(report: SessionReport) -> list[Flowable]:
     if not report.discarded:
         return [text("No reach was discarded.")]
-    rows: list[Sequence[str]] = [("reach", "θ", "time (s)", "error (cm)", "why", "received")]
+    rows: list[Sequence[str]] = [("reach", "θ", "why", "received")]
     rows += [
         (
             str(r.index),
             f"{r.theta:.3f}",
-            number(r.reach_time_s, 2),
-            number(r.end_error_cm, 2),
             discard_reason(r.end_error_cm, r.reach_time_s),
             report.provenance.at(r.received_at),
         )
@@ -111,11 +110,12 @@ def _discarded(report: SessionReport) -> list[Flowable]:
     count = len(report.discarded)
     return [
         text(
-            f"{count} {'reach' if count == 1 else 'reaches'} failed: missed the target (ended "
-            "more than 5 cm from it), too slow (over 3 s), or reported failed by the task. A "
-            "failed reach is not scored, not seen by the personalizer, and repeated at the same θ."
+            f"{count} {'reach' if count == 1 else 'reaches'} failed: took over "
+            f"{REACH_TIME_MAX_S:g} s, or reported failed by the task (a miss of the "
+            f"{COMPLETION_RADIUS_CM:g} cm zone is named beside it). A failed reach is not scored, "
+            "not seen by the personalizer, and repeated at the same θ."
         ),
-        table(rows, (13 * mm, 16 * mm, 17 * mm, 19 * mm, 60 * mm, 49 * mm), header=True),
+        table(rows, (13 * mm, 16 * mm, 96 * mm, 49 * mm), header=True),
     ]
 
 
