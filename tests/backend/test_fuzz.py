@@ -22,7 +22,7 @@ CHECKS = ",".join(
     )
 )
 MAX_EXAMPLES = 8
-OPERATIONS = 46
+OPERATIONS = 47
 
 
 def fuzz(url: str, cwd: Path, *headers: str) -> int:
