@@ -10,6 +10,7 @@ from fastapi.testclient import TestClient
 
 from backend.views.reports import data, figures
 from personalizer import recorded
+from tests.backend.conftest import ADMIN_PASSWORD
 from tests.backend.test_reports import pdf_text
 from tests.personalizer.test_recorded import sweep_csv
 
@@ -73,7 +74,8 @@ def test_an_imported_session_is_exported_reported_and_accepted_like_any_other(
     link = client.post(f"/api/sessions/{sid}/replay-link", headers=auth).json()["url"]
     assert client.get(link).status_code == 200
     theta = (session["result"]["applied_range"][0] + 1.5) / 2
-    accepted = client.post(f"/api/sessions/{sid}/accept", json={"theta": theta}, headers=auth)
+    signed = {"password": ADMIN_PASSWORD, "theta": theta, "override_reason": "seen by hand"}
+    accepted = client.post(f"/api/sessions/{sid}/accept", json=signed, headers=auth)
     assert accepted.status_code == 200, accepted.text
     again = client.get(f"/api/patients/{patient['id']}", headers=auth).json()
     assert (again["personalized_theta"], again["personalized_session_id"]) == (theta, sid)
