@@ -55,11 +55,13 @@ def create_session(
     `start_theta` where the session was asked to start (default: `theta_hat`);
     `safe_range` (theta_min, theta_max, max_step) the session's range and step.
     `AnotherSessionLive` while the patient has a running or paused session: a new one could
-    not start before it ends, and would only wait as a stray.
+    not start before it ends, and would only wait as a stray (an imported session, finished
+    at once and never live, is the exception).
     """
     if get_patient(db, patient_id).archived_at is not None:
         raise Archived("patient", patient_id, "give them a new session")
-    if (other := live_session_of(db, patient_id)) is not None:
+    other = None if task_kind == TaskKind.imported else live_session_of(db, patient_id)
+    if other is not None:
         raise AnotherSessionLive(None, other)
     session = FittingSession(
         patient_id=patient_id,

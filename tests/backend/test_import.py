@@ -149,3 +149,13 @@ def test_an_archived_patient_gets_no_imported_session(client, auth, patient) -> 
     client.post(f"/api/patients/{patient['id']}/archive", headers=auth)
     response = send(client, auth, patient, sweep_csv())
     assert (response.status_code, response.json()["code"]) == (409, "archived")
+
+
+def test_a_session_is_imported_while_another_runs(client, auth, patient) -> None:
+    """An imported session is finished at once: it never waits to start behind a live one."""
+    body = {"task": "connected", "iterations": 20}
+    live = client.post(f"/api/patients/{patient['id']}/sessions", json=body, headers=auth).json()
+    assert client.post(f"/api/sessions/{live['id']}/start", headers=auth).status_code == 200
+    response = send(client, auth, patient, sweep_csv())
+    assert response.status_code == 201, response.text
+    assert client.get(f"/api/sessions/{live['id']}", headers=auth).json()["state"] == "running"
