@@ -65,7 +65,8 @@ PLAIN_WORDS: dict[str, tuple[str, str]] = {
     ),
     "bo": (
         "Bayesian optimisation, free steps",
-        "A research reference: may jump anywhere in the safe range between two reaches.",
+        "A research reference: may jump anywhere in the range (in a session, at most the "
+        "session's step a reach).",
     ),
     "bo-limited": (
         "Bayesian optimisation, small steps",
