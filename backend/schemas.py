@@ -33,7 +33,16 @@ from personalizer.task import (
     THETA_HARD_MAX,
     THETA_HARD_MIN,
 )
-from storage import EndReason, FittingSession, Iteration, SessionState, Side, Signed, TaskKind
+from storage import (
+    AmputationLevel,
+    EndReason,
+    FittingSession,
+    Iteration,
+    SessionState,
+    Side,
+    Signed,
+    TaskKind,
+)
 
 SCORE_MAX = 0.25 * 10**2 / 0.25 + 16.67 * 3 / 0.5
 """The paper's score at its best (both terms at their maximum): 200.02."""
@@ -146,13 +155,24 @@ def _segment(limits: tuple[float, float], what: str) -> Any:
     ]
 
 
+RESIDUAL_LIMB_CM = (1.0, 60.0)
+"""A measured residual limb, acromion to its end (a short transhumeral one is a few cm)."""
+
+
 class PatientFields(Strict):
     display_name: Annotated[Line | None, Field(max_length=200)] = None
     side: Annotated[Side | None, Lax] = None
-    upper_arm_cm: _segment(UPPER_ARM_CM, "shoulder to elbow") | None = None
-    """Residual limb: shoulder to elbow."""
-    forearm_cm: _segment(FOREARM_CM, "elbow to hand centre") | None = None
-    """Prosthesis: elbow to hand centre."""
+    """The amputated side."""
+    amputation_level: Annotated[AmputationLevel | None, Lax] = None
+    residual_limb_cm: _segment(RESIDUAL_LIMB_CM, "residual limb, acromion to its end") | None = None
+    """The measured residual limb: clinical, apart from the kinematic model's segments."""
+    upper_arm_cm: _segment(UPPER_ARM_CM, "model upper arm, shoulder to elbow") | None = None
+    """The kinematic model's upper-arm segment (the simulated arm and the 3D view)."""
+    forearm_cm: _segment(FOREARM_CM, "model forearm, elbow to hand centre") | None = None
+    """The kinematic model's forearm and hand (the prosthesis)."""
+    prosthesis_model: Annotated[Line | None, Field(max_length=100)] = None
+    prosthesis_serial: Annotated[Line | None, Field(min_length=1, max_length=64)] = None
+    """The serial of the patient's prosthesis: where an accepted θ is sent."""
     notes: Annotated[Text | None, Field(max_length=5000)] = None
 
 
@@ -186,8 +206,12 @@ class PatientOut(Out):
     code: str
     display_name: str | None
     side: Side | None
+    amputation_level: AmputationLevel | None = None
+    residual_limb_cm: float | None = None
     upper_arm_cm: float | None
     forearm_cm: float | None
+    prosthesis_model: str | None = None
+    prosthesis_serial: str | None = None
     notes: str | None
     created_at: datetime
     personalized_theta: float | None = None
@@ -467,6 +491,61 @@ class RejectIn(Strict):
 class RevokeIn(Strict):
     password: Password
     reason: Reason
+
+
+class ConfigureOut(Out):
+    """Server → device: hold this θ from now on (an accepted θ, the decision it carries out)."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "type": "configure",
+                    "configuration": 3,
+                    "theta": 1.75,
+                    "session": 7,
+                    "decision": 12,
+                    "serial": "SE-2231-0457",
+                }
+            ]
+        }
+    )
+
+    type: Literal["configure"] = "configure"
+    configuration: int
+    """Acknowledge with this id."""
+    theta: float
+    session: int
+    """The session whose accepted result θ is."""
+    decision: int
+    """The signed acceptance it carries out."""
+    serial: str
+    """The prosthesis it is for: a device with another serial does not apply it."""
+
+
+class ConfiguredIn(Strict):
+    """Device → server: the prosthesis now holds the configuration's θ."""
+
+    configuration: Annotated[int, Field(ge=1, le=MAX_ID)]
+    serial: Annotated[Line, Field(min_length=1, max_length=64)]
+
+
+class ProsthesisConfigurationOut(Out):
+    """Which θ is (or was) on which prosthesis, since when."""
+
+    id: int
+    serial: str
+    theta: float
+    session_id: int
+    decision_id: int
+    requested_at: datetime
+    acknowledged_at: datetime | None
+    """Since when the prosthesis holds θ; null while the device has not acknowledged it."""
+
+    @classmethod
+    def from_row(cls, row: Any) -> Self:
+        columns = {c: getattr(row, c) for c in cls.model_fields if hasattr(row, c)}
+        return cls.model_validate({**columns, "decision_id": row.signature_id})
 
 
 class HoldIn(Strict):

@@ -142,6 +142,22 @@ export const getPatient = (id) => request("GET", `/api/patients/${id}`);
 /** action: "archive" or "restore". */
 export const archivePatient = (id, action) => request("POST", `/api/patients/${id}/${action}`);
 export const createPatient = (fields) => request("POST", "/api/patients", { json: fields });
+/** The server's limits of a patient's lengths, cm: {residual_limb_cm: [min, max], …}, from its
+ * OpenAPI schema (so the form never states other limits than the server keeps). */
+export async function patientLimits() {
+  const schema = await request("GET", "/openapi.json", { authenticated: false });
+  const properties = schema.components.schemas.PatientFields.properties;
+  const limits = {};
+  for (const name of ["residual_limb_cm", "upper_arm_cm", "forearm_cm"]) {
+    const number = properties[name].anyOf.find((option) => option.type === "number");
+    limits[name] = [number.minimum, number.maximum];
+  }
+  return limits;
+}
+/** Which θ was on which prosthesis since when, oldest first. */
+export const prosthesisHistory = (id) => request("GET", `/api/patients/${id}/prosthesis`);
+/** Send the session's accepted θ to the patient's prosthesis. */
+export const configureProsthesis = (id) => request("POST", `/api/sessions/${id}/configure`);
 export const updatePatient = (id, fields) =>
   request("PATCH", `/api/patients/${id}`, { json: fields });
 

@@ -82,6 +82,9 @@ function conflict(error, context) {
   if (error.code === "needs-override") {
     return "This result did not converge: accepting it needs your reason for the override.";
   }
+  if (error.code === "no-prosthesis") {
+    return "The patient’s record names no prosthesis: record its serial number (Edit patient), then send θ again.";
+  }
   if (error.code === "not-accepted") {
     return "This result is not accepted (or its acceptance was already revoked). The screen shows it as it is now.";
   }

@@ -85,6 +85,25 @@ class NotAccepted(StorageError):
         )
 
 
+class WrongProsthesis(StorageError):
+    """A device acknowledged a configuration sent to another prosthesis."""
+
+    def __init__(self, expected: str, got: str) -> None:
+        super().__init__(
+            f"this configuration was sent to the prosthesis {expected!r}, not {got!r}: "
+            "check the patient's prosthesis serial"
+        )
+
+
+class NoProsthesis(StorageError):
+    """Configuring a prosthesis the patient's record does not name."""
+
+    def __init__(self, patient_id: int) -> None:
+        super().__init__(
+            f"patient {patient_id} has no prosthesis serial: record it on the patient first"
+        )
+
+
 class Archived(StorageError):
     """The patient or session is archived: restore it before changing it (or it already is)."""
 

@@ -71,11 +71,24 @@ class Side(enum.StrEnum):
     right = "right"
 
 
+class AmputationLevel(enum.StrEnum):
+    """Where the arm was amputated: the levels a prosthetic elbow is fitted at."""
+
+    transhumeral = "transhumeral"
+    elbow_disarticulation = "elbow-disarticulation"
+    shoulder_disarticulation = "shoulder-disarticulation"
+
+
 class TaskKind(enum.StrEnum):
     simulated = "simulated"  # grey-box simulated subject
     kinematic = "kinematic"  # simulated two-link arm
     connected = "connected"  # a VR application or device over the task endpoints
     imported = "imported"  # recorded by another system, read from a file; read-only
+
+
+REAL_PATIENT_TASKS = frozenset({TaskKind.connected, TaskKind.imported})
+"""The tasks a real patient did: only their sessions enter the clinical record (FHIR, the
+clinical part of a patient's report); simulated ones are practice."""
 
 
 class EndReason(enum.StrEnum):
@@ -150,9 +163,15 @@ class Patient(Base):
     clinic_id: Mapped[int] = mapped_column(ForeignKey("clinics.id"), index=True)
     code: Mapped[str] = mapped_column(String(64))
     display_name: Mapped[str | None] = mapped_column(String(200))
-    side: Mapped[Side | None] = mapped_column(_enum(Side, "side"))
-    upper_arm_cm: Mapped[float | None]  # residual limb, for the kinematic task and 3D view
-    forearm_cm: Mapped[float | None]  # forearm + hand (the prosthesis)
+    side: Mapped[Side | None] = mapped_column(_enum(Side, "side"))  # the amputated side
+    amputation_level: Mapped[AmputationLevel | None] = mapped_column(
+        _enum(AmputationLevel, "amputation_level", 32)
+    )
+    residual_limb_cm: Mapped[float | None]  # measured, acromion to the residual limb's end
+    upper_arm_cm: Mapped[float | None]  # the kinematic model's shoulder-to-elbow segment
+    forearm_cm: Mapped[float | None]  # the kinematic model's forearm + hand (the prosthesis)
+    prosthesis_model: Mapped[str | None] = mapped_column(String(100))
+    prosthesis_serial: Mapped[str | None] = mapped_column(String(64))
     notes: Mapped[str | None] = mapped_column(Text)
     created_by_id: Mapped[int] = mapped_column(ForeignKey("clinicians.id"))
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
@@ -328,6 +347,28 @@ class Signature(Base):
     override: Mapped[bool] = mapped_column(default=False)
     theta: Mapped[float | None]
     at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class ProsthesisConfiguration(Base):
+    """An accepted θ sent to the patient's prosthesis (by its serial), and when the device
+    acknowledged it: from then on, that θ is on that prosthesis.
+
+    `signature_id` is the acceptance the θ comes from (the decision it carries out). A
+    configuration not yet acknowledged (`acknowledged_at` null) is waiting for the device; a
+    newer one for the same prosthesis replaces it.
+    """
+
+    __tablename__ = "prosthesis_configurations"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    patient_id: Mapped[int] = mapped_column(ForeignKey("patients.id"), index=True)
+    session_id: Mapped[int] = mapped_column(ForeignKey("fitting_sessions.id"))
+    signature_id: Mapped[int] = mapped_column(ForeignKey("signatures.id"))
+    serial: Mapped[str] = mapped_column(String(64))
+    theta: Mapped[float]
+    requested_by_id: Mapped[int] = mapped_column(ForeignKey("clinicians.id"))
+    requested_at: Mapped[datetime] = mapped_column(default=utcnow)
+    acknowledged_at: Mapped[datetime | None]
 
 
 class AuditEntry(Base):

@@ -11,7 +11,7 @@ from sqlalchemy import exists, select
 from sqlalchemy.orm import Session
 
 from storage.errors import AlreadyExists, NotFound, PatientHasSessions
-from storage.models import Clinician, FittingSession, Patient, Side
+from storage.models import AmputationLevel, Clinician, FittingSession, Patient, Side
 
 
 def create_patient(
@@ -24,6 +24,10 @@ def create_patient(
     upper_arm_cm: float | None = None,
     forearm_cm: float | None = None,
     notes: str | None = None,
+    amputation_level: AmputationLevel | None = None,
+    residual_limb_cm: float | None = None,
+    prosthesis_model: str | None = None,
+    prosthesis_serial: str | None = None,
 ) -> Patient:
     """A new patient of the clinic of `created_by_id`; the code is unique within it."""
     clinic_id = db.get_one(Clinician, created_by_id).clinic_id
@@ -39,6 +43,10 @@ def create_patient(
         upper_arm_cm=upper_arm_cm,
         forearm_cm=forearm_cm,
         notes=notes,
+        amputation_level=amputation_level,
+        residual_limb_cm=residual_limb_cm,
+        prosthesis_model=prosthesis_model,
+        prosthesis_serial=prosthesis_serial,
     )
     db.add(patient)
     db.flush()

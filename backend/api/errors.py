@@ -47,6 +47,8 @@ _DOMAIN: dict[type[Exception], tuple[int, str]] = {
     storage.AnotherSessionLive: (status.HTTP_409_CONFLICT, "another-session-live"),
     storage.AlreadyDecided: (status.HTTP_409_CONFLICT, "already-decided"),
     storage.NotAccepted: (status.HTTP_409_CONFLICT, "not-accepted"),
+    storage.NoProsthesis: (status.HTTP_409_CONFLICT, "no-prosthesis"),
+    storage.WrongProsthesis: (status.HTTP_409_CONFLICT, "wrong-prosthesis"),
     NeedsOverride: (status.HTTP_409_CONFLICT, "needs-override"),
     storage.Archived: (status.HTTP_409_CONFLICT, "archived"),
     storage.NotArchived: (status.HTTP_409_CONFLICT, "not-archived"),

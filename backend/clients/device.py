@@ -12,6 +12,10 @@ from the server) and the server's first message names the iteration it expects: 
 if the reach was committed, else the same one, and then the device sends the very same
 message again. The patient never reaches twice for one iteration, so the θ sequence is the
 one of an uninterrupted run.
+
+With `--serial`, the device is also the patient's prosthesis: once the session has ended it
+waits (`--configure-wait` seconds) for the clinician to send the accepted θ, holds it if it is
+meant for its serial, and acknowledges it (`configure`, docs/device-protocol.md §6).
 """
 
 import argparse
@@ -20,11 +24,13 @@ import json
 import os
 import random
 import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 from urllib.parse import urlsplit, urlunsplit
 
+import httpx
 from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidStatus, InvalidURI
 
@@ -193,6 +199,29 @@ def task_url(base: str, session_id: int) -> str:
     return urlunsplit((scheme, parts.netloc, path, "", ""))
 
 
+def hold_configuration(
+    base: str, session_id: int, token: str, serial: str, wait_s: float
+) -> dict[str, Any] | None:
+    """Wait up to `wait_s` for a `configure` meant for this prosthesis (`serial`), hold its θ
+    and acknowledge it; the message, or None when none came. One meant for another serial is
+    never applied (nor acknowledged)."""
+    headers = {"Authorization": f"Bearer {token}"}
+    path = f"{base.rstrip('/')}/api/sessions/{session_id}"
+    deadline = time.monotonic() + wait_s
+    with httpx.Client(headers=headers, timeout=10) as client:
+        while True:
+            answer = client.get(f"{path}/configure")
+            answer.raise_for_status()
+            if answer.status_code == 200 and answer.json()["serial"] == serial:
+                message = answer.json()
+                body = {"configuration": message["configuration"], "serial": serial}
+                client.post(f"{path}/configured", json=body).raise_for_status()
+                return message
+            if time.monotonic() > deadline:
+                return None
+            time.sleep(0.5)
+
+
 def device(args: argparse.Namespace) -> int:
     seed = args.seed if args.seed is not None else random.SystemRandom().randrange(2**31)
     print(f"subject {args.subject}, seed {seed}, session {args.session} at {args.url}")
@@ -219,6 +248,28 @@ def device(args: argparse.Namespace) -> int:
         f"{max(player.connections - 1, 0)} reconnects, {player.resends} resent"
         + (f"; last θ {last.theta:.4f}, J {last.body['score']:.2f}" if last else "")
     )
+    if args.serial:
+        return configure(args)
+    return 0
+
+
+def configure(args: argparse.Namespace) -> int:
+    print(f"prosthesis {args.serial}: waiting {args.configure_wait:g} s for a θ", flush=True)
+    try:
+        message = hold_configuration(
+            args.url, args.session, args.token, args.serial, args.configure_wait
+        )
+    except httpx.HTTPError as error:
+        print(f"device stopped: {error}", file=sys.stderr)
+        return 1
+    if message is None:
+        print(f"prosthesis {args.serial}: no θ was sent")
+        return 0
+    print(
+        f"prosthesis {args.serial}: holds θ = {message['theta']:.4f} (session "
+        f"{message['session']}, decision {message['decision']}), acknowledged",
+        flush=True,
+    )
     return 0
 
 
@@ -244,4 +295,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--subject", choices=sorted(SUBJECTS), default="A")
     parser.add_argument("--seed", type=int, help="the patient's noise seed (default: drawn)")
     parser.add_argument("--pace", type=float, default=0.0, help="seconds per reach (default 0)")
+    parser.add_argument(
+        "--serial", help="be the prosthesis with this serial: hold the θ sent after the session"
+    )
+    parser.add_argument(
+        "--configure-wait",
+        type=float,
+        default=60.0,
+        help="with --serial: how long to wait for the θ after the session (default 60 s)",
+    )
     parser.set_defaults(handler=device)

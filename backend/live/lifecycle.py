@@ -9,6 +9,7 @@ call to a `Lifecycle` method; a simulated session that is now running is woken t
     running, paused ─stop→ stopped            running ─(its last reach)→ finished
     running, paused: hold θ / release it      finished ─accept | reject→ decided
     accepted ─revoke→ accepted, then revoked (the patient's θ: the one accepted before)
+    accepted ─configure→ sent to the patient's prosthesis ─(the device acknowledges)→ on it
     any ended session ─archive→ archived ─restore→ back in the usual list
 
 A decision on a result is signed: the route has checked the clinician's password first.
@@ -32,9 +33,17 @@ import personalizer
 import storage
 from backend.live import task_sources
 from backend.live.results import session_result
-from backend.schemas import AcceptIn, RejectIn, RevokeIn, SessionIn, SessionOut
+from backend.schemas import (
+    AcceptIn,
+    ConfiguredIn,
+    ProsthesisConfigurationOut,
+    RejectIn,
+    RevokeIn,
+    SessionIn,
+    SessionOut,
+)
 from personalizer import base, task
-from storage import EndReason, FittingSession, Patient, SessionState, TaskKind
+from storage import EndReason, FittingSession, Patient, SessionState, Signed, TaskKind
 
 if TYPE_CHECKING:
     from backend.live.reach import Live
@@ -146,6 +155,59 @@ class Lifecycle:
         now = storage.accepted_synergy(db, session.patient_id)
         detail = {"theta": revoked.theta, "patient_theta": now and now.theta}
         return self._told(db, session, "revoke", clinician_id, detail=detail)
+
+    def configure(
+        self, db: Session, session: FittingSession, clinician_id: int
+    ) -> ProsthesisConfigurationOut:
+        """Send the session's accepted θ to the patient's prosthesis (by its serial); the
+        device picks it up and acknowledges it (`configured`). 409 `not-accepted` unless the
+        acceptance stands, `no-prosthesis` without a serial on the patient's record."""
+        theta = storage.accepted_theta_of(db, session)
+        signatures = storage.signatures_of(db, session.id)
+        signature = next((s for s in signatures if s.action == Signed.accept), None)
+        if theta is None or signature is None:
+            revoked = any(s.action == Signed.revoke for s in signatures)
+            raise storage.NotAccepted(session.id, revoked=revoked)
+        patient = storage.get_patient(db, session.patient_id)
+        if not patient.prosthesis_serial:
+            raise storage.NoProsthesis(patient.id)
+        configuration = storage.request_configuration(
+            db,
+            patient_id=patient.id,
+            session_id=session.id,
+            signature_id=signature.id,
+            serial=patient.prosthesis_serial,
+            theta=theta,
+            clinician_id=clinician_id,
+        )
+        storage.audit(
+            db,
+            "configure",
+            clinician_id,
+            patient_id=patient.id,
+            session_id=session.id,
+            detail={"theta": theta, "serial": patient.prosthesis_serial},
+        )
+        db.commit()
+        return ProsthesisConfigurationOut.from_row(configuration)
+
+    def configured(
+        self, db: Session, session_id: int, body: ConfiguredIn
+    ) -> ProsthesisConfigurationOut:
+        """The device's acknowledgement: its prosthesis holds the configuration's θ from now."""
+        configuration = storage.acknowledge_configuration(
+            db, body.configuration, session_id, body.serial
+        )
+        storage.audit(
+            db,
+            "configured",
+            None,
+            patient_id=configuration.patient_id,
+            session_id=session_id,
+            detail={"theta": configuration.theta, "serial": configuration.serial},
+        )
+        db.commit()
+        return ProsthesisConfigurationOut.from_row(configuration)
 
     def archive(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
         return self._told(

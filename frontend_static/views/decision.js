@@ -4,6 +4,7 @@
 
 import * as api from "../api.js";
 import { h } from "../dom.js";
+import { describe } from "../errors.js";
 import { dateTime, theta } from "../format.js";
 import { signDialog } from "./sign-dialog.js";
 
@@ -127,10 +128,33 @@ export function decided(session, changed) {
     { class: `decision ${kind}` },
     h("p", { class: "decision-words" }, words),
     h("ul", { class: "signatures" }, session.signatures.map(signatureLine)),
+    session.accepted && !revoked ? sendToProsthesis(session) : null,
     session.accepted && !revoked
       ? bigButton("secondary", "Revoke acceptance…", () => signDialog(revokeSpec(session), changed))
       : null,
   );
+}
+
+/** "Send θ 1.750 to the prosthesis": the patient's device picks it up and acknowledges it. */
+function sendToProsthesis(session) {
+  const status = h("p", { class: "hint configure-status", role: "status" });
+  const button = bigButton(
+    "primary",
+    `Send θ = ${theta(session.personalized_theta)} to the prosthesis`,
+    async () => {
+      button.disabled = true;
+      try {
+        const sent = await api.configureProsthesis(session.id);
+        status.textContent =
+          `Sent to prosthesis ${sent.serial}: it holds θ once its device acknowledges ` +
+          "(the patient's page shows since when).";
+      } catch (failure) {
+        status.textContent = describe(failure, { thing: "session" });
+        button.disabled = false;
+      }
+    },
+  );
+  return h("div", { class: "configure" }, button, status);
 }
 
 /** "Signed by Dr Ada, 12 Jan 2026, 10:04: “accepted θ = 1.750 …” · override: why". */

@@ -8,15 +8,14 @@ import { append, h, heading, replace } from "../dom.js";
 import { describe } from "../errors.js";
 import {
   dateTime,
-  number,
   parseTime,
-  SIDE_WORDS,
   stateWord,
   TASK_WORDS,
   theta,
   widestRange,
 } from "../format.js";
 import { acceptedFrom } from "./decision.js";
+import { prosthesisPanel, recordList } from "./patient-record.js";
 import { patientSessions } from "./patient-sessions.js";
 import { decisionWords, VERDICT } from "./session-outcome.js";
 
@@ -58,16 +57,7 @@ export async function render(view, [id], app) {
     return button;
   }
 
-  const record = h(
-    "dl",
-    { class: "record" },
-    item("Name", patient.display_name ?? "Not recorded"),
-    item("Side", SIDE_WORDS[patient.side] ?? "Not recorded"),
-    item("Upper arm", patient.upper_arm_cm ? `${number(patient.upper_arm_cm)} cm` : "Not recorded"),
-    item("Forearm", patient.forearm_cm ? `${number(patient.forearm_cm)} cm` : "Not recorded"),
-    item("Added", dateTime(patient.created_at)),
-    patient.notes ? item("Notes", patient.notes, "notes") : null,
-  );
+  const record = recordList(patient);
 
   const resultsPanel = h("section", { class: "panel" });
   const sessionsPanel = h(
@@ -188,6 +178,7 @@ export async function render(view, [id], app) {
         ),
       ),
     ),
+    prosthesisPanel(patient),
     resultsPanel,
     sessionsPanel,
   ]);
@@ -322,8 +313,4 @@ function sessionDay(session, full = false) {
   const when = session.ended_at ?? session.created_at;
   if (full) return `${dateTime(when)} · session ${session.id}`;
   return parseTime(when).toLocaleDateString(undefined, { day: "numeric", month: "short" });
-}
-
-function item(label, value, cls) {
-  return h("div", { class: cls }, h("dt", {}, label), h("dd", {}, value));
 }

@@ -55,23 +55,25 @@ def call(client, method: str, path: str, headers: dict, **body: Any) -> dict:
 
 @pytest.fixture
 def sessions(client, auth, patient) -> list[dict[str, Any]]:
-    """P-001's sessions, oldest first: a simulated one run to its finish, its result accepted
-    and two clinicians' notes on it; a connected one with three discarded reaches, its result
-    rejected; and one created but never started."""
-    simulated = create_session(client, auth, patient, SIMULATED)
-    call(client, "POST", f"/api/sessions/{simulated}/start", auth)
-    wait_until_finished(client, auth, simulated)
+    """P-001's sessions, oldest first: a connected one, its result accepted and two
+    clinicians' notes on it; a connected one with three discarded reaches, its result rejected;
+    a simulated one run to its finish (practice, not the patient); and a connected one created
+    but never started."""
+    first = play_connected(client, auth, patient, slow=())
     second = {"email": "two@clinic.example", "display_name": "Dr Two", "password": "x" * 12}
     call(client, "POST", "/api/clinicians", auth, json=second)
     notes = [(auth, "Tired after reach 40"), (sign_in(client, second["email"], "x" * 12), "ok")]
     for author, text in notes:
-        call(client, "POST", f"/api/sessions/{simulated}/notes", author, json={"text": text})
+        call(client, "POST", f"/api/sessions/{first}/notes", author, json={"text": text})
     signed = {"password": ADMIN_PASSWORD, "override_reason": "flat curve"}
-    call(client, "POST", f"/api/sessions/{simulated}/accept", auth, json=signed)
+    call(client, "POST", f"/api/sessions/{first}/accept", auth, json=signed)
     connected = play_connected(client, auth, patient, slow=(3, 7, 8))
     rejection = {"password": ADMIN_PASSWORD, "reason": "slow reaches"}
     call(client, "POST", f"/api/sessions/{connected}/reject", auth, json=rejection)
-    create_session(client, auth, patient, SIMULATED)
+    simulated = create_session(client, auth, patient, SIMULATED)
+    call(client, "POST", f"/api/sessions/{simulated}/start", auth)
+    wait_until_finished(client, auth, simulated)
+    create_session(client, auth, patient, {"task": "connected", "iterations": 12})
     found = call(client, "GET", f"/api/patients/{patient['id']}/sessions", auth)
     return sorted(found, key=lambda s: s["id"])
 
@@ -145,6 +147,11 @@ def test_the_patient_bundle_round_trips_every_session(
     by_name = {c.name[0].text: url for url, c in practitioners}
 
     procedures = list(of_type(resources, "Procedure").items())
+    practice = [s for s in sessions if s["task"] == "simulated"]
+    assert len(practice) == 1  # a simulated session is not the patient's: not in the record
+    sessions = [s for s in sessions if s["task"] != "simulated"]
+    refused = client.get(f"/api/sessions/{practice[0]['id']}/fhir", headers=auth)
+    assert refused.status_code == 409 and refused.json()["code"] == "practice-session"
     observations = of_type(resources, "Observation").items()
     documents = of_type(resources, "DocumentReference").values()
     accepted = call(client, "GET", f"/api/patients/{patient['id']}", auth)

@@ -196,18 +196,23 @@ def test_session_pdf_states_the_result_awaiting_a_decision_then_accepted(
 
 
 def test_patient_pdf_lists_sessions_and_the_latest_summary(
-    client, auth, patient, accepted, tmp_path
+    client, auth, patient, with_discards, tmp_path
 ):
-    create_session(client, auth, patient, SIMULATED)  # created, never run
+    path = f"/api/sessions/{with_discards['id']}/accept"
+    accepted = client.post(path, json=SIGNED, headers=auth).json()
+    practice = create_session(client, auth, patient, SIMULATED)  # created, never run
     response = client.get(f"/api/patients/{patient['id']}/report.pdf", headers=auth)
     assert response.status_code == 200
     words = flat(pdf_text(response.content, tmp_path))
     assert "Patient report — P-001" in words
     theta = accepted["personalized_theta"]
     assert f"Personalized θ now {theta:.3f}, accepted from session #{accepted['id']}" in words
-    assert f"Latest session: #{accepted['id']}" in words and "2 (1 finished)" in words
-    assert "60 scored" in words and "0 so far" in words  # both sessions are listed
+    assert f"Latest session: #{accepted['id']}" in words
+    assert "1 (1 finished); 1 practice (simulated)" in words
     assert f"Personalized θ = {theta:.3f}, accepted by Administrator" in words  # page 2 agrees
+    clinical, apart = words.split("Practice sessions (simulated, not the patient)")
+    assert "12 scored, 3 repeated" in clinical and "0 so far" not in clinical
+    assert f" {practice} " in apart and "0 so far" in apart
     pages, pngs = render_pages(response.content, tmp_path / "pages")
     assert len(pngs) == pages >= 1
 

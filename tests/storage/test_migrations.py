@@ -395,3 +395,29 @@ def test_0011_adds_signatures_keeping_earlier_decisions_and_downgrades_keeping_t
         assert schema_differences(engine) == []
     finally:
         engine.dispose()
+
+
+def test_0012_adds_the_patient_record_and_prosthesis_history_keeping_the_patients(database_url):
+    """Patients gain their amputation, residual limb and prosthesis (empty for those before);
+    going back drops those and the prosthesis history, every patient kept."""
+    engine = storage.make_engine(database_url)
+    try:
+        upgrade(engine, "0011_signatures")
+        with engine.begin() as db:
+            add_clinic_clinician_and_patient(db, datetime(2026, 1, 5, 9, 30, tzinfo=UTC))
+        upgrade(engine)
+        assert schema_differences(engine) == []
+        with storage.make_sessionmaker(engine)() as db:
+            patient = storage.get_patient(db, 1)
+            assert (patient.amputation_level, patient.prosthesis_serial) == (None, None)
+            patient.amputation_level = storage.AmputationLevel.transhumeral
+            patient.residual_limb_cm = 15.0
+            db.commit()
+        downgrade(engine, "0011_signatures")
+        assert "prosthesis_configurations" not in inspect(engine).get_table_names()
+        with engine.begin() as db:
+            assert db.execute(text("SELECT code FROM patients")).scalar_one() == "P-1"
+        upgrade(engine)
+        assert schema_differences(engine) == []
+    finally:
+        engine.dispose()

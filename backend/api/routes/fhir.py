@@ -1,15 +1,18 @@
 """FHIR R4 export: a patient's record or one session's as a Bundle (docs/fhir.md).
 
 Audited like the other exports ("export", format "fhir"), in the one commit that ends the
-request, after the bundle is built.
+request, after the bundle is built. Only sessions with a real patient (connected or
+imported) are clinical records: a simulated one is left out of the patient's bundle, and its
+own bundle is refused (409 `practice-session`).
 """
 
-from fastapi import APIRouter, Response
+from fastapi import APIRouter, Response, status
 from fhir.resources.R4B.bundle import Bundle
 
 import storage
 from backend.api.deps import ClinicianDep, DbDep, FittingSessionDep, PatientDep, SettingsDep
-from backend.api.responses import RECORD, SIGNED_IN
+from backend.api.errors import ApiError
+from backend.api.responses import RECORD, SIGNED_IN, errors
 from backend.api.routes.reports import document, provenance
 from backend.views.fhir import bundle, record
 
@@ -38,17 +41,26 @@ def _answer(
 def patient_fhir(
     patient: PatientDep, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
 ) -> Response:
-    """Patient, prosthesis, every session (Procedure), its scores, accepted θ and report."""
+    """Patient, prosthesis, every session with the patient (Procedure; simulated practice
+    sessions left out), its scores, accepted θ and report."""
     found = record.patient_record(db, patient, provenance(db, settings, clinician))
     exported = bundle.patient_bundle(found, settings.fhir_patient_system)
     return _answer(db, clinician, exported, patient.id, None)
 
 
-@router.get("/sessions/{session_id}/fhir", response_class=Response, responses=FHIR)
+@router.get("/sessions/{session_id}/fhir", response_class=Response, responses=FHIR | errors(409))
 def session_fhir(
     session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
 ) -> Response:
-    """One session as a Bundle, with the patient and prosthesis it refers to."""
+    """One session as a Bundle, with the patient and prosthesis it refers to (409
+    `practice-session` for a simulated one: it is not the patient's record)."""
+    if session.task_kind not in storage.REAL_PATIENT_TASKS:
+        raise ApiError(
+            status.HTTP_409_CONFLICT,
+            "practice-session",
+            f"session {session.id} is a simulated practice session, not the patient's "
+            "clinical record: it has no FHIR export",
+        )
     found = record.session_record(db, session.id, provenance(db, settings, clinician))
     exported = bundle.session_bundle(found, settings.fhir_patient_system)
     return _answer(db, clinician, exported, found.report.patient.id, session.id)

@@ -17,6 +17,7 @@ from backend.schemas import (
     PatientFields,
     PatientIn,
     PatientOut,
+    ProsthesisConfigurationOut,
     SessionIn,
     SessionOut,
 )
@@ -80,6 +81,14 @@ def list_patients(
 @router.get("/{patient_id}", responses=RECORD)
 def get_patient(patient: PatientDep, db: DbDep) -> PatientOut:
     return patient_out(db, patient)
+
+
+@router.get("/{patient_id}/prosthesis", responses=RECORD)
+def prosthesis_history(patient: PatientDep, db: DbDep) -> list[ProsthesisConfigurationOut]:
+    """Which θ was on which prosthesis (serial) since when: each accepted θ its device
+    acknowledged, oldest first."""
+    history = storage.prosthesis_history(db, patient.id)
+    return [ProsthesisConfigurationOut.from_row(c) for c in history]
 
 
 @router.patch("/{patient_id}", responses=RECORD)

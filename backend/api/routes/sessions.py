@@ -20,6 +20,7 @@ from backend.schemas import (
     IterationOut,
     NoteIn,
     NoteOut,
+    ProsthesisConfigurationOut,
     RejectIn,
     RevokeIn,
     SessionOut,
@@ -124,6 +125,16 @@ async def revoke_acceptance(
     before it, or none. 409 `not-accepted` when it was not accepted, or already revoked."""
     await confirm_signature(request, db, clinician, body.password)
     return await run_in_threadpool(lifecycle.revoke, db, session, clinician.id, body)
+
+
+@router.post("/{session_id}/configure", status_code=status.HTTP_201_CREATED, responses=LIFECYCLE)
+def configure_prosthesis(
+    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, lifecycle: LifecycleDep
+) -> ProsthesisConfigurationOut:
+    """Send the session's accepted θ to the patient's prosthesis (its serial on the record):
+    the device of the session picks it up (`GET …/configure`, device token) and acknowledges
+    it; until then `acknowledged_at` is null. 409 `not-accepted`, or `no-prosthesis`."""
+    return lifecycle.configure(db, session, clinician.id)
 
 
 @router.post("/{session_id}/hold", responses=LIFECYCLE)

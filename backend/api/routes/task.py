@@ -17,8 +17,10 @@ from fastapi import (
     BackgroundTasks,
     Depends,
     HTTPException,
+    Response,
     WebSocket,
     WebSocketDisconnect,
+    status,
 )
 from fastapi.concurrency import run_in_threadpool
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -26,11 +28,25 @@ from pydantic import ValidationError
 from sqlalchemy.orm import Session
 
 import storage
-from backend.api.deps import DbDep, LiveDep, SessionId, accept, unauthorized, websocket_token
+from backend.api.deps import (
+    DbDep,
+    LifecycleDep,
+    LiveDep,
+    SessionId,
+    accept,
+    unauthorized,
+    websocket_token,
+)
 from backend.api.errors import STORAGE_UNAVAILABLE, close_unavailable, error_body
 from backend.api.responses import DEVICE_ERRORS
 from backend.live import fitting, revocation
-from backend.schemas import ReachAnswer, ReachIn
+from backend.schemas import (
+    ConfiguredIn,
+    ConfigureOut,
+    ProsthesisConfigurationOut,
+    ReachAnswer,
+    ReachIn,
+)
 
 router = APIRouter(prefix="/api/sessions", tags=["connected task"])
 bearer = HTTPBearer(auto_error=False)
@@ -72,6 +88,36 @@ def next_reach(
     keeps the device shown as connected)."""
     background.add_task(live.device_polled, session_id)
     return fitting.answer(storage.get_session(db, session_id))
+
+
+@router.get(
+    "/{session_id}/configure",
+    dependencies=[Depends(device)],
+    responses=DEVICE_ERRORS | {204: {"description": "Nothing to configure"}},
+)
+def pending_configure(session_id: SessionId, db: DbDep) -> Response:
+    """The θ to hold from now on (`configure`), when a clinician sent the session's accepted
+    θ to the prosthesis and the device has not acknowledged it yet; else 204."""
+    pending = storage.pending_configuration(db, session_id)
+    if pending is None:
+        return Response(status_code=status.HTTP_204_NO_CONTENT)
+    message = ConfigureOut(
+        configuration=pending.id,
+        theta=pending.theta,
+        session=session_id,
+        decision=pending.signature_id,
+        serial=pending.serial,
+    )
+    return Response(message.model_dump_json(), media_type="application/json")
+
+
+@router.post("/{session_id}/configured", dependencies=[Depends(device)], responses=DEVICE_ERRORS)
+def acknowledge_configure(
+    session_id: SessionId, body: ConfiguredIn, db: DbDep, lifecycle: LifecycleDep
+) -> ProsthesisConfigurationOut:
+    """The device's acknowledgement: the prosthesis (`serial`, which must be the one the θ was
+    sent to: else 409 `wrong-prosthesis`) holds the configuration's θ from now on. Once."""
+    return lifecycle.configured(db, session_id, body)
 
 
 @router.websocket("/{session_id}/task")

@@ -61,7 +61,13 @@ def session_record(db: Session, session_id: int, provenance: data.Provenance) ->
 
 
 def patient_record(db: Session, patient: Patient, provenance: data.Provenance) -> PatientRecord:
-    sessions = reversed(storage.list_sessions(db, patient_id=patient.id))
+    """The patient's clinical record: their sessions with a real patient (connected or
+    imported); simulated practice sessions are not part of it."""
+    sessions = [
+        s
+        for s in reversed(storage.list_sessions(db, patient_id=patient.id))
+        if s.task_kind in storage.REAL_PATIENT_TASKS
+    ]
     return PatientRecord(
         provenance, patient, [session_record(db, s.id, provenance) for s in sessions]
     )

@@ -23,6 +23,7 @@ from storage import (
     Iteration,
     Patient,
     PersonalizedSynergy,
+    ProsthesisConfiguration,
     SessionNote,
     Signature,
 )
@@ -130,11 +131,15 @@ class PatientReport:
     provenance: Provenance
     patient: Patient
     sessions: Sequence[FittingSession]
-    """Newest first, as everywhere else."""
+    """The sessions with a real patient (connected, imported), newest first, as everywhere."""
+    practice: Sequence[FittingSession]
+    """Simulated sessions, newest first: practice, kept apart from the clinical record."""
     synergies: Sequence[PersonalizedSynergy]
     """Oldest first: the accepted θ over time, revoked ones (`revoked_at`) included."""
     personalized: PersonalizedSynergy | None
     """The patient's personalized θ now: the newest accepted and not revoked."""
+    prosthesis: Sequence[ProsthesisConfiguration]
+    """Which θ was on which prosthesis since when, oldest first (acknowledged by the device)."""
     clinicians: dict[int, Clinician]
     """Who ran each session or decided on its result, by id."""
     latest: SessionReport | None
@@ -175,9 +180,10 @@ def session_report(db: Session, session_id: int, provenance: Provenance) -> Sess
 
 
 def patient_report(db: Session, patient: Patient, provenance: Provenance) -> PatientReport:
-    sessions = storage.list_sessions(db, patient_id=patient.id)
-    clinicians = {s.clinician_id for s in sessions} | {
-        s.decided_by_id for s in sessions if s.decided_by_id
+    everything = storage.list_sessions(db, patient_id=patient.id)
+    sessions = [s for s in everything if s.task_kind in storage.REAL_PATIENT_TASKS]
+    clinicians = {s.clinician_id for s in everything} | {
+        s.decided_by_id for s in everything if s.decided_by_id
     }
     started = [s for s in sessions if s.started_at is not None]
     latest = (started or sessions)[0] if sessions else None
@@ -185,8 +191,10 @@ def patient_report(db: Session, patient: Patient, provenance: Provenance) -> Pat
         provenance=provenance,
         patient=patient,
         sessions=sessions,
+        practice=[s for s in everything if s.task_kind not in storage.REAL_PATIENT_TASKS],
         synergies=storage.personalized_synergies(db, patient.id),
         personalized=storage.accepted_synergy(db, patient.id),
+        prosthesis=storage.prosthesis_history(db, patient.id),
         clinicians={c: storage.get_clinician(db, c) for c in clinicians},
         latest=session_report(db, latest.id, provenance) if latest else None,
     )
