@@ -1,8 +1,12 @@
 // Holding θ by hand during a session: at the θ about to be applied or at a chosen one (in the
 // session's safe range, reached at its step), and releasing it back to the personalizer.
+//
+// The panel is built once; each reach only changes its words and the values its buttons send,
+// so the θ box keeps the focus and what is being typed in it. "Hold θ at X" holds X, the
+// value it shows, whatever θ the server has when the click arrives.
 
 import * as api from "../api.js";
-import { h, replace } from "../dom.js";
+import { h } from "../dom.js";
 import { describe } from "../errors.js";
 import { theta } from "../format.js";
 
@@ -10,58 +14,74 @@ const LIVE = new Set(["running", "paused"]);
 
 /** {element, show(session)}; `changed` gets the session after a hold or a release. */
 export function holdPanel(sessionId, changed) {
-  const element = h("div", { class: "hold", role: "group", "aria-label": "Hold θ" });
-  const error = h("p", { class: "action-error", role: "alert", hidden: true });
-  const chosen = h("input", {
-    type: "number",
-    id: "hold-theta",
-    step: "0.01",
-  });
-
-  async function call(request) {
-    error.hidden = true;
+  const state = { shown: null };
+  const parts = holdParts();
+  const call = async (request) => {
+    parts.error.hidden = true;
     try {
       changed(await request());
     } catch (failure) {
       if (failure.status === 401) return;
-      error.textContent = describe(failure, { thing: "session", action: "hold" });
-      error.hidden = false;
+      parts.error.textContent = describe(failure, { thing: "session", action: "hold" });
+      parts.error.hidden = false;
     }
-  }
-
-  function button(label, onclick, kind = "secondary") {
-    return h("button", { type: "button", class: `button ${kind}`, onclick }, label);
-  }
+  };
+  parts.holdShown.addEventListener("click", () =>
+    call(() => api.holdTheta(sessionId, state.shown)),
+  );
+  parts.holdChosen.addEventListener("click", () =>
+    call(() => api.holdTheta(sessionId, Number(parts.chosen.value))),
+  );
+  parts.release.addEventListener("click", () => call(() => api.releaseTheta(sessionId)));
 
   function show(session) {
-    element.hidden = !LIVE.has(session.state);
-    if (element.hidden) return;
-    if (session.held_theta !== null) {
-      replace(
-        element,
-        h(
-          "p",
-          { class: "held", id: "held-status" },
-          `θ held at ${theta(session.held_theta)} (the personalizer still learns from these reaches)`,
-        ),
-        button("Release θ", () => call(() => api.releaseTheta(sessionId)), "primary"),
-        error,
-      );
-      return;
-    }
-    if (!chosen.value) chosen.value = theta(session.theta);
-    chosen.min = String(session.theta_min);
-    chosen.max = String(session.theta_max);
-    replace(
-      element,
-      button(`Hold θ at ${theta(session.theta)}`, () => call(() => api.holdTheta(sessionId))),
-      h("label", { for: "hold-theta" }, `or at (${session.theta_min} to ${session.theta_max})`),
-      chosen,
-      button("Hold there", () => call(() => api.holdTheta(sessionId, Number(chosen.value)))),
-      h("span", { class: "hint" }, "θ moves there at most 0.1 a reach."),
-      error,
-    );
+    parts.element.hidden = !LIVE.has(session.state);
+    const held = session.held_theta !== null;
+    parts.heldGroup.hidden = !held;
+    parts.freeGroup.hidden = held;
+    parts.heldStatus.textContent = held
+      ? `θ held at ${theta(session.held_theta)} (the personalizer still learns from these reaches)`
+      : "";
+    state.shown = Number(theta(session.theta));
+    parts.holdShown.textContent = `Hold θ at ${theta(session.theta)}`;
+    parts.chosen.min = String(session.theta_min);
+    parts.chosen.max = String(session.theta_max);
+    parts.range.textContent = `or at (${session.theta_min} to ${session.theta_max})`;
+    parts.step.textContent = `θ moves there at most ${session.max_step} a reach.`;
   }
 
-  return { element, show };
+  return { element: parts.element, show };
+}
+
+function holdParts() {
+  const button = (label, kind = "secondary") =>
+    h("button", { type: "button", class: `button ${kind}` }, label);
+  const parts = {
+    error: h("p", { class: "action-error", role: "alert", hidden: true }),
+    chosen: h("input", { type: "number", id: "hold-theta", step: "0.01", inputmode: "decimal" }),
+    heldStatus: h("p", { class: "held", id: "held-status" }),
+    release: button("Release θ", "primary"),
+    holdShown: button("Hold θ"),
+    holdChosen: button("Hold there"),
+    range: h("label", { for: "hold-theta" }),
+    step: h("span", { class: "hint" }),
+  };
+  parts.heldGroup = h("div", { class: "hold-held" }, parts.heldStatus, parts.release);
+  parts.freeGroup = h(
+    "div",
+    { class: "hold-free" },
+    parts.holdShown,
+    parts.range,
+    parts.chosen,
+    parts.holdChosen,
+    parts.step,
+  );
+  parts.element = h(
+    "div",
+    { class: "hold", role: "group", "aria-label": "Hold θ" },
+    parts.heldGroup,
+    parts.freeGroup,
+    parts.error,
+  );
+  return parts;
 }

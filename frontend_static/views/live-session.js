@@ -15,6 +15,14 @@ import { showOutcome, stopDialog } from "./session-outcome.js";
 import { view3dPanel } from "./view3d.js";
 
 const ENDED = new Set(["finished", "stopped", "failed"]);
+
+/** What the method is doing: "Ended" once the session ended, "Held" while a clinician holds
+ * θ (the method then only learns), else its mode at the last reach. */
+function modeWords(session, last) {
+  if (ENDED.has(session.state)) return "Ended";
+  if (session.held_theta !== null) return "Held";
+  return last?.mode ? MODE_WORDS[last.mode] : "—";
+}
 const ACTIONS = {
   created: ["start", "stop"],
   running: ["pause", "stop"],
@@ -170,7 +178,7 @@ export async function render(view, [id], app) {
     // Before its first scored reach a session has estimated nothing of this patient yet
     numbers.thetaHat.textContent = lastScored ? theta(session.theta_hat) : "—";
     numbers.score.textContent = lastScored ? number(lastScored.score) : "—";
-    numbers.mode.textContent = last?.mode ? MODE_WORDS[last.mode] : "—";
+    numbers.mode.textContent = modeWords(session, last);
     showControls(state);
     hold.show(session);
     showResult();
