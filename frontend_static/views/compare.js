@@ -13,7 +13,7 @@ import {
   WHOLE_STEPS,
 } from "../charts.js";
 import { h, heading, patientCrumbs } from "../dom.js";
-import { dateTime, number, stateWord, theta, widestRange } from "../format.js";
+import { dateTime, number, stateWord, TASK_WORDS, theta, widestRange } from "../format.js";
 import { figure, MOVING_AVERAGE, movingAverage } from "./session-charts.js";
 import { reachCount, VERDICT, verdictAndDecision } from "./session-outcome.js";
 
@@ -182,6 +182,7 @@ function resultsTable(sessions) {
   const columns = [
     "Session",
     "Date",
+    "Task",
     "Reaches",
     "Result θ",
     "95 % interval",
@@ -219,6 +220,7 @@ function resultsTable(sessions) {
               h("a", { href: `#/sessions/${s.id}` }, `Session ${s.id}`),
             ),
             h("td", {}, dateTime(s.started_at ?? s.created_at)),
+            h("td", { class: `task ${s.task}` }, TASK_WORDS[s.task] ?? s.task),
             h("td", {}, s.result ? reachCount(s.result) : `${Math.max(0, s.iteration - 1)} so far`),
             h("td", { class: "num theta" }, s.result ? theta(s.result.theta) : "—"),
             h("td", { class: "nowrap" }, interval(s.result)),

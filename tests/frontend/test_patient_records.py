@@ -175,6 +175,7 @@ def test_sessions_side_by_side(page, server, watch, viewport):
         expect(row).to_contain_text(f"{result['theta']:.3f}")
         expect(row).to_contain_text(f"{result['lower']:.3f} to {result['upper']:.3f}")
         expect(row).to_contain_text(f"{sessions[s]} scored")
+        expect(row.locator("td.task")).to_have_text("Connected device")  # each session's task
     longest = max(sessions.values())
     for chart in ("compare-theta", "compare-score"):
         assert points(page, chart) == longest
