@@ -76,11 +76,11 @@ def _sessions(report: PatientReport, sessions: Sequence[FittingSession]) -> Flow
                 str(s.state),
                 reach_count(found) if found else f"{s.next_iteration - 1} so far",
                 f"{found['theta']:.3f}" if found else "—",
-                found["verdict"] if found else "—",
+                found["verdict"].replace("-", " ") if found else "—",
                 _DECISION[s.accepted],
             )
         )
-    widths = (7 * mm, 27 * mm, 27 * mm, 30 * mm, 15 * mm, 21 * mm, 12 * mm, 21 * mm)
+    widths = (7 * mm, 24 * mm, 24 * mm, 30 * mm, 15 * mm, 21 * mm, 12 * mm, 21 * mm)
     return table(rows, (*widths, TEXT_WIDTH - sum(widths)), header=True)
 
 
