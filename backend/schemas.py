@@ -566,6 +566,8 @@ class NoteOut(Out):
     """The clinician's display name."""
     text: str
     at: datetime
+    reach: int | None = None
+    """The session's last recorded reach when the note was written (null: before any)."""
 
 
 Point = Triple

@@ -303,6 +303,7 @@ class SessionNote(Base):
     clinician_id: Mapped[int] = mapped_column(ForeignKey("clinicians.id"))
     text: Mapped[str] = mapped_column(Text)
     at: Mapped[datetime] = mapped_column(default=utcnow)
+    reach: Mapped[int | None]  # the last reach recorded when it was written; None: before any
 
 
 class PersonalizedSynergy(Base):

@@ -175,8 +175,11 @@ def accepted_theta_of(db: Session, session: FittingSession) -> float | None:
     ).first()
 
 
-def add_note(db: Session, session_id: int, clinician_id: int, text: str) -> SessionNote:
-    note = SessionNote(session_id=session_id, clinician_id=clinician_id, text=text)
+def add_note(
+    db: Session, session_id: int, clinician_id: int, text: str, reach: int | None = None
+) -> SessionNote:
+    """A note written when `reach` was the session's last recorded reach."""
+    note = SessionNote(session_id=session_id, clinician_id=clinician_id, text=text, reach=reach)
     db.add(note)
     db.flush()
     return note

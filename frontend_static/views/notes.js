@@ -19,7 +19,7 @@ export function notesPanel(sessionId) {
             h(
               "li",
               {},
-              h("span", { class: "note-meta" }, `${dateTime(note.at)} · ${note.author}`),
+              h("span", { class: "note-meta" }, `${dateTime(note.at)}${note.reach ? ` · at reach ${note.reach}` : ""} · ${note.author}`),
               h("span", { class: "note-text" }, note.text),
             ),
           )

@@ -232,10 +232,16 @@ def test_notes_are_signed_timestamped_and_listed_in_order(clinic):
     session = new_session(clinic, new_patient(clinic), task="connected")
     url = f"/api/sessions/{session['id']}/notes"
     first = clinic.call("POST", url, json={"text": "socket rubs at the elbow"})
+    clinic.call("POST", f"/api/sessions/{session['id']}/start")
+    device = Device(clinic, session["id"])
+    for _ in range(3):
+        device.reach(score=110.0)
     clinic.call("POST", url, json={"text": "refitted the socket"})
     assert first["author"] == "Administrator" and first["at"]
     notes = clinic.call("GET", url)
     assert [n["text"] for n in notes] == ["socket rubs at the elbow", "refitted the socket"]
+    assert [n["reach"] for n in notes] == [None, 3]  # before any reach, then at reach 3
+    clinic.call("POST", f"/api/sessions/{session['id']}/stop")
     assert clinic.http.post(url, json={"text": ""}).status_code == 422
     assert clinic.http.post("/api/sessions/99999/notes", json={"text": "x"}).status_code == 404
     assert len(clinic.call("GET", url)) == 2

@@ -413,6 +413,7 @@ def test_hold_release_notes_and_reject_on_the_live_page(page, server, watch):
     expect(notes).to_have_count(1)
     expect(notes.first).to_contain_text("Held θ while the socket was adjusted.")
     expect(notes.first).to_contain_text("Administrator")
+    expect(notes.first).to_contain_text(re.compile(r"at reach \d+"))  # the reach it was written at
     screenshot(page, "16-live-held-with-note")
     wait_for_points(page, "score", points(page, "score") + 4)
     page.get_by_role("button", name="Release θ").click()

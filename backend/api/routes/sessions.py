@@ -187,8 +187,10 @@ def note_out(db: Session, note: SessionNote) -> NoteOut:
 def add_note(
     session: FittingSessionDep, body: NoteIn, clinician: ClinicianDep, db: DbDep
 ) -> NoteOut:
-    """A timestamped note on the session, signed by the clinician."""
-    note = storage.add_note(db, session.id, clinician.id, body.text)
+    """A timestamped note on the session, signed by the clinician, with the reach it was
+    written at (the last one recorded; null before the first)."""
+    reach = session.next_iteration - 1 or None
+    note = storage.add_note(db, session.id, clinician.id, body.text, reach)
     storage.audit(
         db,
         "note",

@@ -201,5 +201,12 @@ def notes(report: SessionReport) -> list[Flowable]:
     return [
         flowable
         for n, author in report.notes
-        for flowable in (text(f"{clock.at(n.at)}, {author}", "small"), lines(n.text))
+        for flowable in (
+            text(f"{clock.at(n.at)}{_at_reach(n.reach)}, {author}", "small"),
+            lines(n.text),
+        )
     ]
+
+
+def _at_reach(reach: int | None) -> str:
+    return f", at reach {reach}" if reach else ""

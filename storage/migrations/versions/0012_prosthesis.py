@@ -3,7 +3,7 @@
 Patients gain the amputation level, the measured residual-limb length (apart from the
 kinematic model's segment lengths) and the prosthesis's model and serial; the
 `prosthesis_configurations` table keeps which accepted θ was sent to which prosthesis, and
-since when the device holds it.
+since when the device holds it. A session note keeps the reach it was written at.
 
 Revision ID: 0012_prosthesis
 Revises: 0011_signatures
@@ -41,6 +41,8 @@ def upgrade() -> None:
         batch.add_column(sa.Column("residual_limb_cm", sa.Float(), nullable=True))
         batch.add_column(sa.Column("prosthesis_model", sa.String(length=100), nullable=True))
         batch.add_column(sa.Column("prosthesis_serial", sa.String(length=64), nullable=True))
+    with op.batch_alter_table("session_notes") as batch:
+        batch.add_column(sa.Column("reach", sa.Integer(), nullable=True))
     op.create_table(
         "prosthesis_configurations",
         sa.Column("id", sa.Integer(), nullable=False),
@@ -82,6 +84,8 @@ def upgrade() -> None:
 
 def downgrade() -> None:
     op.drop_table("prosthesis_configurations")
+    with op.batch_alter_table("session_notes") as batch:
+        batch.drop_column("reach")
     with op.batch_alter_table("patients") as batch:
         batch.drop_constraint(batch.f("ck_patients_amputation_level"), type_="check")
         for name in PATIENT_COLUMNS:
