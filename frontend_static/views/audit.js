@@ -19,8 +19,13 @@ const ACTIONS = {
   stop: "Stopped a session",
   hold: "Held θ",
   release: "Released θ",
-  accept: "Accepted a result",
-  reject: "Rejected a result",
+  finish: "A session finished",
+  accept: "Accepted a result (signed)",
+  reject: "Rejected a result (signed)",
+  revoke: "Revoked an acceptance (signed)",
+  configure: "Sent θ to a prosthesis",
+  configured: "A prosthesis acknowledged θ",
+  "sign-out": "Signed out",
   note: "Added a note",
   "device-token": "Issued a device token",
   export: "Exported or printed",
@@ -32,6 +37,21 @@ const ACTIONS = {
   "archive-session": "Archived a session",
   "restore-session": "Restored a session",
 };
+
+/** An entry's detail as readable fields ("theta 1.750 · verdict not-converged"), numbers
+ * at θ's precision. */
+function detailWords(detail) {
+  if (!detail) return "";
+  const value = (v) =>
+    typeof v === "number" && !Number.isInteger(v)
+      ? v.toFixed(3)
+      : Array.isArray(v)
+        ? v.join(", ")
+        : String(v);
+  return Object.entries(detail)
+    .map(([key, v]) => `${key.replaceAll("_", " ")} ${v === null ? "—" : value(v)}`)
+    .join(" · ");
+}
 
 /** A name from `names` by id, or "#id" for one that is gone. */
 function named(names, id) {
@@ -89,7 +109,7 @@ export async function render(view) {
                 ? "—"
                 : h("a", { href: `#/sessions/${e.session_id}` }, `Session ${e.session_id}`),
             ),
-            h("td", { class: "mono small" }, e.detail ? JSON.stringify(e.detail) : ""),
+            h("td", { class: "small" }, detailWords(e.detail)),
           ),
         ),
       );

@@ -1,5 +1,7 @@
 """The administration screens (issue 15), for admins: clinicians and the audit log."""
 
+import re
+
 import httpx
 from playwright.sync_api import expect
 
@@ -46,6 +48,8 @@ def test_an_admin_adds_deactivates_and_resets_a_clinician(page, server, watch):
     rows = page.locator("table.audit tbody tr")
     expect(rows).to_have_count(1)
     expect(rows.first).to_contain_text("Administrator")
+    expect(rows.first).to_contain_text(re.compile(r"clinician id \d+"))  # fields, not JSON
+    expect(rows.first).not_to_contain_text("{")
     page.get_by_label("What").select_option(label="Anything")
     page.get_by_label("Who").select_option(label="Dr Ada Grey")
     expect(rows.first).to_contain_text("Signed in")
