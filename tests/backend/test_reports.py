@@ -224,7 +224,11 @@ def test_csv_is_one_row_a_reach_of_scalar_columns_that_round_trip(client, auth, 
     stored = storage.list_iterations(db, finished["id"])
     assert len(rows) == len(stored) == 60
     nested = {"personalizer_state", "task_state", "trajectory", "lsl_clock"}  # in the JSON only
-    assert set(rows[0]) == set(export.columns(stored[0])) - nested
+    assert set(rows[0]) == set(export.columns(stored[0])) - nested | {
+        "patient_code",
+        "failure_reason",
+    }
+    assert {r["patient_code"] for r in rows} == {"P-001"}
     assert max(len(cell) for row in rows for cell in row.values()) < 40  # no blobs
     for row, original in zip(rows, stored, strict=True):
         for name, value in export.columns(original).items():
@@ -284,6 +288,9 @@ def test_discarded_reaches_are_exported_and_listed_in_the_report(
     )
     assert [int(r["index"]) for r in rows if r["discarded"] == "true"] == [3, 7, 8]
     assert all(r["score"] == "" for r in rows if r["discarded"] == "true")
+    reasons = [r["failure_reason"] for r in rows if r["discarded"] == "true"]
+    assert reasons == ["too slow by 0.40 s (3.40 s, the limit is 3 s)"] * 3  # the PDF's words
+    assert all(r["failure_reason"] == "" for r in rows if r["discarded"] == "false")
     document = client.get(f"/api/sessions/{session_id}/export.json", headers=auth).json()
     assert [r["index"] for r in document["iterations"] if r["discarded"]] == [3, 7, 8]
     assert len(document["iterations"]) == len(storage.list_iterations(db, session_id)) == 15

@@ -2,7 +2,9 @@
 
 The CSV is what a spreadsheet opens cleanly: one row a reach (discarded ones included), every
 scalar column, round-tripping exactly (floats as Python's shortest repr, which parses back to
-the same IEEE double; an empty cell is a NULL; booleans are ``true``/``false``). The nested
+the same IEEE double; an empty cell is a NULL; booleans are ``true``/``false``), then the
+patient's code and a failed reach's reason (the words every view shows,
+`backend.schemas.discard_reason`). The nested
 columns (``personalizer_state``, ``task_state``, ``trajectory``: kilobytes a row, a
 trajectory near a spreadsheet's 32,767-character cell limit) are in the JSON only, which
 carries every stored column of every iteration.
@@ -27,14 +29,17 @@ from typing import Any
 
 from sqlalchemy import inspect
 
+from backend.schemas import discard_reason
 from backend.views.reports.data import SessionReport
 from storage import FittingSession, Iteration
 
 FORMAT = "synergyfit.session-export"
 FORMAT_VERSION = 1
 _NESTED = ("personalizer_state", "task_state", "trajectory", "lsl_clock")
-CSV_FIELDS = tuple(a.key for a in inspect(Iteration).column_attrs if a.key not in _NESTED)
-"""The CSV's columns: the scalar ones, in the table's order."""
+STORED_FIELDS = tuple(a.key for a in inspect(Iteration).column_attrs if a.key not in _NESTED)
+"""The stored scalar columns, in the table's order."""
+CSV_FIELDS = (*STORED_FIELDS, "patient_code", "failure_reason")
+"""The CSV's columns: the stored ones, then who (the patient's code) and why a reach failed."""
 _PRIVATE = ("device_token_hash",)
 
 
@@ -72,7 +77,12 @@ def session_csv(report: SessionReport) -> str:
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(CSV_FIELDS)
     for row in report.iterations:
-        values = columns(row)
+        values = columns(row) | {
+            "patient_code": report.patient.code,
+            "failure_reason": discard_reason(row.end_error_cm, row.reach_time_s)
+            if row.discarded
+            else None,
+        }
         writer.writerow([_cell(values[name]) for name in CSV_FIELDS])
     return out.getvalue()
 
