@@ -18,16 +18,18 @@ export function decisionWords(session) {
   return session.revoked_at ? "accepted, then revoked" : DECISION_WORDS[String(session.accepted)];
 }
 
+/** [chip, what it means, what to do while the result awaits a decision]. */
 export const VERDICT = {
-  converged: ["✓ Converged", "The estimate settled and its 95 % interval is narrow."],
+  converged: ["✓ Converged", "The estimate settled and its 95 % interval is narrow.", ""],
   "not-converged": [
     "⚠ Not converged",
-    "The session did not settle on a confident θ. Consider a longer session before accepting it.",
+    "The session did not end on a confident θ.",
+    "Consider a longer session before accepting it.",
   ],
   "not-found": [
     "✗ Not found",
-    "The data do not show a best θ inside what was tried. Check the task and the patient’s " +
-      "set-up, then run another session.",
+    "The data do not show a best θ inside what was tried.",
+    "Check the task and the patient’s set-up, then run another session.",
   ],
 };
 
@@ -60,7 +62,8 @@ export function reachCount(result) {
 
 function evidence(session) {
   const result = session.result;
-  const [verdict, meaning] = VERDICT[result.verdict];
+  const [verdict, meaning, advice] = VERDICT[result.verdict];
+  const undecided = session.state === "finished" && session.accepted === null;
   const interval =
     result.lower === null
       ? "No interval: this personalizer reports no uncertainty."
@@ -69,7 +72,7 @@ function evidence(session) {
     h("p", { class: "personalized", id: "result-theta" }, `θ = ${theta(result.theta)}`),
     h("p", { class: "interval" }, interval),
     h("p", { class: `verdict ${result.verdict}` }, verdict),
-    h("p", { class: "hint" }, `${meaning} (${result.reason})`),
+    h("p", { class: "hint" }, `${meaning} Why: ${result.reason}.${undecided && advice ? ` ${advice}` : ""}`),
     h(
       "p",
       { class: "hint reach-count" },

@@ -37,6 +37,8 @@ def test_override_dialog_signs_with_the_password_and_a_wrong_one_changes_nothing
     theta = f"{session['result']['theta']:.3f}"
     sign_in(page, server)
     page.goto(f"{server.url}/#/sessions/{session['id']}")
+    advice = "Consider a longer session before accepting it."
+    expect(page.locator(".result")).to_contain_text(advice)  # while it awaits a decision
     page.get_by_role("button", name=f"Accept θ = {theta}…").click()
     dialog = page.get_by_role("dialog", name="Override: accept a result that did not converge?")
     expect(dialog).to_be_visible()
@@ -66,6 +68,7 @@ def test_override_dialog_signs_with_the_password_and_a_wrong_one_changes_nothing
     )
     stored = api.get(f"/api/sessions/{session['id']}").json()
     assert stored["accepted"] is True and stored["signatures"][0]["override"] is True
+    expect(page.locator(".result")).not_to_contain_text(advice)  # no advice once decided
     screenshot(page, "decision-accepted")
 
     page.get_by_role("button", name="Revoke acceptance…").click()
