@@ -173,6 +173,7 @@ def test_session_pdf_states_the_result_awaiting_a_decision_then_accepted(
     assert f"Recommended θ = {theta:.3f}: awaiting a clinician's decision" in words
     assert "60 scored" in words and "Personalized θ =" not in words
     assert "the planned reaches were done" in words
+    assert "What to do" in words  # advice while it awaits the decision
     client.post(f"/api/sessions/{finished['id']}/notes", json={"text": "Good day."}, headers=auth)
     client.post(f"/api/sessions/{finished['id']}/accept", json=SIGNED, headers=auth)
     response = client.get(f"/api/sessions/{finished['id']}/report.pdf", headers=auth)
@@ -187,7 +188,8 @@ def test_session_pdf_states_the_result_awaiting_a_decision_then_accepted(
 
     # the first page is the clinician's; the technical detail is the appendix's
     first = flat(pdf_text(response.content, tmp_path, pages=(1, 1)))
-    assert f"Personalized θ = {theta:.3f}" in first and "What to do" in first
+    assert f"Personalized θ = {theta:.3f}" in first and "What to do" not in first  # decided
+    assert "Best θ of the fitted curve" not in first  # one best θ on the clinician's page
     assert "Good day." in first and "Reviewed by" in first and "Signature" in first
     for jargon in ("dither_amplitude", "omega_o", "delta method", "σ̂²", "Coefficients λ0"):
         assert jargon not in first, jargon

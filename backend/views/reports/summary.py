@@ -155,13 +155,13 @@ def result(report: SessionReport) -> list[Flowable]:
     rows = [
         ("Verdict", f"{VERDICT_WORDS[found['verdict']]} ({found['reason']})"),
         ("Interval", interval(found)),
-        ("What to do", ADVICE[found["verdict"]]),
         ("Ended because", END_WORDS.get(s.end_reason, "it has not ended")),
         ("Reaches", reach_count(found)),
         ("Mean score, first 10", number(first)),
         ("Mean score, last 10", number(last)),
-        ("Best θ of the fitted curve", optimum(report.preference_map)),
     ]
+    if s.state == SessionState.finished and s.accepted is None:  # advice only while undecided
+        rows.insert(2, ("What to do", ADVICE[found["verdict"]]))
     if found.get("applied_range"):
         low, high = found["applied_range"]
         rows.insert(2, ("θ applied", f"{low:.3f} – {high:.3f}"))
