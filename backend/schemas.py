@@ -42,6 +42,7 @@ from storage import (
     Side,
     Signed,
     TaskKind,
+    identities,
 )
 
 SCORE_MAX = 0.25 * 10**2 / 0.25 + 16.67 * 3 / 0.5
@@ -58,6 +59,8 @@ LINE = rf"^[^{CONTROL}\t\n\r]*$"
 Line = Annotated[str, Field(pattern=LINE)]
 """One line of text: no control character at all."""
 Text = Annotated[str, Field(pattern=rf"^[^{CONTROL}]*$")]
+Name = Annotated[Line, AfterValidator(identities.plain_name)]
+"""A person's name: one line, no invisible character, no word of look-alike mixed scripts."""
 """Free text: lines, tabs, no other control character."""
 
 
@@ -114,9 +117,12 @@ class Token(Out):
 
 class ClinicianIn(Strict):
     email: Annotated[
-        str, Field(min_length=3, max_length=254, pattern=rf"^[^@\s{CONTROL}]+@[^@\s{CONTROL}]+$")
+        str,
+        Field(min_length=3, max_length=254, pattern=rf"^[^@\s{CONTROL}]+@[^@\s{CONTROL}]+$"),
+        AfterValidator(identities.normal_email),
     ]
-    display_name: Annotated[Line, Field(min_length=1, max_length=200)]
+    """Normalised (`storage.identities.normal_email`): a look-alike of a taken one is a 409."""
+    display_name: Annotated[Name, Field(min_length=1, max_length=200)]
     password: Annotated[Line, Field(min_length=10, max_length=200)]
     role: Literal["clinician", "admin"] = "clinician"
 
@@ -160,7 +166,7 @@ RESIDUAL_LIMB_CM = (1.0, 60.0)
 
 
 class PatientFields(Strict):
-    display_name: Annotated[Line | None, Field(max_length=200)] = None
+    display_name: Annotated[Name | None, Field(max_length=200)] = None
     side: Annotated[Side | None, Lax] = None
     """The amputated side."""
     amputation_level: Annotated[AmputationLevel | None, Lax] = None

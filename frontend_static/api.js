@@ -65,7 +65,11 @@ export function refused(code) {
   signedOutHandler(code);
 }
 
-async function request(method, path, { json, form, authenticated = true, blob = false } = {}) {
+async function request(
+  method,
+  path,
+  { json, form, authenticated = true, blob = false, paged = false } = {},
+) {
   const headers = { Accept: blob ? "*/*" : "application/json" };
   let body;
   if (json !== undefined) {
@@ -99,7 +103,21 @@ async function request(method, path, { json, form, authenticated = true, blob = 
     }
     throw error;
   }
-  return parsed;
+  return paged ? { items: parsed, next: response.headers.get("Next-Cursor") } : parsed;
+}
+
+/** Every item of a list the server answers in pages: follows `Next-Cursor` to the last. */
+async function everyPage(path) {
+  const items = [];
+  let cursor = null;
+  do {
+    const separator = path.includes("?") ? "&" : "?";
+    const url = cursor === null ? path : `${path}${separator}cursor=${encodeURIComponent(cursor)}`;
+    const answer = await request("GET", url, { paged: true });
+    items.push(...answer.items);
+    cursor = answer.next;
+  } while (cursor !== null);
+  return items;
 }
 
 // --- sign-in ------------------------------------------------------------------------------
@@ -130,14 +148,14 @@ export function auditLog(filters) {
   const query = new URLSearchParams(
     Object.entries(filters).filter(([, value]) => value !== "" && value !== null),
   );
-  return request("GET", `/api/audit?${query}`);
+  return everyPage(`/api/audit?${query}`);
 }
 
 // --- patients -----------------------------------------------------------------------------
 
 /** `archived` true: archived patients too (each says so in `archived_at`). */
 export const listPatients = ({ archived = false } = {}) =>
-  request("GET", `/api/patients${archived ? "?include_archived=true" : ""}`);
+  everyPage(`/api/patients${archived ? "?include_archived=true" : ""}`);
 export const getPatient = (id) => request("GET", `/api/patients/${id}`);
 /** action: "archive" or "restore". */
 export const archivePatient = (id, action) => request("POST", `/api/patients/${id}/${action}`);
@@ -165,14 +183,11 @@ export const updatePatient = (id, fields) =>
 
 /** `archived` true: archived sessions too. */
 export const listSessions = (patientId, { archived = false } = {}) =>
-  request(
-    "GET",
-    `/api/patients/${patientId}/sessions${archived ? "?include_archived=true" : ""}`,
-  );
+  everyPage(`/api/patients/${patientId}/sessions${archived ? "?include_archived=true" : ""}`);
 export const createSession = (patientId, body) =>
   request("POST", `/api/patients/${patientId}/sessions`, { json: body });
 export const getSession = (id) => request("GET", `/api/sessions/${id}`);
-export const listIterations = (id) => request("GET", `/api/sessions/${id}/iterations`);
+export const listIterations = (id) => everyPage(`/api/sessions/${id}/iterations`);
 /** action: "start", "pause", "resume", "stop", "archive" or "restore". */
 export const changeSession = (id, action) => request("POST", `/api/sessions/${id}/${action}`);
 export const issueDeviceToken = (id) => request("POST", `/api/sessions/${id}/device-token`);

@@ -35,6 +35,7 @@ from storage.errors import (
     PatientHasLiveSession,
     PatientHasSessions,
     StorageError,
+    TooManyNotes,
     WrongProsthesis,
     WrongState,
 )
@@ -149,6 +150,7 @@ __all__ = [
     "Signed",
     "StorageError",
     "TaskKind",
+    "TooManyNotes",
     "WrongProsthesis",
     "WrongState",
     "accept_result",

@@ -42,20 +42,16 @@ def audit_log(
     until: datetime | None = None,
     clinic_id: int | None = None,
     newest_first: bool = False,
+    before: int | None = None,
     limit: int | None = None,
 ) -> Sequence[AuditEntry]:
-    """Entries matching every filter given (`since` inclusive, `until` exclusive), oldest
-    first unless `newest_first`; at most `limit` of them. With `clinic_id`, only what a
+    """Entries matching every filter given (`since` inclusive, `until` exclusive), in the
+    order they were written (ids), oldest first unless `newest_first`; at most `limit` of
+    them, older than entry `before` if given (a page). With `clinic_id`, only what a
     clinician of that clinic did or what concerned one of its patients."""
-    order = (
-        (AuditEntry.at.desc(), AuditEntry.id.desc())
-        if newest_first
-        else (
-            AuditEntry.at,
-            AuditEntry.id,
-        )
-    )
-    query = select(AuditEntry).order_by(*order)
+    query = select(AuditEntry).order_by(AuditEntry.id.desc() if newest_first else AuditEntry.id)
+    if before is not None:
+        query = query.where(AuditEntry.id < before)
     for column, value in (
         (AuditEntry.patient_id, patient_id),
         (AuditEntry.session_id, session_id),

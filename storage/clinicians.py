@@ -13,6 +13,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from storage.errors import AlreadyExists, NotFound
+from storage.identities import skeleton
 from storage.models import Clinician, Role
 
 _hasher = PasswordHasher()  # argon2-cffi's defaults: RFC 9106's low-memory argon2id profile
@@ -40,10 +41,11 @@ def create_clinician(
     clinic_id: int,
 ) -> Clinician:
     """A new clinician of clinic `clinic_id`. Emails are unique across clinics: one sign-in
-    form serves them all."""
+    form serves them all; and two that look alike (`identities.skeleton`) are one."""
     email = _normalise(email)
-    if get_clinician_by_email(db, email) is not None:
-        raise AlreadyExists(f"a clinician with email {email!r} exists")
+    looks = skeleton(email)
+    if any(skeleton(taken) == looks for taken in db.scalars(select(Clinician.email))):
+        raise AlreadyExists(f"a clinician with an email like {email!r} exists")
     clinician = Clinician(
         email=email,
         display_name=display_name,

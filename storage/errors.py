@@ -131,3 +131,7 @@ class PatientHasLiveSession(StorageError):
             "stop it (or let it finish) before archiving the patient"
         )
         self.other_session_id = session_id
+
+
+class TooManyNotes(StorageError):
+    """The session already holds as many notes as a session may (`results.MAX_NOTES`)."""

@@ -182,9 +182,15 @@ def get_iteration(db: Session, session_id: int, index: int) -> Iteration | None:
     ).first()
 
 
-def list_iterations(db: Session, session_id: int) -> Sequence[Iteration]:
+def list_iterations(
+    db: Session, session_id: int, *, after: int = 0, limit: int | None = None
+) -> Sequence[Iteration]:
+    """By index; the first `limit` after index `after` (a page)."""
     return db.scalars(
-        select(Iteration).where(Iteration.session_id == session_id).order_by(Iteration.index)
+        select(Iteration)
+        .where(Iteration.session_id == session_id, Iteration.index > after)
+        .order_by(Iteration.index)
+        .limit(limit)
     ).all()
 
 

@@ -7,7 +7,7 @@ exactly like one that does not exist.
 
 from collections.abc import Sequence
 
-from sqlalchemy import exists, select
+from sqlalchemy import exists, func, select
 from sqlalchemy.orm import Session
 
 from storage.errors import AlreadyExists, NotFound, PatientHasSessions
@@ -29,9 +29,12 @@ def create_patient(
     prosthesis_model: str | None = None,
     prosthesis_serial: str | None = None,
 ) -> Patient:
-    """A new patient of the clinic of `created_by_id`; the code is unique within it."""
+    """A new patient of the clinic of `created_by_id`; the code is unique within it, whatever
+    its case (codes are ASCII: ``LA-1`` and ``la-1`` are one code)."""
     clinic_id = db.get_one(Clinician, created_by_id).clinic_id
-    taken = select(Patient.id).where(Patient.clinic_id == clinic_id, Patient.code == code)
+    taken = select(Patient.id).where(
+        Patient.clinic_id == clinic_id, func.lower(Patient.code) == code.lower()
+    )
     if db.scalars(taken).first() is not None:
         raise AlreadyExists(f"a patient with code {code!r} exists")
     patient = Patient(
@@ -73,15 +76,23 @@ def get_patient_by_code(db: Session, code: str, *, clinic_id: int | None = None)
 
 
 def list_patients(
-    db: Session, *, clinic_id: int | None = None, archived: bool | None = None
+    db: Session,
+    *,
+    clinic_id: int | None = None,
+    archived: bool | None = None,
+    after: str | None = None,
+    limit: int | None = None,
 ) -> Sequence[Patient]:
-    """By code; `archived` False leaves archived patients out (True: only them; None: all)."""
+    """By code; `archived` False leaves archived patients out (True: only them; None: all);
+    the first `limit` whose code sorts after `after` (a page)."""
     query = select(Patient).order_by(Patient.code)
     if clinic_id is not None:
         query = query.where(Patient.clinic_id == clinic_id)
     if archived is not None:
         query = query.where(Patient.archived_at.is_not(None) == archived)
-    return db.scalars(query).all()
+    if after is not None:
+        query = query.where(Patient.code > after)
+    return db.scalars(query.limit(limit)).all()
 
 
 def delete_patient(db: Session, patient_id: int) -> None:

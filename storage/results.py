@@ -11,10 +11,10 @@ flush, never commit.
 
 from collections.abc import Sequence
 
-from sqlalchemy import select, update
+from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
-from storage.errors import AlreadyDecided, NotAccepted, NotFound, WrongState
+from storage.errors import AlreadyDecided, NotAccepted, NotFound, TooManyNotes, WrongState
 from storage.models import (
     FittingSession,
     PersonalizedSynergy,
@@ -175,10 +175,18 @@ def accepted_theta_of(db: Session, session: FittingSession) -> float | None:
     ).first()
 
 
+MAX_NOTES = 100
+"""Notes a session may hold: a note is a clinician's remark, and every report prints them all."""
+
+
 def add_note(
     db: Session, session_id: int, clinician_id: int, text: str, reach: int | None = None
 ) -> SessionNote:
-    """A note written when `reach` was the session's last recorded reach."""
+    """A note written when `reach` was the session's last recorded reach; `TooManyNotes`
+    once the session holds `MAX_NOTES`."""
+    held = db.scalar(select(func.count()).where(SessionNote.session_id == session_id))
+    if held >= MAX_NOTES:
+        raise TooManyNotes(f"session {session_id} holds {MAX_NOTES} notes, the most it may")
     note = SessionNote(session_id=session_id, clinician_id=clinician_id, text=text, reach=reach)
     db.add(note)
     db.flush()

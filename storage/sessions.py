@@ -123,10 +123,15 @@ def list_sessions(
     patient_id: int | None = None,
     states: Sequence[SessionState] | None = None,
     archived: bool | None = None,
+    before: int | None = None,
+    limit: int | None = None,
 ) -> Sequence[FittingSession]:
     """Newest first. `states=(running, paused)` is what a restarted service resumes;
-    `archived` False leaves archived sessions out (True: only them; None: all)."""
-    query = select(FittingSession).order_by(FittingSession.id.desc())
+    `archived` False leaves archived sessions out (True: only them; None: all); the first
+    `limit` older than session `before` (a page)."""
+    query = select(FittingSession).order_by(FittingSession.id.desc()).limit(limit)
+    if before is not None:
+        query = query.where(FittingSession.id < before)
     if patient_id is not None:
         query = query.where(FittingSession.patient_id == patient_id)
     if states is not None:

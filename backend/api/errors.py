@@ -53,6 +53,7 @@ _DOMAIN: dict[type[Exception], tuple[int, str]] = {
     storage.Archived: (status.HTTP_409_CONFLICT, "archived"),
     storage.NotArchived: (status.HTTP_409_CONFLICT, "not-archived"),
     storage.PatientHasLiveSession: (status.HTTP_409_CONFLICT, "session-live"),
+    storage.TooManyNotes: (status.HTTP_409_CONFLICT, "too-many-notes"),
     InvalidSettings: (status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-settings"),
     InvalidDecision: (status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-decision"),
     InvalidRange: (status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-range"),

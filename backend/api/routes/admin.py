@@ -11,16 +11,17 @@ clinic never locks its last admin out by mistake.
 from datetime import datetime
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Query, Request, status
+from fastapi import APIRouter, Query, Request, Response, status
 from pydantic import Field, model_validator
 from sqlalchemy.orm import Session
 
 import storage
 from backend.api.deps import AdminDep, ClinicianId, DbDep
 from backend.api.errors import ApiError
+from backend.api.paging import IdCursor, limit_query, page, paged
 from backend.api.responses import ADMIN, RECORD, SIGNED_IN, errors
 from backend.live import revocation
-from backend.schemas import LINE, MAX_ID, ClinicianOut, Line, Moment, Out, Strict
+from backend.schemas import LINE, MAX_ID, ClinicianOut, Moment, Name, Out, Strict
 
 router = APIRouter(prefix="/api", tags=["administration"], responses=SIGNED_IN | ADMIN)
 RecordId = Annotated[int | None, Query(ge=1, le=MAX_ID)]
@@ -31,7 +32,7 @@ class ClinicianChange(Strict):
     empty)."""
 
     active: bool | None = None
-    display_name: Annotated[Line | None, Field(min_length=1, max_length=200)] = None
+    display_name: Annotated[Name | None, Field(min_length=1, max_length=200)] = None
     role: Annotated[str | None, Field(pattern="^(clinician|admin)$")] = None
 
     @model_validator(mode="before")
@@ -77,9 +78,10 @@ def change_clinician(
         raise ApiError(
             status.HTTP_409_CONFLICT, "own-account", "an admin cannot deactivate or demote themself"
         )
+    ended = changes.get("active", clinician.active) != clinician.active
     for name, value in changes.items():
         setattr(clinician, name, storage.Role(value) if name == "role" else value)
-    if "active" in changes:
+    if ended:  # deactivated or reactivated: no token issued before survives
         end_sign_ins(db, clinician)
     storage.audit(
         db,
@@ -88,7 +90,7 @@ def change_clinician(
         detail={"clinician_id": clinician.id, "fields": sorted(changes)},
     )
     db.commit()
-    if "active" in changes:
+    if ended:
         request.app.state.revocations.revoke(revocation.clinician(clinician.id))
     return ClinicianOut.model_validate(clinician)
 
@@ -118,20 +120,25 @@ def end_sign_ins(db: Session, clinician: storage.Clinician) -> None:
     revocation.announce(db, revocation.clinician(clinician.id))
 
 
-@router.get("/audit")
+AUDIT_PAGE, AUDIT_MAX = 200, 1000
+
+
+@router.get("/audit", responses=paged(AUDIT_PAGE, AUDIT_MAX))
 def audit_log(
     admin: AdminDep,
     db: DbDep,
+    response: Response,
     clinician_id: RecordId = None,
     action: Annotated[str | None, Query(max_length=32, pattern=LINE)] = None,
     patient_id: RecordId = None,
     session_id: RecordId = None,
     since: Moment | None = None,
     until: Moment | None = None,
-    limit: Annotated[int, Query(ge=1, le=1000)] = 200,
+    limit: Annotated[int, limit_query(AUDIT_PAGE, AUDIT_MAX)] = AUDIT_PAGE,
+    cursor: IdCursor = None,
 ) -> list[AuditOut]:
     """Who did what in the admin's clinic, newest first, matching every filter given
-    (`until` exclusive)."""
+    (`until` exclusive); in pages (`backend.api.paging`)."""
     entries = storage.audit_log(
         db,
         clinic_id=admin.clinic_id,
@@ -142,6 +149,7 @@ def audit_log(
         since=since,
         until=until,
         newest_first=True,
-        limit=limit,
+        before=cursor,
+        limit=limit + 1,
     )
-    return [AuditOut.model_validate(e) for e in entries]
+    return [AuditOut.model_validate(e) for e in page(response, entries, limit, lambda e: e.id)]

@@ -3,16 +3,18 @@
 from collections.abc import Callable
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Query, Request, status
+from fastapi import APIRouter, Depends, Query, Request, Response, status
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 import storage
 from backend.api.deps import ClinicianDep, DbDep, LifecycleDep, LiveDep, PatientDep
 from backend.api.errors import ApiError
+from backend.api.paging import IdCursor, limit_query, page, paged
 from backend.api.responses import RECORD, SIGNED_IN, errors
 from backend.live import imported
 from backend.schemas import (
+    PATIENT_CODE,
     LiveSessionOut,
     PatientFields,
     PatientIn,
@@ -68,14 +70,28 @@ def create_patient(body: PatientIn, clinician: ClinicianDep, db: DbDep) -> Patie
 ShowArchived = Annotated[bool, Query(description="Archived ones too (each has `archived_at`)")]
 
 
-@router.get("")
+PATIENTS_PAGE, PATIENTS_MAX = 100, 500
+SESSIONS_PAGE, SESSIONS_MAX = 50, 200
+
+
+@router.get("", responses=paged(PATIENTS_PAGE, PATIENTS_MAX))
 def list_patients(
-    clinician: ClinicianDep, db: DbDep, include_archived: ShowArchived = False
+    clinician: ClinicianDep,
+    db: DbDep,
+    response: Response,
+    include_archived: ShowArchived = False,
+    limit: Annotated[int, limit_query(PATIENTS_PAGE, PATIENTS_MAX)] = PATIENTS_PAGE,
+    cursor: Annotated[
+        str | None, Query(max_length=64, pattern=PATIENT_CODE, description="`Next-Cursor`")
+    ] = None,
 ) -> list[PatientOut]:
-    """The clinic's patients by code, each with their running or paused session, if any."""
+    """The clinic's patients by code, each with their running or paused session, if any; in
+    pages (`backend.api.paging`)."""
     archived = None if include_archived else False
-    patients = storage.list_patients(db, clinic_id=clinician.clinic_id, archived=archived)
-    return [patient_out(db, p) for p in patients]
+    patients = storage.list_patients(
+        db, clinic_id=clinician.clinic_id, archived=archived, after=cursor, limit=limit + 1
+    )
+    return [patient_out(db, p) for p in page(response, patients, limit, lambda p: p.code)]
 
 
 @router.get("/{patient_id}", responses=RECORD)
@@ -199,11 +215,19 @@ def import_session(
     return live.session_out(db, session)
 
 
-@router.get("/{patient_id}/sessions", responses=RECORD)
+@router.get("/{patient_id}/sessions", responses=RECORD | paged(SESSIONS_PAGE, SESSIONS_MAX))
 def list_sessions(
-    patient: PatientDep, db: DbDep, live: LiveDep, include_archived: ShowArchived = False
+    patient: PatientDep,
+    db: DbDep,
+    live: LiveDep,
+    response: Response,
+    include_archived: ShowArchived = False,
+    limit: Annotated[int, limit_query(SESSIONS_PAGE, SESSIONS_MAX)] = SESSIONS_PAGE,
+    cursor: IdCursor = None,
 ) -> list[SessionOut]:
-    """The patient's sessions, newest first."""
+    """The patient's sessions, newest first; in pages (`backend.api.paging`)."""
     archived = None if include_archived else False
-    sessions = storage.list_sessions(db, patient_id=patient.id, archived=archived)
-    return [live.session_out(db, s) for s in sessions]
+    sessions = storage.list_sessions(
+        db, patient_id=patient.id, archived=archived, before=cursor, limit=limit + 1
+    )
+    return [live.session_out(db, s) for s in page(response, sessions, limit, lambda s: s.id)]

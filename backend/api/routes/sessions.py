@@ -4,12 +4,15 @@ Every route loads the session through `FittingSessionDep`: a session whose patie
 another clinic is a 404, like one that does not exist.
 """
 
-from fastapi import APIRouter, Request, status
+from typing import Annotated
+
+from fastapi import APIRouter, Request, Response, status
 from fastapi.concurrency import run_in_threadpool
 from sqlalchemy.orm import Session
 
 import storage
 from backend.api.deps import ClinicianDep, DbDep, FittingSessionDep, LifecycleDep, LiveDep
+from backend.api.paging import IdCursor, limit_query, page, paged
 from backend.api.responses import LIFECYCLE, RECORD, SIGNED_IN, errors
 from backend.api.signing import confirm_signature
 from backend.live import revocation
@@ -35,9 +38,20 @@ def get_session(session: FittingSessionDep, db: DbDep, live: LiveDep) -> Session
     return live.session_out(db, session)
 
 
-@router.get("/{session_id}/iterations")
-def list_iterations(session: FittingSessionDep, db: DbDep) -> list[IterationOut]:
-    return [IterationOut.from_row(row) for row in storage.list_iterations(db, session.id)]
+ITERATIONS_PAGE, ITERATIONS_MAX = 1000, 5000
+
+
+@router.get("/{session_id}/iterations", responses=paged(ITERATIONS_PAGE, ITERATIONS_MAX))
+def list_iterations(
+    session: FittingSessionDep,
+    db: DbDep,
+    response: Response,
+    limit: Annotated[int, limit_query(ITERATIONS_PAGE, ITERATIONS_MAX)] = ITERATIONS_PAGE,
+    cursor: IdCursor = None,
+) -> list[IterationOut]:
+    """The session's reaches by index; in pages (`backend.api.paging`)."""
+    rows = storage.list_iterations(db, session.id, after=cursor or 0, limit=limit + 1)
+    return [IterationOut.from_row(row) for row in page(response, rows, limit, lambda r: r.index)]
 
 
 @router.post("/{session_id}/start", responses=LIFECYCLE)
@@ -183,12 +197,13 @@ def note_out(db: Session, note: SessionNote) -> NoteOut:
     )
 
 
-@router.post("/{session_id}/notes", status_code=status.HTTP_201_CREATED)
+@router.post("/{session_id}/notes", status_code=status.HTTP_201_CREATED, responses=LIFECYCLE)
 def add_note(
     session: FittingSessionDep, body: NoteIn, clinician: ClinicianDep, db: DbDep
 ) -> NoteOut:
     """A timestamped note on the session, signed by the clinician, with the reach it was
-    written at (the last one recorded; null before the first)."""
+    written at (the last one recorded; null before the first); 409 ``too-many-notes`` once
+    the session holds `storage.results.MAX_NOTES`."""
     reach = session.next_iteration - 1 or None
     note = storage.add_note(db, session.id, clinician.id, body.text, reach)
     storage.audit(

@@ -10,6 +10,7 @@ the same 401, so a caller without a token learns nothing about which sessions ex
 
 import asyncio
 import json
+import time
 from typing import Annotated
 
 from fastapi import (
@@ -50,6 +51,29 @@ from backend.schemas import (
 
 router = APIRouter(prefix="/api/sessions", tags=["connected task"])
 bearer = HTTPBearer(auto_error=False)
+
+POLICY_VIOLATION = 1008
+"""Close code (RFC 6455) of a task socket that sent more refused messages than it may."""
+
+
+class RefusalBudget:
+    """The refused messages a task socket may send: `burst` at once, then `per_s` a second
+    (a device that follows the protocol is refused once after a lost answer, not in a
+    stream); past it the socket is closed with `POLICY_VIOLATION`."""
+
+    def __init__(self, burst: int = 20, per_s: float = 2.0) -> None:
+        self.burst, self.per_s = burst, per_s
+        self._left, self._at = float(burst), time.monotonic()
+
+    def spend(self) -> bool:
+        """Count one refusal; False once the budget is spent."""
+        now = time.monotonic()
+        self._left = min(self.burst, self._left + (now - self._at) * self.per_s)
+        self._at = now
+        if self._left < 1:
+            return False
+        self._left -= 1
+        return True
 
 
 def check_device_token(db: Session, session_id: int, token: str | None) -> None:
@@ -148,6 +172,7 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
         await close_unavailable(websocket, error)
         return
     await run_in_threadpool(live.device_connected, session_id, +1)
+    refusals = RefusalBudget()
     try:
         with websocket.app.state.revocations.held(revocation.device(session_id)) as revoked:
             await websocket.send_text(_next(first))
@@ -160,6 +185,9 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
                     recorded = await run_in_threadpool(submit, ReachIn.model_validate_json(text))
                 except (ValidationError, storage.StorageError) as error:
                     await _send_error(websocket, error)
+                    if not refusals.spend():
+                        await websocket.close(POLICY_VIOLATION, "too many refused messages")
+                        return
                     continue
                 except HTTPException as error:
                     await _send_error(websocket, error)
