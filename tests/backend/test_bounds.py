@@ -30,10 +30,10 @@ def test_patients_sessions_iterations_and_audit_come_in_pages(client, auth, pati
     assert [p["code"] for p in patients] == ["P-001"] + [f"Q-{k:03d}" for k in range(6)]
     assert pages == 3
 
-    session_id, device = connected_session(client, auth, patient)
-    for _ in range(4):
+    for _ in range(4):  # created, not started: a patient has one live session at most
         body = {"task": "connected"}
         client.post(f"/api/patients/{patient['id']}/sessions", json=body, headers=auth)
+    session_id, device = connected_session(client, auth, patient)
     sessions, _ = every_page(client, auth, f"/api/patients/{patient['id']}/sessions", 2)
     ids = [s["id"] for s in sessions]
     assert ids == sorted(ids, reverse=True) and len(ids) == 5 and session_id in ids
