@@ -23,7 +23,7 @@ CHECKS = ",".join(
     )
 )
 MAX_EXAMPLES = 8
-OPERATIONS = 48
+OPERATIONS = 52
 ENDS_SIGN_INS = ("/api/auth/sign-out", "/api/clinicians/{clinician_id}/password")
 """Operations that end the admin's own sign-in (signing out, resetting their own password):
 fuzzed last, with a token of their own, so the other runs stay signed in."""
