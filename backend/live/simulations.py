@@ -8,6 +8,12 @@ died is continued here within `LEASE_S + HEARTBEAT_S`. A clean stop hands its se
 the live path (`Live.record`, in a worker thread, so the event loop never waits for the
 database) at the session's pace, and stops when the session is no longer running, giving
 its lease back so that a resume on any process can drive it at once.
+
+Storage that cannot answer now (SQLite locked past its timeout, a full disk, PostgreSQL
+away) never fails a simulated session: nothing was recorded, so its driver waits and tries
+the same reach again, backing off from `RETRY_FIRST_S` to at most `RETRY_MAX_S`, and goes on
+by itself once storage answers; a lease this process holds without a driver (its driver
+ended while storage was away) is driven again at the next heartbeat.
 """
 
 import asyncio
@@ -16,6 +22,8 @@ import os
 import secrets
 import socket
 
+from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import TimeoutError as PoolTimeout
 from sqlalchemy.orm import Session, sessionmaker
 
 import storage
@@ -29,6 +37,10 @@ LEASE_S = 3.0
 """How long a lease lasts unless renewed."""
 HEARTBEAT_S = 1.0
 """How often leases are renewed and orphaned simulations looked for."""
+RETRY_FIRST_S, RETRY_MAX_S = 0.25, 5.0
+"""A driver's wait before trying again after storage could not answer, doubled each time."""
+STORAGE_UNAVAILABLE = (OperationalError, PoolTimeout)
+"""What the database raises when it cannot answer now (it stored nothing)."""
 
 
 class Simulations:
@@ -105,6 +117,8 @@ class Simulations:
                             "lost the lease of session %s: another process drives it", session_id
                         )
                         driver.cancel()
+                for session_id in held - self._drivers.keys():
+                    self._drive(session_id)  # a lease kept while its driver could not go on
                 await self._take_over()
             except storage.StorageError:
                 log.exception("could not renew the leases")
@@ -123,14 +137,28 @@ class Simulations:
 
     async def _run(self, session_id: int) -> None:
         try:
-            session = await asyncio.to_thread(self._with_db, storage.read_session, session_id)
+            session = await self._read_session(session_id)
             period = (
                 1 / session.speed
                 if session.speed
                 else task_sources.REAL_TIME_PERIOD_S[TaskKind(session.task_kind)]
             )
+            retry_s = RETRY_FIRST_S
             while True:
-                if await asyncio.to_thread(self._step, session_id):
+                try:
+                    running = await asyncio.to_thread(self._step, session_id)
+                except STORAGE_UNAVAILABLE as error:
+                    log.warning(
+                        "simulated session %s waits for storage (%s): again in %.2g s",
+                        session_id,
+                        getattr(error, "orig", error),
+                        retry_s,
+                    )
+                    await asyncio.sleep(retry_s)
+                    retry_s = min(2 * retry_s, RETRY_MAX_S)
+                    continue
+                retry_s = RETRY_FIRST_S
+                if running:
                     await asyncio.sleep(period)
                 elif session_id in self._rewake:
                     self._rewake.discard(session_id)
@@ -146,6 +174,16 @@ class Simulations:
             await asyncio.to_thread(
                 self._with_db, storage.release_leases, self.driver, [session_id]
             )
+
+    async def _read_session(self, session_id: int):
+        """The session, once storage answers (tried again as a step is)."""
+        retry_s = RETRY_FIRST_S
+        while True:
+            try:
+                return await asyncio.to_thread(self._with_db, storage.read_session, session_id)
+            except STORAGE_UNAVAILABLE:
+                await asyncio.sleep(retry_s)
+                retry_s = min(2 * retry_s, RETRY_MAX_S)
 
     def _step(self, session_id: int) -> bool:
         """One simulated reach, published; whether the session runs on."""

@@ -6,6 +6,7 @@ import contextlib
 import os
 import sqlite3
 import subprocess
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -113,3 +114,52 @@ def test_a_full_disk_is_a_503_then_the_reach_is_recorded(settings, small_disk):
         assert full.status_code == 503 and full.headers["Retry-After"] == "5", full.text
         assert client.get(f"/api/sessions/{session_id}", headers=auth).json()["iteration"] == 1
         assert client.post(url, json=reach, headers=device).json()["iteration"] == 2
+
+
+def simulated_session(client, auth) -> int:
+    patient = client.post("/api/patients", json={"code": "SIM-1"}, headers=auth).json()
+    body = {"task": "simulated", "subject": "A", "seed": 3, "speed": 40, "iterations": 1000}
+    body["stop_when_confident"] = False
+    session = client.post(f"/api/patients/{patient['id']}/sessions", json=body, headers=auth)
+    assert client.post(f"/api/sessions/{session.json()['id']}/start", headers=auth).is_success
+    return session.json()["id"]
+
+
+def reaches_after(client, auth, session_id: int, count: int, timeout_s: float = 20) -> dict:
+    """The session once it has more than `count` reaches (fails after `timeout_s`)."""
+    deadline = time.monotonic() + timeout_s
+    while (session := client.get(f"/api/sessions/{session_id}", headers=auth).json())[
+        "iteration"
+    ] <= count + 1:
+        assert session["state"] == "running", session
+        assert time.monotonic() < deadline, f"no reach after {count} in {timeout_s} s"
+        time.sleep(0.05)
+    return session
+
+
+def test_a_simulated_session_waits_out_a_locked_database_and_goes_on(settings):
+    settings = settings.model_copy(update={"lock_timeout_s": 0.2})
+    with TestClient(create_app(settings)) as client:
+        auth = sign_in(client)
+        session_id = simulated_session(client, auth)
+        before = reaches_after(client, auth, session_id, 3)["iteration"]
+        with session_row_locked(settings.database_url, session_id):
+            time.sleep(2.0)  # ten lock timeouts
+        after = reaches_after(client, auth, session_id, before)
+        assert after["state"] == "running"
+
+
+def test_a_simulated_session_waits_out_a_full_disk_and_goes_on(settings, small_disk):
+    settings = settings.model_copy(
+        update={"database_url": f"sqlite:///{small_disk / 'synergyfit.db'}"}
+    )
+    with TestClient(create_app(settings)) as client:
+        auth = sign_in(client)
+        session_id = simulated_session(client, auth)
+        reaches_after(client, auth, session_id, 3)
+        filler = fill(small_disk)
+        time.sleep(1.5)
+        stalled = client.get(f"/api/sessions/{session_id}", headers=auth).json()
+        filler.unlink()
+        after = reaches_after(client, auth, session_id, stalled["iteration"])
+        assert after["state"] == "running"
