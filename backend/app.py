@@ -18,6 +18,7 @@ from backend.api import docs, errors, headers
 from backend.api.routes import (
     admin,
     auth,
+    constants,
     events,
     fhir,
     health,
@@ -143,6 +144,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         events,
         view,
         reports,
+        constants,
     ):
         app.include_router(module.router)
     app.include_router(fhir.router)

@@ -38,6 +38,7 @@ from storage import (
     EndReason,
     FittingSession,
     Iteration,
+    PauseReason,
     SessionState,
     Side,
     Signed,
@@ -371,7 +372,7 @@ class SessionOut(Out):
     """The session whose accepted θ this one started from and took as its prior."""
     held_theta: float | None
     """Where a clinician holds θ; null while the personalizer adapts it."""
-    pause_reason: str | None
+    pause_reason: PauseReason | None
     """Why the service paused it (null when a clinician did, or when not paused)."""
     result: ResultOut | None
     """When finished or stopped."""

@@ -3,7 +3,6 @@
 import argparse
 import copy
 import logging
-import os
 import re
 from typing import Any
 
@@ -68,7 +67,7 @@ def serve(args: argparse.Namespace) -> int:
     if args.demo:
         overrides["demo"] = True
     settings = Settings(**overrides)
-    logging.basicConfig(level=os.environ.get("SYNERGYFIT_LOG_LEVEL", "INFO"))
+    logging.basicConfig(level=settings.log_level)
     for handler in logging.getLogger().handlers:
         handler.addFilter(RedactTokens())
     uvicorn.run(

@@ -4,6 +4,7 @@ import os
 import secrets
 from functools import cache
 from pathlib import Path
+from typing import Literal
 from zoneinfo import ZoneInfo
 
 from pydantic import SecretStr, field_validator
@@ -51,6 +52,13 @@ class Settings(BaseSettings):
     """Threads that hash passwords (argon2id: ~64 MiB and tens of ms of CPU each)."""
     password_queue: int = 16
     """Sign-ins that may wait for those threads; more at once get a 503 with Retry-After."""
+    log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL"] = "INFO"
+    """The service's log level (any case)."""
+
+    @field_validator("log_level", mode="before")
+    @classmethod
+    def _upper(cls, level: object) -> object:
+        return level.upper() if isinstance(level, str) else level
 
     @field_validator("clinic_timezone")
     @classmethod

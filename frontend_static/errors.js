@@ -3,6 +3,7 @@
 // wording: the detail is only shown, as a last resort, when no code is known.
 
 import { ApiError } from "./api.js";
+import { ErrorCode } from "./constants.js";
 import { STATE_WORDS } from "./format.js";
 
 const ACTION_WORDS = {
@@ -23,7 +24,7 @@ export function describe(error, context = {}) {
   if (status === 0) {
     return "Cannot reach the SynergyFit server. Check that it is running and that this computer is connected to it, then try again.";
   }
-  if (code === "wrong-credentials") {
+  if (code === ErrorCode.wrong_credentials) {
     return "The email or password is not right. Check them and try again.";
   }
   if (code === "wrong-password") {
@@ -37,7 +38,7 @@ export function describe(error, context = {}) {
   }
   if (status === 409) return conflict(error, context);
   if (status === 422) return invalid(error);
-  if (code === "too-many-sign-ins") return tooManyAttempts(error.body.retry_after_s);
+  if (code === ErrorCode.too_many_sign_ins) return tooManyAttempts(error.body.retry_after_s);
   if (status >= 500) {
     return `The server ran into a problem (error ${status}). Try again; if it keeps happening, tell your IT contact.`;
   }
@@ -48,8 +49,8 @@ export function describe(error, context = {}) {
 
 /** Why the clinician is back at the sign-in page, from the refusal's code. */
 export function signedOutMessage(code) {
-  if (code === "sign-in-expired") return "Your sign-in has expired. Please sign in again.";
-  if (code === "account-deactivated") {
+  if (code === ErrorCode.sign_in_expired) return "Your sign-in has expired. Please sign in again.";
+  if (code === ErrorCode.account_deactivated) {
     return "This account has been deactivated. Ask an administrator.";
   }
   return "You are no longer signed in. Please sign in again.";
@@ -62,33 +63,33 @@ function conflict(error, context) {
     const done = ACTION_WORDS[context.action] ?? "changed";
     return `The session is ${now} now, so it cannot be ${done}. The screen shows its current state.`;
   }
-  if (error.code === "already-exists" && context.thing === "patient" && context.value) {
+  if (error.code === ErrorCode.already_exists && context.thing === "patient" && context.value) {
     return `A patient with code ${context.value} already exists. Choose another code.`;
   }
-  if (error.code === "already-exists") return "This is already taken. Choose another.";
-  if (error.code === "another-session-live") {
+  if (error.code === ErrorCode.already_exists) return "This is already taken. Choose another.";
+  if (error.code === ErrorCode.another_session_live) {
     return `Session ${error.body.other_session_id} of this patient is running or paused: stop or finish it first.`;
   }
-  if (error.code === "session-live") {
+  if (error.code === ErrorCode.session_live) {
     return `Session ${error.body.other_session_id} of this patient is running or paused: stop it (or let it finish) before archiving the patient.`;
   }
-  if (error.code === "archived") {
+  if (error.code === ErrorCode.archived) {
     const thing = context.thing ?? "record";
     return `This ${thing} is archived: restore it first. The screen shows it as it is now.`;
   }
-  if (error.code === "not-archived") {
+  if (error.code === ErrorCode.not_archived) {
     return "This is not archived (any more). The screen shows it as it is now.";
   }
-  if (error.code === "needs-override") {
+  if (error.code === ErrorCode.needs_override) {
     return "This result did not converge: accepting it needs your reason for the override.";
   }
-  if (error.code === "no-prosthesis") {
+  if (error.code === ErrorCode.no_prosthesis) {
     return "The patient’s record names no prosthesis: record its serial number (Edit patient), then send θ again.";
   }
-  if (error.code === "not-accepted") {
+  if (error.code === ErrorCode.not_accepted) {
     return "This result is not accepted (or its acceptance was already revoked). The screen shows it as it is now.";
   }
-  if (error.code === "already-decided") {
+  if (error.code === ErrorCode.already_decided) {
     return "This result was already accepted or rejected. The screen shows the decision.";
   }
   return sentence(error.detail || "This conflicts with the current state. Reload and try again.");
@@ -96,7 +97,7 @@ function conflict(error, context) {
 
 function invalid(error) {
   const detail = error.detail;
-  if (error.code === "invalid-settings") return sentence(detail);
+  if (error.code === ErrorCode.invalid_settings) return sentence(detail);
   const items = relevant(Array.isArray(detail) ? detail : []);
   const parts = items.map((item) => `${fieldLabel(path(item))}: ${fieldMessage(item)}`);
   return parts.length

@@ -1,12 +1,20 @@
 // How values read on screen: states, tasks, θ, dates.
 
+import { PauseReason, SessionState } from "./constants.js";
+
 export const STATE_WORDS = {
-  created: "Ready to start",
-  running: "Running",
-  paused: "Paused",
-  finished: "Finished",
-  stopped: "Stopped",
-  failed: "Failed",
+  [SessionState.created]: "Ready to start",
+  [SessionState.running]: "Running",
+  [SessionState.paused]: "Paused",
+  [SessionState.finished]: "Finished",
+  [SessionState.stopped]: "Stopped",
+  [SessionState.failed]: "Failed",
+};
+
+/** Why the service paused a session, and what the clinician does next. */
+export const PAUSE_WORDS = {
+  [PauseReason.failed_reaches]:
+    "reaches failed again and again: check the task and the patient, then resume or stop",
 };
 
 export const TASK_WORDS = {

@@ -2,14 +2,12 @@
 //
 // The server sends a snapshot (the session and every iteration after `since`), then each
 // iteration and state change as it commits. When the stream drops (network, server restart,
-// or close code 4000: this watcher fell behind) it reconnects with `since` = the last
+// or `CloseCode.fell_behind`: this watcher fell behind) it reconnects with `since` = the last
 // iteration seen, so the snapshot fills exactly the gap: no iteration is missed or repeated.
 
 import * as api from "./api.js";
+import { CloseCode } from "./constants.js";
 
-const FELL_BEHIND = 4000;
-const BAD_TOKEN = 4401;
-const NOT_FOUND = 4404;
 const RETRY_MS = [500, 1000, 2000, 4000, 8000];
 
 export class SessionStream {
@@ -41,7 +39,7 @@ export class SessionStream {
     clearTimeout(this.timer);
     if (this.socket) {
       this.socket.onclose = null;
-      this.socket.close(1000, "view closed");
+      this.socket.close(CloseCode.normal, "view closed");
       this.socket = null;
     }
   }
@@ -79,10 +77,10 @@ export class SessionStream {
     socket.onclose = (close) => {
       this.socket = null;
       if (this.closed) return;
-      if (close.code === BAD_TOKEN) return api.refused(refusal?.code);
-      if (close.code === NOT_FOUND) return this.handlers.notFound?.();
+      if (close.code === CloseCode.not_signed_in) return api.refused(refusal?.code);
+      if (close.code === CloseCode.not_found) return this.handlers.notFound?.();
       const delay =
-        close.code === FELL_BEHIND ? 0 : RETRY_MS[Math.min(this.attempt, RETRY_MS.length - 1)];
+        close.code === CloseCode.fell_behind ? 0 : RETRY_MS[Math.min(this.attempt, RETRY_MS.length - 1)];
       this.attempt += 1;
       this.handlers.status?.("reconnecting", this.attempt);
       this.timer = setTimeout(() => this.open(), delay);

@@ -49,6 +49,9 @@ from storage.iterations import (
 )
 from storage.migrate import upgrade
 from storage.models import (
+    ENDED_STATES,
+    LIVE_STATES,
+    OPEN_STATES,
     REAL_PATIENT_TASKS,
     AmputationLevel,
     AuditEntry,
@@ -58,6 +61,7 @@ from storage.models import (
     FittingSession,
     Iteration,
     Patient,
+    PauseReason,
     PersonalizedSynergy,
     ProsthesisConfiguration,
     Role,
@@ -117,7 +121,10 @@ from storage.sign_ins import end_sign_ins, sign_out, signed_out
 
 __all__ = [
     "DEFAULT_DATABASE_URL",
+    "ENDED_STATES",
+    "LIVE_STATES",
     "LOCK_TIMEOUT_S",
+    "OPEN_STATES",
     "REAL_PATIENT_TASKS",
     "AlreadyDecided",
     "AlreadyExists",
@@ -139,6 +146,7 @@ __all__ = [
     "Patient",
     "PatientHasLiveSession",
     "PatientHasSessions",
+    "PauseReason",
     "PersonalizedSynergy",
     "ProsthesisConfiguration",
     "Recording",

@@ -14,9 +14,9 @@ from sqlalchemy import exists, update
 from sqlalchemy.orm import Session
 
 from storage.errors import Archived, NotArchived, PatientHasLiveSession, WrongState
-from storage.models import FittingSession, Patient
+from storage.models import LIVE_STATES, FittingSession, Patient
 from storage.patients import get_patient
-from storage.sessions import _LIVE, get_session, live_session_of
+from storage.sessions import get_session, live_session_of
 from storage.types import utcnow
 
 
@@ -28,7 +28,7 @@ def archive_session(db: Session, session_id: int) -> FittingSession:
         .where(
             FittingSession.id == session_id,
             FittingSession.archived_at.is_(None),
-            FittingSession.state.not_in(_LIVE),
+            FittingSession.state.not_in(LIVE_STATES),
         )
         .values(archived_at=utcnow())
     )
@@ -49,7 +49,9 @@ def restore_session(db: Session, session_id: int) -> FittingSession:
 def archive_patient(db: Session, patient_id: int) -> Patient:
     """Archive a patient (their sessions stay as they are); refused while one is live."""
     patient = get_patient(db, patient_id)
-    live = exists().where(FittingSession.patient_id == patient_id, FittingSession.state.in_(_LIVE))
+    live = exists().where(
+        FittingSession.patient_id == patient_id, FittingSession.state.in_(LIVE_STATES)
+    )
     moved = db.execute(
         update(Patient)
         .where(Patient.id == patient_id, Patient.archived_at.is_(None), ~live)

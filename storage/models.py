@@ -108,6 +108,12 @@ class Signed(enum.StrEnum):
     revoke = "revoke"
 
 
+class PauseReason(enum.StrEnum):
+    """Why the service paused a session (a clinician's pause has no reason)."""
+
+    failed_reaches = "failed-reaches"  # failed reaches in a row: check the task and the patient
+
+
 class SessionState(enum.StrEnum):
     created = "created"
     running = "running"
@@ -115,6 +121,13 @@ class SessionState(enum.StrEnum):
     finished = "finished"
     stopped = "stopped"
     failed = "failed"
+
+
+LIVE_STATES = (SessionState.running, SessionState.paused)
+"""A live session takes reaches (or will, once resumed); a patient has at most one."""
+OPEN_STATES = (SessionState.created, *LIVE_STATES)
+ENDED_STATES = (SessionState.finished, SessionState.stopped, SessionState.failed)
+"""A session that will take no more reaches."""
 
 
 class Clinic(Base):
@@ -244,7 +257,7 @@ class FittingSession(Base):
     prior_session_id: Mapped[int | None] = mapped_column(ForeignKey("fitting_sessions.id"))
     """The session whose accepted θ this one started from and took as its prior."""
     held_theta: Mapped[float | None]  # a clinician holds θ here; None while adapting
-    pause_reason: Mapped[str | None] = mapped_column(Text)  # why, when paused by the service
+    pause_reason: Mapped[str | None] = mapped_column(Text)  # a PauseReason: the service paused it
     result: Mapped[Json | None]  # when finished or stopped
     end_reason: Mapped[EndReason | None] = mapped_column(_enum(EndReason, "end_reason", 32))
     accepted: Mapped[bool | None]  # a clinician's decision on the result; None: undecided

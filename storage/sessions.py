@@ -20,12 +20,19 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from storage.errors import AnotherSessionLive, Archived, NotFound, WrongState
-from storage.models import EndReason, FittingSession, Iteration, Patient, SessionState, TaskKind
+from storage.models import (
+    LIVE_STATES,
+    OPEN_STATES,
+    EndReason,
+    FittingSession,
+    Iteration,
+    Patient,
+    PauseReason,
+    SessionState,
+    TaskKind,
+)
 from storage.patients import get_patient
 from storage.types import utcnow
-
-_OPEN = (SessionState.created, SessionState.running, SessionState.paused)
-_LIVE = (SessionState.running, SessionState.paused)
 
 
 def create_session(
@@ -166,7 +173,7 @@ def live_session_of(db: Session, patient_id: int) -> int | None:
     """The id of the patient's running or paused session, if there is one."""
     return db.scalars(
         select(FittingSession.id).where(
-            FittingSession.patient_id == patient_id, FittingSession.state.in_(_LIVE)
+            FittingSession.patient_id == patient_id, FittingSession.state.in_(LIVE_STATES)
         )
     ).first()
 
@@ -198,7 +205,9 @@ def start_session(db: Session, session_id: int) -> FittingSession:
         raise AnotherSessionLive(session_id, live_session_of(db, patient_id)) from None
 
 
-def pause_session(db: Session, session_id: int, reason: str | None = None) -> FittingSession:
+def pause_session(
+    db: Session, session_id: int, reason: PauseReason | None = None
+) -> FittingSession:
     """Paused by a clinician (`reason` None) or by the service, which says why."""
     return _transition(
         db,
@@ -228,7 +237,7 @@ def finish_session(
     stays on the session until a clinician accepts it."""
     if end_reason not in (EndReason.planned, EndReason.confident):
         raise ValueError(f"a session does not finish as {end_reason}")
-    return _end(db, session_id, "finish", _LIVE, SessionState.finished, end_reason, result)
+    return _end(db, session_id, "finish", LIVE_STATES, SessionState.finished, end_reason, result)
 
 
 def finish_imported(
@@ -271,7 +280,7 @@ def stop_session(
     """Stopped before its plan: by a clinician, or after too many failed reaches."""
     if end_reason not in (EndReason.stopped, EndReason.too_many_failed_reaches):
         raise ValueError(f"a session is not stopped as {end_reason}")
-    return _end(db, session_id, "stop", _OPEN, SessionState.stopped, end_reason, result)
+    return _end(db, session_id, "stop", OPEN_STATES, SessionState.stopped, end_reason, result)
 
 
 def _end(
@@ -299,7 +308,11 @@ def _end(
 def hold_theta(db: Session, session_id: int, theta: float | None) -> FittingSession:
     """Hold θ at `theta` (None: release it); only while running or paused."""
     return _transition(
-        db, session_id, "hold θ" if theta is not None else "release θ", _LIVE, held_theta=theta
+        db,
+        session_id,
+        "hold θ" if theta is not None else "release θ",
+        LIVE_STATES,
+        held_theta=theta,
     )
 
 
@@ -308,7 +321,7 @@ def fail_session(db: Session, session_id: int, failure: str) -> FittingSession:
         db,
         session_id,
         "fail",
-        _OPEN,
+        OPEN_STATES,
         state=SessionState.failed,
         failure=failure,
         ended_at=utcnow(),

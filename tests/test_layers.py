@@ -10,10 +10,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 BASE = {"personalizer", "storage"}
-SHARED = BASE | {"backend.schemas", "backend.settings"}
+SHARED = BASE | {"backend.contracts", "backend.schemas", "backend.settings"}
 ALLOWED = {
     "personalizer": {"personalizer"},
     "storage": {"storage"},
+    "backend.contracts": {"storage"},
     "backend.schemas": BASE,
     "backend.settings": BASE,
     "backend.live": SHARED | {"backend.live"},

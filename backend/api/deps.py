@@ -12,6 +12,7 @@ from starlette.requests import HTTPConnection
 import storage
 from backend.api.errors import ApiError
 from backend.api.security import InvalidToken, SignIn, token_sign_in
+from backend.contracts import ErrorCode
 from backend.live.events import Dashboards
 from backend.live.lifecycle import Lifecycle
 from backend.live.presence import Presence
@@ -72,13 +73,13 @@ def signed_in(db: Session, settings: Settings, token: str) -> tuple[Clinician, S
     except InvalidToken as error:
         raise unauthorized(error.code, str(error)) from None
     except storage.NotFound:
-        raise unauthorized("sign-in-invalid", "no such clinician") from None
+        raise unauthorized(ErrorCode.sign_in_invalid, "no such clinician") from None
     if not clinician.active:
-        raise unauthorized("account-deactivated", "this account is deactivated")
+        raise unauthorized(ErrorCode.account_deactivated, "this account is deactivated")
     if sign_in.generation != clinician.sign_in_generation or storage.signed_out(
         db, sign_in.token_id
     ):
-        raise unauthorized("signed-out", "this sign-in has ended: sign in again")
+        raise unauthorized(ErrorCode.signed_out, "this sign-in has ended: sign in again")
     return clinician, sign_in
 
 
@@ -101,7 +102,7 @@ async def accept(websocket: WebSocket) -> None:
     )
 
 
-def unauthorized(code: str, detail: str) -> ApiError:
+def unauthorized(code: ErrorCode, detail: str) -> ApiError:
     return ApiError(status.HTTP_401_UNAUTHORIZED, code, detail, {"WWW-Authenticate": "Bearer"})
 
 
@@ -123,7 +124,7 @@ SignInDep = Annotated[SignIn, Depends(current_sign_in)]
 
 def current_admin(clinician: ClinicianDep) -> Clinician:
     if clinician.role != Role.admin:
-        raise ApiError(status.HTTP_403_FORBIDDEN, "admin-only", "only an admin can do this")
+        raise ApiError(status.HTTP_403_FORBIDDEN, ErrorCode.admin_only, "only an admin can do this")
     return clinician
 
 

@@ -3,8 +3,9 @@
 `code` is stable and machine-readable (clients switch on it); `detail` says what was wrong
 in words, for people and logs, and may be reworded at any time. Lifecycle and ordering
 conflicts also carry what the client needs to recover: the session's state, or the
-iteration expected next. Domain errors (raised by `storage` and `lifecycle`, which know
-nothing of HTTP) get their status and code here; the routes raise `ApiError`.
+iteration expected next. Domain errors (raised by `storage` and `backend.live.errors`, which
+know nothing of HTTP) get their status and code here; the routes raise `ApiError`. Every code
+is an `ErrorCode` (`backend.contracts`).
 Storage that cannot answer now (SQLite locked past its busy timeout, a full disk, PostgreSQL
 unreachable) is a 503 with ``Retry-After`` (code ``storage-unavailable``): nothing was
 changed, the same request may succeed.
@@ -22,48 +23,42 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
 import storage
-from backend.live.lifecycle import (
-    InvalidDecision,
-    InvalidRange,
-    InvalidSettings,
-    NeedsOverride,
-)
+from backend.contracts import CloseCode, ErrorCode
+from backend.live.errors import InvalidDecision, InvalidRange, InvalidSettings, NeedsOverride
 
 log = logging.getLogger(__name__)
 
 STORAGE_RETRY_AFTER_S = 5
-TRY_AGAIN_LATER = 1013
-"""WebSocket close code (RFC 6455) when storage cannot answer now: reconnect shortly."""
 STORAGE_UNAVAILABLE = (OperationalError, PoolTimeout)
 """What the database raises when it cannot answer now, whatever the request."""
 
-_DOMAIN: dict[type[Exception], tuple[int, str]] = {
-    storage.NotFound: (status.HTTP_404_NOT_FOUND, "not-found"),
-    storage.AlreadyExists: (status.HTTP_409_CONFLICT, "already-exists"),
-    storage.PatientHasSessions: (status.HTTP_409_CONFLICT, "patient-has-sessions"),
-    storage.WrongState: (status.HTTP_409_CONFLICT, "wrong-state"),
-    storage.IterationOutOfOrder: (status.HTTP_409_CONFLICT, "iteration-out-of-order"),
-    storage.DuplicateIteration: (status.HTTP_409_CONFLICT, "duplicate-iteration"),
-    storage.AnotherSessionLive: (status.HTTP_409_CONFLICT, "another-session-live"),
-    storage.AlreadyDecided: (status.HTTP_409_CONFLICT, "already-decided"),
-    storage.NotAccepted: (status.HTTP_409_CONFLICT, "not-accepted"),
-    storage.NoProsthesis: (status.HTTP_409_CONFLICT, "no-prosthesis"),
-    storage.WrongProsthesis: (status.HTTP_409_CONFLICT, "wrong-prosthesis"),
-    NeedsOverride: (status.HTTP_409_CONFLICT, "needs-override"),
-    storage.Archived: (status.HTTP_409_CONFLICT, "archived"),
-    storage.NotArchived: (status.HTTP_409_CONFLICT, "not-archived"),
-    storage.PatientHasLiveSession: (status.HTTP_409_CONFLICT, "session-live"),
-    storage.TooManyNotes: (status.HTTP_409_CONFLICT, "too-many-notes"),
-    InvalidSettings: (status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-settings"),
-    InvalidDecision: (status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-decision"),
-    InvalidRange: (status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-range"),
+_DOMAIN: dict[type[Exception], tuple[int, ErrorCode]] = {
+    storage.NotFound: (status.HTTP_404_NOT_FOUND, ErrorCode.not_found),
+    storage.AlreadyExists: (status.HTTP_409_CONFLICT, ErrorCode.already_exists),
+    storage.PatientHasSessions: (status.HTTP_409_CONFLICT, ErrorCode.patient_has_sessions),
+    storage.WrongState: (status.HTTP_409_CONFLICT, ErrorCode.wrong_state),
+    storage.IterationOutOfOrder: (status.HTTP_409_CONFLICT, ErrorCode.iteration_out_of_order),
+    storage.DuplicateIteration: (status.HTTP_409_CONFLICT, ErrorCode.duplicate_iteration),
+    storage.AnotherSessionLive: (status.HTTP_409_CONFLICT, ErrorCode.another_session_live),
+    storage.AlreadyDecided: (status.HTTP_409_CONFLICT, ErrorCode.already_decided),
+    storage.NotAccepted: (status.HTTP_409_CONFLICT, ErrorCode.not_accepted),
+    storage.NoProsthesis: (status.HTTP_409_CONFLICT, ErrorCode.no_prosthesis),
+    storage.WrongProsthesis: (status.HTTP_409_CONFLICT, ErrorCode.wrong_prosthesis),
+    NeedsOverride: (status.HTTP_409_CONFLICT, ErrorCode.needs_override),
+    storage.Archived: (status.HTTP_409_CONFLICT, ErrorCode.archived),
+    storage.NotArchived: (status.HTTP_409_CONFLICT, ErrorCode.not_archived),
+    storage.PatientHasLiveSession: (status.HTTP_409_CONFLICT, ErrorCode.session_live),
+    storage.TooManyNotes: (status.HTTP_409_CONFLICT, ErrorCode.too_many_notes),
+    InvalidSettings: (status.HTTP_422_UNPROCESSABLE_CONTENT, ErrorCode.invalid_settings),
+    InvalidDecision: (status.HTTP_422_UNPROCESSABLE_CONTENT, ErrorCode.invalid_decision),
+    InvalidRange: (status.HTTP_422_UNPROCESSABLE_CONTENT, ErrorCode.invalid_range),
 }
 
 _BY_STATUS = {
-    status.HTTP_401_UNAUTHORIZED: "not-signed-in",
-    status.HTTP_403_FORBIDDEN: "forbidden",
-    status.HTTP_404_NOT_FOUND: "not-found",
-    status.HTTP_405_METHOD_NOT_ALLOWED: "method-not-allowed",
+    status.HTTP_401_UNAUTHORIZED: ErrorCode.not_signed_in,
+    status.HTTP_403_FORBIDDEN: ErrorCode.forbidden,
+    status.HTTP_404_NOT_FOUND: ErrorCode.not_found,
+    status.HTTP_405_METHOD_NOT_ALLOWED: ErrorCode.method_not_allowed,
 }
 """Codes of the refusals FastAPI and Starlette raise themselves (no route, no token)."""
 
@@ -74,7 +69,7 @@ class ApiError(HTTPException):
     def __init__(
         self,
         status_code: int,
-        code: str,
+        code: ErrorCode,
         detail: str,
         headers: dict[str, str] | None = None,
         **extra: Any,
@@ -105,7 +100,7 @@ def error_body(error: Exception) -> tuple[int, dict[str, Any]]:
 
 def _error_body(error: Exception) -> tuple[int, dict[str, Any]]:
     if isinstance(error, StarletteHTTPException):
-        code = getattr(error, "code", None) or _BY_STATUS.get(error.status_code, "refused")
+        code = getattr(error, "code", None) or _BY_STATUS.get(error.status_code, ErrorCode.refused)
         return error.status_code, {
             "code": code,
             "detail": error.detail,
@@ -113,7 +108,7 @@ def _error_body(error: Exception) -> tuple[int, dict[str, Any]]:
         }
     status_code, code = next(
         (answer for kind, answer in _DOMAIN.items() if isinstance(error, kind)),
-        (status.HTTP_400_BAD_REQUEST, "refused"),
+        (status.HTTP_400_BAD_REQUEST, ErrorCode.refused),
     )
     body: dict[str, Any] = {"code": code, "detail": str(error)}
     if isinstance(error, storage.NotFound):
@@ -150,7 +145,7 @@ async def _invalid_request(request: Request, error: RequestValidationError) -> J
     be a NaN, which JSON cannot carry, or a password)."""
     detail = [{"loc": list(e["loc"]), "msg": e["msg"], "type": e["type"]} for e in error.errors()]
     return JSONResponse(
-        {"code": "invalid-input", "detail": encodable(detail)},
+        {"code": ErrorCode.invalid_input, "detail": encodable(detail)},
         status_code=status.HTTP_422_UNPROCESSABLE_CONTENT,
     )
 
@@ -160,7 +155,7 @@ def storage_unavailable(error: Exception) -> dict[str, Any]:
     it is the database's condition, not a bug of ours)."""
     log.warning("storage unavailable: %s", getattr(error, "orig", error))
     return {
-        "code": "storage-unavailable",
+        "code": ErrorCode.storage_unavailable,
         "detail": "the database is busy or full: try again shortly",
         "retry_after_s": STORAGE_RETRY_AFTER_S,
     }
@@ -169,7 +164,7 @@ def storage_unavailable(error: Exception) -> dict[str, Any]:
 async def close_unavailable(websocket: WebSocket, error: Exception) -> None:
     """A WebSocket's 503: the error message, then close code 1013 (not a dropped line)."""
     await websocket.send_json({"type": "error", "status": 503, **storage_unavailable(error)})
-    await websocket.close(TRY_AGAIN_LATER, "storage unavailable: reconnect shortly")
+    await websocket.close(CloseCode.try_again_later, "storage unavailable: reconnect shortly")
 
 
 async def _unavailable(request: Request, error: Exception) -> JSONResponse:

@@ -11,6 +11,8 @@ from typing import Any
 
 from pydantic import BaseModel
 
+from backend.contracts import ErrorCode, SessionState
+
 
 class FieldError(BaseModel):
     loc: list[str | int]
@@ -19,10 +21,10 @@ class FieldError(BaseModel):
 
 
 class ErrorOut(BaseModel):
-    code: str
+    code: ErrorCode
     detail: str | list[FieldError]
     kind: str | None = None
-    state: str | None = None
+    state: SessionState | None = None
     expected_iteration: int | None = None
     other_session_id: int | None = None
     retry_after_s: int | None = None

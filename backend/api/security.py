@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session
 
 import storage
 from backend.api.errors import ApiError
+from backend.contracts import ErrorCode
 from backend.schemas import MAX_ID
 from storage import Clinician
 
@@ -28,7 +29,7 @@ T = TypeVar("T")
 class InvalidToken(Exception):
     """The token is malformed, forged or expired; `code` says which, for the client."""
 
-    def __init__(self, code: str, message: str) -> None:
+    def __init__(self, code: ErrorCode, message: str) -> None:
         super().__init__(message)
         self.code = code
 
@@ -61,16 +62,18 @@ def token_sign_in(token: str, key: str) -> SignIn:
     try:
         claims = jwt.decode(token, key, algorithms=[ALGORITHM], options={"require": ["exp", "sub"]})
     except jwt.ExpiredSignatureError:
-        raise InvalidToken("sign-in-expired", "your sign-in has expired: sign in again") from None
+        raise InvalidToken(
+            ErrorCode.sign_in_expired, "your sign-in has expired: sign in again"
+        ) from None
     except jwt.InvalidTokenError:
-        raise InvalidToken("sign-in-invalid", "not a valid sign-in token") from None
+        raise InvalidToken(ErrorCode.sign_in_invalid, "not a valid sign-in token") from None
     token_id, generation = claims.get("jti"), claims.get("gen")
     if not (isinstance(token_id, str) and 0 < len(token_id) <= 64):
-        raise InvalidToken("sign-in-invalid", "not a valid sign-in token")
+        raise InvalidToken(ErrorCode.sign_in_invalid, "not a valid sign-in token")
     if isinstance(generation, bool) or not isinstance(generation, int):
-        raise InvalidToken("sign-in-invalid", "not a valid sign-in token")
+        raise InvalidToken(ErrorCode.sign_in_invalid, "not a valid sign-in token")
     return SignIn(
-        clinician_id=_clinician_id(claims["sub"], "sign-in-invalid"),
+        clinician_id=_clinician_id(claims["sub"], ErrorCode.sign_in_invalid),
         token_id=token_id,
         generation=generation,
         expires_at=datetime.fromtimestamp(claims["exp"], UTC),
@@ -147,12 +150,12 @@ def link_clinician_id(token: str, what: str, session_id: int, key: str) -> int:
             token, _link_key(key), algorithms=[ALGORITHM], options={"require": ["exp", "sub"]}
         )
     except jwt.ExpiredSignatureError:
-        raise InvalidToken("link-expired", "this link has expired: open it again") from None
+        raise InvalidToken(ErrorCode.link_expired, "this link has expired: open it again") from None
     except jwt.InvalidTokenError:
-        raise InvalidToken("link-invalid", "not a valid link") from None
+        raise InvalidToken(ErrorCode.link_invalid, "not a valid link") from None
     if claims.get("what") != what or claims.get("session") != session_id:
-        raise InvalidToken("link-invalid", "this link opens something else")
-    return _clinician_id(claims["sub"], "link-invalid")
+        raise InvalidToken(ErrorCode.link_invalid, "this link opens something else")
+    return _clinician_id(claims["sub"], ErrorCode.link_invalid)
 
 
 class Busy(Exception):
@@ -202,7 +205,7 @@ async def checked_password(request: Request, db: Session, email: str, password: 
         seconds = int(wait) + 1
         raise ApiError(
             status.HTTP_429_TOO_MANY_REQUESTS,
-            "too-many-sign-ins",
+            ErrorCode.too_many_sign_ins,
             f"too many failed sign-ins: try again in {seconds} s",
             {"Retry-After": str(seconds)},
             retry_after_s=seconds,
@@ -211,9 +214,14 @@ async def checked_password(request: Request, db: Session, email: str, password: 
         clinician = await passwords.run(storage.authenticate, db, email, password)
     except Busy as error:
         raise ApiError(
-            status.HTTP_503_SERVICE_UNAVAILABLE, "sign-ins-busy", str(error), {"Retry-After": "1"}
+            status.HTTP_503_SERVICE_UNAVAILABLE,
+            ErrorCode.sign_ins_busy,
+            str(error),
+            {"Retry-After": "1"},
         ) from None
     if clinician is None:
-        raise ApiError(status.HTTP_401_UNAUTHORIZED, "wrong-credentials", "wrong email or password")
+        raise ApiError(
+            status.HTTP_401_UNAUTHORIZED, ErrorCode.wrong_credentials, "wrong email or password"
+        )
     limiter.succeeded(key)
     return clinician

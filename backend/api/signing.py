@@ -7,9 +7,8 @@ from sqlalchemy.orm import Session
 
 from backend.api.errors import ApiError
 from backend.api.security import checked_password
+from backend.contracts import ErrorCode
 from storage import Clinician
-
-WRONG_PASSWORD = "wrong-password"
 
 
 async def confirm_signature(
@@ -26,6 +25,6 @@ async def confirm_signature(
     if signer is None or signer.id != clinician.id:
         raise ApiError(
             status.HTTP_401_UNAUTHORIZED,
-            WRONG_PASSWORD,
+            ErrorCode.wrong_password,
             "wrong password: the decision was not signed and nothing changed",
         )

@@ -32,6 +32,7 @@ from sqlalchemy.orm import Session
 import personalizer
 import storage
 from backend.live import task_sources
+from backend.live.errors import InvalidDecision, InvalidRange, InvalidSettings, NeedsOverride
 from backend.live.results import session_result
 from backend.schemas import (
     AcceptIn,
@@ -43,7 +44,15 @@ from backend.schemas import (
     SessionOut,
 )
 from personalizer import base, task
-from storage import EndReason, FittingSession, Patient, SessionState, Signed, TaskKind
+from storage import (
+    EndReason,
+    FittingSession,
+    Patient,
+    PauseReason,
+    SessionState,
+    Signed,
+    TaskKind,
+)
 
 if TYPE_CHECKING:
     from backend.live.reach import Live
@@ -59,22 +68,6 @@ PRIOR_SD_FLOOR = 0.05
 sessions, so an accepted θ is never taken as exact)."""
 PRIOR_SD_UNKNOWN = 0.15
 """θ units: the prior's sd when the accepted result had no interval."""
-
-
-class InvalidSettings(ValueError):
-    """The personalizer name or settings of a new session are not usable."""
-
-
-class InvalidDecision(ValueError):
-    """An accepted θ outside the range the session applied, or a result that cannot be accepted."""
-
-
-class InvalidRange(ValueError):
-    """A session's safe range or step outside the hard limits, or a θ outside the range."""
-
-
-class NeedsOverride(ValueError):
-    """Accepting a result whose verdict is not converged, without a reason to override it."""
 
 
 class Lifecycle:
@@ -379,13 +372,9 @@ def pause_for_failures(
 ) -> FittingSession | None:
     """Pause after `FAILED_IN_A_ROW` failed reaches, for the clinician to look; the paused
     session, or None when it was paused or stopped meanwhile."""
-    reason = (
-        f"{FAILED_IN_A_ROW} failed reaches in a row: check the task and the patient, "
-        "then resume or stop"
-    )
     with writer:
         try:
-            paused = storage.pause_session(db, session.id, reason)
+            paused = storage.pause_session(db, session.id, PauseReason.failed_reaches)
         except storage.WrongState:
             db.rollback()
             return None
@@ -395,7 +384,7 @@ def pause_for_failures(
             None,
             patient_id=session.patient_id,
             session_id=session.id,
-            detail={"reason": "failed-reaches"},
+            detail={"reason": PauseReason.failed_reaches},
         )
         db.commit()
     return paused

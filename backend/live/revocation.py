@@ -3,7 +3,7 @@ every server process.
 
 A socket is authorised when it connects; what it streams afterwards would outlive a
 replaced device token, a signed-out token or an ended account. Each socket handler holds an
-`asyncio.Event` per connection (`held`) and ends, with close code 4401, when one of its
+`asyncio.Event` per connection (`held`) and ends, with `CloseCode.not_signed_in`, when one of its
 grants is revoked. A revocation is announced inside the transaction that makes it (`announce`):
 PostgreSQL delivers it to every process when that commits (`storage.notify`), and each
 process's listener passes it to its `Revocations` (`grant_of`); this process revokes at once.
@@ -18,9 +18,6 @@ from contextlib import contextmanager
 from sqlalchemy.orm import Session
 
 import storage
-
-REVOKED = 4401
-"""Close code of a socket whose token or account was revoked (the code of a refused token)."""
 
 Grant = tuple[str, int | str]
 _ANNOUNCED = '{"revoke": '

@@ -2,6 +2,7 @@
 // clinician: deactivate or reactivate, and set a new password.
 
 import * as api from "../api.js";
+import { ErrorCode } from "../constants.js";
 import { h, heading, replace } from "../dom.js";
 import { describe, fieldErrors } from "../errors.js";
 import { clearErrors, field, formError, input, select, showErrors } from "../forms.js";
@@ -138,10 +139,10 @@ export async function render(view, _params, app) {
       await load();
     } catch (error) {
       if (error.status === 401) return;
-      if (error.code === "invalid-input") {
+      if (error.code === ErrorCode.invalid_input) {
         const { byField, rest } = fieldErrors(error, FIELDS);
         showErrors(form, byField, rest);
-      } else if (error.code === "already-exists") {
+      } else if (error.code === ErrorCode.already_exists) {
         showErrors(form, new Map([["email", "A clinician with this email already exists."]]));
       } else showErrors(form, new Map(), [], describe(error, { thing: "clinician" }));
     }

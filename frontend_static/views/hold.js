@@ -6,11 +6,12 @@
 // value it shows, whatever θ the server has when the click arrives.
 
 import * as api from "../api.js";
+import { LIVE_STATES } from "../constants.js";
 import { h } from "../dom.js";
 import { describe } from "../errors.js";
 import { theta } from "../format.js";
 
-const LIVE = new Set(["running", "paused"]);
+const LIVE = new Set(LIVE_STATES);
 
 /** {element, show(session)}; `changed` gets the session after a hold or a release. */
 export function holdPanel(sessionId, changed) {

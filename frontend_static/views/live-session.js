@@ -5,7 +5,16 @@
 import * as api from "../api.js";
 import { append, h, heading, patientCrumbs, replace } from "../dom.js";
 import { describe } from "../errors.js";
-import { dateTime, MODE_WORDS, number, stateWord, TASK_WORDS, theta } from "../format.js";
+import { ENDED_STATES, SessionState } from "../constants.js";
+import {
+  dateTime,
+  MODE_WORDS,
+  number,
+  PAUSE_WORDS,
+  stateWord,
+  TASK_WORDS,
+  theta,
+} from "../format.js";
 import { SessionStream } from "../live.js";
 import { devicePanel, takeDeviceToken } from "./device.js";
 import { sessionCharts } from "./session-charts.js";
@@ -14,7 +23,7 @@ import { notesPanel } from "./notes.js";
 import { showOutcome, stopDialog } from "./session-outcome.js";
 import { view3dPanel } from "./view3d.js";
 
-const ENDED = new Set(["finished", "stopped", "failed"]);
+const ENDED = new Set(ENDED_STATES);
 
 /** What the method is doing: "Ended" once the session ended, "Held" while a clinician holds
  * θ (the method then only learns), else its mode at the last reach. */
@@ -40,10 +49,10 @@ const STREAM_WORDS = {
  * device is connected now, and how many reaches it has sent (a device that sent some and is
  * gone was lost; one that never connected was not seen yet). */
 export function deviceStatus(state, connected, reaches) {
-  if (connected && state === "created") return ["ready", "Device ready: press Start"];
-  if (connected && state === "paused") return ["ready", "Device ready: press Resume"];
+  if (connected && state === SessionState.created) return ["ready", "Device ready: press Start"];
+  if (connected && state === SessionState.paused) return ["ready", "Device ready: press Resume"];
   if (connected) return ["running", "Device connected: reaches arriving"];
-  if (reaches > 0 || state === "running") {
+  if (reaches > 0 || state === SessionState.running) {
     return reaches > 0
       ? ["lost", "Device lost: waiting for it to reconnect…"]
       : ["not-seen", "Device not connected yet: the session waits for it"];
@@ -165,7 +174,9 @@ export async function render(view, [id], app) {
       discarded
         ? `${scored} scored, ${discarded} repeated (failed reaches are repeated at the same θ).`
         : "",
-      state === "paused" && session.pause_reason ? `Paused: ${session.pause_reason}.` : "",
+      state === SessionState.paused && session.pause_reason
+        ? `Paused: ${PAUSE_WORDS[session.pause_reason]}.`
+        : "",
       session.archived_at
         ? "Archived: out of the patient’s session list (restore it from the patient’s page)."
         : "",

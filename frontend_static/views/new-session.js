@@ -3,6 +3,7 @@
 // settings, and a simulation's seed, are under "Advanced", their defaults filled in.
 
 import * as api from "../api.js";
+import { ErrorCode } from "../constants.js";
 import { h, heading, patientCrumbs } from "../dom.js";
 import { describe, fieldErrors } from "../errors.js";
 import { number, theta } from "../format.js";
@@ -260,9 +261,9 @@ export async function render(view, [id]) {
   }
 
   function refused(error) {
-    if (error.code === "invalid-range") {
+    if (error.code === ErrorCode.invalid_range) {
       showErrors(form, new Map(), [], `The safe range was not accepted: ${describe(error)}`);
-    } else if (error.code === "invalid-settings") {
+    } else if (error.code === ErrorCode.invalid_settings) {
       advanced.open = true;
       tuning.refused(describe(error));
       showErrors(form, new Map(), [], "The personalizer settings were not accepted: see below.");

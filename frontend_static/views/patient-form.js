@@ -4,6 +4,7 @@
 // next to it, whether the browser or the server found it.
 
 import * as api from "../api.js";
+import { ErrorCode } from "../constants.js";
 import { h, heading } from "../dom.js";
 import { describe, fieldErrors } from "../errors.js";
 import { clearErrors, field, formError, input, numberValue, select, showErrors } from "../forms.js";
@@ -171,7 +172,7 @@ function form(view, app, patient, limits) {
       if (error.status === 422) {
         const { byField, rest } = fieldErrors(error, FIELDS, PATTERNS);
         showErrors(element, byField, rest);
-      } else if (error.code === "already-exists" && !editing) {
+      } else if (error.code === ErrorCode.already_exists && !editing) {
         const taken = describe(error, { thing: "patient", value: body().code });
         showErrors(element, new Map([["code", taken]]));
       } else if (error.status !== 401) {

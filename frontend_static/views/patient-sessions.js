@@ -2,13 +2,14 @@
 // reports, archiving it, and a tick box to choose it for the comparison.
 
 import * as api from "../api.js";
+import { LIVE_STATES } from "../constants.js";
 import { h } from "../dom.js";
 import { describe } from "../errors.js";
 import { dateTime, stateWord, TASK_WORDS, theta } from "../format.js";
 import { LINES } from "./compare.js";
 import { reachCount, verdictAndDecision } from "./session-outcome.js";
 
-const LIVE = new Set(["running", "paused"]);
+const LIVE = new Set(LIVE_STATES);
 const COLUMNS = [
   "Compare",
   "Session",

@@ -2,6 +2,7 @@
 // while the list is open), last session and personalized θ; archived patients on request.
 
 import * as api from "../api.js";
+import { SessionState } from "../constants.js";
 import { h, heading, replace } from "../dom.js";
 import { describe } from "../errors.js";
 import { dateTime, SIDE_WORDS, theta } from "../format.js";
@@ -12,7 +13,7 @@ export const REFRESH_MS = 4000;
 
 /** "Session 12 running, reach 40 of 150" */
 export function liveWords(live) {
-  const doing = live.state === "paused" ? "paused" : "running";
+  const doing = live.state === SessionState.paused ? "paused" : "running";
   return `Session ${live.id} ${doing}, reach ${live.scored_reaches} of ${live.iterations}`;
 }
 

@@ -2,6 +2,7 @@
 // verdict in plain words, and the clinician's signed decision on it (decision.js); and the
 // confirmation before stopping one.
 
+import { EndReason, SessionState } from "../constants.js";
 import { h, replace } from "../dom.js";
 import { theta } from "../format.js";
 import { decision, decided as decidedPanel } from "./decision.js";
@@ -34,10 +35,10 @@ export const VERDICT = {
 };
 
 const END_WORDS = {
-  planned: "the planned reaches were done",
-  confident: "the result was confident, so it stopped early",
-  stopped: "a clinician stopped it",
-  "too-many-failed-reaches": "too many reaches failed",
+  [EndReason.planned]: "the planned reaches were done",
+  [EndReason.confident]: "the result was confident, so it stopped early",
+  [EndReason.stopped]: "a clinician stopped it",
+  [EndReason.too_many_failed_reaches]: "too many reaches failed",
 };
 
 /** An ended session's verdict, and under it the decision on its result. */
@@ -49,7 +50,7 @@ export function verdictAndDecision(session) {
     h(
       "span",
       { class: "hint decision-words" },
-      session.state === "finished" ? decisionWords(session) : "stopped early",
+      session.state === SessionState.finished ? decisionWords(session) : "stopped early",
     ),
   ];
 }
@@ -85,14 +86,14 @@ function evidence(session) {
  * session after the clinician accepts or rejects its result. */
 export function showOutcome(panel, session, decided) {
   panel.className = `result panel ${session.state}`;
-  if (session.state === "finished") {
+  if (session.state === SessionState.finished) {
     replace(
       panel,
       h("h2", {}, "Result of this session"),
       evidence(session),
       session.accepted === null ? decision(session, decided) : decidedPanel(session, decided),
     );
-  } else if (session.state === "stopped") {
+  } else if (session.state === SessionState.stopped) {
     replace(
       panel,
       h("h2", {}, "Session stopped"),

@@ -10,6 +10,7 @@ from starlette.websockets import WebSocketDisconnect
 
 from backend import clinic
 from backend.app import create_app
+from backend.contracts import CloseCode
 from tests.backend.conftest import sign_in
 from tests.backend.test_api import connected_session
 from tests.backend.test_hostile_input import rows
@@ -103,7 +104,7 @@ def test_a_clinician_sees_only_their_clinics_patients(any_database, monkeypatch)
             assert ws.receive_json()["status"] == 404
             with pytest.raises(WebSocketDisconnect) as closed:
                 ws.receive_json()
-        assert closed.value.code == 4404
+        assert closed.value.code == CloseCode.not_found
         assert client.get("/api/patients", headers=south).json() == []
         assert client.get("/api/patients?include_archived=true", headers=south).json() == []
         assert rows(any_database) == before

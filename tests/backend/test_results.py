@@ -265,7 +265,7 @@ def test_failed_reaches_pause_the_session_then_stop_it_and_say_why(clinic):
         device.reach(end_error_cm=7.5, reach_time_s=1.2, discarded=True)  # missed
     assert device.next["state"] == "paused"
     paused = clinic.session(session["id"])
-    assert "failed reaches in a row" in paused["pause_reason"]
+    assert paused["pause_reason"] == "failed-reaches"
     reasons = [r["discard_reason"] for r in clinic.iterations(session["id"])]
     assert reasons[:3] == [
         "too slow by 0.40 s (3.40 s, the limit is 3 s)",

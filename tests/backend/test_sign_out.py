@@ -10,7 +10,7 @@ from starlette.websockets import WebSocketDisconnect
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
-from backend.live import revocation
+from backend.contracts import CloseCode
 from tests.backend.conftest import sign_in
 from tests.backend.test_api import connected_session
 
@@ -31,7 +31,7 @@ def refused_code(client, headers) -> str | None:
 def assert_closed_as_revoked(ws) -> None:
     with pytest.raises(WebSocketDisconnect) as closed:
         ws.receive_json()
-    assert closed.value.code == revocation.REVOKED
+    assert closed.value.code == CloseCode.not_signed_in
 
 
 def test_signing_out_ends_that_token_and_closes_its_socket(client, auth, patient):
@@ -108,18 +108,18 @@ def test_revocations_cross_processes(two_servers):
     with connect(f"{ws_url}/events", additional_headers=bearer(token)) as dashboard:
         assert json.loads(dashboard.recv(timeout=15))["type"] == "snapshot"
         assert clinic.http.post("/api/auth/sign-out", headers=bearer(token)).status_code == 204
-        assert closed_code(dashboard) == revocation.REVOKED
+        assert closed_code(dashboard) == CloseCode.not_signed_in
 
     # Deactivated on the first: the second closes the nurse's socket.
     token = nurse_token()
     with connect(f"{ws_url}/events", additional_headers=bearer(token)) as dashboard:
         assert json.loads(dashboard.recv(timeout=15))["type"] == "snapshot"
         clinic.call("PATCH", f"/api/clinicians/{nurse_id}", json={"active": False})
-        assert closed_code(dashboard) == revocation.REVOKED
+        assert closed_code(dashboard) == CloseCode.not_signed_in
 
     # A device token reissued on the first: the old token's socket on the second closes.
     with connect(f"{ws_url}/task", additional_headers=bearer(device_token)) as device:
         assert json.loads(device.recv(timeout=15))["iteration"] == 1
         clinic.call("POST", f"/api/sessions/{session_id}/device-token")
-        assert closed_code(device) == revocation.REVOKED
+        assert closed_code(device) == CloseCode.not_signed_in
     clinic.close()

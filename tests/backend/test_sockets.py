@@ -4,7 +4,7 @@ messages answered, not dropped; revoking a token or an account closes its socket
 import pytest
 from starlette.websockets import WebSocketDisconnect
 
-from backend.live import revocation
+from backend.contracts import CloseCode
 from tests.backend.conftest import sign_in
 from tests.backend.test_api import connected_session
 
@@ -51,7 +51,7 @@ def test_a_token_in_the_url_is_not_accepted(client, auth, patient, socket):
         assert ws.receive_json()["status"] == 401
         with pytest.raises(WebSocketDisconnect) as closed:
             ws.receive_json()
-    assert closed.value.code == revocation.REVOKED
+    assert closed.value.code == CloseCode.not_signed_in
 
 
 def test_a_device_token_subprotocol_works_like_the_header(client, auth, patient):
@@ -70,7 +70,7 @@ def test_a_new_device_token_closes_the_old_tokens_socket_at_once(client, auth, p
         client.post(f"/api/sessions/{session_id}/device-token", headers=auth)
         with pytest.raises(WebSocketDisconnect) as closed:
             ws.receive_json()
-        assert closed.value.code == revocation.REVOKED
+        assert closed.value.code == CloseCode.not_signed_in
     reach = {"iteration": 1, "score": 100.0}
     old = client.post(f"/api/sessions/{session_id}/reaches", json=reach, headers=device)
     assert old.status_code == 401
@@ -93,5 +93,5 @@ def test_deactivating_a_clinician_closes_their_live_stream_at_once(client, auth,
         with pytest.raises(WebSocketDisconnect) as closed:
             while True:  # at most the iteration published before the close arrived
                 assert ws.receive_json()["type"] in ("iteration", "session")
-        assert closed.value.code == revocation.REVOKED
+        assert closed.value.code == CloseCode.not_signed_in
     assert client.get("/api/patients", headers=theirs).status_code == 401

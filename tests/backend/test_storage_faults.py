@@ -15,8 +15,8 @@ from fastapi.testclient import TestClient
 from sqlalchemy import create_engine, text
 from starlette.websockets import WebSocketDisconnect
 
-from backend.api.errors import TRY_AGAIN_LATER
 from backend.app import create_app
+from backend.contracts import CloseCode
 from tests.backend.conftest import sign_in
 from tests.backend.test_api import connected_session
 
@@ -66,7 +66,7 @@ def test_a_locked_database_is_a_503_then_the_reach_is_recorded(any_database):
         assert busy.status_code == 503 and busy.headers["Retry-After"] == "5"
         assert busy.json()["retry_after_s"] == 5 and "try again" in busy.json()["detail"]
         assert (error["type"], error["status"]) == ("error", 503)
-        assert closed.value.code == TRY_AGAIN_LATER
+        assert closed.value.code == CloseCode.try_again_later
         assert client.get(f"{url[:-8]}/iterations", headers=auth).json() == []
         assert client.post(url, json=REACH, headers=device).json()["iteration"] == 2
 

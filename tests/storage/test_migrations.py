@@ -393,6 +393,46 @@ def test_0011_adds_signatures_keeping_earlier_decisions_and_downgrades_keeping_t
             assert [tuple(row) for row in kept] == [(1, 1.62)]
         upgrade(engine)
         assert schema_differences(engine) == []
+
+
+def test_0010_turns_the_pause_sentences_into_their_code_and_back(database_url):
+    """The service's one pause reason was stored as a sentence; it becomes its code, and a
+    clinician's pause (no reason) stays without one."""
+    engine = storage.make_engine(database_url)
+    try:
+        upgrade(engine, "0009_session_range")
+        now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
+        sentence = "10 failed reaches in a row: check the task and the patient, then resume or stop"
+        with engine.begin() as db:
+            add_clinic_clinician_and_patient(db, now)
+            db.execute(
+                text(
+                    "INSERT INTO patients (id, clinic_id, code, created_by_id, created_at) "
+                    "VALUES (2, 1, 'P-2', 1, :now)"
+                ),
+                {"now": now},
+            )
+            for session_id, reason in ((1, sentence), (2, None)):
+                db.execute(
+                    text(
+                        "INSERT INTO fitting_sessions (id, patient_id, clinician_id, task_kind, "
+                        "personalizer_kind, personalizer_settings, start_theta, "
+                        "planned_iterations, state, created_at, next_iteration, theta, "
+                        "theta_hat, personalizer_state, stop_when_confident, pause_reason, "
+                        "theta_min, theta_max, max_step) VALUES (:id, :id, 1, 'connected', "
+                        "'grey-box', '{}', 1.0, 40, 'paused', :now, 41, 1.2, 1.3, '{}', false, "
+                        ":reason, 0.8, 2.4, 0.1)"
+                    ),
+                    {"id": session_id, "now": now, "reason": reason},
+                )
+        upgrade(engine)
+        with storage.make_sessionmaker(engine)() as db:
+            reasons = [storage.get_session(db, i).pause_reason for i in (1, 2)]
+            assert reasons == [storage.PauseReason.failed_reaches, None]
+        downgrade(engine, "0009_session_range")
+        with engine.begin() as db:
+            kept = db.execute(text("SELECT pause_reason FROM fitting_sessions ORDER BY id"))
+            assert list(kept.scalars()) == [sentence, None]
     finally:
         engine.dispose()
 

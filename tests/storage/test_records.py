@@ -94,8 +94,8 @@ def test_a_session_goes_created_running_paused_running_finished(db, patient, new
     session = new_session()
     assert (session.state, session.next_iteration, session.start_theta) == ("created", 1, 1.0)
     storage.start_session(db, session.id)
-    storage.pause_session(db, session.id, "the service was shut down")
-    assert session.pause_reason == "the service was shut down"
+    storage.pause_session(db, session.id, storage.PauseReason.failed_reaches)
+    assert session.pause_reason == "failed-reaches"
     storage.resume_session(db, session.id)
     assert session.pause_reason is None
     storage.finish_session(db, session.id, end_reason=EndReason.planned, result=RESULT)

@@ -20,6 +20,7 @@ from backend.api.deps import AdminDep, ClinicianId, DbDep
 from backend.api.errors import ApiError
 from backend.api.paging import IdCursor, limit_query, page, paged
 from backend.api.responses import ADMIN, RECORD, SIGNED_IN, errors
+from backend.contracts import ErrorCode
 from backend.live import revocation
 from backend.schemas import LINE, MAX_ID, ClinicianOut, Moment, Name, Out, Strict
 
@@ -76,7 +77,9 @@ def change_clinician(
     changes = body.model_dump(exclude_unset=True)
     if clinician.id == admin.id and (changes.get("active") is False or "role" in changes):
         raise ApiError(
-            status.HTTP_409_CONFLICT, "own-account", "an admin cannot deactivate or demote themself"
+            status.HTTP_409_CONFLICT,
+            ErrorCode.own_account,
+            "an admin cannot deactivate or demote themself",
         )
     ended = changes.get("active", clinician.active) != clinician.active
     for name, value in changes.items():

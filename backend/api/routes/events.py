@@ -17,13 +17,11 @@ from backend.api.deps import (
 )
 from backend.api.deps import websocket_token as token_of
 from backend.api.errors import STORAGE_UNAVAILABLE, close_unavailable, error_body
+from backend.contracts import CloseCode
 from backend.live import revocation
 from backend.schemas import IterationOut
 
 router = APIRouter(prefix="/api/sessions", tags=["live events"])
-
-FELL_BEHIND = 4000
-"""Close code for a watcher that fell too far behind: reconnect with ``since``."""
 
 
 @router.websocket("/{session_id}/events")
@@ -40,9 +38,10 @@ async def events(
     already seen. Sends ``{"type": "snapshot", "session", "iterations"}`` (iterations after
     `since`), then ``{"type": "iteration", "iteration", "session"}`` and
     ``{"type": "session", "session"}`` as they commit, with no gap and no repeat (a stream
-    that would have one closes with `FELL_BEHIND` instead). Closes with 4401 when the
-    sign-in ends meanwhile (signed out, the account deactivated or reactivated, its password
-    reset), whichever process ended it."""
+    that would have one closes with `CloseCode.fell_behind` instead). Closes with
+    `CloseCode.not_signed_in` when the sign-in ends meanwhile (signed out, the account
+    deactivated or reactivated, its password reset), whichever process ended it, and with
+    4000 + the status of a refusal (`CloseCode.of_status`)."""
     await accept(websocket)
     watcher = dashboards.watch(session_id)  # before the snapshot: nothing falls between
     grants: tuple[revocation.Grant, ...] = ()
@@ -66,7 +65,7 @@ async def events(
         except (HTTPException, storage.NotFound) as error:
             status_code, body = error_body(error)
             await websocket.send_json({"type": "error", "status": status_code, **body})
-            await websocket.close(code=4000 + status_code)
+            await websocket.close(code=CloseCode.of_status(status_code))
             return
         except STORAGE_UNAVAILABLE as error:
             await close_unavailable(websocket, error)
@@ -84,7 +83,7 @@ async def events(
                     for pending in (getter, closed, ended):
                         pending.cancel()
                     if revoked.is_set():
-                        await websocket.close(revocation.REVOKED, "this sign-in has ended")
+                        await websocket.close(CloseCode.not_signed_in, "this sign-in has ended")
                     return
                 event = getter.result()
                 if event is not None and event.index is not None:
@@ -96,7 +95,7 @@ async def events(
                         seen = event.index
                 if event is None:
                     await websocket.close(
-                        code=FELL_BEHIND, reason="fell behind: reconnect with since"
+                        code=CloseCode.fell_behind, reason="fell behind: reconnect with since"
                     )
                     return
                 await websocket.send_text(event.text)

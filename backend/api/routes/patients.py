@@ -208,7 +208,10 @@ def import_session(
         reaches = recorded.parse(recorded.decode(body), recorded.Columns(cost=cost))
     except recorded.RecordedFileError as error:
         raise ApiError(
-            status.HTTP_422_UNPROCESSABLE_CONTENT, "invalid-file", str(error), line=error.line
+            status.HTTP_422_UNPROCESSABLE_CONTENT,
+            ErrorCode.invalid_file,
+            str(error),
+            line=error.line,
         ) from None
     session = imported.import_session(db, patient, clinician.id, reaches)
     db.commit()

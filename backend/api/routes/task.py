@@ -40,6 +40,7 @@ from backend.api.deps import (
 )
 from backend.api.errors import STORAGE_UNAVAILABLE, close_unavailable, error_body
 from backend.api.responses import DEVICE_ERRORS
+from backend.contracts import CloseCode, ErrorCode
 from backend.live import fitting, revocation
 from backend.schemas import (
     ConfiguredIn,
@@ -78,9 +79,9 @@ class RefusalBudget:
 
 def check_device_token(db: Session, session_id: int, token: str | None) -> None:
     if not token:
-        raise unauthorized("device-token-missing", "a device token is required")
+        raise unauthorized(ErrorCode.device_token_missing, "a device token is required")
     if not storage.device_token_matches(db, session_id, token):
-        raise unauthorized("device-token-wrong", "not a device token of this session")
+        raise unauthorized(ErrorCode.device_token_wrong, "not a device token of this session")
 
 
 def device(
@@ -148,7 +149,7 @@ def acknowledge_configure(
 async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep) -> None:
     """On connect: the next iteration and θ; then one answer per reach message. Each reach is
     checked against the session's current token, and issuing a new token closes this socket
-    (4401) at once."""
+    (`CloseCode.not_signed_in`) at once."""
     await accept(websocket)
     token = websocket_token(websocket)
 
@@ -166,7 +167,7 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
         first = await run_in_threadpool(current)
     except HTTPException as error:
         await _send_error(websocket, error)
-        await websocket.close(code=revocation.REVOKED)
+        await websocket.close(code=CloseCode.not_signed_in)
         return
     except STORAGE_UNAVAILABLE as error:
         await close_unavailable(websocket, error)
@@ -179,7 +180,7 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
             while True:
                 text = await _receive_unless(websocket, revoked)
                 if text is None:
-                    await websocket.close(revocation.REVOKED, "a new device token was issued")
+                    await websocket.close(CloseCode.not_signed_in, "a new device token was issued")
                     return
                 try:
                     recorded = await run_in_threadpool(submit, ReachIn.model_validate_json(text))
@@ -191,7 +192,7 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
                     continue
                 except HTTPException as error:
                     await _send_error(websocket, error)
-                    await websocket.close(code=revocation.REVOKED)
+                    await websocket.close(code=CloseCode.not_signed_in)
                     return
                 await websocket.send_text(_next(recorded.answer))
                 live.publish(recorded)  # after the answer, never before it
@@ -219,14 +220,14 @@ async def _receive_unless(websocket: WebSocket, revoked: asyncio.Event) -> str |
     waiting.cancel()
     message = receiving.result()
     if message["type"] == "websocket.disconnect":
-        raise WebSocketDisconnect(message.get("code", 1000))
+        raise WebSocketDisconnect(message.get("code", CloseCode.normal))
     return message.get("text") or ""
 
 
 async def _send_error(websocket: WebSocket, error: Exception) -> None:
     if isinstance(error, ValidationError):
         detail = json.loads(error.json(include_url=False, include_input=False))
-        status_code, body = 422, {"code": "invalid-input", "detail": detail}
+        status_code, body = 422, {"code": ErrorCode.invalid_input, "detail": detail}
     else:
         status_code, body = error_body(error)
     await websocket.send_json({"type": "error", "status": status_code, **body})

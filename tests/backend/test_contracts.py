@@ -1,0 +1,114 @@
+"""The contracts the service shares with its clients have one source, `backend.contracts`:
+the OpenAPI schema lists their values, ``/constants.js`` serves them to the dashboard, and no
+dashboard module spells one by hand."""
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from backend.app import create_app
+from backend.contracts import (
+    ENDED_STATES,
+    LIVE_STATES,
+    CloseCode,
+    EndReason,
+    ErrorCode,
+    PauseReason,
+    SessionState,
+)
+
+FRONTEND = Path(__file__).resolve().parents[2] / "frontend_static"
+ENUMS = (ErrorCode, SessionState, EndReason, PauseReason, CloseCode)
+
+
+@pytest.fixture(scope="module")
+def app_client(tmp_path_factory):
+    """The app without its lifespan: the schema and /constants.js need no database."""
+    from backend.settings import Settings
+
+    folder = tmp_path_factory.mktemp("contracts")
+    settings = Settings(database_url=f"sqlite:///{folder / 'db'}", data_dir=folder)
+    return TestClient(create_app(settings))
+
+
+def exports(module: str) -> dict[str, object]:
+    found = re.findall(r"^export const (\w+) = Object\.freeze\((.*)\);$", module, re.M)
+    return {name: json.loads(value) for name, value in found}
+
+
+def test_constants_js_serves_every_contract_from_its_enum(app_client):
+    answer = app_client.get("/constants.js")
+    assert answer.status_code == 200
+    assert answer.headers["content-type"].startswith("text/javascript")
+    served = exports(answer.text)
+    expected = {kind.__name__: {m.name: m.value for m in kind} for kind in ENUMS}
+    expected |= {"LIVE_STATES": list(LIVE_STATES), "ENDED_STATES": list(ENDED_STATES)}
+    assert served == expected
+
+
+def test_the_openapi_schema_lists_the_same_values(app_client):
+    schemas = app_client.get("/openapi.json").json()["components"]["schemas"]
+
+    def values(model: str, field: str) -> list[str]:
+        prop = schemas[model]["properties"][field]
+        ref = next((o["$ref"] for o in prop.get("anyOf", [prop]) if "$ref" in o), prop.get("$ref"))
+        return schemas[ref.rsplit("/", 1)[1]]["enum"]
+
+    assert values("ErrorOut", "code") == [c.value for c in ErrorCode]
+    assert values("ErrorOut", "state") == [s.value for s in SessionState]
+    assert values("SessionOut", "state") == [s.value for s in SessionState]
+    assert values("SessionOut", "end_reason") == [r.value for r in EndReason]
+    assert values("SessionOut", "pause_reason") == [r.value for r in PauseReason]
+
+
+def hand_spelled(source: str) -> list[str]:
+    """Contract values a JavaScript module compares with, collects or keys on by hand."""
+    words = {m.value for kind in (ErrorCode, SessionState, EndReason, PauseReason) for m in kind}
+    quoted = r'"([a-z-]+)"'
+    found = re.findall(rf"[!=]==\s*{quoted}|{quoted}\s*[!=]==|case\s+{quoted}", source)
+    found = [next(filter(None, groups)) for groups in found]
+    found += [
+        w for s in re.findall(r"new Set\(\[([^\]]*)\]", source) for w in re.findall(quoted, s)
+    ]
+    keys = {m.value for kind in (EndReason, PauseReason) for m in kind}
+    found += [k for k in re.findall(rf"^\s*{quoted}\s*:", source, re.M) if k in keys]
+    spelled = [w for w in found if w in words]
+    numbers = r"(\d{4})"
+    closes = re.findall(rf"(?:[!=]==|close\()\s*{numbers}\b|\b{numbers}\s*[!=]==", source)
+    spelled += [n for groups in closes for n in groups if n and int(n) in set(CloseCode)]
+    return spelled
+
+
+def test_no_dashboard_module_spells_a_contract_by_hand():
+    modules = [p for p in FRONTEND.rglob("*.js") if "vendor" not in p.parts]
+    assert len(modules) > 20
+    spelled = {str(p.relative_to(FRONTEND)): hand_spelled(p.read_text()) for p in modules}
+    assert {name: found for name, found in spelled.items() if found} == {}
+
+
+def test_the_check_sees_each_way_of_spelling_one():
+    source = """
+        if (state === "paused") x();
+        if ("wrong-credentials" !== code) y();
+        const LIVE = new Set(["running", "paused"]);
+        const WORDS = {
+          "too-many-failed-reaches": "too many",
+        };
+        if (close.code === 4401) z();
+        socket.close(1000, "bye");
+        const RETRY_MS = [500, 1000, 4000];
+    """
+    assert sorted(hand_spelled(source)) == sorted(
+        [
+            "paused",
+            "wrong-credentials",
+            "running",
+            "paused",
+            "too-many-failed-reaches",
+            "4401",
+            "1000",
+        ]
+    )
