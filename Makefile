@@ -26,7 +26,7 @@ test: lint
 	bash scripts/ensure-postgres.sh
 	bash scripts/ensure-chromium.sh
 	bash scripts/ensure-poppler.sh
-	$(VENV)/bin/pytest
+	$(VENV)/bin/pytest --durations=10
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

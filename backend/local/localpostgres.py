@@ -67,11 +67,14 @@ class PostgresServer:
     def url(self, database: str) -> str:
         return f"postgresql+psycopg://postgres@127.0.0.1:{self.port}/{database}"
 
-    def create_database(self) -> str:
+    def create_database(self, template: str | None = None) -> str:
+        """A new database, empty or a copy of the database `template` (which nobody may be
+        connected to meanwhile)."""
         assert self.admin is not None
         name = f"test_{next(self._names)}"
+        copy = f" TEMPLATE {template}" if template else ""
         with self.admin.connect() as connection:
-            connection.execute(text(f"CREATE DATABASE {name}"))
+            connection.execute(text(f"CREATE DATABASE {name}{copy}"))
         return self.url(name)
 
     def stop(self) -> None:

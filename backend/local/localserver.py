@@ -45,6 +45,7 @@ class LocalServer:
         log_level: str = "WARNING",
         database_url: str | None = None,
         name: str = "server",
+        settings: dict[str, str] | None = None,
     ) -> None:
         self.root = root
         self.port = port or free_port()
@@ -53,6 +54,8 @@ class LocalServer:
         self.url = f"http://127.0.0.1:{self.port}"
         self.log = root / f"{name}.log"
         self.log_level = log_level
+        self.settings = settings or {}
+        """More settings, by name without the ``SYNERGYFIT_`` prefix."""
         self.process: subprocess.Popen[bytes] | None = None
 
     def start(self, timeout_s: float = 180.0) -> Self:
@@ -64,6 +67,7 @@ class LocalServer:
             "SYNERGYFIT_DATA_DIR": str(self.root / "data"),
             "SYNERGYFIT_VISER_PORT": str(self.viser_port),
             "SYNERGYFIT_LOG_LEVEL": self.log_level,
+            **{f"SYNERGYFIT_{name}": value for name, value in self.settings.items()},
         }
         command = [*synergyfit_command(), "serve", "--host", "127.0.0.1", "--port", str(self.port)]
         with self.log.open("ab") as log:
@@ -108,6 +112,10 @@ class LocalServer:
 
     def clinic(self) -> "Clinic":
         return Clinic(self.url)
+
+    def api(self) -> httpx.Client:
+        """An HTTP client signed in as the first admin."""
+        return self.clinic().http
 
 
 class Clinic:

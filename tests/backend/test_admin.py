@@ -1,8 +1,8 @@
-"""Administration (issue 15): clinicians' accounts and the audit log, for admins only."""
+"""Administration: clinicians' accounts and the audit log, for admins only."""
 
 from datetime import UTC, datetime, timedelta
 
-from tests.backend.conftest import sign_in
+from tests.helpers import ADMIN_EMAIL, sign_in
 
 DR = {"email": "dr@clinic.example", "display_name": "Dr Grey", "password": "a long password"}
 
@@ -10,7 +10,7 @@ DR = {"email": "dr@clinic.example", "display_name": "Dr Grey", "password": "a lo
 def test_an_admin_lists_deactivates_and_resets_a_clinician(client, auth):
     dr = client.post("/api/clinicians", json=DR, headers=auth).json()
     listed = client.get("/api/clinicians", headers=auth).json()
-    assert [c["email"] for c in listed] == ["admin@clinic.example", DR["email"]]
+    assert [c["email"] for c in listed] == [ADMIN_EMAIL, DR["email"]]
     dr_auth = sign_in(client, DR["email"], DR["password"])
 
     off = client.patch(f"/api/clinicians/{dr['id']}", json={"active": False}, headers=auth)

@@ -1,32 +1,11 @@
-"""The public API (SPEC §5) on a real SQLite file, through the app's own lifespan."""
+"""The public API on a real SQLite file, through the app's own lifespan."""
 
 import time
 
 import pytest
 
 from personalizer import registry
-from tests.backend.conftest import sign_in
-
-
-def wait_for(client, auth, session_id: int, state: str, timeout_s: float = 30.0) -> dict:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        session = client.get(f"/api/sessions/{session_id}", headers=auth).json()
-        if session["state"] == state:
-            return session
-        time.sleep(0.05)
-    raise AssertionError(f"session {session_id} did not become {state}: {session}")
-
-
-def connected_session(client, auth, patient, iterations=20) -> tuple[int, dict]:
-    """A started connected session and the device's headers."""
-    body = {"task": "connected", "iterations": iterations}
-    session = client.post(f"/api/patients/{patient['id']}/sessions", json=body, headers=auth)
-    assert session.status_code == 201, session.text
-    session_id = session.json()["id"]
-    assert client.post(f"/api/sessions/{session_id}/start", headers=auth).status_code == 200
-    token = client.post(f"/api/sessions/{session_id}/device-token", headers=auth).json()["token"]
-    return session_id, {"Authorization": f"Bearer {token}"}
+from tests.helpers import ADMIN_EMAIL, ADMIN_PASSWORD, connected_session, session_in, sign_in
 
 
 def test_health_needs_no_sign_in(client):
@@ -35,13 +14,11 @@ def test_health_needs_no_sign_in(client):
 
 def test_sign_in_wrong_password_then_rate_limited(client, settings):
     for _ in range(settings.sign_in_attempts):
-        r = client.post(
-            "/api/auth/token", data={"username": "admin@clinic.example", "password": "wrong"}
-        )
+        r = client.post("/api/auth/token", data={"username": ADMIN_EMAIL, "password": "wrong"})
         assert r.status_code == 401 and r.json()["code"] == "wrong-credentials"
     r = client.post(
         "/api/auth/token",
-        data={"username": "admin@clinic.example", "password": "correct horse battery"},
+        data={"username": ADMIN_EMAIL, "password": ADMIN_PASSWORD},
     )
     assert r.status_code == 429 and r.json()["code"] == "too-many-sign-ins"
     assert r.json()["retry_after_s"] == int(r.headers["Retry-After"]) > 0
@@ -83,7 +60,7 @@ def test_simulated_session_runs_to_the_end_with_a_result_for_the_clinician(clien
     assert session["state"] == "created" and session["iteration"] == 1
     assert session["personalizer"] == registry.DEFAULT and session["subject"]["name"] == "B"
     client.post(f"/api/sessions/{session['id']}/start", headers=auth)
-    done = wait_for(client, auth, session["id"], "finished")
+    done = session_in(client, auth, session["id"], "finished")
     rows = client.get(f"/api/sessions/{session['id']}/iterations", headers=auth).json()
     assert [r["index"] for r in rows] == list(range(1, 41))
     assert all(0.8 <= r["theta"] <= 2.4 for r in rows)
@@ -229,7 +206,7 @@ def test_a_cleanly_stopped_service_hands_its_simulated_session_to_the_next(setti
         auth = sign_in(second)
         handed = second.get(f"/api/sessions/{session['id']}", headers=auth).json()
         assert handed["state"] in ("running", "finished") and handed["iteration"] >= 8
-        wait_for(second, auth, session["id"], "finished")
+        session_in(second, auth, session["id"], "finished")
         resumed = [
             r["theta"]
             for r in second.get(f"/api/sessions/{session['id']}/iterations", headers=auth).json()
@@ -240,7 +217,7 @@ def test_a_cleanly_stopped_service_hands_its_simulated_session_to_the_next(setti
             headers=auth,
         ).json()
         second.post(f"/api/sessions/{other['id']}/start", headers=auth)
-        wait_for(second, auth, other["id"], "finished")
+        session_in(second, auth, other["id"], "finished")
         straight = [
             r["theta"]
             for r in second.get(f"/api/sessions/{other['id']}/iterations", headers=auth).json()

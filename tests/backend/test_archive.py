@@ -1,4 +1,4 @@
-"""Archiving and restoring patients and sessions (issue 15) against a real `synergyfit serve`:
+"""Archiving and restoring patients and sessions against a real `synergyfit serve`:
 out of the usual lists, every record kept, never while live, audited, behind the clinic
 walls; every refusal a 4xx that changes nothing."""
 
@@ -8,7 +8,7 @@ import subprocess
 import httpx
 
 from backend.local.localserver import synergyfit_command
-from tests.backend.test_hostile_input import rows
+from tests.helpers import rows
 
 SOUTH_ADMIN, SOUTH_PASSWORD = "admin@south.example", "south password"
 ARCHIVING = {"archive-patient", "restore-patient", "archive-session", "restore-session"}
@@ -31,12 +31,12 @@ def finished_session(clinic, patient_id: int) -> int:
 
 def refused(clinic, server, method: str, path: str, status: int, code: str | None = None) -> dict:
     """The answer to a request that must change nothing."""
-    before = rows(server)
+    before = rows(server.database_url)
     answer = clinic.http.request(method, path)
     assert answer.status_code == status, answer.text
     if code is not None:
         assert answer.json()["code"] == code, answer.text
-    assert rows(server) == before
+    assert rows(server.database_url) == before
     return answer.json()
 
 
@@ -85,10 +85,10 @@ def test_archive_and_restore_a_session_and_a_patient(live_server):
     assert ids(clinic, "/api/patients", include_archived="true") == [patient, other]
     assert clinic.call("GET", f"/api/patients/{patient}")["code"] == "P-ARCH"
     assert ids(clinic, sessions) == [running, done]  # their sessions stay as they were
-    before = rows(live_server)
+    before = rows(live_server.database_url)
     answer = clinic.http.post(sessions, json=body)
     assert (answer.status_code, answer.json()["code"]) == (409, "archived")
-    assert rows(live_server) == before
+    assert rows(live_server.database_url) == before
     clinic.call("POST", f"/api/sessions/{waiting}/restore")
     answer = refused(clinic, live_server, "POST", f"/api/sessions/{waiting}/start", 409)
     assert answer["code"] == "archived" and "restore it" in answer["detail"]
@@ -120,9 +120,9 @@ def test_archive_refuses_bad_input_and_other_clinics(live_server):
             refused(clinic, live_server, "POST", f"/api/{kind}/0/{action}", 422, "invalid-input")
             refused(clinic, live_server, "POST", f"/api/{kind}/{2**31}/{action}", 422)
             refused(clinic, live_server, "POST", f"/api/{kind}/999999/{action}", 404, "not-found")
-            before = rows(live_server)
+            before = rows(live_server.database_url)
             anonymous = httpx.post(f"{live_server.url}/api/{kind}/{key}/{action}")
-            assert anonymous.status_code == 401 and rows(live_server) == before
+            assert anonymous.status_code == 401 and rows(live_server.database_url) == before
     refused(clinic, live_server, "GET", "/api/patients?include_archived=perhaps", 422)
     refused(clinic, live_server, "GET", f"/api/patients/{patient}/sessions?include_archived=", 422)
 

@@ -1,11 +1,11 @@
-"""Bad input gets a 4xx that says what was wrong, and changes nothing (SPEC §5)."""
+"""Bad input gets a 4xx that says what was wrong, and changes nothing."""
 
 from datetime import UTC, datetime, timedelta
 
 import jwt
 import pytest
 
-from tests.backend.test_api import connected_session
+from tests.helpers import connected_session
 
 NAN_SCORE = '{"iteration": 1, "score": NaN}'
 BAD_REACHES = [

@@ -1,4 +1,4 @@
-"""Clinics kept apart through the API (issue 14), on SQLite and PostgreSQL: another clinic's
+"""Clinics kept apart through the API, on SQLite and PostgreSQL: another clinic's
 patient, session or export is a 404 exactly like one that does not exist, and asking
 changes nothing."""
 
@@ -11,9 +11,7 @@ from starlette.websockets import WebSocketDisconnect
 from backend import clinic
 from backend.app import create_app
 from backend.contracts import CloseCode
-from tests.backend.conftest import sign_in
-from tests.backend.test_api import connected_session
-from tests.backend.test_hostile_input import rows
+from tests.helpers import connected_session, rows, sign_in
 
 SOUTH_ADMIN, SOUTH_PASSWORD = "admin@south.example", "south password"
 
@@ -50,7 +48,7 @@ def test_a_clinician_sees_only_their_clinics_patients(any_database, monkeypatch)
         add_clinic(any_database, monkeypatch, "South clinic", SOUTH_ADMIN)
         south = sign_in(client, SOUTH_ADMIN, SOUTH_PASSWORD)
 
-        before = rows(any_database)
+        before = rows(any_database.database_url)
         p, s = patient["id"], session_id
         hidden = [
             ("GET", f"/api/patients/{p}"),
@@ -107,7 +105,7 @@ def test_a_clinician_sees_only_their_clinics_patients(any_database, monkeypatch)
         assert closed.value.code == CloseCode.not_found
         assert client.get("/api/patients", headers=south).json() == []
         assert client.get("/api/patients?include_archived=true", headers=south).json() == []
-        assert rows(any_database) == before
+        assert rows(any_database.database_url) == before
 
         theirs = client.post("/api/patients", json={"code": "P-001"}, headers=south)
         assert theirs.status_code == 201  # codes are unique within a clinic only

@@ -3,24 +3,14 @@ device reconnects and finishes, and the session is the one an uninterrupted run 
 
 import re
 import subprocess
-import time
 
-from tests.backend.conftest import device_command, device_env, reach_lines
+from tests.helpers import device_command, device_env, poll_until, reach_lines
 
 ITERATIONS = 150
 KILL_AFTER = 40
 SEED = "11"
 PACE_S = "0.02"
 """A little time per reach, so that polling sees the session in the middle."""
-
-
-def wait_for(predicate, timeout_s: float, what: str, every_s: float = 0.02):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if found := predicate():
-            return found
-        time.sleep(every_s)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def start_device(server, session_id: int, token: str, *options: str) -> subprocess.Popen[str]:
@@ -46,10 +36,11 @@ def test_a_killed_server_loses_and_repeats_nothing(live_server):
     )
     devices = [start_device(live_server, crashed, token, "--pace", PACE_S)]
     try:
-        reached = wait_for(
+        reached = poll_until(
             lambda: (n := clinic.session(crashed)["iteration"] - 1) >= KILL_AFTER and n,
             timeout_s=120,
             what=f"{KILL_AFTER} iterations",
+            every_s=0.02,
         )
         live_server.kill()
         assert devices[0].poll() is None, "the device must outlive the server"

@@ -6,7 +6,7 @@ from fastapi.testclient import TestClient
 
 from backend.app import create_app
 from backend.settings import Settings
-from tests.backend.conftest import sign_in
+from tests.helpers import sign_in
 
 
 def test_the_demo_prints_its_sign_in_and_has_a_session_to_watch(tmp_path, capsys):

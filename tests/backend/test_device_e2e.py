@@ -12,7 +12,7 @@ from backend.clients.device import ReferenceDevice, task_url
 from backend.schemas import SCORE_MAX
 from personalizer import SUBJECTS, THETA_MAX, THETA_MIN, GreyBoxPatient
 from storage import PersonalizedSynergy
-from tests.backend.conftest import ADMIN_PASSWORD, device_command, device_env, reach_lines
+from tests.helpers import ADMIN_PASSWORD, device_command, device_env, reach_lines
 
 ITERATIONS = 150
 

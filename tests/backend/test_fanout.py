@@ -1,4 +1,4 @@
-"""Fan-out (issue 13): the device's answer does not wait for anyone watching; events follow
+"""Fan-out: the device's answer does not wait for anyone watching; events follow
 the commit, in order; a subscriber that falls behind is dropped, never waited for."""
 
 import asyncio
@@ -10,7 +10,7 @@ from collections.abc import Callable
 import storage
 from backend.live.events import Dashboards, Watcher, announcement, parse_event
 from backend.live.fanout import Event, Fanout, ThreadSubscriber
-from tests.backend.test_api import connected_session
+from tests.helpers import connected_session
 
 REACHES = 12
 HOLD_S = 5.0

@@ -1,4 +1,4 @@
-"""FHIR R4 export (issue 16): every bundle is parsed back with fhir.resources (R4B), its
+"""FHIR R4 export: every bundle is parsed back with fhir.resources (R4B), its
 references resolve inside it, and its values are the stored ones."""
 
 import hashlib
@@ -14,8 +14,16 @@ from fhir.resources.R4B.bundle import Bundle
 
 import storage
 from backend import cli
-from tests.backend.conftest import ADMIN_PASSWORD, sign_in
-from tests.backend.test_reports import SIMULATED, create_session, pdf_text, wait_until_finished
+from storage import ENDED_STATES
+from tests.helpers import (
+    ADMIN_EMAIL,
+    ADMIN_PASSWORD,
+    SIMULATED,
+    create_session,
+    pdf_text,
+    session_in,
+    sign_in,
+)
 
 SYSTEM = "https://clinic.example/fhir/patient-code"
 
@@ -72,7 +80,7 @@ def sessions(client, auth, patient) -> list[dict[str, Any]]:
     call(client, "POST", f"/api/sessions/{connected}/reject", auth, json=rejection)
     simulated = create_session(client, auth, patient, SIMULATED)
     call(client, "POST", f"/api/sessions/{simulated}/start", auth)
-    wait_until_finished(client, auth, simulated)
+    session_in(client, auth, simulated, *ENDED_STATES)
     create_session(client, auth, patient, {"task": "connected", "iterations": 12})
     found = call(client, "GET", f"/api/patients/{patient['id']}/sessions", auth)
     return sorted(found, key=lambda s: s["id"])
@@ -143,7 +151,7 @@ def test_the_patient_bundle_round_trips_every_session(
     ]
     practitioners = of_type(resources, "Practitioner").items()
     clinicians = {c.telecom[0].value: url for url, c in practitioners}
-    assert set(clinicians) == {"admin@clinic.example", "two@clinic.example"}
+    assert set(clinicians) == {ADMIN_EMAIL, "two@clinic.example"}
     by_name = {c.name[0].text: url for url, c in practitioners}
 
     procedures = list(of_type(resources, "Procedure").items())
@@ -157,7 +165,7 @@ def test_the_patient_bundle_round_trips_every_session(
     accepted = call(client, "GET", f"/api/patients/{patient['id']}", auth)
     for session, (procedure_url, procedure) in zip(sessions, procedures, strict=True):
         assert procedure.subject.reference == subject_url
-        assert procedure.performer[0].actor.reference == clinicians["admin@clinic.example"]
+        assert procedure.performer[0].actor.reference == clinicians[ADMIN_EMAIL]
         assert procedure.focalDevice[0].manipulated.reference == f"urn:uuid:{device.id}"
         rows = call(client, "GET", f"/api/sessions/{session['id']}/iterations", auth)
         urls = {coded(o): url for url, o in observations if o.partOf[0].reference == procedure_url}

@@ -1,5 +1,5 @@
 """Security headers on every response, ``no-store`` on the API's, and the database file and
-signing key readable by the service's user only (issue 14)."""
+signing key readable by the service's user only."""
 
 import stat
 

@@ -1,4 +1,4 @@
-"""Hostile input (issue 14): each gets a 4xx that says what was wrong, and the database is
+"""Hostile input: each gets a 4xx that says what was wrong, and the database is
 row for row as before it; on SQLite and on PostgreSQL (where a NUL or an id past 2³¹ used to
 be a 500)."""
 
@@ -6,28 +6,12 @@ from datetime import UTC, datetime, timedelta
 
 import jwt
 from fastapi.testclient import TestClient
-from sqlalchemy import select
 
-import storage
 from backend.app import create_app
-from storage.models import Base
-from tests.backend.conftest import sign_in
-from tests.backend.test_api import connected_session
+from tests.helpers import ADMIN_EMAIL, connected_session, rows, sign_in
 
 HUGE = [2**31, 2**63 - 1, 2**63, 10**30, 0, -1]
 """Ids and iterations no database column holds (or that no row can have)."""
-
-
-def rows(settings) -> dict[str, list[tuple]]:
-    engine = storage.make_engine(settings.database_url)
-    try:
-        with engine.connect() as connection:
-            return {
-                table.name: sorted(map(tuple, connection.execute(select(table))), key=repr)
-                for table in Base.metadata.sorted_tables
-            }
-    finally:
-        engine.dispose()
 
 
 def forged(settings, **claims) -> dict:
@@ -179,10 +163,10 @@ def http_cases(settings, auth, device, patient_id, session_id):
     ]:
         cases.append(("clinician", "POST", "/api/clinicians", {"json": body, "headers": auth}, 422))
     for form in [
-        {"username": "admin@clinic.example\x00", "password": "x"},
-        {"username": "admin@clinic.example", "password": "x\x00"},
+        {"username": ADMIN_EMAIL + "\x00", "password": "x"},
+        {"username": ADMIN_EMAIL, "password": "x\x00"},
         {"username": "\x00", "password": "\x00"},
-        {"username": "admin@clinic.example"},
+        {"username": ADMIN_EMAIL},
         {"password": "x"},
         {"username": "a" * 300, "password": "x"},
     ]:
@@ -280,13 +264,13 @@ def test_hostile_requests_get_a_clean_4xx_and_change_nothing(any_database):
         patient = client.post("/api/patients", json={"code": "P-001"}, headers=auth).json()
         session_id, device = connected_session(client, auth, patient)
         cases = http_cases(any_database, auth, device, patient["id"], session_id)
-        before = rows(any_database)
+        before = rows(any_database.database_url)
         wrong = []
         for what, method, path, request, expected in cases:
             answer = client.request(method, path, **request)
             if answer.status_code != expected or "detail" not in answer.json():
                 wrong.append((what, method, path, answer.status_code, answer.text[:200]))
         assert wrong == [], "\n".join(map(repr, wrong))
-        assert rows(any_database) == before
+        assert rows(any_database.database_url) == before
     assert len(cases) >= 200
     print(f"hostile input: {len(cases)} requests, each its documented 4xx, nothing changed")

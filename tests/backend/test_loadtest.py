@@ -1,4 +1,4 @@
-"""`synergyfit loadtest` end to end, small (issue 13): devices, dashboards and 3D viewers on a
+"""`synergyfit loadtest` end to end, small: devices, dashboards and 3D viewers on a
 real server, every row checked; its exit status says whether everything was clean."""
 
 import re

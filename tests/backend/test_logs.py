@@ -1,4 +1,4 @@
-"""No token in the logs (issue 14): a whole session on a real `synergyfit serve` at INFO,
+"""No token in the logs: a whole session on a real `synergyfit serve` at INFO,
 every token it issued looked for in what it wrote; zero found."""
 
 import json
@@ -9,9 +9,9 @@ import subprocess
 import httpx
 from websockets.sync.client import connect
 
-from backend.local.localserver import ADMIN_EMAIL, ADMIN_PASSWORD, LocalServer
+from backend.local.localserver import LocalServer
 from backend.serve import RedactTokens
-from tests.backend.conftest import device_command, device_env
+from tests.helpers import ADMIN_EMAIL, ADMIN_PASSWORD, device_command, device_env, sqlite_copy
 
 
 def redacted(message: str) -> str:
@@ -35,7 +35,8 @@ def test_tokens_are_redacted_by_their_shape_wherever_they_are():
     assert redacted(plain) == plain
 
 
-def test_a_whole_session_writes_no_token_to_the_log(tmp_path):
+def test_a_whole_session_writes_no_token_to_the_log(tmp_path, migrated_sqlite):
+    sqlite_copy(migrated_sqlite, tmp_path)
     server = LocalServer(tmp_path, log_level="INFO").start()
     try:
         clinic = server.clinic()

@@ -1,4 +1,4 @@
-"""The LSL bridge end to end (issue 16): `synergyfit serve` and `synergyfit lsl-bridge` as real
+"""The LSL bridge end to end: `synergyfit serve` and `synergyfit lsl-bridge` as real
 processes, this test as the VR application on real LSL streams, all on loopback. The bridge is
 killed twice and the server once during a 150-reach session.
 

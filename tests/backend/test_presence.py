@@ -1,4 +1,4 @@
-"""Device presence (issue 15): a WebSocket device while its socket is open, a REST device
+"""Device presence: a WebSocket device while its socket is open, a REST device
 while it keeps asking. The clock is passed in; nothing sleeps."""
 
 from backend.live.presence import REST_SEEN_S, Presence

@@ -1,4 +1,4 @@
-"""Two `synergyfit serve` processes over one PostgreSQL database (issue 13): a dashboard on
+"""Two `synergyfit serve` processes over one PostgreSQL database: a dashboard on
 one sees every event of a device on the other, in order; a simulated session whose process
 is killed with SIGKILL goes on, on the other, within 5 s, and loses no reach."""
 

@@ -1,11 +1,8 @@
-"""Reports and exports (issue 7): PDFs read back with poppler, CSV/JSON round trips, audit."""
+"""Reports and exports: PDFs read back with poppler, CSV/JSON round trips, audit."""
 
 import csv
 import io
-import os
-import shutil
 import subprocess
-import time
 from datetime import UTC, datetime
 from zoneinfo import ZoneInfo
 
@@ -17,43 +14,19 @@ from backend import cli
 from backend.live import task_sources
 from backend.views.reports import data, export
 from personalizer import GreyBoxPatient, base, task
-from storage import TaskKind
-from tests.backend.conftest import ADMIN_PASSWORD
+from storage import ENDED_STATES, TaskKind
+from tests.helpers import (
+    ADMIN_PASSWORD,
+    POPPLER,
+    SIMULATED,
+    create_session,
+    pdf_text,
+    require,
+    session_in,
+)
 
-SIMULATED = {
-    "task": "simulated",
-    "subject": "A",
-    "seed": 1,
-    "speed": 1000,
-    "iterations": 60,
-    "stop_when_confident": False,
-}
 SIGNED = {"password": ADMIN_PASSWORD, "override_reason": "60 reaches were enough here"}
 """A signed acceptance, overriding a verdict that did not converge."""
-
-
-def poppler(tool: str) -> str:
-    """The path of a poppler-utils tool; missing fails under CI (it must be installed there)."""
-    path = shutil.which(tool)
-    if path is None:
-        message = f"{tool} is missing: bash scripts/ensure-poppler.sh installs poppler-utils"
-        if os.environ.get("CI") == "true":
-            pytest.fail(message)
-        pytest.skip(message)
-    return path
-
-
-def pdf_text(pdf: bytes, tmp_path, pages: tuple[int, int] | None = None) -> str:
-    """The text of a PDF, or of its pages `pages` (first, last; numbered from 1)."""
-    path = tmp_path / "report.pdf"
-    path.write_bytes(pdf)
-    only = ["-f", str(pages[0]), "-l", str(pages[1])] if pages else []
-    return subprocess.run(
-        [poppler("pdftotext"), "-layout", *only, str(path), "-"],
-        check=True,
-        capture_output=True,
-        text=True,
-    ).stdout
 
 
 def flat(words: str) -> str:
@@ -67,29 +40,14 @@ def render_pages(pdf: bytes, folder) -> tuple[int, list]:
     path = folder / "report.pdf"
     path.write_bytes(pdf)
     info = subprocess.run(
-        [poppler("pdfinfo"), str(path)], check=True, capture_output=True, text=True
+        [require("pdfinfo", POPPLER), str(path)], check=True, capture_output=True, text=True
     ).stdout
     pages = int(next(line for line in info.splitlines() if line.startswith("Pages:")).split()[1])
     subprocess.run(
-        [poppler("pdftoppm"), "-png", "-r", "40", str(path), str(folder / "page")], check=True
+        [require("pdftoppm", POPPLER), "-png", "-r", "40", str(path), str(folder / "page")],
+        check=True,
     )
     return pages, sorted(folder.glob("page*.png"))
-
-
-def wait_until_finished(client, auth, session_id: int, timeout_s: float = 30) -> dict:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        session = client.get(f"/api/sessions/{session_id}", headers=auth).json()
-        if session["state"] in ("finished", "stopped", "failed"):
-            return session
-        time.sleep(0.05)
-    raise AssertionError(f"session {session_id} still {session['state']} after {timeout_s} s")
-
-
-def create_session(client, auth, patient, body) -> int:
-    response = client.post(f"/api/patients/{patient['id']}/sessions", json=body, headers=auth)
-    assert response.status_code == 201, response.text
-    return response.json()["id"]
 
 
 @pytest.fixture
@@ -97,7 +55,7 @@ def finished(client, auth, patient) -> dict:
     """A simulated session of 60 reaches of subject A, run to its finish."""
     session_id = create_session(client, auth, patient, SIMULATED)
     assert client.post(f"/api/sessions/{session_id}/start", headers=auth).status_code == 200
-    session = wait_until_finished(client, auth, session_id)
+    session = session_in(client, auth, session_id, *ENDED_STATES)
     assert session["state"] == "finished", session
     return session
 

@@ -1,8 +1,7 @@
-"""Issue 11 on a real `synergyfit serve` process: a result the clinician decides on, the warm
+"""Results on a real `synergyfit serve` process: a result the clinician decides on, the warm
 start, one live session per patient, hold and release, notes, and the runaway guard."""
 
 import itertools
-import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -14,19 +13,12 @@ import storage
 from backend.live.lifecycle import FAILED_IN_A_ROW
 from backend.local.localserver import ADMIN_PASSWORD, Clinic, LocalServer
 from personalizer import THETA_MAX, THETA_MIN
+from storage import ENDED_STATES
+from tests.helpers import poll_until
 
 MAX_STEP = 0.1
 SIGNED = {"password": ADMIN_PASSWORD, "override_reason": "signed in the tests"}
 """A signed acceptance, overriding a verdict that did not converge."""
-
-
-@pytest.fixture(scope="module")
-def server(tmp_path_factory) -> Iterator[LocalServer]:
-    server = LocalServer(tmp_path_factory.mktemp("results")).start()
-    try:
-        yield server
-    finally:
-        server.stop(timeout_s=10)
 
 
 @pytest.fixture(scope="module")
@@ -51,17 +43,15 @@ def run_simulated(clinic: Clinic, patient: dict, task: str = "simulated", **body
     """A simulated session at full speed, started and waited for until it ends."""
     session = new_session(clinic, patient, task=task, speed=1000, **body)
     clinic.call("POST", f"/api/sessions/{session['id']}/start")
-    return wait_until(clinic, session["id"], lambda s: s["state"] in ("finished", "stopped"))
+    return ended(clinic, session["id"])
 
 
-def wait_until(clinic: Clinic, session_id: int, done, timeout_s: float = 60) -> dict:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
+def ended(clinic: Clinic, session_id: int) -> dict:
+    def read() -> dict | None:
         session = clinic.session(session_id)
-        if done(session):
-            return session
-        time.sleep(0.05)
-    raise AssertionError(f"session {session_id} never got there: {session}")
+        return session if session["state"] in ENDED_STATES else None
+
+    return poll_until(read, timeout_s=60, what=f"session {session_id} ended")
 
 
 def audit_actions(server: LocalServer, session_id: int) -> list[tuple[str, int | None]]:

@@ -1,5 +1,5 @@
 """The sign-in limit holds under concurrency and is keyed on the real client: proxy headers
-count only from the proxies named in ``--forwarded-allow-ips`` (issue 14). On a real
+count only from the proxies named in ``--forwarded-allow-ips``. On a real
 `synergyfit serve`, whose uvicorn is what reads those headers."""
 
 from concurrent.futures import ThreadPoolExecutor
@@ -7,7 +7,8 @@ from concurrent.futures import ThreadPoolExecutor
 import httpx
 import pytest
 
-from backend.local.localserver import ADMIN_EMAIL, LocalServer
+from backend.local.localserver import LocalServer
+from tests.helpers import ADMIN_EMAIL, sqlite_copy
 
 ATTEMPTS = 5  # the default `sign_in_attempts`
 
@@ -26,8 +27,9 @@ def wrong_sign_ins(url: str, count: int, forwarded_for=lambda i: None) -> list[i
 
 
 @pytest.fixture
-def server(tmp_path, monkeypatch, request):
+def server(tmp_path, monkeypatch, request, migrated_sqlite):
     monkeypatch.setenv("SYNERGYFIT_FORWARDED_ALLOW_IPS", getattr(request, "param", ""))
+    sqlite_copy(migrated_sqlite, tmp_path)
     server = LocalServer(tmp_path).start()
     yield server
     server.stop()

@@ -1,12 +1,11 @@
-"""The WebSockets (issue 14): tokens in headers or a subprotocol, never the URL; hostile
+"""The WebSockets: tokens in headers or a subprotocol, never the URL; hostile
 messages answered, not dropped; revoking a token or an account closes its sockets at once."""
 
 import pytest
 from starlette.websockets import WebSocketDisconnect
 
 from backend.contracts import CloseCode
-from tests.backend.conftest import sign_in
-from tests.backend.test_api import connected_session
+from tests.helpers import connected_session, sign_in
 
 BAD_MESSAGES = [
     '{"iteration": true, "score": 100}',

@@ -1,6 +1,6 @@
 """Storage that cannot answer now is a 503 with Retry-After, and the WebSocket closes with
 1013 (try again later) instead of dropping; nothing is recorded, and the same reach succeeds
-once storage is back (issue 14). Locks on SQLite and PostgreSQL; a full disk on SQLite."""
+once storage is back. Locks on SQLite and PostgreSQL; a full disk on SQLite."""
 
 import contextlib
 import os
@@ -17,8 +17,7 @@ from starlette.websockets import WebSocketDisconnect
 
 from backend.app import create_app
 from backend.contracts import CloseCode
-from tests.backend.conftest import sign_in
-from tests.backend.test_api import connected_session
+from tests.helpers import connected_session, missing, sign_in
 
 REACH = {"iteration": 1, "score": 100.0}
 
@@ -75,10 +74,7 @@ def test_a_locked_database_is_a_503_then_the_reach_is_recorded(any_database):
 def small_disk(tmp_path: Path) -> Iterator[Path]:
     """A real 8 MiB file system (tmpfs), unmounted at the end."""
     if os.geteuid() != 0:
-        message = "a full disk needs a tmpfs mount, which needs root"
-        if os.environ.get("CI") == "true":
-            pytest.fail(message)
-        pytest.skip(message)
+        missing("a full disk needs a tmpfs mount, which needs root")
     disk = tmp_path / "disk"
     disk.mkdir()
     subprocess.run(["mount", "-t", "tmpfs", "-o", "size=8m", "tmpfs", disk], check=True)

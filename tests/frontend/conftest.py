@@ -1,115 +1,28 @@
-"""Fixtures for the dashboard's browser tests: a real `synergyfit serve` on loopback with a
-fresh database, Debian's Chromium driven by Playwright, and a page that fails the test on any
-console error or any request that leaves loopback.
+"""Fixtures for the dashboard's browser tests: Debian's Chromium driven by Playwright, and a
+page that fails the test on any console error or any request that leaves loopback. The
+server is the run's shared `synergyfit serve` (the root conftest's `server`).
 
 Chromium comes from Debian's packages (`scripts/ensure-chromium.sh`, run by `make test`);
 Playwright's own browser download does not work here. Without it the tests skip on a
 developer's machine and fail under CI=true.
 """
 
-import os
 import re
-import socket
-import subprocess
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from pathlib import Path
 from urllib.parse import urlsplit
 
-import httpx
 import pytest
 
-from tests.browser import CHROMIUM, launch
+from tests.browser import CHROMIUM, launch, screenshot
+from tests.helpers import require
 
-ROOT = Path(__file__).resolve().parents[2]
-SCREENSHOTS = ROOT / "artifacts" / "screenshots"
-ADMIN_EMAIL = "admin@clinic.example"
-ADMIN_PASSWORD = "correct horse battery"
-SECRET_KEY = "frontend-test-signing-key-long-enough-for-hs256"
-CLINIC_ZONE = "Europe/Berlin"
 LOOPBACK = {"127.0.0.1", "localhost", "::1", "[::1]"}
-
-
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
-@dataclass
-class Server:
-    url: str
-    process: subprocess.Popen
-    log: Path
-    viser_port: int
-
-    def api(self) -> httpx.Client:
-        """A client signed in as the first admin, for setting things up around the browser."""
-        client = httpx.Client(base_url=self.url, timeout=10)
-        answer = client.post(
-            "/api/auth/token", data={"username": ADMIN_EMAIL, "password": ADMIN_PASSWORD}
-        )
-        answer.raise_for_status()
-        client.headers["Authorization"] = f"Bearer {answer.json()['access_token']}"
-        return client
-
-
-@pytest.fixture(scope="session")
-def server(tmp_path_factory) -> Iterator[Server]:
-    """`synergyfit serve` as its own process, on a free loopback port, fresh SQLite file."""
-    data = tmp_path_factory.mktemp("server")
-    port, viser_port = _free_port(), _free_port()
-    env = {
-        **os.environ,
-        "SYNERGYFIT_VISER_PORT": str(viser_port),
-        "SYNERGYFIT_DATABASE_URL": f"sqlite:///{data / 'synergyfit.db'}",
-        "SYNERGYFIT_DATA_DIR": str(data),
-        "SYNERGYFIT_ADMIN_EMAIL": ADMIN_EMAIL,
-        "SYNERGYFIT_ADMIN_PASSWORD": ADMIN_PASSWORD,
-        "SYNERGYFIT_SECRET_KEY": SECRET_KEY,
-        "SYNERGYFIT_CLINIC_TIMEZONE": CLINIC_ZONE,
-        "SYNERGYFIT_LOG_LEVEL": "WARNING",
-    }
-    log = data / "server.log"
-    serve = ROOT / ".venv" / "bin" / "synergyfit"
-    with log.open("w") as out:
-        process = subprocess.Popen(
-            [str(serve), "serve", "--host", "127.0.0.1", "--port", str(port)],
-            env=env,
-            stdout=out,
-            stderr=subprocess.STDOUT,
-        )
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 90  # a hang guard: start-up on a busy shared machine is slow
-    while True:
-        if process.poll() is not None:
-            pytest.fail(f"synergyfit serve exited with {process.returncode}:\n{log.read_text()}")
-        try:
-            if httpx.get(f"{url}/api/health", timeout=1).status_code == 200:
-                break
-        except httpx.TransportError:
-            pass
-        if time.monotonic() > deadline:
-            process.kill()
-            pytest.fail(f"synergyfit serve did not answer in 90 s:\n{log.read_text()}")
-        time.sleep(0.1)
-    yield Server(url, process, log, viser_port)
-    process.terminate()
-    try:
-        process.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        process.wait()
 
 
 @pytest.fixture(scope="session")
 def browser() -> Iterator[object]:
-    if not CHROMIUM.exists():
-        message = f"{CHROMIUM} is missing: run scripts/ensure-chromium.sh"
-        if os.environ.get("CI") == "true":
-            pytest.fail(message)
-        pytest.skip(message)
+    require(str(CHROMIUM), "run scripts/ensure-chromium.sh")
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as playwright:
@@ -229,23 +142,3 @@ def page(request, context, watch, server) -> Iterator[object]:
 @pytest.fixture
 def real_3d_view() -> None:
     """Ask for it to have the page load viser's real 3D view instead of the stand-in."""
-
-
-def screenshot(page, name: str, full_page: bool = True) -> Path:
-    """Save a screenshot (of the whole page, or of what the window shows) in
-    artifacts/screenshots/ (gitignored)."""
-    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    path = SCREENSHOTS / f"{name}.png"
-    page.screenshot(path=str(path), full_page=full_page)
-    return path
-
-
-def element_screenshot(page, locator, name: str) -> Path:
-    """Save a screenshot of the part of the page an element covers (a frame, a chart) in
-    artifacts/screenshots/; clipped from the page, so a frame that keeps redrawing (the 3D
-    view) need not hold still first."""
-    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    path = SCREENSHOTS / f"{name}.png"
-    locator.evaluate("element => element.scrollIntoView({block: 'center'})")
-    page.screenshot(path=str(path), clip=locator.bounding_box())
-    return path

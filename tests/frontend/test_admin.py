@@ -1,12 +1,12 @@
-"""The administration screens (issue 15), for admins: clinicians and the audit log."""
+"""The administration screens, for admins: clinicians and the audit log."""
 
 import re
 
 import httpx
 from playwright.sync_api import expect
 
-from tests.frontend.conftest import CLINIC_ZONE, screenshot
-from tests.frontend.test_dashboard import sign_in
+from tests.browser import screenshot, sign_in
+from tests.helpers import CLINIC_ZONE
 
 
 def signs_in(server, email: str, password: str) -> bool:

@@ -1,9 +1,9 @@
 """The dashboard runs under the service's Content-Security-Policy (no inline script, frames
-only from the 3D view's port) without a single violation (issue 14)."""
+only from the 3D view's port) without a single violation."""
 
 from playwright.sync_api import expect
 
-from tests.frontend.test_dashboard import sign_in
+from tests.browser import sign_in
 
 REPORT_VIOLATIONS = """
 window.violations = [];

@@ -1,4 +1,4 @@
-"""The clinician dashboard in real Chromium against a real server (issue 6).
+"""The clinician dashboard in real Chromium against a real server.
 
 Each test signs in through the page, as a clinician would; set-up the test does not look at
 (an extra patient, a device) goes through the API. The `page` fixture fails any test whose
@@ -17,28 +17,10 @@ import pytest
 from playwright.sync_api import expect
 from websockets.sync.client import connect
 
-from tests.frontend.conftest import ADMIN_EMAIL, ADMIN_PASSWORD, SECRET_KEY, screenshot
+from tests.browser import points, screenshot, sign_in, wait_for_points
+from tests.helpers import ADMIN_EMAIL, ADMIN_PASSWORD, SECRET_KEY
 
 EVENTS = re.compile(r"/api/sessions/\d+/events")
-
-
-def sign_in(page, server, password: str = ADMIN_PASSWORD) -> None:
-    page.goto(f"{server.url}/#/patients")
-    page.get_by_label("Email").fill(ADMIN_EMAIL)
-    page.get_by_label("Password").fill(password)
-    page.get_by_role("button", name="Sign in").click()
-
-
-def points(page, chart: str) -> int:
-    return int(page.locator(f"figure[data-chart='{chart}']").get_attribute("data-points"))
-
-
-def wait_for_points(page, chart: str, at_least: int, timeout_s: float = 15) -> int:
-    deadline = time.monotonic() + timeout_s
-    while (n := points(page, chart)) < at_least:
-        assert time.monotonic() < deadline, f"{chart} chart stuck at {n} points"
-        time.sleep(0.05)
-    return n
 
 
 def test_sign_in_wrong_password_expired_token_and_sign_out(page, server, watch):

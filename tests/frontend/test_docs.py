@@ -1,9 +1,9 @@
-"""The API documentation loads with no internet (issue 15): Swagger UI and ReDoc come from
+"""The API documentation loads with no internet: Swagger UI and ReDoc come from
 this server; the `page` fixture fails the test on any request that leaves loopback."""
 
 from playwright.sync_api import expect
 
-from tests.frontend.conftest import screenshot
+from tests.browser import screenshot
 
 
 def test_swagger_ui_loads_from_this_server_only(page, server):

@@ -1,4 +1,4 @@
-"""Issue 15 on the dashboard, in Chromium against a real server, at 1280×800 and at 768 px:
+"""Patient records on the dashboard, in Chromium against a real server, at 1280×800 and at 768 px:
 archiving and restoring a patient and a session, the running indicator on the patient list,
 sessions side by side, and a REST device's presence on the live page."""
 
@@ -8,8 +8,7 @@ import httpx
 import pytest
 from playwright.sync_api import expect
 
-from tests.frontend.conftest import screenshot
-from tests.frontend.test_dashboard import points, sign_in, wait_for_points
+from tests.browser import points, screenshot, sign_in, wait_for_points
 
 WIDTHS = [
     pytest.param({"width": 1280, "height": 800}, id="1280"),

@@ -1,12 +1,11 @@
-"""The live/session page printed (issue 15): black on white, without the navigation, the
+"""The live/session page printed: black on white, without the navigation, the
 controls or the 3D frame; Chromium's own print rendering, saved as a PDF to look at."""
 
 import time
 
 from playwright.sync_api import expect
 
-from tests.frontend.conftest import SCREENSHOTS
-from tests.frontend.test_dashboard import sign_in
+from tests.browser import SCREENSHOTS, sign_in
 
 
 def test_a_finished_session_prints_black_on_white_without_controls(page, server):

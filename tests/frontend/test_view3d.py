@@ -1,4 +1,4 @@
-"""The 3D view as a clinician sees it, in real Chromium with viser's real page (issue 15):
+"""The 3D view as a clinician sees it, in real Chromium with viser's real page:
 the frame shows the arm and the targets, not viser's developer panel; full screen on
 request; the replay opens in a new tab from a signed link."""
 
@@ -10,8 +10,7 @@ from PIL import Image
 from playwright.sync_api import expect
 
 from backend.views.scene import BACKGROUND, BLUE, SKIN
-from tests.frontend.conftest import element_screenshot, screenshot
-from tests.frontend.test_dashboard import sign_in
+from tests.browser import element_screenshot, screenshot, sign_in
 
 
 def paused_kinematic_session(server, code: str) -> int:

@@ -1,4 +1,5 @@
-"""Issue 8's personalizer: the quadratic map learnt from the session, and what real people do.
+"""The Bayesian quadratic-map personalizer: the map learnt from the session, and what real
+people do.
 
 Each robustness test runs the same 200 seeded sessions (40 people of the tuning population, 5
 noise seeds) with and without the part of the model that handles the disturbance, so the

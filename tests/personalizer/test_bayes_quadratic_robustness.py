@@ -1,4 +1,4 @@
-"""Issue 12's personalizer on patients who break its model, and issue 11's warm start.
+"""The default personalizer on patients who break its model, and its warm start.
 
 Each test runs fixed seeded sessions of the tuning populations (`personalizer.scenarios`,
 population seed 1: 40 people × 3 sessions) with and without the part of the model that

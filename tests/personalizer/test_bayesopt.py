@@ -39,7 +39,7 @@ def test_the_posterior_is_the_exact_gp_regression_and_a_score_shows_the_reach_be
 
 
 def test_the_stored_state_does_not_grow_with_the_session():
-    # Issue 12: the state used to keep every observation (a stored row per reach, n² in all).
+    # A state that kept every observation would grow with the session (n² numbers in all).
     p = BayesOptPersonalizer(max_step=0.1)
     patient = GreyBoxPatient(SUBJECTS["A"], seed=1)
     shapes = []

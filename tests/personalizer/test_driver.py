@@ -1,4 +1,4 @@
-"""The one closed-loop driver (issue 12): every caller gets the same first estimate, θ*
+"""The one closed-loop driver: every caller gets the same first estimate, θ*
 and regret per reach, and the oracle follows an optimum that moves."""
 
 import numpy as np

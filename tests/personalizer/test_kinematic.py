@@ -98,8 +98,9 @@ def test_kinematic_patient_resumes_exactly():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12's bayes-quadratic finds the kinematic optimum in 4 of these 6 sessions "
-    "(the issue-8 model: 6 of 6); a known regression, kept red until it is mended",
+    reason="the bayes-quadratic personalizer finds the kinematic optimum in 4 of these 6 "
+    "sessions (its model with a truncated response found 6 of 6); a known regression, kept red "
+    "until it is mended",
 )
 def test_the_default_personalizer_finds_the_kinematic_optimum(maps):
     from personalizer import create, run

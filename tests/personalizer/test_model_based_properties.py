@@ -1,4 +1,5 @@
-"""Clinical limits and the SPEC §6 contract under any scores (hypothesis), issue 8's personalizers.
+"""Clinical limits and the personalizer API under any scores (hypothesis), for the model-based
+personalizers.
 
 For `BayesQuadraticPersonalizer` the limits hold by construction: θ in [0.8, 2.4],
 |θ_{i+1} − θ_i| ≤ 0.1 including the probe, and the probe |θ − C| ≤ a ≤ 0.05. Step-limited BO

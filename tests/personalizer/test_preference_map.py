@@ -1,4 +1,4 @@
-"""The fitted preference map of the reports (issue 7): exact on exact data, honest on noise.
+"""The fitted preference map of the reports: exact on exact data, honest on noise.
 
 Tolerances are derived from the noise, not tuned to pass. For n pairs (θ_i, J_i) with Gaussian
 noise of known σ, the delta method gives the optimum's standard error from the design alone:
@@ -79,7 +79,7 @@ def adaptation_bias(iterations: int) -> float:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="with issue 12's bayes-quadratic the map's 95 % interval misses θ* here (1.756 vs "
+    reason="with the bayes-quadratic personalizer the map's 95 % interval misses θ* here (1.756 vs "
     "1.673; it covers θ* in 6 of seeds 0-7): the interval ignores the adaptation bias",
 )
 def test_recovers_the_optimum_of_a_simulated_session_within_its_noise():

@@ -1,4 +1,4 @@
-"""Issue 11's warm start: every registered personalizer takes a `Prior`, or says it ignores it."""
+"""The warm start: every registered personalizer takes a `Prior`, or says it ignores it."""
 
 import json
 import math

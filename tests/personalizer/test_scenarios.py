@@ -1,4 +1,4 @@
-"""The scenario suite (issue 12): each scenario is reproducible and changes what it says."""
+"""The scenario suite: each scenario is reproducible and changes what it says."""
 
 import numpy as np
 import pytest

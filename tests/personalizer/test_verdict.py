@@ -1,4 +1,4 @@
-"""The session verdict's rules (issues 11, 12), and its precision on fixed seeds."""
+"""The session verdict's rules, and its precision on fixed seeds."""
 
 import numpy as np
 import pytest
@@ -118,7 +118,7 @@ def test_stop_now_after_confirm_converged_verdicts_in_a_row():
 
 
 def test_precision_of_converged_on_a_fixed_held_out_population():
-    # Issue 11: of the sessions whose verdict is converged, at least 95 % end within ±0.1.
+    # The clinical bar: of the sessions whose verdict is converged, at least 95 % end within ±0.1.
     # The README's held-out population (100 people × 10 sessions, noise seed 0), own noise.
     group = scenario_group("stationary", HELD_OUT, people=100, seeds=10, seed=0)
     (row, _hard) = run_suite([group], ["bayes-quadratic"])

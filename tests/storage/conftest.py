@@ -1,11 +1,11 @@
-"""Storage fixtures: a real, fresh database per test, on SQLite and on PostgreSQL.
+"""Storage fixtures: a real, fresh database per test, on SQLite and on PostgreSQL, at the
+newest migration (`database_url`) or empty (`empty_database_url`, for the migrations' tests).
 
-PostgreSQL is the throw-away server of the test session (`tests/conftest.py`), one new
-database per test.
+Both are made by the root conftest's `fresh_database`; PostgreSQL is the throw-away server
+of the test run.
 """
 
 from collections.abc import Callable, Iterator
-from pathlib import Path
 
 import pytest
 from argon2 import PasswordHasher
@@ -16,16 +16,18 @@ import storage
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])
-def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> str:
-    if request.param == "sqlite":
-        return f"sqlite:///{tmp_path / 'synergyfit.db'}"
-    return request.getfixturevalue("postgres_server").create_database()
+def database_url(request: pytest.FixtureRequest, fresh_database: Callable[..., str]) -> str:
+    return fresh_database(request.param)
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def empty_database_url(request: pytest.FixtureRequest, fresh_database: Callable[..., str]) -> str:
+    return fresh_database(request.param, migrated=False)
 
 
 @pytest.fixture
 def engine(database_url: str) -> Iterator[Engine]:
     engine = storage.make_engine(database_url)
-    storage.upgrade(engine)
     yield engine
     engine.dispose()
 

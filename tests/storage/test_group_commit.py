@@ -1,4 +1,4 @@
-"""Group commit (issue 13): reaches of several sessions stored in one transaction, each
+"""Group commit: reaches of several sessions stored in one transaction, each
 refused or stored on its own; on SQLite the write gate commits the queued reaches together."""
 
 import json

@@ -33,14 +33,19 @@ def check_constraints(engine: Engine) -> dict[str, set[str]]:
     }
 
 
-def test_upgrade_head_on_an_empty_database_gives_exactly_the_models_schema(engine):
-    assert schema_differences(engine) == []
-    # Autogenerate does not compare CHECK constraints; compare their names here.
-    expected = {
-        name: {c.name for c in table.constraints if isinstance(c, CheckConstraint)}
-        for name, table in Base.metadata.tables.items()
-    }
-    assert check_constraints(engine) == expected
+def test_upgrade_head_on_an_empty_database_gives_exactly_the_models_schema(empty_database_url):
+    engine = storage.make_engine(empty_database_url)
+    try:
+        upgrade(engine)
+        assert schema_differences(engine) == []
+        # Autogenerate does not compare CHECK constraints; compare their names here.
+        expected = {
+            name: {c.name for c in table.constraints if isinstance(c, CheckConstraint)}
+            for name, table in Base.metadata.tables.items()
+        }
+        assert check_constraints(engine) == expected
+    finally:
+        engine.dispose()
     assert expected["iterations"] == {
         "ck_iterations_index_positive",
         "ck_iterations_score_unless_discarded",
@@ -54,12 +59,12 @@ def test_downgrade_to_base_and_upgrade_again_round_trips(engine):
     assert schema_differences(engine) == []
 
 
-def test_db_upgrade_command_migrates_the_given_database(database_url):
+def test_db_upgrade_command_migrates_the_given_database(empty_database_url):
     parser = argparse.ArgumentParser()
     cli.add_arguments(parser)
-    args = parser.parse_args(["upgrade", "--database-url", database_url])
+    args = parser.parse_args(["upgrade", "--database-url", empty_database_url])
     assert args.handler(args) == 0
-    engine = storage.make_engine(database_url)
+    engine = storage.make_engine(empty_database_url)
     try:
         assert schema_differences(engine) == []
     finally:
@@ -121,10 +126,12 @@ def add_clinic_clinician_and_patient(db: Connection, now: datetime) -> None:
     )
 
 
-def test_0003_keeps_converged_synergies_and_leaves_unconverged_ones_for_a_decision(database_url):
-    """Issue 11: an earlier version made every finished session's θ the patient's; after the
+def test_0003_keeps_converged_synergies_and_leaves_unconverged_ones_for_a_decision(
+    empty_database_url,
+):
+    """An earlier version made every finished session's θ the patient's; after the
     migration only the converged ones stay accepted, the others wait for a clinician."""
-    engine = storage.make_engine(database_url)
+    engine = storage.make_engine(empty_database_url)
     try:
         upgrade(engine, "0002")
         now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
@@ -181,14 +188,14 @@ def test_0003_keeps_converged_synergies_and_leaves_unconverged_ones_for_a_decisi
         engine.dispose()
 
 
-def test_0005_stores_the_personalizer_once_and_iterations_without_state_copies(database_url):
-    """Issue 13: kind and settings leave the stored state (the settings it ran with win over
+def test_0005_stores_the_personalizer_once_and_iterations_without_state_copies(empty_database_url):
+    """Kind and settings leave the stored state (the settings it ran with win over
     a drifted column), iteration rows lose their state copies, and the session resumes."""
     p = GreyBoxPersonalizer()
     for score in (120.0, 131.0, 118.0):
         p.update(score)
     settings = loads(dumps(p.state["settings"]))  # as JSON holds them: lists, not tuples
-    engine = storage.make_engine(database_url)
+    engine = storage.make_engine(empty_database_url)
     try:
         upgrade(engine, "0003")
         now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
@@ -241,10 +248,12 @@ def test_0005_stores_the_personalizer_once_and_iterations_without_state_copies(d
         engine.dispose()
 
 
-def test_0008_adds_archiving_without_touching_the_rows_and_downgrades_keeping_them(database_url):
-    """Issue 15: patients and sessions gain `archived_at` (null: not archived); going back
+def test_0008_adds_archiving_without_touching_the_rows_and_downgrades_keeping_them(
+    empty_database_url,
+):
+    """Patients and sessions gain `archived_at` (null: not archived); going back
     drops only that column, with every row, and the one-live-session index, kept."""
-    engine = storage.make_engine(database_url)
+    engine = storage.make_engine(empty_database_url)
     try:
         upgrade(engine, "0007_clinics")
         now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
@@ -294,10 +303,10 @@ def test_0008_adds_archiving_without_touching_the_rows_and_downgrades_keeping_th
         engine.dispose()
 
 
-def test_0009_moves_the_range_out_of_the_settings_into_the_session(database_url):
+def test_0009_moves_the_range_out_of_the_settings_into_the_session(empty_database_url):
     """The range a session's settings held becomes its columns (the default where they held
     none) and leaves the settings; `imported` is a task; going back puts the range back."""
-    engine = storage.make_engine(database_url)
+    engine = storage.make_engine(empty_database_url)
     try:
         upgrade(engine, "0008_archive")
         now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
@@ -355,10 +364,12 @@ def test_0009_moves_the_range_out_of_the_settings_into_the_session(database_url)
         engine.dispose()
 
 
-def test_0011_adds_signatures_keeping_earlier_decisions_and_downgrades_keeping_them(database_url):
+def test_0011_adds_signatures_keeping_earlier_decisions_and_downgrades_keeping_them(
+    empty_database_url,
+):
     """An acceptance made before signatures stays the patient's θ, unsigned and not revoked;
     a signed revocation made after is dropped with its table going back, the acceptance kept."""
-    engine = storage.make_engine(database_url)
+    engine = storage.make_engine(empty_database_url)
     try:
         upgrade(engine, "0010_sign_outs")
         now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
@@ -393,14 +404,16 @@ def test_0011_adds_signatures_keeping_earlier_decisions_and_downgrades_keeping_t
             assert [tuple(row) for row in kept] == [(1, 1.62)]
         upgrade(engine)
         assert schema_differences(engine) == []
+    finally:
+        engine.dispose()
 
 
-def test_0010_turns_the_pause_sentences_into_their_code_and_back(database_url):
+def test_0012_turns_the_pause_sentences_into_their_code_and_back(empty_database_url):
     """The service's one pause reason was stored as a sentence; it becomes its code, and a
     clinician's pause (no reason) stays without one."""
-    engine = storage.make_engine(database_url)
+    engine = storage.make_engine(empty_database_url)
     try:
-        upgrade(engine, "0009_session_range")
+        upgrade(engine, "0011_signatures")
         now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
         sentence = "10 failed reaches in a row: check the task and the patient, then resume or stop"
         with engine.begin() as db:
@@ -429,7 +442,7 @@ def test_0010_turns_the_pause_sentences_into_their_code_and_back(database_url):
         with storage.make_sessionmaker(engine)() as db:
             reasons = [storage.get_session(db, i).pause_reason for i in (1, 2)]
             assert reasons == [storage.PauseReason.failed_reaches, None]
-        downgrade(engine, "0009_session_range")
+        downgrade(engine, "0011_signatures")
         with engine.begin() as db:
             kept = db.execute(text("SELECT pause_reason FROM fitting_sessions ORDER BY id"))
             assert list(kept.scalars()) == [sentence, None]

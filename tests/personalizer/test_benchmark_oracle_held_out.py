@@ -1,4 +1,4 @@
-"""Issue 8's comparison in `synergyfit benchmark`: the oracle, held-out and hard people, noise."""
+"""The comparison in `synergyfit benchmark`: the oracle, held-out and hard people, noise."""
 
 import json
 
@@ -61,6 +61,6 @@ def test_the_table_says_where_the_goal_was_met(capsys):
     assert main(SMALL) == 0
     text = capsys.readouterr().out
     assert "noise × 1.0" in text and "noise × 0.5" in text and "÷oracle" in text
-    assert "goal (issue 8) on held-out population(6, seed=2), own noise" in text
-    goal = text.split("goal (issue 8)")[1].splitlines()
+    assert "goal on held-out population(6, seed=2), own noise" in text
+    goal = text.split("goal on held-out")[1].splitlines()
     assert any(line.startswith("bayes-quadratic") for line in goal)
