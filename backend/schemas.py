@@ -1,4 +1,4 @@
-"""Request and response bodies of the public API (SPEC §5), validated by pydantic.
+"""Request and response bodies of the public API (docs/api.md), validated by pydantic.
 
 Numbers are finite everywhere (``allow_inf_nan=False``): a NaN or ±inf is refused with 422
 before any code sees it. Ids and counters fit a signed 32-bit integer (`MAX_ID`), the
@@ -240,7 +240,7 @@ stay finite numbers at every θ."""
 
 
 class SubjectIn(Strict):
-    """A grey-box simulated person (SPEC §2)."""
+    """A grey-box simulated person: the parameters of `personalizer.patients.Subject`."""
 
     lam: Triple
     phi: Annotated[tuple[Pair, Pair], Lax]
@@ -269,7 +269,8 @@ Setting = (
 SettingValue = Setting | Annotated[list[Setting], Field(max_length=16)]
 """A personalizer setting: a bool, None, a finite number of magnitude at most 10⁶ (squares
 and products of settings stay far from overflow), or a short list of them. Each personalizer
-bounds what its values may cost (`personalizer.base.MAX_STATE_NUMBERS`)."""
+bounds what its values may cost (`personalizer.bayesopt.MAX_GRID_POINTS`,
+`personalizer.bayes_quadratic.MAX_CANDIDATES`, …)."""
 
 
 HardTheta = Annotated[float, Field(ge=THETA_HARD_MIN, le=THETA_HARD_MAX)]

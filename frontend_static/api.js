@@ -1,4 +1,4 @@
-// The API client: every call to the SynergyFit service (SPEC §5) goes through here.
+// The API client: every call to the SynergyFit service (docs/api.md) goes through here.
 //
 // The bearer token lives in sessionStorage (this tab only, gone when the browser closes).
 // A 401 on any call means the sign-in is over (expired, or the account was deactivated): the

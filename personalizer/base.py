@@ -2,8 +2,8 @@
 
 An algorithm is a pure step ``step(settings, state, scores) -> (state, output)`` over arrays
 whose leading axis is subjects (see `signals`). `Personalizer` wraps one subject of it behind
-the small stable API of SPEC §6; the state it holds is explicit and JSON-serialisable, so a
-session survives a restart as one stored row.
+the small stable API of docs/personalizer.md; the state it holds is explicit and
+JSON-serialisable, so a session survives a restart as one stored row.
 """
 
 import dataclasses
@@ -18,12 +18,6 @@ from typing import Any, ClassVar, Self
 import numpy as np
 
 from personalizer import signals, task
-
-MAX_STATE_NUMBERS = 2**15
-"""What one session may cost: no setting may make a personalizer's state hold more numbers
-than this (256 KiB as float64; the state is stored with every reach, and a step's work grows
-with it). Settings that size the state check their own part (`bayesopt.MAX_GRID_POINTS`,
-`bayes_quadratic.MAX_LAGS`, ...)."""
 
 MODES = ("init", "gradient", "newton", "explore", "exploit")
 """Optimizer modes, in the order of their integer codes in `StepOutput.mode`.
@@ -279,7 +273,7 @@ def check_scores(scores: np.ndarray) -> None:
 
 
 class Personalizer:
-    """One subject's personalizer: the SPEC §6 API over a pure batched step.
+    """One subject's personalizer: the stable API (docs/personalizer.md) over a pure batched step.
 
     Subclasses name their `kind`, their settings and state types and their `step`.
     """

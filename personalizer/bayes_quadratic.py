@@ -5,7 +5,7 @@ a concave quadratic in θ, and the score of a reach shows the synergies of the r
 it through a stable, unity-gain adaptation. This personalizer fits that model to the session's
 whole (θ, score) history, with its uncertainty, and moves θ so as to keep learning where the
 estimate is unsure (Thompson sampling), within the clinical limits. Real patients break the
-model (issue 12): other score scales, an optimum that moves, slow learners, maps that are not
+model: other score scales, an optimum that moves, slow learners, maps that are not
 quadratic. Each is met by a part of the model below, and where it cannot be met the reported
 uncertainty says so rather than staying small.
 
@@ -27,8 +27,8 @@ to use and S = 1 score unit.)
 (unity gain). h is not known per patient, so K candidate responses run side by side and are
 averaged by their evidence (below). Candidate k sees a share γ_k of a change at the relative
 degree d and the rest through a first-order lag of pole p_k, written as a recursion so that
-any time constant costs the same (issue 8 truncated h at 12 lags, which cannot hold the
-10–30 reaches some people take)::
+any time constant costs the same (h truncated at 12 lags could not hold the 10–30 reaches
+some people take)::
 
     r_{k,i} = p_k r_{k,i−1} + (1 − p_k) x_{i−d−1},   ξ_{k,i} = γ_k x_{i−d} + (1 − γ_k) r_{k,i}
 
@@ -82,8 +82,8 @@ standardised to mean 0, variance 1, correlation 0), each sample's argmax being o
 it is not concave, so the estimate respects concavity without forcing it on the data. θ̂ is
 the mean argmax over the safe range. Its sd (`uncertainty`) is measured around θ̂ on the
 argmax over the range widened by half its width on each side: a θ* that may lie beyond a
-bound, or a map with no optimum, is not reported as certain at the bound (issue 11: an
-estimate on the bound with uncertainty 0 was a defect); the sd is at most 1.6.
+bound, or a map with no optimum, is not reported as certain at the bound (an estimate on the
+bound with uncertainty 0 would claim what the data cannot show); the sd is at most 1.6.
 
 **Warm start** (`with_prior`). An accepted θ_p with sd s_p (`base.Prior`) becomes the prior of
 θ*: ``g = −2 x_p q + ε`` with ε independent of q, so θ* = θ_m + x_p − ε/2q, and ε's sd is set
@@ -136,7 +136,7 @@ seed 1, three sessions per person), never on A, B or the held-out populations. T
 set from the paper, not from the population: θ* anywhere in the safe range, curvature −2q
 around the paper's two identified subjects (about 8 S with S near their noise) with a wide
 spread, the score level free. s_T, H and c_T set the trade-off between finding θ* and the
-regret of looking (README, issue 8). δ, k_c, h_c, δ_c and Δ_c trade following a moving θ*
+regret of looking (the benchmark's regret). δ, k_c, h_c, δ_c and Δ_c trade following a moving θ*
 against a steady θ̂ and a confident verdict when nothing moves: a larger δ makes the sd honest
 under a slow drift but keeps it above the verdict's ±0.1 for stationary patients too; a lower
 h_c finds jumps sooner and re-opens stationary sessions for nothing. The quasi-random
@@ -221,7 +221,6 @@ class BayesQuadraticSettings(base.Settings):
     """θ units: the CUSUM runs only while the sd of θ̂ is below this (the belief has closed)."""
     change_drift: float = 0.04
     """θ units per reach: the random walk of θ* added in proportion to the CUSUM's level."""
-    """Δ_c, θ units: standard deviation of the move of θ* assumed when a change is detected."""
     prior_floor: float = 0.0
     """τ, θ units: how far θ* may have moved since an accepted session (added to its sd)."""
     explore_scale: float = 1.6
@@ -798,7 +797,7 @@ def step(
 
 
 class BayesQuadraticPersonalizer(base.Personalizer):
-    """The Bayesian quadratic-map personalizer for one patient (SPEC §6, issues 8 and 12).
+    """The Bayesian quadratic-map personalizer for one patient (the `base.Personalizer` API).
 
     >>> p = BayesQuadraticPersonalizer()
     >>> p.theta                                    # the first reach is at θ_0

@@ -18,10 +18,9 @@ attributed to grid point g adds to the precision P and the information vector b:
 
 P and b are sufficient statistics of everything the session has seen, so the state, and each
 row stored of it, has a fixed size (r² + r numbers) however long the session runs, and a
-resumed session continues bit-identically from them. Until issue 12 the posterior was a
-rank-one update per reach on the full G×G covariance and the stored state kept every
-observation (its size, and the work of resuming it, grew with the session); the two agree to
-rounding (README: what that changed in the benchmark).
+resumed session continues bit-identically from them. The posterior equals, to rounding, a
+rank-one update per reach on the full G×G covariance, whose stored state would keep every
+observation (its size, and the work of resuming it, growing with the session).
 
 "Allowed" is the whole grid (``max_step=None``: free BO, jumps anywhere) or the grid points
 within ``max_step`` of the current θ (step-limited BO: the same clinical limit as the others).
@@ -53,7 +52,7 @@ MAX_GRID_POINTS = 161
 """G at most: the posterior precision of the basis weights (up to G² numbers, the basis
 having at most G functions; stored with every reach) is the state's bulk; 161 points (a
 0.01 step over the whole safe range) keep the state, with the scores of a 1000-reach
-session, under `base.MAX_STATE_NUMBERS`."""
+session, under 2¹⁵ numbers (256 KiB as float64)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -265,7 +264,7 @@ class BayesOptPersonalizer(base.Personalizer):
 
     @classmethod
     def from_state(cls, state: dict[str, Any]) -> "BayesOptPersonalizer":
-        """Also a state stored before issue 12, which listed every observation instead
+        """Also a state in the older form that listed every observation instead
         (``observed`` grid indices, ``scores`` minus J_1): they are summed into P and b."""
         if "observed" in state:
             settings = cls.settings_type(**state["settings"])

@@ -89,7 +89,7 @@ def step(
 
 
 class BlackBoxPersonalizer(base.Personalizer):
-    """The earlier black-box gradient extremum seeker, for comparison (SPEC §3, §6)."""
+    """The earlier black-box gradient extremum seeker, for comparison."""
 
     kind = "black-box"
     settings_type = BlackBoxSettings

@@ -225,7 +225,7 @@ def step(
 
 
 class GreyBoxPersonalizer(base.Personalizer):
-    """The paper's grey-box personalizer for one patient (SPEC §6).
+    """The paper's grey-box personalizer for one patient (the `base.Personalizer` API).
 
     >>> p = GreyBoxPersonalizer()
     >>> p.theta                                    # apply this synergy on the next reach

@@ -24,7 +24,7 @@ import numpy as np
 
 @dataclasses.dataclass(frozen=True)
 class Subject:
-    """One simulated person's grey-box parameters (SPEC §2)."""
+    """One simulated person's grey-box parameters."""
 
     lam: tuple[float, float, float]
     """λ, score units: u(θ) = λ0 θ² + λ1 θ + λ2, with λ0 < 0."""

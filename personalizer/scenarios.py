@@ -182,6 +182,7 @@ class Scenario:
     def patient(
         self,
         population_seed: int,
+        *,
         people: int = 100,
         seeds: int = 10,
         noise_seed: int = 0,

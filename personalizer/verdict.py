@@ -9,8 +9,8 @@ the session's own evidence allows:
   is never recommended as found); or the scores, fitted by the least-squares quadratic
   (`preference_map`), show a map with no interior optimum: convex, its curvature λ0 more than
   1.96 standard errors above 0. (A fit that is convex only within its noise, as a session
-  kept near a known θ gives, says nothing either way; until issue 12 any λ0 ≥ 0 counted, which
-  called a quarter of warm-started sessions not-found.)
+  kept near a known θ gives, says nothing either way; counting any λ0 ≥ 0 would call a quarter
+  of warm-started sessions not-found.)
 - **converged**: confident, not only settled. θ̂ has stayed within ±`settle_tolerance` of its
   final value over the last `window` scored reaches *and* the personalizer's own 95 % interval
   is no wider than ±`confident_half_width` (the thresholds of a `Rule`; `DEFAULT` is the

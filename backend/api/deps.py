@@ -15,7 +15,6 @@ from backend.api.security import InvalidToken, SignIn, token_sign_in
 from backend.contracts import ErrorCode
 from backend.live.events import Dashboards
 from backend.live.lifecycle import Lifecycle
-from backend.live.presence import Presence
 from backend.live.reach import Live
 from backend.schemas import MAX_ID
 from backend.settings import Settings, get_settings
@@ -50,17 +49,12 @@ def get_lifecycle(connection: HTTPConnection) -> Lifecycle:
     return connection.app.state.lifecycle
 
 
-def get_presence(connection: HTTPConnection) -> Presence:
-    return connection.app.state.live.presence
-
-
 def get_dashboards(connection: HTTPConnection) -> Dashboards:
     return connection.app.state.dashboards
 
 
 LiveDep = Annotated[Live, Depends(get_live)]
 LifecycleDep = Annotated[Lifecycle, Depends(get_lifecycle)]
-PresenceDep = Annotated[Presence, Depends(get_presence)]
 DashboardsDep = Annotated[Dashboards, Depends(get_dashboards)]
 
 

@@ -1,4 +1,4 @@
-// A simulated person's own grey-box parameters (SPEC §2), for the new-session form.
+// A simulated person's own grey-box parameters, for the new-session form.
 
 import { h } from "../dom.js";
 import { field, input, numberValue } from "../forms.js";

@@ -8,7 +8,7 @@ For a notebook::
 
 `suite` makes the groups of sessions and runs them (through the one closed-loop driver,
 `personalizer.simulate.drive`), `metrics` defines every figure of a row (`Summary`),
-`warm_start` the issue-11 warm-start study, `speed` the vectorised-vs-scalar timing; `tables`
+`warm_start` the warm-start study, `speed` the vectorised-vs-scalar timing; `tables`
 and `plot` format them and `cli` is `synergyfit benchmark`.
 """
 

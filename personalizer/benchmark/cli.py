@@ -44,17 +44,21 @@ def benchmark(args: argparse.Namespace) -> int:
         subjects = _list(args.subjects if args.subjects or args.scenarios else "A,B")
         groups = subject_groups(
             subjects,
-            args.population,
-            args.seeds,
-            args.population_seeds,
-            args.seed,
-            args.iterations,
-            args.hard_ratio,
+            people=args.population,
+            seeds=args.seeds,
+            population_seeds=args.population_seeds,
+            seed=args.seed,
+            iterations=args.iterations,
+            hard_ratio=args.hard_ratio,
         )
         if args.scenarios:
             picked = None if args.scenarios == "all" else _list(args.scenarios)
             groups += scenario_groups(
-                picked, args.scenario_seed, args.population, args.population_seeds, args.seed
+                picked,
+                population_seed=args.scenario_seed,
+                people=args.population,
+                seeds=args.population_seeds,
+                seed=args.seed,
             )
     except ValueError as error:
         raise SystemExit(str(error)) from error
@@ -64,23 +68,29 @@ def benchmark(args: argparse.Namespace) -> int:
         return 0
     rows = run_suite(groups, chosen, noise_scales, _progress)
     speed = [
-        measure_speed(name, args.speed_subjects, args.iterations)
+        measure_speed(name, subjects=args.speed_subjects, iterations=args.iterations)
         for name in dict.fromkeys(("grey-box", registry.DEFAULT))
         if args.speed_subjects
     ]
     warm = (
         warm_start(
             [n for n in chosen if n in registry.TUNINGS],
-            args.scenario_seed,
-            args.population,
-            args.population_seeds,
-            args.seed,
+            population_seed=args.scenario_seed,
+            people=args.population,
+            seeds=args.population_seeds,
+            seed=args.seed,
         )
         if args.warm_start
         else []
     )
     if args.plot:
-        plot(args.plot, args.iterations, args.seeds, noise_scales[0], args.seed)
+        plot(
+            args.plot,
+            iterations=args.iterations,
+            seeds=args.seeds,
+            noise_scale=noise_scales[0],
+            seed=args.seed,
+        )
     if args.json:
         settings = {k: v for k, v in vars(args).items() if k != "handler"}
         out = {
@@ -164,7 +174,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="only score the verdict's candidate thresholds on these groups (tuning seeds!)",
     )
     parser.add_argument(
-        "--warm-start", action="store_true", help="also the warm-start study (issue 11)"
+        "--warm-start",
+        action="store_true",
+        help="also the warm-start study (sessions from an accepted θ)",
     )
     parser.add_argument(
         "--speed-subjects",

@@ -7,7 +7,7 @@ from personalizer.benchmark.suite import sessions, subject_group
 from personalizer.patients import SUBJECTS
 
 
-def plot(path: str, iterations: int, seeds: int, noise_scale: float, seed: int) -> None:
+def plot(path: str, *, iterations: int, seeds: int, noise_scale: float, seed: int) -> None:
     """Every registered personalizer's median θ̂ (10–90 % band) and median score, A and B."""
     import matplotlib
 
@@ -18,7 +18,7 @@ def plot(path: str, iterations: int, seeds: int, noise_scale: float, seed: int) 
     reaches = np.arange(1, iterations + 1)
     for col, name in enumerate(("A", "B")):
         subject = SUBJECTS[name]
-        patients = subject_group(name, seeds, seed).patients
+        patients = subject_group(name, seeds=seeds, seed=seed).patients
         for personalizer in registry.TUNINGS:
             traj = sessions(patients(noise_scale), personalizer, iterations)
             (line,) = axes[1, col].plot(

@@ -8,7 +8,7 @@ from personalizer.simulate import run, run_batch
 
 
 def measure_speed(
-    name: str, subjects: int, iterations: int, sample: int = 50
+    name: str, *, subjects: int, iterations: int, sample: int = 50
 ) -> dict[str, float | str]:
     """Seconds for `subjects` × `iterations` of personalizer `name` vectorised vs. its scalar
     `update()` loop (timed on a `sample` of them, extrapolated), measured side by side."""

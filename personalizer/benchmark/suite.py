@@ -78,7 +78,7 @@ def sessions(
     return drive(patients, Batched(algorithm, settings, len(patients.subjects), priors), iterations)
 
 
-def subject_group(name: str, seeds: int = 200, seed: int = 0, iterations: int = 150) -> Group:
+def subject_group(name: str, *, seeds: int = 200, seed: int = 0, iterations: int = 150) -> Group:
     """`seeds` sessions of the paper's subject A or B."""
     subject = SUBJECTS[name]
     return Group(name, lambda noise: GreyBoxPatient([subject] * seeds, seed, noise), iterations)
@@ -87,6 +87,7 @@ def subject_group(name: str, seeds: int = 200, seed: int = 0, iterations: int = 
 def scenario_group(
     name: str,
     population_seed: int = HELD_OUT,
+    *,
     people: int = 100,
     seeds: int = 10,
     seed: int = 0,
@@ -98,7 +99,9 @@ def scenario_group(
     which = {TUNING: "tuning", HELD_OUT: "held-out"}.get(population_seed, "population")
     return Group(
         label or f"{name} ({which} {people}×{seeds}, seed={population_seed})",
-        lambda noise: scenario.patient(population_seed, people, seeds, seed, noise),
+        lambda noise: scenario.patient(
+            population_seed, people=people, seeds=seeds, noise_seed=seed, noise_scale=noise
+        ),
         scenario.iterations,
         hard_ratio if name == "stationary" else None,
         scenario.theta_range,
@@ -108,6 +111,7 @@ def scenario_group(
 
 def subject_groups(
     chosen: Sequence[str],
+    *,
     people: int = 100,
     seeds: int = 200,
     population_seeds: int = 10,
@@ -119,14 +123,20 @@ def subject_groups(
     groups = []
     for name in chosen:
         if name in SUBJECTS:
-            groups.append(subject_group(name, seeds, seed, iterations))
+            groups.append(subject_group(name, seeds=seeds, seed=seed, iterations=iterations))
         elif name in ("population", "held-out"):
             population_seed = TUNING if name == "population" else HELD_OUT
             prefix = "" if name == "population" else "held-out "
             label = f"{prefix}population({people}, seed={population_seed})"
             groups.append(
                 scenario_group(
-                    "stationary", population_seed, people, population_seeds, seed, label, hard_ratio
+                    "stationary",
+                    population_seed,
+                    people=people,
+                    seeds=population_seeds,
+                    seed=seed,
+                    label=label,
+                    hard_ratio=hard_ratio,
                 )
             )
         else:
@@ -136,6 +146,7 @@ def subject_groups(
 
 def scenario_groups(
     chosen: Sequence[str] | None = None,
+    *,
     population_seed: int = HELD_OUT,
     people: int = 100,
     seeds: int = 10,
@@ -147,7 +158,10 @@ def scenario_groups(
     for name in chosen:
         if name not in SCENARIOS:
             raise ValueError(f"unknown scenario {name!r}; use {list(SCENARIOS)}")
-    return [scenario_group(name, population_seed, people, seeds, seed) for name in chosen]
+    return [
+        scenario_group(name, population_seed, people=people, seeds=seeds, seed=seed)
+        for name in chosen
+    ]
 
 
 def hard_ratio(subject: Subject) -> float:

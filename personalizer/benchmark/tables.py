@@ -4,10 +4,10 @@ import numpy as np
 
 from personalizer import verdict
 from personalizer.benchmark.metrics import BAND, Summary
+from personalizer.benchmark.suite import ORACLE
 
 GOAL = {"within": 0.95, "settle_iteration": 30, "regret_ratio": 2.0}
-"""Issue 8's goal on the held-out population at the subjects' own noise."""
-ORACLE = "oracle"
+"""The default personalizer's goal on the held-out population at the subjects' own noise."""
 
 
 def _settle(value: float | None) -> str:
@@ -83,7 +83,7 @@ def _ahead(row: Summary, other: Summary) -> bool:
 
 
 def format_goal(rows: list[Summary]) -> str:
-    """Issue 8's goal, row by row, on the held-out population at each subject's own noise."""
+    """The goal, row by row, on the held-out population at each subject's own noise."""
     held_out = [
         r
         for r in rows
@@ -93,7 +93,7 @@ def format_goal(rows: list[Summary]) -> str:
         return ""
     reference = next((r for r in held_out if r.personalizer == "bo-limited"), None)
     lines = [
-        f"\ngoal (issue 8) on {held_out[0].subject}, own noise: within ≥ 95 %, settled by "
+        f"\ngoal on {held_out[0].subject}, own noise: within ≥ 95 %, settled by "
         "reach 30, regret ≤ 2× the oracle's, and ahead of bo-limited on all three",
         f"{'personalizer':<16} {'within':>12} {'settle':>12} {'regret':>12} {'> bo-limited':>13}",
     ]
@@ -130,7 +130,7 @@ def _scenario(row: Summary) -> str:
 
 
 def format_scenario_goals(rows: list[Summary], personalizer: str = "bayes-quadratic") -> str:
-    """Issue 12's goals for `personalizer`, per scenario row at the subjects' own noise."""
+    """The scenario goals for `personalizer`, per scenario row at the subjects' own noise."""
     own = [r for r in rows if r.noise_scale == 1 and " (" in r.subject and "hard" not in r.subject]
     mine = {_scenario(r): r for r in own if r.personalizer == personalizer}
     reference = {_scenario(r): r for r in own if r.personalizer == "bo-limited"}
@@ -139,7 +139,7 @@ def format_scenario_goals(rows: list[Summary], personalizer: str = "bayes-quadra
     stationary = mine.get("stationary")
     floors = {"jump": 0.8, "drift": 0.75, "slow-10": 0.8}
     lines = [
-        f"\ngoals (issue 12) for {personalizer}, own noise: coverage 90–98 %, θ in range and "
+        f"\nscenario goals for {personalizer}, own noise: coverage 90–98 %, θ in range and "
         "|Δθ| ≤ 0.1, ≥ bo-limited on within and regret; stationary ≥ 95 %, settle ≤ 30, "
         "regret ≤ 3×; scaled/offset within 2 pp of stationary; jump ≥ 80 %, drift ≥ 75 %, "
         "slow-10 ≥ 80 %",

@@ -2,7 +2,7 @@
 
 The sessions of each group (and noise scale) are run once; every candidate rule is then
 evaluated on them. A rule is admissible when in every group at least `PRECISION` of the
-sessions it calls `converged` end within ±0.1 of θ* (issue 11's bar), by a margin of one
+sessions it calls `converged` end within ±0.1 of θ* (the clinical bar), by a margin of one
 standard error of that share (so that it holds on other populations, not only on these; a
 group where it calls none does not count against it); among the admissible rules the one that
 calls the most sessions converged, pooled over the groups, wins.

@@ -1,4 +1,4 @@
-"""The warm start (issue 11): a new session that starts from the patient's accepted θ.
+"""The warm start: a new session that starts from the patient's accepted θ.
 
 Simulated patients of the held-out population come back with an accepted θ from an earlier
 session, and a new session runs with it as its `Prior` (θ_0 = the accepted θ, sd `PRIOR_SD`)
@@ -55,6 +55,7 @@ def accepted_theta(theta_star: np.ndarray, case: str, seed: int) -> np.ndarray:
 
 def warm_start(
     personalizers: list[str],
+    *,
     population_seed: int = HELD_OUT,
     people: int = 100,
     seeds: int = 10,
@@ -67,10 +68,22 @@ def warm_start(
     rows = []
     for name in personalizers:
         for case in ("right", "moved"):
-            patients = scenario.patient(population_seed, people, seeds, seed, noise_scale)
+            patients = scenario.patient(
+                population_seed,
+                people=people,
+                seeds=seeds,
+                noise_seed=seed,
+                noise_scale=noise_scale,
+            )
             accepted = accepted_theta(patients.theta_star, case, seed)
             for start in ("warm", "cold"):
-                patients = scenario.patient(population_seed, people, seeds, seed, noise_scale)
+                patients = scenario.patient(
+                    population_seed,
+                    people=people,
+                    seeds=seeds,
+                    noise_seed=seed,
+                    noise_scale=noise_scale,
+                )
                 priors = [base.Prior(float(t), PRIOR_SD) for t in accepted]
                 traj = sessions(patients, name, iterations, priors if start == "warm" else None)
                 e = verdict.evidence(

@@ -1,4 +1,4 @@
-"""Reports and exports of fitting sessions (SPEC §4 "Reports").
+"""Reports and exports of fitting sessions.
 
 - `data`: what a report shows, gathered from storage (`session_report`, `patient_report`);
 - `session_pdf`, `patient_pdf`: the PDFs a clinician files (A4, real text, vector plots);

@@ -1,4 +1,4 @@
-"""Iterations keep the personalizer's uncertainty about θ̂ (issue 8).
+"""Iterations keep the personalizer's uncertainty about θ̂.
 
 Revision ID: 0002
 Revises: 0001

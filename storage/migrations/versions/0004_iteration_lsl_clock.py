@@ -1,4 +1,4 @@
-"""Iterations keep when a reach bridged from Lab Streaming Layer happened (issue 16).
+"""Iterations keep when a reach bridged from Lab Streaming Layer happened.
 
 Revision ID: 0004
 Revises: 0003

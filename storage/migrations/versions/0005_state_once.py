@@ -1,5 +1,5 @@
 """State stored once: the personalizer's kind and settings leave its state, iterations keep
-what changed at their reach (issue 13).
+what changed at their reach.
 
 The session row's `personalizer_state` held the kind and settings again, beside the
 `personalizer_kind` and `personalizer_settings` columns, and every iteration row held a full

@@ -1,4 +1,4 @@
-"""Leases: which server process drives each simulated session, and until when (issue 13).
+"""Leases: which server process drives each simulated session, and until when.
 
 Revision ID: 0006_simulation_leases
 Revises: 0005_state_once
