@@ -67,3 +67,22 @@ def test_the_check_sees_an_arrow_that_runs_back(tmp_path):
     bad.write_text("def f():\n    from backend.api.routes import sessions\n")
     assert imports(bad) == {"backend.api.routes.sessions"}
     assert layer_of("backend.api.routes.sessions") not in ALLOWED["backend.live"]
+
+
+def test_no_test_module_imports_another():
+    """Tests share what they share through tests/helpers.py, tests/browser.py and the
+    conftest files, never by importing a test module (whose tests would then run twice)."""
+    wrong = []
+    for path in sorted((ROOT / "tests").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            wrong += [
+                f"{path.relative_to(ROOT)} imports {name}"
+                for name in names
+                if name.startswith("tests.") and name.rsplit(".", 1)[-1].startswith("test_")
+            ]
+    assert wrong == []

@@ -7,8 +7,7 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from backend import cli
-from tests.personalizer.test_paper_as_run import plain_session
-from tests.personalizer.test_recorded import sweep_csv
+from tests.personalizer.sessions import plain_session, sweep_csv
 
 
 def test_analyse_prints_the_recommendation_interval_and_verdict(

@@ -6,7 +6,7 @@ from numpy.testing import assert_allclose
 
 from personalizer import TUNINGS, create
 from personalizer.open_loop import proposals
-from tests.personalizer.test_paper_as_run import plain_session
+from tests.personalizer.sessions import plain_session
 
 
 def test_the_controller_that_ran_proposes_the_recorded_theta():

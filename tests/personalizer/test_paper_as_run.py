@@ -12,67 +12,7 @@ from scipy import signal
 
 from personalizer import PaperAsRunPersonalizer, PaperAsRunSettings, create, from_state
 from personalizer import paper_as_run as as_run
-
-GAIN = np.array([0.3840, 0.6067, -0.2273, -0.8977, -1.0302])
-
-
-def _rotation(angle: float) -> list[list[float]]:
-    return [[math.cos(angle), math.sin(angle)], [-math.sin(angle), math.cos(angle)]]
-
-
-def _observer_matrices() -> tuple[np.ndarray, np.ndarray]:
-    """exp(Φ_o): the oscillator pairs turned by 1 and 2 rad a step; Ψ_o."""
-    r = np.zeros((5, 5))
-    r[0, 0] = 1.0
-    r[1:3, 1:3] = _rotation(1.0)
-    r[3:5, 3:5] = _rotation(2.0)
-    return r, np.array([1.0, 1.0, 0.0, 0.0, -0.25])
-
-
-def _band_pass() -> tuple[list[float], list[float]]:
-    """(ω_c/Q)s / (s² + (ω_c/Q)s + ω_c²) with s = 2(z − 1)/(z + 1), by hand."""
-    wc, q = math.sqrt(2) * math.pi / 4, 5.0
-    bw = wc / q
-    d = 4 + 2 * bw + wc**2
-    return [2 * bw / d, 0.0, -2 * bw / d], [1.0, (2 * wc**2 - 8) / d, (4 - 2 * bw + wc**2) / d]
-
-
-def plain_session(
-    reaches: int = 150,
-    seed: int = 7,
-    theta_star: float = 1.9,
-    delay: bool = True,
-    integrated: bool = True,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A closed-loop session of the study's controller on a noisy quadratic cost, written as a
-    plain loop of its equations: (θ of each reach, its score = −cost, the gradient of dJ/dθ)."""
-    rng = np.random.default_rng(seed)
-    a, w, k, eps, lo, hi = 0.06, math.pi / 4, -0.0008, 0.1, 0.8, 2.6
-    (b0, b1, b2), (_, a1, a2) = _band_pass()
-    r, psi = _observer_matrices()
-    x, z = 1.0, np.zeros(5)
-    j1 = j2 = y1 = y2 = 0.0
-    thetas, scores, gradients = [], [], []
-    for t in range(1, reaches + 1):
-        theta = x if integrated else x + a * math.sin(w * (t - 1))
-        theta = min(max(theta, lo), hi)
-        cost = 20 + 100 * (theta - theta_star) ** 2 + rng.normal(0, 0.5)
-        thetas.append(theta)
-        scores.append(-cost)
-        y = b0 * cost + b1 * j1 + b2 * j2 - a1 * y1 - a2 * y2
-        u = y1 if delay else y
-        j2, j1, y2, y1 = j1, cost, y1, y
-        z = w * (r @ z + GAIN * (u - psi @ z))
-        g = (math.sin(w * t) * z[1] + math.cos(w * t) * z[2]) / a
-        h = (math.sin(2 * w * t) * z[3] + math.cos(2 * w * t) * z[4]) / a**2
-        gradients.append(g)
-        if abs(g) < -eps * h:
-            x -= k * w * g / h
-        else:
-            x += k * w * g
-        if integrated:
-            x += a * math.sin(w * t)
-    return np.array(thetas), np.array(scores), np.array(gradients)
+from tests.personalizer.sessions import band_pass, observer_matrices, plain_session
 
 
 def _follow(p: PaperAsRunPersonalizer, scores: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -88,7 +28,7 @@ def test_the_filter_is_the_bilinear_band_pass_of_the_study():
     band_pass = as_run.band_pass(PaperAsRunSettings())
     assert_allclose(band_pass.b, [0.07825, 0.0, -0.07825], atol=5e-6)
     assert_allclose(band_pass.a, [1.0, -0.97439, 0.84351], atol=5e-6)
-    b, a = _band_pass()
+    b, a = band_pass()
     assert_allclose(band_pass.b, b, rtol=1e-12)
     assert_allclose(band_pass.a, a, rtol=1e-12)
 
@@ -99,7 +39,7 @@ def test_the_filter_starts_at_zero_and_the_observer_reads_it_a_reach_late():
     for _ in range(6):
         p.update(-100.0)  # a constant cost of 100: a filter started at rest would pass 0
         filtered.append(-p.last.filtered_score)
-    b, a = _band_pass()
+    b, a = band_pass()
     expected = signal.lfilter(b, a, np.full(5, 100.0))  # zero initial registers
     assert filtered[0] == 0.0
     assert_allclose(filtered[1:], expected, rtol=1e-12)
@@ -109,11 +49,11 @@ def test_the_filter_starts_at_zero_and_the_observer_reads_it_a_reach_late():
 def test_without_the_delay_the_observer_reads_the_same_reach():
     p = create("paper-as-run", filter_delay=0)
     p.update(-100.0)
-    assert -p.last.filtered_score == pytest.approx(_band_pass()[0][0] * 100, rel=1e-12)
+    assert -p.last.filtered_score == pytest.approx(band_pass()[0][0] * 100, rel=1e-12)
 
 
 def test_the_observer_gain_is_the_dead_beat_gain_to_four_decimals():
-    r, psi = _observer_matrices()
+    r, psi = observer_matrices()
     observability = np.vstack([psi @ np.linalg.matrix_power(r, n) for n in range(5)])
     ackermann = np.linalg.matrix_power(r, 5) @ np.linalg.solve(observability, np.eye(5)[:, 4])
     assert_allclose(PaperAsRunSettings().observer_gain, ackermann, atol=5e-5)

@@ -13,7 +13,7 @@ from personalizer.scenarios import FAMILIES, SCENARIOS, TUNING, WARM_PRIOR_SD
 
 
 def patients(name: str = "realistic", people: int = 30, seeds: int = 1, noise_seed: int = 0):
-    return SCENARIOS[name].patient(TUNING, people, seeds, noise_seed)
+    return SCENARIOS[name].patient(TUNING, people=people, seeds=seeds, noise_seed=noise_seed)
 
 
 def learnt_scores(patient, theta: np.ndarray, reaches: int = 400) -> np.ndarray:
@@ -111,7 +111,8 @@ def test_the_lag_variant_scores_the_previous_reach_and_the_warm_variant_has_move
 def test_bayes_learning_finds_more_realistic_optima_than_bayes_quadratic():
     # the tuning population, 30 people × 2 sessions (at 40 × 3: 48 % against 88 %)
     rows = run_suite(
-        scenario_groups(["realistic"], TUNING, 30, 2), ["bayes-quadratic", "bayes-learning"]
+        scenario_groups(["realistic"], population_seed=TUNING, people=30, seeds=2),
+        ["bayes-quadratic", "bayes-learning"],
     )
     within = {r.personalizer: r.within for r in rows}
     assert within["bayes-learning"] >= within["bayes-quadratic"] + 0.25, within

@@ -1,18 +1,10 @@
 """Recorded sessions: a CSV file read into reaches, each bad file refused with its line."""
 
-import numpy as np
 import pytest
 
 from personalizer import recorded, registry, task
 from personalizer.recorded import Columns, RecordedFileError
-
-
-def sweep_csv(theta_star: float = 1.6, reaches: int = 80, seed: int = 3) -> str:
-    """A session that walks θ up from 1.0 past θ*, scored on a concave map with noise."""
-    rng = np.random.default_rng(seed)
-    theta = np.round(np.linspace(1.0, 2.2, reaches), 3)
-    score = 100 - 60 * (theta - theta_star) ** 2 + rng.normal(0, 2, reaches)
-    return "theta,score\n" + "".join(f"{t},{s:.3f}\n" for t, s in zip(theta, score, strict=True))
+from tests.personalizer.sessions import sweep_csv
 
 
 def test_parse_reads_theta_score_and_failed_reaches_in_order() -> None:
