@@ -65,25 +65,18 @@ def warm_start(
 ) -> list[WarmStart]:
     """Every personalizer, case and start on the same sessions of the stationary population."""
     scenario = SCENARIOS["stationary"]
+
+    def fresh_patients():  # the same sessions each time, their noise from its start
+        return scenario.patient(
+            population_seed, people=people, seeds=seeds, noise_seed=seed, noise_scale=noise_scale
+        )
+
     rows = []
     for name in personalizers:
         for case in ("right", "moved"):
-            patients = scenario.patient(
-                population_seed,
-                people=people,
-                seeds=seeds,
-                noise_seed=seed,
-                noise_scale=noise_scale,
-            )
-            accepted = accepted_theta(patients.theta_star, case, seed)
+            accepted = accepted_theta(fresh_patients().theta_star, case, seed)
             for start in ("warm", "cold"):
-                patients = scenario.patient(
-                    population_seed,
-                    people=people,
-                    seeds=seeds,
-                    noise_seed=seed,
-                    noise_scale=noise_scale,
-                )
+                patients = fresh_patients()
                 priors = [base.Prior(float(t), PRIOR_SD) for t in accepted]
                 traj = sessions(patients, name, iterations, priors if start == "warm" else None)
                 e = verdict.evidence(
