@@ -13,7 +13,7 @@ def rotation(angle: float) -> list[list[float]]:
     return [[math.cos(angle), math.sin(angle)], [-math.sin(angle), math.cos(angle)]]
 
 
-def observer_matrices() -> tuple[np.ndarray, np.ndarray]:
+def plain_observer_matrices() -> tuple[np.ndarray, np.ndarray]:
     """exp(Φ_o): the oscillator pairs turned by 1 and 2 rad a step; Ψ_o."""
     r = np.zeros((5, 5))
     r[0, 0] = 1.0
@@ -22,7 +22,7 @@ def observer_matrices() -> tuple[np.ndarray, np.ndarray]:
     return r, np.array([1.0, 1.0, 0.0, 0.0, -0.25])
 
 
-def band_pass() -> tuple[list[float], list[float]]:
+def plain_band_pass() -> tuple[list[float], list[float]]:
     """(ω_c/Q)s / (s² + (ω_c/Q)s + ω_c²) with s = 2(z − 1)/(z + 1), by hand."""
     wc, q = math.sqrt(2) * math.pi / 4, 5.0
     bw = wc / q
@@ -41,8 +41,8 @@ def plain_session(
     plain loop of its equations: (θ of each reach, its score = −cost, the gradient of dJ/dθ)."""
     rng = np.random.default_rng(seed)
     a, w, k, eps, lo, hi = 0.06, math.pi / 4, -0.0008, 0.1, 0.8, 2.6
-    (b0, b1, b2), (_, a1, a2) = band_pass()
-    r, psi = observer_matrices()
+    (b0, b1, b2), (_, a1, a2) = plain_band_pass()
+    r, psi = plain_observer_matrices()
     x, z = 1.0, np.zeros(5)
     j1 = j2 = y1 = y2 = 0.0
     thetas, scores, gradients = [], [], []

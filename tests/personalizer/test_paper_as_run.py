@@ -12,7 +12,7 @@ from scipy import signal
 
 from personalizer import PaperAsRunPersonalizer, PaperAsRunSettings, create, from_state
 from personalizer import paper_as_run as as_run
-from tests.personalizer.sessions import band_pass, observer_matrices, plain_session
+from tests.personalizer.sessions import plain_band_pass, plain_observer_matrices, plain_session
 
 
 def _follow(p: PaperAsRunPersonalizer, scores: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -28,7 +28,7 @@ def test_the_filter_is_the_bilinear_band_pass_of_the_study():
     band_pass = as_run.band_pass(PaperAsRunSettings())
     assert_allclose(band_pass.b, [0.07825, 0.0, -0.07825], atol=5e-6)
     assert_allclose(band_pass.a, [1.0, -0.97439, 0.84351], atol=5e-6)
-    b, a = band_pass()
+    b, a = plain_band_pass()
     assert_allclose(band_pass.b, b, rtol=1e-12)
     assert_allclose(band_pass.a, a, rtol=1e-12)
 
@@ -39,7 +39,7 @@ def test_the_filter_starts_at_zero_and_the_observer_reads_it_a_reach_late():
     for _ in range(6):
         p.update(-100.0)  # a constant cost of 100: a filter started at rest would pass 0
         filtered.append(-p.last.filtered_score)
-    b, a = band_pass()
+    b, a = plain_band_pass()
     expected = signal.lfilter(b, a, np.full(5, 100.0))  # zero initial registers
     assert filtered[0] == 0.0
     assert_allclose(filtered[1:], expected, rtol=1e-12)
@@ -49,11 +49,11 @@ def test_the_filter_starts_at_zero_and_the_observer_reads_it_a_reach_late():
 def test_without_the_delay_the_observer_reads_the_same_reach():
     p = create("paper-as-run", filter_delay=0)
     p.update(-100.0)
-    assert -p.last.filtered_score == pytest.approx(band_pass()[0][0] * 100, rel=1e-12)
+    assert -p.last.filtered_score == pytest.approx(plain_band_pass()[0][0] * 100, rel=1e-12)
 
 
 def test_the_observer_gain_is_the_dead_beat_gain_to_four_decimals():
-    r, psi = observer_matrices()
+    r, psi = plain_observer_matrices()
     observability = np.vstack([psi @ np.linalg.matrix_power(r, n) for n in range(5)])
     ackermann = np.linalg.matrix_power(r, 5) @ np.linalg.solve(observability, np.eye(5)[:, 4])
     assert_allclose(PaperAsRunSettings().observer_gain, ackermann, atol=5e-5)
