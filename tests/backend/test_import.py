@@ -10,9 +10,8 @@ from fastapi.testclient import TestClient
 
 from backend.views.reports import data, figures
 from personalizer import recorded
-from tests.backend.conftest import ADMIN_PASSWORD
-from tests.backend.test_reports import pdf_text
-from tests.personalizer.test_recorded import sweep_csv
+from tests.helpers import ADMIN_PASSWORD, pdf_text
+from tests.personalizer.sessions import sweep_csv
 
 
 def send(client: TestClient, auth: dict, patient: dict, body: bytes | str, **query) -> object:

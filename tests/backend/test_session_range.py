@@ -11,7 +11,7 @@ import storage
 from backend.views import scene
 from backend.views.reports import data, figures
 from personalizer import base, task
-from tests.backend.test_api import wait_for
+from tests.helpers import session_in
 
 DEVICE_REACH = {"end_error_cm": 1.0, "reach_time_s": 1.2}
 
@@ -19,7 +19,7 @@ DEVICE_REACH = {"end_error_cm": 1.0, "reach_time_s": 1.2}
 def drive(client: TestClient, auth: dict, session_id: int) -> dict:
     """Start a simulated session and wait until it has ended."""
     assert client.post(f"/api/sessions/{session_id}/start", headers=auth).status_code == 200
-    return wait_for(client, auth, session_id, "finished", timeout_s=120)
+    return session_in(client, auth, session_id, "finished", timeout_s=120)
 
 
 def iterations_of(client: TestClient, auth: dict, session_id: int) -> list[dict]:

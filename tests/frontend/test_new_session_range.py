@@ -5,9 +5,8 @@ import re
 
 from playwright.sync_api import expect
 
-from tests.frontend.conftest import screenshot
-from tests.frontend.test_dashboard import sign_in
-from tests.personalizer.test_recorded import sweep_csv
+from tests.browser import screenshot, sign_in
+from tests.personalizer.sessions import sweep_csv
 
 
 def test_the_new_session_form_sets_the_sessions_range_and_step(page, server, watch):

@@ -12,6 +12,7 @@ from backend.api.deps import ClinicianDep, DbDep, LifecycleDep, LiveDep, Patient
 from backend.api.errors import ApiError
 from backend.api.paging import IdCursor, limit_query, page, paged
 from backend.api.responses import RECORD, SIGNED_IN, errors
+from backend.contracts import ErrorCode
 from backend.live import imported
 from backend.schemas import (
     PATIENT_CODE,
