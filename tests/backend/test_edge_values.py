@@ -6,8 +6,7 @@ from fastapi.testclient import TestClient
 
 from backend.app import create_app
 from backend.schemas import MAX_ID, PATIENT_CODE
-from tests.backend.conftest import sign_in
-from tests.backend.test_api import connected_session
+from tests.helpers import connected_session, sign_in
 
 BAD_AUDIT_FILTERS = [
     {"since": "2026-01-01"},

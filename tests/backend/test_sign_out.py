@@ -11,8 +11,7 @@ from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 from backend.contracts import CloseCode
-from tests.backend.conftest import sign_in
-from tests.backend.test_api import connected_session
+from tests.helpers import connected_session, sign_in
 
 NURSE = {"email": "nurse@clinic.example", "password": "a long nurse password", "display_name": "N"}
 

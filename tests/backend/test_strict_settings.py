@@ -5,7 +5,7 @@ import pytest
 
 import personalizer
 from backend.api.routes.personalizers import NOT_A_SETTING
-from tests.personalizer.test_setting_bounds import TUNINGS, fields, numeric_kind, shaped
+from tests.personalizer.tunings import TUNINGS, fields, numeric_kind, shaped
 
 
 def wrong_values(name: str) -> list[tuple[str, object]]:
