@@ -4,8 +4,8 @@ gives the patient back the θ accepted before."""
 
 import pytest
 
-from tests.backend.conftest import ADMIN_PASSWORD
-from tests.backend.test_reports import create_session, wait_until_finished
+from storage import ENDED_STATES
+from tests.helpers import ADMIN_PASSWORD, create_session, session_in
 
 CONVERGES = {
     "task": "simulated",
@@ -40,7 +40,7 @@ def finished_connected(client, auth, patient, reaches: int = 8) -> dict:
 def finished_converged(client, auth, patient) -> dict:
     session_id = create_session(client, auth, patient, CONVERGES)
     client.post(f"/api/sessions/{session_id}/start", headers=auth)
-    session = wait_until_finished(client, auth, session_id)
+    session = session_in(client, auth, session_id, *ENDED_STATES)
     assert session["result"]["verdict"] == "converged", session["result"]
     return session
 

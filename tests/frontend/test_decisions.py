@@ -6,8 +6,8 @@ import re
 
 from playwright.sync_api import expect
 
-from tests.frontend.conftest import ADMIN_PASSWORD, element_screenshot, screenshot
-from tests.frontend.test_dashboard import sign_in
+from tests.browser import element_screenshot, screenshot, sign_in
+from tests.helpers import ADMIN_PASSWORD
 
 
 def finished_connected(api, patient: dict, reaches: int = 8) -> dict:
