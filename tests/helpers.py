@@ -171,3 +171,28 @@ def create_session(client: Any, auth: dict, patient: dict, body: dict) -> int:
     response = client.post(f"/api/patients/{patient['id']}/sessions", json=body, headers=auth)
     assert response.status_code == 201, response.text
     return response.json()["id"]
+
+
+def finished_connected(client: Any, auth: dict, patient: dict, reaches: int = 8) -> dict:
+    """A connected session of a few scored reaches over REST, all at one score, run to its end:
+    its result cannot have converged. `client` is a TestClient or httpx (with `auth` empty
+    when the client signs its own requests)."""
+    session_id = create_session(client, auth, patient, {"task": "connected", "iterations": reaches})
+    client.post(f"/api/sessions/{session_id}/start", headers=auth)
+    token = client.post(f"/api/sessions/{session_id}/device-token", headers=auth).json()["token"]
+    for index in range(1, reaches + 1):
+        reach = {"iteration": index, "end_error_cm": 0.6, "reach_time_s": 1.0}
+        answer = client.post(
+            f"/api/sessions/{session_id}/reaches",
+            json=reach,
+            headers={"Authorization": f"Bearer {token}"},
+        )
+        assert answer.status_code == 200, answer.text
+    session = client.get(f"/api/sessions/{session_id}", headers=auth).json()
+    assert session["state"] == "finished" and session["result"]["verdict"] != "converged"
+    return session
+
+
+def session_action(client: Any, auth: dict, session: dict, action: str, **body: Any) -> Any:
+    """POST /api/sessions/{id}/{action} with `body`; the response."""
+    return client.post(f"/api/sessions/{session['id']}/{action}", json=body, headers=auth)

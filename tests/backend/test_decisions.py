@@ -5,7 +5,13 @@ gives the patient back the θ accepted before."""
 import pytest
 
 from storage import ENDED_STATES
-from tests.helpers import ADMIN_PASSWORD, create_session, session_in
+from tests.helpers import (
+    ADMIN_PASSWORD,
+    create_session,
+    finished_connected,
+    session_action,
+    session_in,
+)
 
 CONVERGES = {
     "task": "simulated",
@@ -18,35 +24,12 @@ CONVERGES = {
 """A simulated session whose verdict converges (it stops once confident)."""
 
 
-def finished_connected(client, auth, patient, reaches: int = 8) -> dict:
-    """A connected session of a few scored reaches over REST, all at one score: its result
-    cannot have converged."""
-    session_id = create_session(client, auth, patient, {"task": "connected", "iterations": reaches})
-    client.post(f"/api/sessions/{session_id}/start", headers=auth)
-    token = client.post(f"/api/sessions/{session_id}/device-token", headers=auth).json()["token"]
-    for index in range(1, reaches + 1):
-        reach = {"iteration": index, "end_error_cm": 0.6, "reach_time_s": 1.0}
-        answer = client.post(
-            f"/api/sessions/{session_id}/reaches",
-            json=reach,
-            headers={"Authorization": f"Bearer {token}"},
-        )
-        assert answer.status_code == 200, answer.text
-    session = client.get(f"/api/sessions/{session_id}", headers=auth).json()
-    assert session["state"] == "finished" and session["result"]["verdict"] != "converged"
-    return session
-
-
 def finished_converged(client, auth, patient) -> dict:
     session_id = create_session(client, auth, patient, CONVERGES)
     client.post(f"/api/sessions/{session_id}/start", headers=auth)
     session = session_in(client, auth, session_id, *ENDED_STATES)
     assert session["result"]["verdict"] == "converged", session["result"]
     return session
-
-
-def post(client, auth, session: dict, action: str, **body):
-    return client.post(f"/api/sessions/{session['id']}/{action}", json=body, headers=auth)
 
 
 def patient_of(client, auth, session: dict) -> dict:
@@ -60,15 +43,17 @@ def audit_actions(client, auth, session: dict) -> list[str]:
 
 def test_accepting_an_unconverged_result_needs_an_override_with_its_reason(client, auth, patient):
     session = finished_connected(client, auth, patient)
-    refused = post(client, auth, session, "accept", password=ADMIN_PASSWORD)
+    refused = session_action(client, auth, session, "accept", password=ADMIN_PASSWORD)
     assert refused.status_code == 409 and refused.json()["code"] == "needs-override"
     assert "override_reason" in refused.json()["detail"]
-    blank = post(client, auth, session, "accept", password=ADMIN_PASSWORD, override_reason="  ")
+    blank = session_action(
+        client, auth, session, "accept", password=ADMIN_PASSWORD, override_reason="  "
+    )
     assert blank.status_code == 422
     assert patient_of(client, auth, session)["personalized_theta"] is None
 
     reason = "Patient reports the last θ felt right; the curve is flat there."
-    accepted = post(
+    accepted = session_action(
         client, auth, session, "accept", password=ADMIN_PASSWORD, override_reason=reason
     ).json()
     theta = session["result"]["theta"]
@@ -92,7 +77,7 @@ def test_a_wrong_password_refuses_every_decision_and_changes_nothing(client, aut
         ("reject", {"reason": "too few reaches"}),
         ("revoke", {"reason": "wrong patient"}),
     ):
-        refused = post(client, auth, session, action, password="not the password", **body)
+        refused = session_action(client, auth, session, action, password="not the password", **body)
         assert refused.status_code == 401, refused.text
         assert refused.json()["code"] == "wrong-password"
     again = client.get(f"/api/sessions/{session['id']}", headers=auth).json()
@@ -106,11 +91,13 @@ def test_a_wrong_password_refuses_every_decision_and_changes_nothing(client, aut
 def test_signature_guesses_count_against_the_sign_in_limit(client, auth, patient):
     session = finished_connected(client, auth, patient)
     codes = [
-        post(client, auth, session, "reject", password=f"guess {k}", reason="x").status_code
+        session_action(
+            client, auth, session, "reject", password=f"guess {k}", reason="x"
+        ).status_code
         for k in range(6)
     ]
     assert codes == [401] * 5 + [429]
-    limited = post(client, auth, session, "reject", password=ADMIN_PASSWORD, reason="x")
+    limited = session_action(client, auth, session, "reject", password=ADMIN_PASSWORD, reason="x")
     assert limited.status_code == 429 and limited.json()["code"] == "too-many-sign-ins"
     assert client.get(f"/api/sessions/{session['id']}", headers=auth).json()["accepted"] is None
 
@@ -118,14 +105,14 @@ def test_signature_guesses_count_against_the_sign_in_limit(client, auth, patient
 @pytest.mark.parametrize("body", [{}, {"reason": ""}, {"reason": " \n "}])
 def test_a_rejection_needs_a_reason(client, auth, patient, body):
     session = finished_connected(client, auth, patient)
-    refused = post(client, auth, session, "reject", password=ADMIN_PASSWORD, **body)
+    refused = session_action(client, auth, session, "reject", password=ADMIN_PASSWORD, **body)
     assert refused.status_code == 422 and refused.json()["code"] == "invalid-input"
     assert client.get(f"/api/sessions/{session['id']}", headers=auth).json()["accepted"] is None
 
 
 def test_a_rejection_is_signed_with_its_reason(client, auth, patient):
     session = finished_connected(client, auth, patient)
-    rejected = post(
+    rejected = session_action(
         client, auth, session, "reject", password=ADMIN_PASSWORD, reason="Socket slipped"
     ).json()
     assert rejected["accepted"] is False
@@ -136,15 +123,17 @@ def test_a_rejection_is_signed_with_its_reason(client, auth, patient):
 
 def test_revoke_returns_the_patient_to_the_theta_accepted_before(client, auth, patient):
     first = finished_converged(client, auth, patient)
-    accepted = post(client, auth, first, "accept", password=ADMIN_PASSWORD).json()
+    accepted = session_action(client, auth, first, "accept", password=ADMIN_PASSWORD).json()
     assert accepted["signatures"][0]["override"] is False
     second = finished_connected(client, auth, patient)
-    post(client, auth, second, "accept", password=ADMIN_PASSWORD, override_reason="flat")
+    session_action(client, auth, second, "accept", password=ADMIN_PASSWORD, override_reason="flat")
     assert patient_of(client, auth, second)["personalized_session_id"] == second["id"]
 
-    refused = post(client, auth, second, "revoke", password=ADMIN_PASSWORD)
+    refused = session_action(client, auth, second, "revoke", password=ADMIN_PASSWORD)
     assert refused.status_code == 422  # a revocation needs its reason
-    revoked = post(client, auth, second, "revoke", password=ADMIN_PASSWORD, reason="Wrong arm")
+    revoked = session_action(
+        client, auth, second, "revoke", password=ADMIN_PASSWORD, reason="Wrong arm"
+    )
     assert revoked.status_code == 200, revoked.text
     revoked = revoked.json()
     assert (
@@ -158,16 +147,16 @@ def test_revoke_returns_the_patient_to_the_theta_accepted_before(client, auth, p
     assert record["personalized_session_id"] == first["id"]
     assert "revoke" in audit_actions(client, auth, second)
 
-    again = post(client, auth, second, "revoke", password=ADMIN_PASSWORD, reason="twice")
+    again = session_action(client, auth, second, "revoke", password=ADMIN_PASSWORD, reason="twice")
     assert again.status_code == 409 and again.json()["code"] == "not-accepted"
-    post(client, auth, first, "revoke", password=ADMIN_PASSWORD, reason="Device changed")
+    session_action(client, auth, first, "revoke", password=ADMIN_PASSWORD, reason="Device changed")
     assert patient_of(client, auth, first)["personalized_theta"] is None  # none before it
 
 
 def test_a_rejected_or_undecided_result_cannot_be_revoked(client, auth, patient):
     session = finished_connected(client, auth, patient)
-    refused = post(client, auth, session, "revoke", password=ADMIN_PASSWORD, reason="x")
+    refused = session_action(client, auth, session, "revoke", password=ADMIN_PASSWORD, reason="x")
     assert refused.status_code == 409 and refused.json()["code"] == "not-accepted"
-    post(client, auth, session, "reject", password=ADMIN_PASSWORD, reason="x")
-    refused = post(client, auth, session, "revoke", password=ADMIN_PASSWORD, reason="x")
+    session_action(client, auth, session, "reject", password=ADMIN_PASSWORD, reason="x")
+    refused = session_action(client, auth, session, "revoke", password=ADMIN_PASSWORD, reason="x")
     assert refused.status_code == 409 and refused.json()["code"] == "not-accepted"

@@ -7,8 +7,7 @@ import time
 
 import storage
 from backend.local.localserver import ADMIN_PASSWORD
-from tests.backend.conftest import device_command, device_env
-from tests.backend.test_decisions import finished_connected, post
+from tests.helpers import device_command, device_env, finished_connected, session_action
 
 SERIAL = "SE-2231-0457"
 OVERRIDE = {"password": ADMIN_PASSWORD, "override_reason": "a short session"}
@@ -41,9 +40,9 @@ def test_configure_is_sent_to_the_serial_acknowledged_once_and_kept(client, auth
         "/api/patients", json={"code": "P-CONF", "prosthesis_serial": SERIAL}, headers=auth
     ).json()
     session = finished_connected(client, auth, patient)
-    refused = post(client, auth, session, "configure")
+    refused = session_action(client, auth, session, "configure")
     assert refused.status_code == 409 and refused.json()["code"] == "not-accepted"
-    accepted = post(client, auth, session, "accept", **OVERRIDE).json()
+    accepted = session_action(client, auth, session, "accept", **OVERRIDE).json()
     token = client.post(f"/api/sessions/{session['id']}/device-token", headers=auth).json()
     device = {"Authorization": f"Bearer {token['token']}"}
     configure = f"/api/sessions/{session['id']}/configure"
@@ -88,8 +87,8 @@ def test_configure_is_sent_to_the_serial_acknowledged_once_and_kept(client, auth
 def test_configure_needs_a_serial_on_the_record(client, auth):
     patient = client.post("/api/patients", json={"code": "P-NOSN"}, headers=auth).json()
     session = finished_connected(client, auth, patient)
-    post(client, auth, session, "accept", **OVERRIDE)
-    refused = post(client, auth, session, "configure")
+    session_action(client, auth, session, "accept", **OVERRIDE)
+    refused = session_action(client, auth, session, "configure")
     assert refused.status_code == 409 and refused.json()["code"] == "no-prosthesis"
 
 

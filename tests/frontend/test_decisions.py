@@ -7,24 +7,7 @@ import re
 from playwright.sync_api import expect
 
 from tests.browser import element_screenshot, screenshot, sign_in
-from tests.helpers import ADMIN_PASSWORD
-
-
-def finished_connected(api, patient: dict, reaches: int = 8) -> dict:
-    """A connected session of a few reaches at one score, over REST: it cannot converge."""
-    body = {"task": "connected", "iterations": reaches}
-    session = api.post(f"/api/patients/{patient['id']}/sessions", json=body).json()
-    api.post(f"/api/sessions/{session['id']}/start").raise_for_status()
-    token = api.post(f"/api/sessions/{session['id']}/device-token").json()["token"]
-    for index in range(1, reaches + 1):
-        api.post(
-            f"/api/sessions/{session['id']}/reaches",
-            json={"iteration": index, "end_error_cm": 0.6, "reach_time_s": 1.0},
-            headers={"Authorization": f"Bearer {token}"},
-        ).raise_for_status()
-    session = api.get(f"/api/sessions/{session['id']}").json()
-    assert session["state"] == "finished" and session["result"]["verdict"] != "converged"
-    return session
+from tests.helpers import ADMIN_PASSWORD, finished_connected
 
 
 def test_override_dialog_signs_with_the_password_and_a_wrong_one_changes_nothing(
@@ -33,7 +16,7 @@ def test_override_dialog_signs_with_the_password_and_a_wrong_one_changes_nothing
     watch.allow_http_errors.append((401, r"/api/sessions/\d+/accept$"))  # the wrong password
     api = server.api()
     patient = api.post("/api/patients", json={"code": "P-SIGN"}).json()
-    session = finished_connected(api, patient)
+    session = finished_connected(api, {}, patient)
     theta = f"{session['result']['theta']:.3f}"
     sign_in(page, server)
     page.goto(f"{server.url}/#/sessions/{session['id']}")
@@ -92,7 +75,7 @@ def test_override_dialog_signs_with_the_password_and_a_wrong_one_changes_nothing
 def test_reject_dialog_needs_a_reason_and_cancel_changes_nothing(page, server):
     api = server.api()
     patient = api.post("/api/patients", json={"code": "P-REJECT"}).json()
-    session = finished_connected(api, patient)
+    session = finished_connected(api, {}, patient)
     sign_in(page, server)
     page.goto(f"{server.url}/#/sessions/{session['id']}")
     page.get_by_role("button", name="Reject…").click()

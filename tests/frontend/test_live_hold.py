@@ -5,7 +5,7 @@ import re
 
 from playwright.sync_api import expect
 
-from tests.frontend.test_dashboard import points, sign_in, wait_for_points
+from tests.browser import points, sign_in, wait_for_points
 
 
 def test_typing_a_hold_value_while_reaches_arrive_keeps_it_and_holds_it(page, server):

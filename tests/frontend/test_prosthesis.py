@@ -4,9 +4,8 @@ the patient's page showing which θ the prosthesis has held since when."""
 
 from playwright.sync_api import expect
 
-from tests.frontend.conftest import ADMIN_PASSWORD, screenshot
-from tests.frontend.test_dashboard import sign_in
-from tests.frontend.test_decisions import finished_connected
+from tests.browser import screenshot, sign_in
+from tests.helpers import ADMIN_PASSWORD, finished_connected
 
 SERIAL = "SE-2231-0457"
 
@@ -33,7 +32,7 @@ def test_the_patient_record_and_the_theta_on_the_prosthesis(page, server):
     expect(record).to_contain_text(f"Elbow E2, serial {SERIAL}")
     patient = next(p for p in api.get("/api/patients").json() if p["code"] == "P-PROS")
 
-    session = finished_connected(api, patient)
+    session = finished_connected(api, {}, patient)
     body = {"password": ADMIN_PASSWORD, "override_reason": "flat curve"}
     accepted = api.post(f"/api/sessions/{session['id']}/accept", json=body).json()
     theta = f"{accepted['personalized_theta']:.3f}"

@@ -408,12 +408,12 @@ def test_0011_adds_signatures_keeping_earlier_decisions_and_downgrades_keeping_t
         engine.dispose()
 
 
-def test_0012_turns_the_pause_sentences_into_their_code_and_back(empty_database_url):
+def test_0013_turns_the_pause_sentences_into_their_code_and_back(empty_database_url):
     """The service's one pause reason was stored as a sentence; it becomes its code, and a
     clinician's pause (no reason) stays without one."""
     engine = storage.make_engine(empty_database_url)
     try:
-        upgrade(engine, "0011_signatures")
+        upgrade(engine, "0012_prosthesis")
         now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
         sentence = "10 failed reaches in a row: check the task and the patient, then resume or stop"
         with engine.begin() as db:
@@ -442,7 +442,7 @@ def test_0012_turns_the_pause_sentences_into_their_code_and_back(empty_database_
         with storage.make_sessionmaker(engine)() as db:
             reasons = [storage.get_session(db, i).pause_reason for i in (1, 2)]
             assert reasons == [storage.PauseReason.failed_reaches, None]
-        downgrade(engine, "0011_signatures")
+        downgrade(engine, "0012_prosthesis")
         with engine.begin() as db:
             kept = db.execute(text("SELECT pause_reason FROM fitting_sessions ORDER BY id"))
             assert list(kept.scalars()) == [sentence, None]
@@ -455,7 +455,7 @@ def test_0012_adds_the_patient_record_and_prosthesis_history_keeping_the_patient
     going back drops those and the prosthesis history, every patient kept."""
     engine = storage.make_engine(database_url)
     try:
-        upgrade(engine, "0011_signatures")
+        upgrade(engine, "0012_prosthesis")
         with engine.begin() as db:
             add_clinic_clinician_and_patient(db, datetime(2026, 1, 5, 9, 30, tzinfo=UTC))
         upgrade(engine)
@@ -466,7 +466,7 @@ def test_0012_adds_the_patient_record_and_prosthesis_history_keeping_the_patient
             patient.amputation_level = storage.AmputationLevel.transhumeral
             patient.residual_limb_cm = 15.0
             db.commit()
-        downgrade(engine, "0011_signatures")
+        downgrade(engine, "0012_prosthesis")
         assert "prosthesis_configurations" not in inspect(engine).get_table_names()
         with engine.begin() as db:
             assert db.execute(text("SELECT code FROM patients")).scalar_one() == "P-1"

@@ -3,8 +3,8 @@
 The service pauses a session for one reason, failed reaches in a row, which this column
 held as a sentence; every sentence it held becomes that reason's code.
 
-Revision ID: 0012_pause_reason_code
-Revises: 0011_signatures
+Revision ID: 0013_pause_reason_code
+Revises: 0012_prosthesis
 """
 
 from collections.abc import Sequence
@@ -12,8 +12,8 @@ from collections.abc import Sequence
 import sqlalchemy as sa
 from alembic import op
 
-revision: str = "0012_pause_reason_code"
-down_revision: str | None = "0011_signatures"
+revision: str = "0013_pause_reason_code"
+down_revision: str | None = "0012_prosthesis"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
