@@ -27,7 +27,7 @@ export function describe(error, context = {}) {
   if (code === ErrorCode.wrong_credentials) {
     return "The email or password is not right. Check them and try again.";
   }
-  if (code === "wrong-password") {
+  if (code === ErrorCode.wrong_password) {
     return "That is not your password: nothing was signed or changed. Type it again.";
   }
   if (status === 401) return signedOutMessage(code);
