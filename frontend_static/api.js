@@ -6,9 +6,9 @@
 // The one exception is a decision signed with a wrong password (`wrong-password`): the
 // sign-in stands, and the dialog asks again.
 
+import { ErrorCode } from "./constants.js";
+
 const TOKEN_KEY = "synergyfit.token";
-/** The code of a decision whose password was not the clinician's: not a sign-out. */
-export const WRONG_PASSWORD = "wrong-password";
 
 export class ApiError extends Error {
   /** `status` is the HTTP status (0: the server could not be reached); `body` the parsed
@@ -98,7 +98,7 @@ async function request(
   }
   if (!response.ok) {
     const error = new ApiError(response.status, parsed, path);
-    if (response.status === 401 && authenticated && error.code !== WRONG_PASSWORD) {
+    if (response.status === 401 && authenticated && error.code !== ErrorCode.wrong_password) {
       refused(error.code);
     }
     throw error;

@@ -3,6 +3,7 @@
 // Escape or "Cancel" closes it and changes nothing; a wrong password keeps it open.
 
 import * as api from "../api.js";
+import { ErrorCode } from "../constants.js";
 import { h, uniqueId } from "../dom.js";
 import { describe } from "../errors.js";
 
@@ -86,7 +87,7 @@ async function submit(spec, parts, done) {
     parts.dialog.close();
     done(session);
   } catch (failure) {
-    const wrong = failure.code === api.WRONG_PASSWORD;
+    const wrong = failure.code === ErrorCode.wrong_password;
     if (wrong) parts.password.value = "";
     refuse(parts, wrong ? parts.password : null, describe(failure, { thing: "session" }));
   } finally {
