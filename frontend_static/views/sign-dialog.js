@@ -2,7 +2,6 @@
 // reason where one is needed and for their password. Nothing is sent until they confirm;
 // Escape or "Cancel" closes it and changes nothing; a wrong password keeps it open.
 
-import * as api from "../api.js";
 import { ErrorCode } from "../constants.js";
 import { h, uniqueId } from "../dom.js";
 import { describe } from "../errors.js";
