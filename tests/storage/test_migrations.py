@@ -450,12 +450,14 @@ def test_0013_turns_the_pause_sentences_into_their_code_and_back(empty_database_
         engine.dispose()
 
 
-def test_0012_adds_the_patient_record_and_prosthesis_history_keeping_the_patients(database_url):
+def test_0012_adds_the_patient_record_and_prosthesis_history_keeping_the_patients(
+    empty_database_url,
+):
     """Patients gain their amputation, residual limb and prosthesis (empty for those before);
     going back drops those and the prosthesis history, every patient kept."""
-    engine = storage.make_engine(database_url)
+    engine = storage.make_engine(empty_database_url)
     try:
-        upgrade(engine, "0012_prosthesis")
+        upgrade(engine, "0011_signatures")
         with engine.begin() as db:
             add_clinic_clinician_and_patient(db, datetime(2026, 1, 5, 9, 30, tzinfo=UTC))
         upgrade(engine)
@@ -466,7 +468,7 @@ def test_0012_adds_the_patient_record_and_prosthesis_history_keeping_the_patient
             patient.amputation_level = storage.AmputationLevel.transhumeral
             patient.residual_limb_cm = 15.0
             db.commit()
-        downgrade(engine, "0012_prosthesis")
+        downgrade(engine, "0011_signatures")
         assert "prosthesis_configurations" not in inspect(engine).get_table_names()
         with engine.begin() as db:
             assert db.execute(text("SELECT code FROM patients")).scalar_one() == "P-1"
