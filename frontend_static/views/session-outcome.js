@@ -64,7 +64,7 @@ export function reachCount(result) {
 function evidence(session) {
   const result = session.result;
   const [verdict, meaning, advice] = VERDICT[result.verdict];
-  const undecided = session.state === "finished" && session.accepted === null;
+  const undecided = session.state === SessionState.finished && session.accepted === null;
   const interval =
     result.lower === null
       ? "No interval: this personalizer reports no uncertainty."
