@@ -68,6 +68,7 @@ class ErrorCode(enum.StrEnum):
     not_archived = "not-archived"
     own_account = "own-account"
     too_many_notes = "too-many-notes"
+    practice_session = "practice-session"
     # 422: the values sent
     invalid_input = "invalid-input"
     invalid_settings = "invalid-settings"

@@ -5,7 +5,7 @@ import pytest
 from starlette.websockets import WebSocketDisconnect
 
 from storage.results import MAX_NOTES
-from tests.backend.test_api import connected_session
+from tests.helpers import connected_session
 
 
 def every_page(client, auth, path: str, limit: int) -> tuple[list[dict], int]:

@@ -14,6 +14,7 @@ from backend.api.deps import ClinicianDep, DbDep, FittingSessionDep, PatientDep,
 from backend.api.errors import ApiError
 from backend.api.responses import RECORD, SIGNED_IN, errors
 from backend.api.routes.reports import document, provenance
+from backend.contracts import ErrorCode
 from backend.views.fhir import bundle, record
 
 router = APIRouter(prefix="/api", tags=["FHIR"], responses=SIGNED_IN | RECORD)
@@ -57,7 +58,7 @@ def session_fhir(
     if session.task_kind not in storage.REAL_PATIENT_TASKS:
         raise ApiError(
             status.HTTP_409_CONFLICT,
-            "practice-session",
+            ErrorCode.practice_session,
             f"session {session.id} is a simulated practice session, not the patient's "
             "clinical record: it has no FHIR export",
         )
