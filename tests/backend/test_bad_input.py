@@ -142,10 +142,17 @@ def test_a_bad_patient_names_its_field(client, auth, body, field):
     assert client.get("/api/patients", headers=auth).json() == []
 
 
-def refusal(path: str) -> str:
+DEVICE_ROUTES = {
+    ("get", "/api/sessions/{session_id}/configure"),
+    ("post", "/api/sessions/{session_id}/configured"),
+}
+"""The device's own routes besides its reaches: the θ for the prosthesis, its acknowledgement."""
+
+
+def refusal(method: str, path: str) -> str:
     """The code of an anonymous request's 401: devices use a device token, and the replay
     opens in a tab from a signed link instead of a bearer header."""
-    if "/reaches" in path:
+    if "/reaches" in path or (method, path) in DEVICE_ROUTES:
         return "device-token-missing"
     return "link-invalid" if path.endswith("/replay") else "not-signed-in"
 
@@ -160,7 +167,7 @@ def test_every_route_with_patient_data_refuses_an_anonymous_request(client):
         for method in operations:
             r = client.request(method, concrete)
             assert r.status_code == 401, (method, path, r.status_code)
-            assert r.json()["code"] == refusal(path), (method, path)
+            assert r.json()["code"] == refusal(method, path), (method, path)
             checked += 1
     assert checked >= 15
 

@@ -107,7 +107,7 @@ def test_patient_form_shows_each_problem_next_to_its_field(page, server, watch):
     code_error = page.locator("[data-field='code'] .field-error")
     forearm_error = page.locator("[data-field='forearm_cm'] .field-error")
     expect(code_error).to_contain_text("Not a valid code")
-    expect(forearm_error).to_have_text("Must be more than 10 and less than 80 cm.")
+    expect(forearm_error).to_have_text("Must be 29 to 38 cm.")  # the server's own limits
     expect(page.get_by_label("Code")).to_have_attribute("aria-invalid", "true")
     expect(page.get_by_label("Code")).to_be_focused()
     screenshot(page, "04-patient-form-errors")
@@ -123,7 +123,7 @@ def test_patient_form_shows_each_problem_next_to_its_field(page, server, watch):
 
     page.get_by_label("Code").fill("P-FORM")
     page.get_by_label("Upper arm, cm").fill("29.5")
-    page.get_by_label("Side of the prosthesis").select_option("left")
+    page.get_by_label("Side", exact=True).select_option("left")  # the amputated side
     page.get_by_role("button", name="Create patient").click()
     expect(page.get_by_role("heading", name="Patient P-FORM")).to_be_visible()
 
