@@ -18,6 +18,7 @@ from personalizer import (
     BayesOptSettings,
     BayesQuadraticPersonalizer,
     BayesQuadraticSettings,
+    task,
 )
 
 ROUNDING = 1e-12
@@ -65,7 +66,12 @@ def test_the_probe_never_exceeds_its_amplitude_and_the_uncertainty_is_reported(s
 
 @pytest.mark.parametrize(
     "overrides",
-    [{"max_step": 0.11}, {"max_step": 0}, {"dither_amplitude": 0.06}, {"lag_pole": (0.5,)}],
+    [
+        {"max_step": task.HARD_MAX_STEP + 0.01},
+        {"max_step": 0},
+        {"dither_amplitude": 0.06},
+        {"lag_pole": (0.5,)},
+    ],
 )
 def test_settings_outside_the_clinical_limits_are_refused(overrides):
     with pytest.raises(ValueError):

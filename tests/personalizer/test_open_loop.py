@@ -56,7 +56,7 @@ def test_every_personalizer_can_be_replayed_inside_a_range(name):
         ([], [], {}, "at least one reach"),
         ([2.5, 2.5], [-20.0, -21.0], {}, "outside the range"),
         ([1.0, 1.0], [-20.0, float("nan")], {}, "finite"),  # even the last, never fed,
-        ([1.0], [-20.0], {"theta_max": 3.5}, "must stay within"),
+        ([1.0], [-20.0], {"theta_max": 3.5}, "must lie within"),
     ],
 )
 def test_a_replay_it_cannot_make_is_refused(thetas, scores, limits, message):
