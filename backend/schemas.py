@@ -24,7 +24,7 @@ from pydantic import (
     model_validator,
 )
 
-from personalizer import THETA_MAX, THETA_MIN
+from personalizer import THETA_MAX, THETA_MIN, registry, task
 from personalizer.task import (
     COMPLETION_RADIUS_CM,
     HARD_MAX_STEP,
@@ -361,6 +361,9 @@ class SessionOut(Out):
     """The session's safe range: every θ it applies lies in it."""
     max_step: float
     """The largest change of θ between two reaches."""
+    limits_that_bind: list[str]
+    """Where the session's range and step keep its personalizer from what it does on its own,
+    in words (empty: they do not)."""
     state: SessionState
     failure: str | None
     iteration: int
@@ -416,6 +419,10 @@ class SessionOut(Out):
                 "iterations": session.planned_iterations,
                 "iteration": session.next_iteration,
                 "personalized_theta": accepted_theta,
+                "limits_that_bind": registry.limits_that_bind(
+                    session.personalizer_kind,
+                    task.SafeRange(session.theta_min, session.theta_max, session.max_step),
+                ),
                 "converged": None if result is None else result["verdict"] == "converged",
                 "device_connected": device_connected,
                 **decision,

@@ -102,6 +102,34 @@ def create(
     return algorithm(settings, prior=prior, **overrides)
 
 
+def limits_that_bind(name: str, safe_range: task.SafeRange) -> list[str]:
+    """Where a session's `safe_range` keeps the tuning `name` from what it does on its own,
+    in plain words (empty when the session leaves it as it is).
+
+    A tuning's own range and step are its defaults; a session replaces them with the clinic's
+    (`create(..., safe_range=...)`), and the live path limits every step to the session's.
+    """
+    if name not in TUNINGS:
+        return []
+    _, own = TUNINGS[name]
+    said = []
+    if safe_range.theta_min > own.theta_min:
+        said.append(
+            f"θ is kept at or above {safe_range.theta_min:g}; {name} on its own goes down to "
+            f"{own.theta_min:g}"
+        )
+    if safe_range.theta_max < own.theta_max:
+        said.append(
+            f"θ is kept at or below {safe_range.theta_max:g}; {name} on its own goes up to "
+            f"{own.theta_max:g}"
+        )
+    own_step = getattr(own, "max_step", None)
+    if own_step is None or own_step > safe_range.max_step:
+        alone = "has no step limit" if own_step is None else f"steps up to {own_step:g}"
+        said.append(f"θ moves at most {safe_range.max_step:g} a reach; {name} on its own {alone}")
+    return said
+
+
 def from_state(state: dict[str, Any]) -> base.Personalizer:
     """Any personalizer resumed from its `state` (dispatch on ``state["kind"]``)."""
     kinds = {cls.kind: cls for cls, _ in TUNINGS.values()}

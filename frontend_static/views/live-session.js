@@ -112,6 +112,9 @@ export async function render(view, [id], app) {
           { class: "subtitle" },
           `${TASK_WORDS[session.task]} · ${method?.label ?? session.personalizer} · started at θ ${theta(session.start_theta)} · safe θ ${session.theta_min}–${session.theta_max} · created ${dateTime(session.created_at)}`,
         ),
+        session.limits_that_bind.length
+          ? h("p", { class: "subtitle" }, `This session's limits apply: ${session.limits_that_bind.join("; ")}.`)
+          : null,
       ),
       h(
         "div",

@@ -173,3 +173,20 @@ def test_reports_and_the_3d_view_draw_the_sessions_range(
     assert title.endswith("safe θ 1.1–2.7")
     pdf = client.get(f"/api/sessions/{session['id']}/report.pdf", headers=auth)
     assert pdf.status_code == 200
+
+
+def test_a_session_says_where_its_limits_bind_its_personalizer(client, auth, patient) -> None:
+    # paper-as-run ran with θ up to 2.6 and no step limit: the default session keeps it to
+    # 2.4 and 0.1 a reach, and says so; the default personalizer is left as it is
+    bound = create(client, auth, patient, personalizer="paper-as-run")
+    assert bound["limits_that_bind"] == [
+        "θ is kept at or below 2.4; paper-as-run on its own goes up to 2.6",
+        "θ moves at most 0.1 a reach; paper-as-run on its own has no step limit",
+    ]
+    client.post(f"/api/sessions/{bound['id']}/stop", headers=auth)
+    wide = create(client, auth, patient, personalizer="paper-as-run", theta_max=2.6)
+    assert wide["limits_that_bind"] == [
+        "θ moves at most 0.1 a reach; paper-as-run on its own has no step limit"
+    ]
+    client.post(f"/api/sessions/{wide['id']}/stop", headers=auth)
+    assert create(client, auth, patient)["limits_that_bind"] == []
