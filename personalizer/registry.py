@@ -115,18 +115,18 @@ def limits_that_bind(name: str, safe_range: task.SafeRange) -> list[str]:
     said = []
     if safe_range.theta_min > own.theta_min:
         said.append(
-            f"θ is kept at or above {safe_range.theta_min:g}; {name} on its own goes down to "
+            f"θ is kept at or above {safe_range.theta_min:g}; the method on its own goes down to "
             f"{own.theta_min:g}"
         )
     if safe_range.theta_max < own.theta_max:
         said.append(
-            f"θ is kept at or below {safe_range.theta_max:g}; {name} on its own goes up to "
+            f"θ is kept at or below {safe_range.theta_max:g}; the method on its own goes up to "
             f"{own.theta_max:g}"
         )
     own_step = getattr(own, "max_step", None)
     if own_step is None or own_step > safe_range.max_step:
         alone = "has no step limit" if own_step is None else f"steps up to {own_step:g}"
-        said.append(f"θ moves at most {safe_range.max_step:g} a reach; {name} on its own {alone}")
+        said.append(f"θ moves at most {safe_range.max_step:g} a reach; the method alone {alone}")
     return said
 
 

@@ -180,13 +180,13 @@ def test_a_session_says_where_its_limits_bind_its_personalizer(client, auth, pat
     # 2.4 and 0.1 a reach, and says so; the default personalizer is left as it is
     bound = create(client, auth, patient, personalizer="paper-as-run")
     assert bound["limits_that_bind"] == [
-        "θ is kept at or below 2.4; paper-as-run on its own goes up to 2.6",
-        "θ moves at most 0.1 a reach; paper-as-run on its own has no step limit",
+        "θ is kept at or below 2.4; the method on its own goes up to 2.6",
+        "θ moves at most 0.1 a reach; the method alone has no step limit",
     ]
     client.post(f"/api/sessions/{bound['id']}/stop", headers=auth)
     wide = create(client, auth, patient, personalizer="paper-as-run", theta_max=2.6)
     assert wide["limits_that_bind"] == [
-        "θ moves at most 0.1 a reach; paper-as-run on its own has no step limit"
+        "θ moves at most 0.1 a reach; the method alone has no step limit"
     ]
     client.post(f"/api/sessions/{wide['id']}/stop", headers=auth)
     assert create(client, auth, patient)["limits_that_bind"] == []
