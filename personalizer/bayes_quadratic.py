@@ -154,8 +154,6 @@ from scipy.special import ndtri
 
 from personalizer import base, task
 
-MAX_PROBE = 0.05
-"""θ units: the largest probe amplitude subjects accept (paper, section V)."""
 MAX_CANDIDATES, MAX_REACHES_KEPT, MAX_SAMPLES = 8, 64, 4096
 """What one session may cost: K candidate responses (state K·25 numbers), N_S reaches of the
 unit and d + 1 of θ kept (state about 2·N_S + d numbers), S posterior samples (work K·S per
@@ -237,7 +235,7 @@ class BayesQuadraticSettings(base.Settings):
     """R, reaches: the reach from which the noise is a learnt patient's."""
 
     BOUNDS: ClassVar[base.Bounds] = {
-        "dither_amplitude": (0.001, MAX_PROBE),
+        "dither_amplitude": (0.001, task.MAX_PROBE),
         "optimizer_gain": (1e-3, 1.0),
         "max_step": (1e-3, task.HARD_MAX_STEP),
         "relative_degree": (0, MAX_REACHES_KEPT),
@@ -270,8 +268,8 @@ class BayesQuadraticSettings(base.Settings):
         super().__post_init__()
         if not 0 < self.max_step <= task.HARD_MAX_STEP:
             raise ValueError(f"max_step must be in (0, {task.HARD_MAX_STEP}]")
-        if not self.dither_amplitude <= MAX_PROBE:
-            raise ValueError(f"dither_amplitude must be at most {MAX_PROBE}")
+        if not self.dither_amplitude <= task.MAX_PROBE:
+            raise ValueError(f"dither_amplitude must be at most {task.MAX_PROBE}")
         if len(self.lag_feedthrough) != len(self.lag_pole) or not self.lag_pole:
             raise ValueError("lag_feedthrough and lag_pole need one entry per candidate")
         if not all(0 <= p < 1 for p in self.lag_pole):

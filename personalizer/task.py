@@ -34,6 +34,8 @@ MAX_STEP = 0.1
 HARD_MAX_STEP = 0.25
 """θ units: the largest step any session may allow (the real sessions of the paper's method
 stepped by up to 0.23)."""
+MAX_PROBE = 0.05
+"""θ units: the largest probe amplitude subjects accept (paper, section V)."""
 
 END_ERROR_MAX_CM = 10.0
 REACH_TIME_MAX_S = 3.0

@@ -1,0 +1,356 @@
+"""`bayes_quadratic` for one session, in plain Python floats: the live path's update.
+
+The batched `bayes_quadratic.step` runs thousands of simulated sessions at once (the
+benchmark), and for them numpy's per-call overhead is nothing; for the one session of a
+reach it is nearly all the cost (a few hundred array calls on arrays of one). This module
+is the same update written for one subject: the same equations (the batched module's
+docstring; every line here names its counterpart), the same stored state, so a session can
+move between the two at any reach, and the same figures to rounding (a test holds them to
+1e-9 on seeded sessions).
+
+Where plain floats would fail and numpy carries on (a division by zero, an overflow, a NaN
+from absurd scores), the reach is taken by the batched step instead: both paths end in the
+same state, so nothing but speed depends on which one ran.
+"""
+
+import dataclasses
+import functools
+import math
+from typing import Any, Self
+
+from personalizer import base
+from personalizer import bayes_quadratic as batched
+from personalizer.bayes_quadratic import BayesQuadraticPersonalizer, BayesQuadraticSettings
+
+_C, _G, _Q, _K = range(4)
+
+
+@functools.cache
+def _samples(samples: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    z1, z2 = batched._normal_samples(samples)
+    return tuple(z1.tolist()), tuple(z2.tolist())
+
+
+@functools.cache
+def _quasi_normal(m: int) -> float:
+    return batched._quasi_normal(m)
+
+
+def _clip(value: float, low: float, high: float) -> float:
+    return min(max(value, low), high)
+
+
+def _mix(weights: list[float], values: list[float]) -> float:
+    out = weights[0] * values[0]
+    for k in range(1, len(weights)):
+        out = out + weights[k] * values[k]
+    return out
+
+
+def _weights(log_evidence: list[float]) -> list[float]:
+    top = max(log_evidence)
+    evidence = [math.exp(e - top) for e in log_evidence]
+    total = evidence[0]
+    for e in evidence[1:]:
+        total = total + e
+    return [e / total for e in evidence]
+
+
+def _estimate(
+    s: BayesQuadraticSettings, mean: list[list[float]], cov: list[Any], weights: list[float]
+) -> tuple[float, float]:
+    """`batched._estimate` for one subject."""
+    g0 = _mix(weights, [m[_G] for m in mean])
+    q0 = _mix(weights, [m[_Q] for m in mean])
+    dg = [m[_G] - g0 for m in mean]
+    dq = [m[_Q] - q0 for m in mean]
+    vgg = _mix(weights, [c[1][1] + d * d for c, d in zip(cov, dg, strict=True)])
+    vgq = _mix(weights, [c[1][2] + d * e for c, d, e in zip(cov, dg, dq, strict=True)])
+    vqq = _mix(weights, [c[2][2] + e * e for c, e in zip(cov, dq, strict=True)])
+    r = (s.theta_max - s.theta_min) / 2
+    mid = (s.theta_min + s.theta_max) / 2
+    if q0 < 0 and q0 * q0 > batched._SURE**2 * vqq:
+        x_hat = -0.5 * (g0 / q0 - vgq / (q0 * q0) + g0 * vqq / (q0 * q0 * q0))
+        ratio = g0 / q0
+        var = 0.25 * (vgg - 2 * ratio * vgq + ratio * ratio * vqq) / (q0 * q0)
+        if abs(x_hat) + batched._SURE * math.sqrt(max(var, 0.0)) < r:
+            return x_hat + mid, math.sqrt(max(var, 0.0))
+    x_hat, var = _sampled(s, g0, q0, vgg, vgq, vqq)
+    return x_hat + mid, math.sqrt(max(var, 0.0))
+
+
+def _sampled(
+    s: BayesQuadraticSettings, g0: float, q0: float, vgg: float, vgq: float, vqq: float
+) -> tuple[float, float]:
+    """`batched._sampled` for one subject."""
+    z1, z2 = _samples(s.samples)
+    l11 = math.sqrt(max(vgg, 1e-12))
+    l21 = vgq / l11
+    l22 = math.sqrt(max(vqq - l21 * l21, 1e-12))
+    r = (s.theta_max - s.theta_min) / 2
+    a1, a2, a0 = -2 * l21, -2 * l22, -2 * q0
+    argmax = []
+    for u, v in zip(z1, z2, strict=True):
+        x = l11 * u + g0
+        curvature = max(a1 * u + a2 * v + a0, 0.0)
+        # q ≥ 0: the bound on g's side (a 0/0 on the lower one, where fmax puts a NaN)
+        x = x / curvature if curvature > 0 else (2 * r if x > 0 else -2 * r)
+        argmax.append(_clip(x, -2 * r, 2 * r))
+    # exactly rounded sums: all samples on a bound give the bound itself, as numpy's do
+    n = len(argmax)
+    x_hat = math.fsum(_clip(x, -r, r) for x in argmax) / n
+    wide, square = math.fsum(argmax) / n, math.fsum(x * x for x in argmax) / n
+    return x_hat, square - 2 * x_hat * wide + x_hat * x_hat
+
+
+def _moved(
+    s: BayesQuadraticSettings, mean: list[float], size: float, mid: float
+) -> tuple[float, float]:
+    """`batched._moved` for one candidate."""
+    q = min(mean[_Q], -batched._DRIFT_CURVATURE)
+    d1 = -2 * q * size
+    return _clip(mean[_G] / (2 * q), -(s.theta_max - mid), -(s.theta_min - mid)) * d1, d1
+
+
+def _learn(
+    s: BayesQuadraticSettings, st: dict[str, Any], theta: float, y: float, first: bool, reach: int
+):
+    """`batched._learn` for one subject: `st` (the stored state's form) told reach `reach`."""
+    d, mid = s.relative_degree, (s.theta_min + s.theta_max) / 2
+    history = st["history"]
+    x_old = history[d] - mid
+    new_history = [theta, *history[:-1]]
+    novelty = s.novelty_decay * st["novelty"] + abs(theta - history[0]) / s.max_step
+    x = new_history[d] - mid
+    cusum = st["cusum"]
+    if not first:
+        level = max(cusum) / s.change_threshold
+        size = s.drift + s.change_drift * max(2 * level - 1, 0.0)
+    nu = s.outlier_dof
+    efficiency = batched._gaussian_efficiency(nu)
+    early = max(0.0, 1 - reach / s.learning_reaches)
+    prior_weights = _weights(st["log_evidence"])
+    lagged, means, covs, errors, variances = [], [], [], [], []
+    log_evidence, noise_sums, weight_sums = [], [], []
+    for k, (pole, gamma) in enumerate(zip(s.lag_pole, s.lag_feedthrough, strict=True)):
+        r_lin, r_sq = st["lagged"][k]
+        slow_linear = pole * r_lin + (1 - pole) * x_old
+        slow_square = pole * r_sq + (1 - pole) * (x_old * x_old)
+        lagged.append([slow_linear, slow_square])
+        phi = (
+            1.0,
+            gamma * x + (1 - gamma) * slow_linear,
+            gamma * (x * x) + (1 - gamma) * slow_square,
+            novelty,
+        )
+        m = st["mean"][k]
+        c = [list(row) for row in st["cov"][k]]
+        if not first:
+            d0, d1 = _moved(s, m, size, mid)
+            c[0][0] = c[0][0] + d0 * d0
+            c[0][1] = c[1][0] = c[0][1] + d0 * d1
+            c[1][1] = c[1][1] + d1 * d1
+        sigma2 = (
+            (s.sigma_weight * s.sigma_0**2 + st["noise_sum"][k])
+            / (s.sigma_weight + st["weight_sum"][k])
+            / efficiency
+        )
+        cov_phi = [
+            c[a][0] + c[a][1] * phi[1] + c[a][2] * phi[2] + c[a][3] * phi[3] for a in range(4)
+        ]
+        spread = cov_phi[0] + cov_phi[1] * phi[1] + cov_phi[2] * phi[2] + cov_phi[3] * phi[3]
+        error = y - (m[0] + m[1] * phi[1] + m[2] * phi[2] + m[3] * phi[3])
+        learnt = sigma2
+        sigma2 = sigma2 * (1 + s.learning_weight * early * early) ** 2
+        variance = sigma2 + spread
+        z2 = min(error * error / variance, batched._SCORE_LIMIT)
+        if math.isinf(nu):
+            weight, log_density = 1.0, -0.5 * math.log(variance) - 0.5 * z2
+        else:
+            weight = (nu + 1) / (nu + z2)
+            log_density = -0.5 * math.log(variance) - 0.5 * (nu + 1) * math.log1p(z2 / nu)
+        log_evidence.append(
+            st["log_evidence"][k] + log_density if not first else st["log_evidence"][k]
+        )
+        innovation = sigma2 / weight + spread
+        gain = [cp / innovation for cp in cov_phi]
+        means.append([m[a] + gain[a] * error for a in range(4)])
+        updated = [[0.0] * 4 for _ in range(4)]
+        for a in range(4):
+            for b in range(a, 4):
+                updated[a][b] = c[a][b] - cov_phi[a] * gain[b]
+                if b > a:
+                    updated[b][a] = updated[a][b]
+        covs.append(updated)
+        errors.append(error)
+        variances.append(variance)
+        noise_sums.append(st["noise_sum"][k] + weight * z2 * learnt)
+        weight_sums.append(st["weight_sum"][k] + weight)
+    z = _clip(_mix(prior_weights, errors) / math.sqrt(_mix(prior_weights, variances)), -3, 3)
+    misfit = st["misfit"]
+    if not first:
+        misfit = misfit + batched._MISFIT_RATE * (z * z - misfit)
+        z = z / math.sqrt(misfit)
+        k_c = s.change_allowance
+        cusum = [max(cusum[0] + z - k_c, 0.0), max(cusum[1] - z - k_c, 0.0)]
+        if not st["uncertainty"] < s.change_gate:
+            cusum = [0.0, 0.0]
+    if max(cusum) > s.change_threshold:
+        for m, c in zip(means, covs, strict=True):
+            d0, d1 = _moved(s, m, s.change_jump, mid)
+            c[0][0] += d0 * d0
+            c[0][1] += d0 * d1
+            c[1][0] = c[0][1]
+            c[1][1] += d1 * d1
+        cusum = [0.0, 0.0]
+    return st | {
+        "history": new_history,
+        "lagged": lagged,
+        "novelty": novelty,
+        "mean": means,
+        "cov": covs,
+        "noise_sum": noise_sums,
+        "weight_sum": weight_sums,
+        "log_evidence": log_evidence,
+        "cusum": cusum,
+        "misfit": misfit,
+    }
+
+
+def _standardised(score: float, ref: float, unit: float) -> float:
+    return _clip((score - ref) / unit, -batched._SCORE_LIMIT, batched._SCORE_LIMIT)
+
+
+def _score_unit(scores: list[float]) -> float:
+    mean = sum(scores) / len(scores)
+    unit = math.sqrt(sum((v - mean) * (v - mean) for v in scores) / (len(scores) - 1))
+    return unit if math.isfinite(unit) and unit > 0 else 1.0
+
+
+def step(s: BayesQuadraticSettings, st: dict[str, Any], score: float):
+    """`batched.step` for one subject: (the state after the reach, `base.StepResult`)."""
+    i, a, max_step = st["iteration"], s.dither_amplitude, s.max_step
+    theta = st["theta"]
+    n_s = s.unit_reaches
+    score_ref = score if i == 1 else st["score_ref"]
+    first, unit, model = st["first"], st["unit"], st
+    if i <= n_s:
+        first = [list(pair) for pair in first]
+        first[i - 1] = [theta, score]
+    if i == n_s:
+        unit = _score_unit([pair[1] for pair in first])
+        for j in range(n_s):
+            y = _standardised(first[j][1], score_ref, unit)
+            model = _learn(s, model, first[j][0], y, j == 0, j + 1)
+    elif i > n_s:
+        model = _learn(s, model, theta, _standardised(score, score_ref, unit), False, i)
+    weights = _weights(model["log_evidence"])
+    theta_hat, uncertainty = _estimate(s, model["mean"], model["cov"], weights)
+    if not (math.isfinite(theta_hat) and math.isfinite(uncertainty)):
+        raise ArithmeticError("a non-finite estimate: the batched step holds the estimate")
+    beta = [_mix(weights, [m[c] for m in model["mean"]]) * unit for c in range(3)]
+    x = theta - (s.theta_min + s.theta_max) / 2
+    gradient = beta[1] + 2 * beta[2] * x
+    filtered = score_ref + beta[0] + (beta[1] + beta[2] * x) * x
+
+    lo, hi = s.theta_min + a, s.theta_max - a
+    holding = i <= s.init_iterations
+    target = st["target"]
+    draw = i - s.init_iterations - 1
+    if not holding and draw % s.explore_hold == 0:
+        offset = s.explore_scale * uncertainty * _quasi_normal(draw // s.explore_hold)
+        target = _clip(theta_hat + _clip(offset, -s.explore_cap, s.explore_cap), lo, hi)
+    centre = st["centre"]
+    if not holding:
+        centre = _clip(
+            centre + s.optimizer_gain * (target - centre), centre - max_step, centre + max_step
+        )
+        centre = _clip(_clip(centre, theta - max_step, theta + max_step), lo, hi)
+    probe = 0.0 if holding else a * math.sin(s.omega_o * (i + 1))
+    next_theta = _clip(centre + probe, theta - max_step, theta + max_step)
+    next_theta = _clip(next_theta, s.theta_min, s.theta_max)
+    mode = "init" if holding else ("explore" if abs(target - theta_hat) > a else "exploit")
+    after = model | {
+        "iteration": i + 1,
+        "theta": next_theta,
+        "theta_hat": theta_hat,
+        "uncertainty": uncertainty,
+        "centre": centre,
+        "target": target,
+        "first": first,
+        "unit": unit,
+        "score_ref": score_ref,
+    }
+    result = base.StepResult(
+        theta=next_theta,
+        theta_hat=theta_hat,
+        filtered_score=filtered,
+        gradient=gradient,
+        curvature=2 * beta[2],
+        mode=mode,
+        uncertainty=uncertainty,
+    )
+    return after, result
+
+
+class ScalarBayesQuadratic:
+    """`BayesQuadraticPersonalizer`'s API for one session, on the scalar update: the state
+    is held in its stored form (`changing_state`), so storing it needs no conversion."""
+
+    kind = BayesQuadraticPersonalizer.kind
+
+    def __init__(self, settings: BayesQuadraticSettings, state: dict[str, Any]) -> None:
+        self.settings = settings
+        self._state = state
+        self.last: base.StepResult | None = None
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> Self:
+        """As `BayesQuadraticPersonalizer.from_state` (the same stored state)."""
+        batched_p = BayesQuadraticPersonalizer.from_state(state)
+        return cls(batched_p.settings, batched_p.changing_state)
+
+    @property
+    def theta(self) -> float:
+        return self._state["theta"]
+
+    @property
+    def theta_hat(self) -> float:
+        return self._state["theta_hat"]
+
+    @property
+    def iteration(self) -> int:
+        return self._state["iteration"]
+
+    @property
+    def changing_state(self) -> dict[str, Any]:
+        return self._state
+
+    @property
+    def state(self) -> dict[str, Any]:
+        return {"kind": self.kind, "settings": dataclasses.asdict(self.settings), **self._state}
+
+    def update(self, score: float, theta: float | None = None) -> float:
+        """As `base.Personalizer.update`."""
+        if isinstance(score, bool) or not isinstance(score, (int, float)):
+            raise ValueError(f"a score must be a finite number, got {score!r}")
+        if not math.isfinite(score):
+            raise ValueError(f"a score must be a finite number, got {score!r}")
+        st = self._state
+        if theta is not None:
+            s = self.settings
+            if not (math.isfinite(theta) and s.theta_min <= theta <= s.theta_max):
+                raise ValueError(f"theta {theta!r} is outside the safe range")
+            st = st | {"theta": float(theta)}
+        try:
+            self._state, self.last = step(self.settings, st, float(score))
+        except (ArithmeticError, ValueError):  # math's domain errors: numpy carries on
+            self._batched_update(st, float(score))
+        return self.last.theta
+
+    def _batched_update(self, st: dict[str, Any], score: float) -> None:
+        p = BayesQuadraticPersonalizer.from_state(
+            {"kind": self.kind, "settings": dataclasses.asdict(self.settings), **st}
+        )
+        p.update(score)
+        self._state, self.last = p.changing_state, p.last
