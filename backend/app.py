@@ -69,8 +69,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI):
         engine = storage.make_engine(settings.database_url, settings.lock_timeout_s)
         await asyncio.to_thread(storage.upgrade, engine)
-        app.state.sessions = storage.make_sessionmaker(engine)
-        with app.state.sessions() as db:
+        app.state.open_db = storage.make_sessionmaker(engine)
+        with app.state.open_db() as db:
             bootstrap_admin(db, settings)
         app.state.sign_in_limiter = SignInLimiter(
             settings.sign_in_attempts, settings.sign_in_window_s
@@ -78,11 +78,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.passwords = PasswordPool(settings.password_workers, settings.password_queue)
         app.state.revocations = Revocations(asyncio.get_running_loop())
         fanout = Fanout(cross_process=storage.notify.crosses_processes(engine))
-        app.state.live = Live(app.state.sessions, fanout, Presence())
+        app.state.live = Live(app.state.open_db, fanout, Presence())
         app.state.dashboards = Dashboards(asyncio.get_running_loop())
         fanout.subscribe(app.state.dashboards)
         app.state.scene = SceneView(
-            settings.host, settings.viser_port, settings.signing_key(), app.state.sessions
+            settings.host, settings.viser_port, settings.signing_key(), app.state.open_db
         )
         scene_feed = ThreadSubscriber("3d-scene", app.state.scene.recorded, keep_up=True)
         fanout.subscribe(scene_feed)
@@ -98,7 +98,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
             listener = storage.notify.Listener(engine, delivered, app.state.dashboards.drop_all)
             await asyncio.to_thread(listener.start)
-        app.state.simulations = Simulations(app.state.sessions, app.state.live)
+        app.state.simulations = Simulations(app.state.open_db, app.state.live)
         app.state.lifecycle = Lifecycle(app.state.live, app.state.simulations)
         await app.state.simulations.start()
         if settings.demo:

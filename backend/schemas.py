@@ -415,7 +415,7 @@ class SessionOut(Out):
             {
                 **columns,
                 "task": session.task_kind,
-                "personalizer": session.personalizer_kind,
+                "personalizer": session.tuning,
                 "iterations": session.planned_iterations,
                 "iteration": session.next_iteration,
                 "personalized_theta": accepted_theta,

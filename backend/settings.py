@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Literal
 from zoneinfo import ZoneInfo
 
-from pydantic import SecretStr, field_validator
+from pydantic import PrivateAttr, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 import storage
@@ -17,6 +17,7 @@ class Settings(BaseSettings):
     """Every field is also the environment variable ``SYNERGYFIT_<FIELD>``."""
 
     model_config = SettingsConfigDict(env_prefix="SYNERGYFIT_")
+    _signing_key: str | None = PrivateAttr(default=None)
 
     database_url: str = storage.DEFAULT_DATABASE_URL
     lock_timeout_s: float = storage.LOCK_TIMEOUT_S
@@ -70,6 +71,13 @@ class Settings(BaseSettings):
         return ZoneInfo(self.clinic_timezone)
 
     def signing_key(self) -> str:
+        """The key tokens are signed with: `secret_key`, else the data folder's own (made
+        0600 on first use). Read once, then kept: every signed-in request checks one."""
+        if self._signing_key is None:
+            self._signing_key = self._read_signing_key()
+        return self._signing_key
+
+    def _read_signing_key(self) -> str:
         if self.secret_key is not None:
             return self.secret_key.get_secret_value()
         path = self.data_dir / "secret_key"

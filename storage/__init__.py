@@ -47,6 +47,7 @@ from storage.iterations import (
     record_iteration,
     record_iterations,
 )
+from storage.live_session import LiveSession, read_session
 from storage.migrate import upgrade
 from storage.models import (
     ENDED_STATES,
@@ -110,7 +111,6 @@ from storage.sessions import (
     list_sessions,
     live_session_of,
     pause_session,
-    read_session,
     release_leases,
     renew_leases,
     resume_session,
@@ -139,6 +139,7 @@ __all__ = [
     "FittingSession",
     "Iteration",
     "IterationOutOfOrder",
+    "LiveSession",
     "NoProsthesis",
     "NotAccepted",
     "NotArchived",

@@ -5,11 +5,11 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from sqlalchemy import bindparam, func, insert, select, update
+from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from storage import notify
+from storage import dbapi, notify
 from storage.errors import (
     DuplicateIteration,
     IterationOutOfOrder,
@@ -18,7 +18,7 @@ from storage.errors import (
     WrongState,
 )
 from storage.models import FittingSession, Iteration, SessionState
-from storage.types import EncodedJSON
+from storage.types import utcnow
 
 _FLOATS = (
     "theta",
@@ -32,23 +32,29 @@ _FLOATS = (
     "uncertainty",
 )
 
-_sessions = FittingSession.__table__
-_MOVE_ON = (
-    update(_sessions)
-    .where(
-        _sessions.c.id == bindparam("session_id"),
-        _sessions.c.state == SessionState.running,
-        _sessions.c.next_iteration == bindparam("index"),
-    )
-    .values(
-        next_iteration=_sessions.c.next_iteration + 1,
-        theta=bindparam("next_theta"),
-        theta_hat=bindparam("next_theta_hat"),
-        personalizer_state=bindparam("next_personalizer_state", type_=EncodedJSON()),
-        task_state=bindparam("next_task_state", type_=EncodedJSON()),
-    )
-)
-_INSERT = insert(Iteration.__table__)
+_COLUMNS = ("session_id", "index", *_FLOATS, "discarded", "held", "mode", "trajectory")
+_COLUMNS += ("lsl_clock", "received_at")
+_JSON = ("trajectory", "lsl_clock")
+
+
+def _as_json(name: str, dialect: str) -> str:
+    return f"CAST(:{name} AS JSON)" if dialect == "postgresql" else f":{name}"
+
+
+def _statements(dialect: str) -> tuple[str, str]:
+    """The conditional UPDATE of the session and the INSERT of the iteration (`dbapi`)."""
+    move_on = f"""
+UPDATE fitting_sessions SET next_iteration = next_iteration + 1, theta = :next_theta,
+  theta_hat = :next_theta_hat, personalizer_state = {_as_json("state", dialect)},
+  task_state = {_as_json("task_state", dialect)}
+WHERE id = :session_id AND state = 'running' AND next_iteration = :index"""
+    values = ", ".join(_as_json(c, dialect) if c in _JSON else f":{c}" for c in _COLUMNS)
+    columns = ", ".join(f'"{c}"' for c in _COLUMNS)
+    insert = f"INSERT INTO iterations ({columns}) VALUES ({values})"
+    return dbapi.sql(move_on, dialect), dbapi.sql(insert, dialect)
+
+
+_STATEMENTS = {dialect: _statements(dialect) for dialect in ("sqlite", "postgresql")}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,29 +107,31 @@ def record_iterations(db: Session, recordings: Sequence[Recording]) -> list[Exce
         raise ValueError("record_iterations commits: call it with nothing else pending")
     refusals: list[Exception | None] = [_not_finite(r) for r in recordings]
     refused_indices: list[int] = []
-    connection = db.connection()
+    dialect = db.get_bind().dialect.name
+    move_on, insert = _STATEMENTS[dialect]
     try:
-        for at, recording in enumerate(recordings):
-            if refusals[at] is not None:
-                continue
-            iteration = recording.iteration
-            moved = connection.execute(
-                _MOVE_ON,
-                {
-                    "session_id": iteration["session_id"],
-                    "index": iteration["index"],
-                    "next_theta": recording.next_theta,
-                    "next_theta_hat": iteration["theta_hat"],
-                    "next_personalizer_state": recording.personalizer_state,
-                    "next_task_state": recording.task_state,
-                },
-            )
-            if moved.rowcount != 1:
-                refused_indices.append(at)
-                continue
-            connection.execute(_INSERT, dict(iteration))
-            if recording.announce is not None:
-                notify.announce(connection, recording.announce)
+        with dbapi.cursor(db) as cursor:
+            for at, recording in enumerate(recordings):
+                if refusals[at] is not None:
+                    continue
+                iteration = recording.iteration
+                cursor.execute(
+                    move_on,
+                    {
+                        "session_id": iteration["session_id"],
+                        "index": iteration["index"],
+                        "next_theta": recording.next_theta,
+                        "next_theta_hat": iteration["theta_hat"],
+                        "state": recording.personalizer_state,
+                        "task_state": recording.task_state,
+                    },
+                )
+                if cursor.rowcount != 1:
+                    refused_indices.append(at)
+                    continue
+                cursor.execute(insert, _values(iteration, dialect))
+                if recording.announce is not None:
+                    notify.announce(db, recording.announce)
         db.commit()
     except IntegrityError:
         db.rollback()
@@ -142,6 +150,16 @@ def record_iterations(db: Session, recordings: Sequence[Recording]) -> list[Exce
         iteration = recordings[at].iteration
         refusals[at] = _refusal(db, iteration["session_id"], iteration["index"])
     return refusals
+
+
+def _values(iteration: Mapping[str, Any], dialect: str) -> dict[str, Any]:
+    values = {c: iteration.get(c) for c in _COLUMNS}
+    values["discarded"], values["held"] = bool(values["discarded"]), bool(values["held"])
+    received_at = values["received_at"] or utcnow()
+    for name in _JSON:
+        values[name] = dbapi.json_text(values[name])
+    values["received_at"] = dbapi.time_param(received_at, dialect)
+    return values
 
 
 def _not_finite(recording: Recording) -> ValueError | None:

@@ -201,8 +201,8 @@ class FittingSession(Base):
     `next_iteration`, `theta`, `theta_hat`, `personalizer_state` and `task_state` are rewritten
     in the same transaction as each iteration row (`storage.record_iteration`), so resuming a
     session reads this one row: no replay, and nothing to derive from the iteration history.
-    At creation they hold the initial personalizer and task state. The personalizer's kind and
-    settings are the columns `personalizer_kind` and `personalizer_settings` only: the state
+    At creation they hold the initial personalizer and task state. The personalizer's tuning and
+    settings are the columns `tuning` and `personalizer_settings` only: the state
     holds what changes from reach to reach, nothing else. The session's safe range and step
     are the columns `theta_min`, `theta_max` and `max_step` only: the stored settings leave
     them out (`personalizer.base.RANGE_FIELDS`).
@@ -231,7 +231,9 @@ class FittingSession(Base):
     patient_id: Mapped[int] = mapped_column(ForeignKey("patients.id"), index=True)
     clinician_id: Mapped[int] = mapped_column(ForeignKey("clinicians.id"))
     task_kind: Mapped[TaskKind] = mapped_column(_enum(TaskKind, "task_kind"))
-    personalizer_kind: Mapped[str] = mapped_column(String(32))
+    tuning: Mapped[str] = mapped_column("personalizer_kind", String(32))
+    """The name of the tuning (`personalizer.TUNINGS`): its algorithm and its settings' base.
+    The column keeps the name it was first given."""
     personalizer_settings: Mapped[Json]  # the full settings, defaults included
     seed: Mapped[int | None]  # simulated tasks
     subject: Mapped[Json | None]  # simulated-subject parameters (named subjects expanded)

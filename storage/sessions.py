@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from datetime import timedelta
 from typing import Any
 
-from sqlalchemy import ColumnElement, Row, Text, bindparam, cast, or_, select, update
+from sqlalchemy import ColumnElement, bindparam, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -41,7 +41,7 @@ def create_session(
     clinician_id: int,
     *,
     task_kind: TaskKind,
-    personalizer_kind: str,
+    tuning: str,
     personalizer_settings: dict[str, Any],
     personalizer_state: dict[str, Any],
     theta: float,
@@ -74,7 +74,7 @@ def create_session(
         patient_id=patient_id,
         clinician_id=clinician_id,
         task_kind=task_kind,
-        personalizer_kind=personalizer_kind,
+        tuning=tuning,
         personalizer_settings=personalizer_settings,
         personalizer_state=personalizer_state,
         theta=theta,
@@ -104,24 +104,6 @@ def get_session(db: Session, session_id: int, *, clinic_id: int | None = None) -
     ):
         raise NotFound("session", session_id)
     return session
-
-
-_sessions = FittingSession.__table__
-_ENCODED = ("personalizer_state", "task_state")
-_READ = select(
-    *(c for c in _sessions.c if c.name not in _ENCODED and c.name != "device_token_hash"),
-    *(cast(_sessions.c[name], Text).label(name) for name in _ENCODED),
-).where(_sessions.c.id == bindparam("session_id"))
-
-
-def read_session(db: Session, session_id: int) -> Row[Any]:
-    """A session row for the live path, read by Core (no ORM object to build and track),
-    with `personalizer_state` and `task_state` as their stored JSON text: a caller that holds
-    the state this text encodes need not decode it."""
-    row = db.connection().execute(_READ, {"session_id": session_id}).first()
-    if row is None:
-        raise NotFound("session", session_id)
-    return row
 
 
 def list_sessions(
@@ -345,6 +327,7 @@ def issue_device_token(db: Session, session_id: int) -> str:
     return token
 
 
+_sessions = FittingSession.__table__
 _TOKEN_HASH = select(_sessions.c.device_token_hash).where(_sessions.c.id == bindparam("session_id"))
 
 

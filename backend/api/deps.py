@@ -34,7 +34,7 @@ set an ``Authorization`` header (a browser): a token in the URL would be written
 
 def get_db(connection: HTTPConnection) -> Iterator[Session]:
     """One database session per request; the route commits (never this dependency)."""
-    with connection.app.state.sessions() as db:
+    with connection.app.state.open_db() as db:
         yield db
 
 

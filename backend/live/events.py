@@ -1,6 +1,6 @@
 """Live events for dashboards: every committed iteration and state change, per session.
 
-An event's JSON is built once (`iteration_event`, `session_event`), inside the transaction
+An event's JSON is built once (`iteration_event`, `session_event`), before the transaction
 that commits the change; `Dashboards` is the fan-out's subscriber that hands it to each
 dashboard watching that session. Handing over never waits for a watcher: each watcher has a
 bounded queue, and one that falls `QUEUE_LIMIT` events behind is dropped (its stream closes);
@@ -11,41 +11,78 @@ session, and none misses an event.
 import asyncio
 import json
 from collections import defaultdict
+from typing import Any
 
 from backend.live.fanout import Event
 from backend.schemas import IterationOut, SessionOut
-from storage import notify
+from storage import SessionState, notify
 
 QUEUE_LIMIT = 1000
 
 
-def iteration_event(iteration: IterationOut, session: SessionOut) -> Event:
-    """``{"type": "iteration", "iteration", "session"}`` for a just-recorded reach."""
+ENDED = {SessionState.finished, SessionState.stopped, SessionState.failed}
+
+
+def scene_reach(row: dict[str, Any], speed: float | None) -> dict[str, Any]:
+    """What the 3D scene shows of a reach: the reach itself, its trajectory, and how fast to
+    play it (the session's speed)."""
+    return {
+        "index": row["index"],
+        "theta": row["theta"],
+        "score": row["score"],
+        "end_error_cm": row["end_error_cm"],
+        "reach_time_s": row["reach_time_s"],
+        "trajectory": row["trajectory"],
+        "speed": speed,
+    }
+
+
+def iteration_event(
+    iteration: IterationOut, session: SessionOut, scene: dict[str, Any] | None = None
+) -> Event:
+    """``{"type": "iteration", "iteration", "session"}`` for a just-recorded reach, with what
+    the 3D scene shows of it beside (not in the dashboards' text)."""
     text = (
         f'{{"type":"iteration","iteration":{iteration.model_dump_json()},'
         f'"session":{session.model_dump_json()}}}'
     )
-    return Event(session.id, text, iteration.index)
+    return Event(session.id, text, iteration.index, scene=scene)
 
 
 def session_event(session: SessionOut) -> Event:
     """``{"type": "session", "session"}`` for a change of the session's state."""
-    return Event(session.id, f'{{"type":"session","session":{session.model_dump_json()}}}')
+    return Event(
+        session.id,
+        f'{{"type":"session","session":{session.model_dump_json()}}}',
+        ended=session.state in ENDED,
+    )
 
 
 def announcement(event: Event) -> str:
-    """What the other processes are told: the event, or, when it is too long for a
-    notification, that one of the session's events was missed."""
+    """What the other processes are told: the event with the scene's part when it fits in a
+    notification, else the event alone, else (too long) that one of the session's events
+    was missed."""
+    if event.scene is not None:
+        told = f'{event.text[:-1]},"scene":{json.dumps(event.scene, allow_nan=False)}}}'
+        if len(told.encode()) <= notify.MAX_PAYLOAD_BYTES:
+            return told
     if len(event.text.encode()) <= notify.MAX_PAYLOAD_BYTES:
         return event.text
     return json.dumps({"type": "missed", "session": {"id": event.session_id}})
 
 
 def parse_event(text: str) -> Event:
-    """An event from its JSON (what a process announced)."""
+    """An event from what a process announced."""
     body = json.loads(text)
-    index = body["iteration"]["index"] if body["type"] == "iteration" else None
-    return Event(body["session"]["id"], text, index, missed=body["type"] == "missed")
+    session = body["session"]
+    if body["type"] == "missed":
+        return Event(session["id"], text, missed=True)
+    if body["type"] == "session":
+        return Event(session["id"], text, ended=session.get("state") in ENDED)
+    scene = body.pop("scene", None)
+    if scene is not None:
+        text = json.dumps(body, separators=(",", ":"))
+    return Event(session["id"], text, body["iteration"]["index"], scene=scene)
 
 
 class Watcher:
@@ -63,6 +100,10 @@ class Dashboards:
     def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
         self._loop = loop
         self._watchers: dict[int, set[Watcher]] = defaultdict(set)
+
+    def __len__(self) -> int:
+        """Sessions watched here."""
+        return len(self._watchers)
 
     def watch(self, session_id: int) -> Watcher:
         """Call on the event loop; events published after this reach the watcher."""

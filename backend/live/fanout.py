@@ -16,7 +16,7 @@ import queue
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 log = logging.getLogger(__name__)
 
@@ -31,6 +31,11 @@ class Event:
     missed: bool = False
     """Only that an event of the session could not be passed on (too long to announce):
     its watchers must catch up from storage."""
+    scene: dict[str, Any] | None = None
+    """What the 3D scene shows of a recorded reach (`events.scene_reach`): none of its
+    subscribers reads the row again."""
+    ended: bool = False
+    """The session has ended: whoever keeps something per session may drop it."""
 
 
 class Subscriber(Protocol):

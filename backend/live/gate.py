@@ -17,7 +17,6 @@ Other databases need no turn: PostgreSQL commits concurrent transactions side by
 
 import contextlib
 import threading
-from collections import defaultdict
 from collections.abc import Sequence
 from contextlib import AbstractContextManager
 
@@ -44,11 +43,23 @@ class WriteGate:
         self._group = sqlite
         self._queue: list[_Queued] = []
         self._queue_lock = threading.Lock()
-        self._sessions: defaultdict[int, threading.Lock] = defaultdict(threading.Lock)
+        self._turns: dict[int, threading.Lock] = {}
 
     def session(self, session_id: int) -> threading.Lock:
         """Held over one whole reach of that session."""
-        return self._sessions[session_id]
+        with self._queue_lock:
+            return self._turns.setdefault(session_id, threading.Lock())
+
+    def forget(self, session_id: int) -> None:
+        """The session ended: its turn is no longer kept (a late reach gets a new one, and
+        storage refuses it)."""
+        with self._queue_lock:
+            self._turns.pop(session_id, None)
+
+    def __len__(self) -> int:
+        """Sessions whose turn is kept."""
+        with self._queue_lock:
+            return len(self._turns)
 
     @property
     def waiting(self) -> int:

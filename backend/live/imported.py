@@ -57,7 +57,7 @@ def import_session(
         patient.id,
         clinician_id,
         task_kind=TaskKind.imported,
-        personalizer_kind=replayed.name,
+        tuning=replayed.name,
         personalizer_settings=stored_settings(p),
         personalizer_state=p.changing_state,
         theta=safe.clamp(p.theta),

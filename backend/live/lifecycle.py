@@ -15,8 +15,9 @@ call to a `Lifecycle` method; a simulated session that is now running is woken t
 A decision on a result is signed: the route has checked the clinician's password first.
 
 A reach's own transitions (its session finished, stopped or paused for failed reaches) are
-`end` and `pause_for_failures`, called by the live path inside the writer's turn; the live
-path announces them with the reach.
+`end_after_reach` and `pause_for_failures`, called by the live path in the writer's turn;
+the live path announces them with the reach. After a restart, `unfinished_after_restart`
+finishes the sessions whose last reach was stored but whose finish was not.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import storage
 from backend.live import task_sources
 from backend.live.errors import InvalidDecision, InvalidRange, InvalidSettings, NeedsOverride
 from backend.live.results import session_result
+from backend.live.warm import resumed
 from backend.schemas import (
     AcceptIn,
     ConfiguredIn,
@@ -47,6 +49,7 @@ from personalizer import base, task
 from storage import (
     EndReason,
     FittingSession,
+    LiveSession,
     Patient,
     PauseReason,
     SessionState,
@@ -315,7 +318,7 @@ def new_session(
         patient.id,
         clinician_id,
         task_kind=body.task,
-        personalizer_kind=body.personalizer or personalizer.registry.DEFAULT,
+        tuning=body.personalizer or personalizer.registry.DEFAULT,
         personalizer_settings=stored_settings(p),
         personalizer_state=p.changing_state,
         theta=p.theta,
@@ -334,7 +337,7 @@ def new_session(
 
 def end(
     db: Session,
-    session: FittingSession,
+    session: LiveSession | FittingSession,
     reason: EndReason,
     clinician_id: int | None = None,
     *,
@@ -367,8 +370,37 @@ def end(
     return ended
 
 
+def end_after_reach(
+    db: Session,
+    session: LiveSession | FittingSession,
+    reason: EndReason,
+    writer: AbstractContextManager[object],
+) -> FittingSession | None:
+    """`end`, unless the session was stopped meanwhile or ended by another writer (None)."""
+    try:
+        return end(db, session, reason, writer=writer)
+    except storage.WrongState:
+        db.rollback()
+        return None
+
+
+def unfinished_after_restart(
+    db: Session, writer: AbstractContextManager[object]
+) -> list[FittingSession]:
+    """Sessions that were running when the process died, finishing those whose last reach
+    was stored but whose finish was not."""
+    running = []
+    for session in storage.list_sessions(db, states=(SessionState.running,)):
+        p = resumed(session, session.personalizer_state)
+        if p.iteration - 1 >= session.planned_iterations:
+            end_after_reach(db, session, EndReason.planned, writer)
+        else:
+            running.append(session)
+    return running
+
+
 def pause_for_failures(
-    db: Session, session: FittingSession, writer: AbstractContextManager[object]
+    db: Session, session: LiveSession, writer: AbstractContextManager[object]
 ) -> FittingSession | None:
     """Pause after `FAILED_IN_A_ROW` failed reaches, for the clinician to look; the paused
     session, or None when it was paused or stopped meanwhile."""

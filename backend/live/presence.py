@@ -46,6 +46,11 @@ class Presence:
                 self._polled.pop(session_id, None)
             return max(left, 0.0)
 
+    def __len__(self) -> int:
+        """Sessions with a device connected here or a REST device being watched."""
+        with self._lock:
+            return len(self._devices.keys() | self._polled.keys())
+
     def __contains__(self, session_id: int) -> bool:
         """Whether a device of the session is connected here, or its REST device was seen."""
         with self._lock:

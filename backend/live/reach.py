@@ -1,51 +1,79 @@
-"""The live path of one reach, top to bottom.
+"""The live path of one reach, top to bottom: `Live.record` is its only orchestrator.
 
-1. `Live.record` (in a worker thread, never on the event loop): in the session's turn
-   (`WriteGate`), one read of the session row; for a simulated session the task makes its
-   next reach from the stored task state; `fitting.apply_reach` updates the personalizer and
-   commits the iteration with the session's new state, the commit being the
-   acknowledgement. Out comes a `fitting.Recorded`: the answer and the committed events,
-   serialised once, inside the transaction.
-2. The caller answers at once: the device's WebSocket sends the answer, a REST reach returns
-   it, a simulated session takes its next reach from it.
-3. Only then `Live.publish` hands the events to the fan-out, outside every lock: dashboards,
-   the 3D scene and any other subscriber, each behind its own bounded queue (`fanout`).
+    device route / simulated driver
+      │  Live.record (a worker thread, never the event loop), in the session's turn
+      ├─ storage.read_session ─────────── one frozen LiveSession (one statement)
+      ├─ warm: its personalizer (and simulated task) as that row says, kept from the last reach
+      ├─ step.step_reach ──────────────── pure: row to store, next session, answer, end/pause
+      ├─ events built once ────────────── the dashboards' JSON and the scene's part beside it
+      ├─ gate.record ──────────────────── group commit (SQLite), the reach's announcement in it
+      ├─ lifecycle.end / pause ────────── when the step says so (its own commit)
+      ▼
+    the answer: the device's WebSocket or REST reply, or the simulation's next reach
+      ▼
+    Live.publish (after the answer, outside every lock) → fanout → dashboards, 3D scene, …
 
-Every other committed change of a session (a lifecycle step, a hold, a decision, a device
-coming or going, a reach that ended or paused it) is told by `changed`, after its commit.
-Across processes an event is announced through the database (`storage.notify`): the reach's
-inside its own transaction, a change right after its commit, so a session's events arrive
-everywhere in the order they were committed.
+The commit is the acknowledgement: a crash loses no acknowledged reach, and any process can
+take the next one. Exactly once: a reach for an index already stored is answered again from
+storage and writes nothing; one ahead of the next expected is refused
+(`IterationOutOfOrder`).
+
+Every other committed change of a session (a lifecycle step, a device coming or going, a
+reach that ended or paused it) is told by `changed`, after its commit. Across processes an
+event is announced through the database (`storage.notify`): the reach's inside its own
+transaction, a change right after its commit, so a session's events arrive everywhere in the
+order they were committed. When a session ends, everything this process kept for it is
+dropped (`offer`: the live path subscribes to its own events).
 """
 
 import dataclasses
-import json
 import threading
 from collections.abc import Callable
+from types import SimpleNamespace
 
 from sqlalchemy.orm import Session, sessionmaker
 
 import storage
-from backend.live import events, fitting, task_sources
+from backend.live import events, lifecycle, results, step, task_sources
 from backend.live.fanout import Event, Fanout
 from backend.live.gate import WriteGate
 from backend.live.presence import Presence
-from backend.schemas import ReachIn, SessionOut, SignatureOut
-from storage import FittingSession, SessionState
+from backend.live.warm import Warm
+from backend.schemas import IterationOut, ReachAnswer, ReachIn, SessionOut, SignatureOut
+from personalizer import task, verdict
+from storage import EndReason, FittingSession, LiveSession, SessionState
+
+
+@dataclasses.dataclass(frozen=True)
+class Recorded:
+    """What one reach came to: the device's answer, and the committed events to publish."""
+
+    answer: ReachAnswer
+    events: tuple[Event, ...] = ()
+    """Empty for a repeat of a stored reach: nothing new happened."""
+
+
+def stored_answer(db: Session, session: LiveSession, index: int) -> ReachAnswer:
+    """The answer that acknowledged reach `index` when it was recorded."""
+    following = storage.get_iteration(db, session.id, index + 1)
+    theta = following.theta if following is not None else session.theta
+    theta = task.SafeRange.of(session).clamp(theta)
+    return ReachAnswer(iteration=index + 1, theta=theta, state=session.state)
 
 
 class Live:
     def __init__(
         self,
-        sessions: sessionmaker[Session],
+        open_db: sessionmaker[Session],
         fanout: Fanout,
         presence: Presence,
     ) -> None:
-        self._sessions = sessions
+        self._open_db = open_db
         self.fanout = fanout
         self.presence = presence
-        self.gate = WriteGate(sqlite=sessions.kw["bind"].dialect.name == "sqlite")
-        self.warm = fitting.WarmPersonalizers()
+        self.gate = WriteGate(sqlite=open_db.kw["bind"].dialect.name == "sqlite")
+        self.warm = Warm()
+        fanout.subscribe(self)
         self._silence: dict[int, threading.Timer] = {}  # REST devices, until they fall silent
         self._silence_lock = threading.Lock()
         self._stopped = False
@@ -55,43 +83,82 @@ class Live:
         session_id: int,
         reach: ReachIn | None = None,
         authorize: Callable[[Session], None] | None = None,
-    ) -> fitting.Recorded:
+    ) -> Recorded:
         """Record one reach (blocking: call from a worker thread). `reach` None: a simulated
-        session's next reach, made from its stored task state. `authorize` checks the caller
-        (raising to refuse) in the reach's own database session, before anything is read.
+        session's next reach, made by its task. `authorize` checks the caller (raising to
+        refuse) in the reach's own database session, before anything is read.
 
         Raises `storage.WrongState` unless running (a simulated session included),
         `storage.IterationOutOfOrder` for a future index, `storage.NotFound`.
         """
-        with self.gate.session(session_id), self._sessions() as db:
+        with self.gate.session(session_id), self._open_db() as db:
             if authorize is not None:
                 authorize(db)
             session = storage.read_session(db, session_id)
-            task_state = None
+            person = None
             if reach is None:
                 if session.state != SessionState.running:
                     raise storage.WrongState(session_id, session.state, "take a simulated reach")
-                reach, task_state = task_sources.simulated_reach(
-                    session.task_kind,
-                    json.loads(session.task_state),
-                    session.theta,
-                    session.next_iteration,
-                )
-            recorded = fitting.apply_reach(
-                db,
-                session,
-                reach,
-                task_state,
-                gate=self.gate,
-                warm=self.warm,
-                device_connected=session_id in self.presence,
+                person = self.warm.task(session)
+                reach = task_sources.simulated_reach(person, session.theta, session.next_iteration)
+            if reach.iteration < session.next_iteration:
+                return Recorded(stored_answer(db, session, reach.iteration))
+            p = self.warm.personalizer(session)
+            outcome = step.step_reach(session, p, reach)
+            event = events.iteration_event(
+                IterationOut.from_row(SimpleNamespace(**outcome.row)),
+                SessionOut.from_row(
+                    outcome.session,
+                    accepted_theta=None,
+                    device_connected=session_id in self.presence,
+                ),
+                events.scene_reach(outcome.row, session.speed),
             )
-            if recorded.changed is None:
-                return recorded
-            event = self._announced(db, recorded.changed)
-        return dataclasses.replace(recorded, events=(*recorded.events, event))
+            task_state = None if person is None else step.encode(person.state)
+            try:
+                self.gate.record(
+                    db,
+                    storage.Recording(
+                        outcome.row,
+                        next_theta=outcome.session.theta,
+                        personalizer_state=outcome.personalizer_state,
+                        task_state=task_state,
+                        announce=(
+                            events.announcement(event) if self.fanout.cross_process else None
+                        ),
+                    ),
+                )
+            except storage.DuplicateIteration:  # another writer got there first: as it did
+                again = storage.read_session(db, session_id)
+                return Recorded(stored_answer(db, again, reach.iteration))
+            self.warm.keep(
+                session_id,
+                outcome.personalizer_state,
+                p,
+                None if person is None else (task_state, person),
+            )
+            changed = self._follow(db, outcome)
+            if changed is None:
+                return Recorded(outcome.answer, (event,))
+            return Recorded(step.answer(changed), (event, self._announced(db, changed)))
 
-    def publish(self, recorded: fitting.Recorded) -> None:
+    def _follow(self, db: Session, outcome: step.Outcome) -> FittingSession | None:
+        """End or pause the session as the reach just stored says; the changed session
+        (committed), or None."""
+        session, writer = outcome.session, self.gate.writer
+        if outcome.ending == step.PAUSE:
+            return lifecycle.pause_for_failures(db, session, writer)
+        if outcome.ending is not None:
+            return lifecycle.end_after_reach(db, session, outcome.ending, writer)
+        if outcome.may_be_confident:
+            scored = results.scored_rows(db, session.id)
+            probe = results.probe_amplitude(session)
+            bounds = {"theta_min": session.theta_min, "theta_max": session.theta_max}
+            if verdict.stop_now(*scored, probe_amplitude=probe, **bounds):
+                return lifecycle.end_after_reach(db, session, EndReason.confident, writer)
+        return None
+
+    def publish(self, recorded: Recorded) -> None:
         """After the answer: the committed events to every subscriber (any thread)."""
         self.fanout.committed(*recorded.events)
 
@@ -115,6 +182,15 @@ class Live:
         storage.announce(db, events.announcement(event))
         db.commit()
         return event
+
+    def offer(self, event: Event) -> bool:
+        """The live path's own subscription (`fanout.Subscriber`): when a session ends, in
+        this process or another, what this process kept for it (its turn, its warm state)
+        is dropped."""
+        if event.ended:
+            self.gate.forget(event.session_id)
+            self.warm.drop(event.session_id)
+        return True
 
     def device_connected(self, session_id: int, change: int) -> None:
         """A device connected (+1) or went away (−1): tell the session's watchers (blocking)."""
@@ -141,7 +217,7 @@ class Live:
         self._tell(session_id)
 
     def _tell(self, session_id: int) -> None:
-        with self._sessions() as db:
+        with self._open_db() as db:
             self.changed(db, storage.get_session(db, session_id))
 
     def stop(self) -> None:
@@ -153,7 +229,7 @@ class Live:
 
     def fail(self, session_id: int, failure: str) -> None:
         """A simulated session whose task broke: failed, and said so (blocking)."""
-        with self._sessions() as db:
+        with self._open_db() as db:
             with self.gate.writer:
                 session = storage.fail_session(db, session_id, failure)
                 db.commit()

@@ -27,7 +27,7 @@ from sqlalchemy.exc import TimeoutError as PoolTimeout
 from sqlalchemy.orm import Session, sessionmaker
 
 import storage
-from backend.live import fitting, task_sources
+from backend.live import lifecycle, task_sources
 from backend.live.reach import Live
 from storage import SessionState, TaskKind
 
@@ -44,8 +44,8 @@ STORAGE_UNAVAILABLE = (OperationalError, PoolTimeout)
 
 
 class Simulations:
-    def __init__(self, sessions: sessionmaker[Session], live: Live) -> None:
-        self._sessions = sessions
+    def __init__(self, open_db: sessionmaker[Session], live: Live) -> None:
+        self._open_db = open_db
         self._live = live
         self.driver = f"{socket.gethostname()[:30]}:{os.getpid()}:{secrets.token_hex(4)}"
         """This process's name on the leases it holds."""
@@ -80,12 +80,12 @@ class Simulations:
     # --- leases --------------------------------------------------------------------------------
 
     def _with_db(self, query, *args):
-        with self._sessions() as db:
+        with self._open_db() as db:
             return query(db, *args)
 
     def _finish_due(self) -> None:
-        with self._sessions() as db:
-            fitting.unfinished_after_restart(db, self._live.gate.writer)
+        with self._open_db() as db:
+            lifecycle.unfinished_after_restart(db, self._live.gate.writer)
 
     async def _claim(self, session_id: int) -> None:
         claimed = await asyncio.to_thread(

@@ -3,7 +3,7 @@
 ``simulated`` (a grey-box person) and ``kinematic`` (a two-link arm) are simulated here: each
 turns the session's stored task state and the θ to apply into the same reach message a
 connected device sends (`ReachIn`) and the task's next state, so every reach, simulated or
-real, takes one road through `fitting.apply_reach`. ``connected`` reaches arrive over the
+real, takes one road through `Live.record`. ``connected`` reaches arrive over the
 task endpoints instead.
 """
 
@@ -52,21 +52,28 @@ def initial_task_state(
     return None
 
 
-def simulated_reach(
-    kind: TaskKind, task_state: dict[str, Any], theta: float, index: int
-) -> tuple[ReachIn, dict[str, Any]]:
-    """Reach `index` of a simulated session at `theta`, and the task's state after it."""
+SimulatedTask = GreyBoxPatient | KinematicPatient
+"""The simulated person of a session: its `state` is what the session stores."""
+
+
+def simulated_task(kind: TaskKind, task_state: dict[str, Any]) -> SimulatedTask:
+    """The simulated person of a session from its stored task state."""
     if kind == TaskKind.simulated:
-        patient = GreyBoxPatient.from_state(task_state)
-        score = patient.reach(theta)
-        return ReachIn(iteration=index, score=min(max(score, 0.0), 200.02)), patient.state
-    person = KinematicPatient.from_state(task_state)
+        return GreyBoxPatient.from_state(task_state)
+    return KinematicPatient.from_state(task_state)
+
+
+def simulated_reach(person: SimulatedTask, theta: float, index: int) -> ReachIn:
+    """Reach `index` of a simulated session at `theta` (the person moves on: its `state` is
+    the task's state after the reach)."""
+    if isinstance(person, GreyBoxPatient):
+        score = person.reach(theta)
+        return ReachIn(iteration=index, score=min(max(score, 0.0), 200.02))
     reach = person.reach(theta, trajectory=True)
-    message = ReachIn(
+    return ReachIn(
         iteration=index,
         end_error_cm=reach.end_error_cm,
         reach_time_s=reach.reach_time_s,
         discarded=reach.discarded,
         trajectory=reach.trajectory,
     )
-    return message, person.state

@@ -46,7 +46,7 @@ def demo_credentials(db: Session, settings: Settings) -> tuple[str, str] | None:
 
 
 def prepare(app: FastAPI, settings: Settings) -> None:
-    with app.state.sessions() as db:
+    with app.state.open_db() as db:
         credentials = demo_credentials(db, settings)
         email = credentials[0] if credentials else settings.admin_email
         clinician = storage.get_clinician_by_email(db, email)

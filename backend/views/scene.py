@@ -13,16 +13,17 @@ moved (``position``, ``wxyz``, ``points``, label text), grouped in ``client.atom
 Each recorded reach with a trajectory is animated at its real speed, or faster when the
 session runs faster than real time; between reaches the arm rests at the start. A reach
 without a trajectory (a device that sends none) shows the targets and a ring of the
-reported end error around the end target.
+reported end error around the end target. A reach's event carries what the scene shows of
+it (`events.scene_reach`, its trajectory and the session's speed): the scene reads no row
+for it. What the view keeps of a session goes when its last viewer leaves and when the
+session ends.
 """
 
 import hashlib
 import hmac
-import json
 import re
 import threading
 import time
-from collections import defaultdict
 from typing import Any
 from urllib.parse import urlsplit
 
@@ -165,13 +166,13 @@ def frame_camera(server: viser.ViserServer) -> None:
 class SceneView:
     """The viser server and the scenes of everyone watching a session."""
 
-    def __init__(self, host: str, port: int, key: str, sessions: sessionmaker[Session]) -> None:
+    def __init__(self, host: str, port: int, key: str, open_db: sessionmaker[Session]) -> None:
         self._key = key.encode()
-        self._sessions = sessions
+        self._open_db = open_db
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.port = self.server.get_port()  # viser moves to the next free port silently
-        self._scenes: dict[int, dict[int, tuple[viser.ClientHandle, ArmScene]]] = defaultdict(dict)
-        self._generation: dict[int, int] = defaultdict(int)
+        self._scenes: dict[int, dict[int, tuple[viser.ClientHandle, ArmScene]]] = {}
+        self._generation: dict[int, int] = {}
         self._lock = threading.Lock()
         frame_camera(self.server)
         # A clinician watches the arm: viser's developer panel (connection, scene tree,
@@ -204,7 +205,7 @@ class SceneView:
         if session_id is None:
             client.add_notification("No session", "Open the 3D view from the dashboard.")
             return
-        with self._sessions() as db:
+        with self._open_db() as db:
             info = session_info(db, session_id)
         if info is None:
             client.add_notification("No session", f"Session {session_id} does not exist.")
@@ -215,12 +216,14 @@ class SceneView:
             if latest is not None:
                 scene.show(latest)
         with self._lock:
-            self._scenes[session_id][client.client_id] = (client, scene)
+            self._scenes.setdefault(session_id, {})[client.client_id] = (client, scene)
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:
-            for viewers in self._scenes.values():
+            for session_id, viewers in list(self._scenes.items()):
                 viewers.pop(client.client_id, None)
+                if not viewers:
+                    del self._scenes[session_id]
 
     def watchers(self, session_id: int) -> int:
         with self._lock:
@@ -230,10 +233,10 @@ class SceneView:
         """Show a recorded reach to its watchers (any thread); animates in the background."""
         with self._lock:
             viewers = list(self._scenes.get(session_id, {}).values())
-            self._generation[session_id] += 1
-            generation = self._generation[session_id]
-        if not viewers:
-            return
+            if not viewers:
+                return
+            generation = self._generation.get(session_id, 0) + 1
+            self._generation[session_id] = generation
         for client, scene in viewers:
             with client.atomic():
                 scene.show(iteration)
@@ -252,33 +255,38 @@ class SceneView:
         alpha, phi = np.asarray(trajectory["shoulder"]), np.asarray(trajectory["elbow"])
         frames = max(2, int(duration_s * FPS))
         for k in np.linspace(0, len(alpha) - 1, frames).round().astype(int):
-            if self._generation[session_id] != generation:
-                return  # a newer reach took over
+            if self._generation.get(session_id) != generation:
+                return  # a newer reach took over, or the session ended
             for client, scene in viewers:
                 with client.atomic():
                     scene.pose(shoulder[k], alpha[k], phi[k])
             time.sleep(duration_s / frames)
         time.sleep(min(0.3, duration_s / 3))
-        if self._generation[session_id] == generation:
+        if self._generation.get(session_id) == generation:
             for client, scene in viewers:
                 with client.atomic():
                     scene.rest()
 
     def recorded(self, event: Event) -> None:
         """The scene's fan-out handler (its own thread): show a just-recorded reach to its
-        watchers, at its speed or the session's; its trajectory is read from storage."""
-        if event.index is None or not self.watchers(event.session_id):
+        watchers, at its speed or the session's, from what the event carries; forget a
+        session that ended."""
+        if event.ended:
+            with self._lock:
+                self._generation.pop(event.session_id, None)
             return
-        with self._sessions() as db:
-            row = storage.get_iteration(db, event.session_id, event.index)
-            if row is None:
-                return
-            view, reach_time_s = iteration_view(row), row.reach_time_s
-        speed = json.loads(event.text)["session"]["speed"]
-        duration = reach_time_s or 1.0
-        if speed:
-            duration = min(duration, 0.8 / speed)
-        self.reach(event.session_id, view, duration)
+        if event.scene is None or not self.watchers(event.session_id):
+            return
+        reach = event.scene
+        duration = reach["reach_time_s"] or 1.0
+        if reach["speed"]:
+            duration = min(duration, 0.8 / reach["speed"])
+        self.reach(event.session_id, reach, duration)
+
+    def kept(self) -> int:
+        """Sessions this view keeps something of (viewers or a reach playing)."""
+        with self._lock:
+            return len(self._scenes.keys() | self._generation.keys())
 
     def stop(self) -> None:
         self.server.stop()

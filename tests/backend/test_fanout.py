@@ -87,13 +87,13 @@ def test_answers_do_not_wait_for_subscribers_and_events_follow_the_commit_in_ord
 ):
     session_id, device = connected_session(client, auth, patient, iterations=REACHES)
     fanout = client.app.state.live.fanout
-    sessions = client.app.state.sessions
+    open_db = client.app.state.open_db
     stored_at_event: list[bool] = []
 
     def check_stored(event: Event) -> None:
         if event.index is None:  # a change of the session alone (a device connected)
             return
-        with sessions() as db:
+        with open_db() as db:
             stored_at_event.append(storage.get_iteration(db, session_id, event.index) is not None)
 
     slow, steady = Recorder(), Recorder()

@@ -213,7 +213,7 @@ def test_json_round_trips_and_is_enough_to_rerun_the_simulated_session(client, a
 
     # Re-run: the personalizer from its kind, settings and the session's range, the patient
     # from subject + seed.
-    algorithm, _ = personalizer.TUNINGS[session["personalizer_kind"]]
+    algorithm, _ = personalizer.TUNINGS[session["tuning"]]
     safe = task.SafeRange(session["theta_min"], session["theta_max"], session["max_step"])
     settings = algorithm.settings_type(
         **{

@@ -13,10 +13,10 @@ import storage
 from backend.live.lifecycle import FAILED_IN_A_ROW
 from backend.local.localserver import ADMIN_PASSWORD, Clinic, LocalServer
 from personalizer import THETA_MAX, THETA_MIN
+from personalizer.task import MAX_STEP
 from storage import ENDED_STATES
 from tests.helpers import poll_until
 
-MAX_STEP = 0.1
 SIGNED = {"password": ADMIN_PASSWORD, "override_reason": "signed in the tests"}
 """A signed acceptance, overriding a verdict that did not converge."""
 

@@ -86,7 +86,7 @@ def new_session(db: Session, patient: storage.Patient, clinician: storage.Clinic
             patient.id if patient_id is None else patient_id,
             clinician.id,
             task_kind=storage.TaskKind.simulated,
-            personalizer_kind="greybox",
+            tuning="greybox",
             personalizer_settings={"dither_amplitude": 0.02},
             personalizer_state={"kind": "greybox", "step": 0},
             theta=1.0,

@@ -68,7 +68,7 @@ def test_a_session_rebuilt_from_the_database_continues_bit_identically(
         patient.id,
         clinician.id,
         task_kind=storage.TaskKind.simulated,
-        personalizer_kind=p.state["kind"],
+        tuning=p.state["kind"],
         personalizer_settings=p.state["settings"],
         personalizer_state=p.state,
         theta=p.theta,

@@ -48,7 +48,7 @@ async def events(
 
     def snapshot() -> dict:
         nonlocal grants
-        with websocket.app.state.sessions() as db:
+        with websocket.app.state.open_db() as db:
             clinician, sign_in = signed_in(db, settings, token_of(websocket))
             grants = (revocation.clinician(clinician.id), revocation.sign_in(sign_in.token_id))
             session = storage.get_session(db, session_id, clinic_id=clinician.clinic_id)

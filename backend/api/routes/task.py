@@ -41,7 +41,8 @@ from backend.api.deps import (
 from backend.api.errors import STORAGE_UNAVAILABLE, close_unavailable, error_body
 from backend.api.responses import DEVICE_ERRORS
 from backend.contracts import CloseCode, ErrorCode
-from backend.live import fitting, revocation
+from backend.live import revocation, step
+from backend.live.reach import Recorded
 from backend.schemas import (
     ConfiguredIn,
     ConfigureOut,
@@ -112,7 +113,7 @@ def next_reach(
     starts, and resumes after a lost answer; asked every second or two while it waits, it
     keeps the device shown as connected)."""
     background.add_task(live.device_polled, session_id)
-    return fitting.answer(storage.get_session(db, session_id))
+    return step.answer(storage.get_session(db, session_id))
 
 
 @router.get(
@@ -154,11 +155,11 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
     token = websocket_token(websocket)
 
     def current() -> ReachAnswer:
-        with websocket.app.state.sessions() as db:
+        with websocket.app.state.open_db() as db:
             check_device_token(db, session_id, token)
-            return fitting.answer(storage.get_session(db, session_id))
+            return step.answer(storage.get_session(db, session_id))
 
-    def submit(reach: ReachIn) -> fitting.Recorded:
+    def submit(reach: ReachIn) -> Recorded:
         return live.record(
             session_id, reach, authorize=lambda db: check_device_token(db, session_id, token)
         )
@@ -200,8 +201,8 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
         await close_unavailable(websocket, error)
     except WebSocketDisconnect:
         pass
-    finally:
-        await run_in_threadpool(live.device_connected, session_id, -1)
+    finally:  # shielded: a cancelled handler still counts its device gone
+        await asyncio.shield(run_in_threadpool(live.device_connected, session_id, -1))
 
 
 def _next(answer: ReachAnswer) -> str:

@@ -125,8 +125,8 @@ def theta_observation(
     method = {
         "system": codes.PERSONALIZER,
         "version": release,
-        "code": session.personalizer_kind,
-        "display": f"{session.personalizer_kind} (SynergyFit {release})",
+        "code": session.tuning,
+        "display": f"{session.tuning} (SynergyFit {release})",
     }
     return Observation(
         status="final",

@@ -12,7 +12,7 @@ carries every stored column of every iteration.
 The JSON also holds the session row (all settings, the seed, the full subject parameters and
 the final personalizer and task state), the patient's id and code, the clinician and the
 personalized synergy. That is enough to re-run a simulated session exactly: build the
-personalizer from ``personalizer_kind`` and ``personalizer_settings`` (``theta_0`` included),
+personalizer from ``tuning`` and ``personalizer_settings`` (``theta_0`` included),
 kept to the session's range (``theta_min``, ``theta_max``, ``max_step``, with
 `personalizer.registry.create`'s ``safe_range``), and the simulated patient from ``subject``
 and ``seed`` (`backend.live.task_sources.initial_task_state`), then take

@@ -72,7 +72,7 @@ def _sessions(report: PatientReport, sessions: Sequence[FittingSession]) -> Flow
                 str(s.id),
                 report.provenance.at(s.created_at, seconds=False),
                 report.clinicians[s.clinician_id].display_name,
-                f"{s.task_kind}, {s.personalizer_kind}",
+                f"{s.task_kind}, {s.tuning}",
                 str(s.state),
                 reach_count(found) if found else f"{s.next_iteration - 1} so far",
                 f"{found['theta']:.3f}" if found else "—",

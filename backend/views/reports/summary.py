@@ -99,7 +99,7 @@ def facts(report: SessionReport) -> Flowable:
             ("Started – ended", span(s, clock)),
             ("Duration", how_long(report.duration)),
             ("Task", task_description(s)),
-            ("Method", f"{method_label(s.personalizer_kind)}; started at θ {s.start_theta:.3f}"),
+            ("Method", f"{method_label(s.tuning)}; started at θ {s.start_theta:.3f}"),
             ("Planned reaches", str(s.planned_iterations)),
             ("Safe range", safe_range(s)),
         ]
