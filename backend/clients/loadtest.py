@@ -24,30 +24,25 @@ only, bounded by `--timeout`; the servers are stopped at the end whatever happen
 import argparse
 import asyncio
 import contextlib
-import json
 import multiprocessing
-import os
 import sys
 import tempfile
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from multiprocessing.queues import Queue
 from multiprocessing.synchronize import Event
 from pathlib import Path
-from urllib.parse import parse_qs, urlsplit
 
 import httpx
-import msgspec
 import numpy as np
-import viser
 from sqlalchemy import bindparam, text
-from websockets.asyncio.client import connect
-from websockets.exceptions import ConnectionClosed
-from websockets.typing import Subprotocol
 
 import storage
+from backend.clients import floor, soak
 from backend.clients.device import ReferenceDevice, task_url
+from backend.clients.proc import cpu_seconds
+from backend.clients.watchers import Dashboard, Viewer, view_address
 from backend.local.localserver import Clinic, LocalServer
 from personalizer import SUBJECTS, GreyBoxPatient
 
@@ -93,76 +88,6 @@ def check_database(url: str, acknowledged: dict[int, list[int]], reaches: int) -
         gaps=sum(sorted(indices) != expected for indices in stored.values()),
         unfinished=len(set(acknowledged) - finished),
     )
-
-
-@dataclass
-class Dashboard:
-    """A clinician's live view of one session: the iteration indices it was shown."""
-
-    url: str
-    session_id: int
-    token: str
-    seen: list[int] = field(default_factory=list)
-    reconnects: int = 0
-
-    async def watch(self) -> None:
-        """Follow the session's event stream until it finishes (reconnecting with ``since``
-        when dropped, as the dashboard does)."""
-        base = self.url.replace("http://", "ws://")
-        while True:
-            since = self.seen[-1] if self.seen else 0
-            address = f"{base}/api/sessions/{self.session_id}/events?since={since}"
-            try:
-                bearer = {"Authorization": f"Bearer {self.token}"}
-                async with connect(address, additional_headers=bearer, max_size=2**24) as ws:
-                    async for text_ in ws:
-                        event = json.loads(text_)
-                        if event["type"] == "snapshot":
-                            self.seen += [i["index"] for i in event["iterations"]]
-                        elif event["type"] == "iteration":
-                            self.seen.append(event["iteration"]["index"])
-                        if event.get("session", {}).get("state") == "finished":
-                            return
-            except ConnectionClosed:
-                pass
-            self.reconnects += 1
-
-    def in_order_without_gaps(self, reaches: int) -> bool:
-        return self.seen == list(range(1, reaches + 1))
-
-
-CAMERA = {
-    "wxyz": (1.0, 0.0, 0.0, 0.0),
-    "position": (0.0, -2.0, 1.0),
-    "fov": 0.9,
-    "near": 0.01,
-    "far": 100.0,
-    "image_height": 600,
-    "image_width": 800,
-    "look_at": (0.0, 0.0, 1.0),
-    "up_direction": (0.0, 0.0, 1.0),
-}
-"""A viewer's camera as the browser reports it (the values do not matter to the server)."""
-
-
-@dataclass
-class Viewer:
-    """A 3D view of one session, as the dashboard embeds it: a viser client on the session's
-    own scene (``GET /api/sessions/{id}/view``), reading every scene message it is sent."""
-
-    socket: str
-    messages: int = 0
-    megabytes: float = 0.0
-
-    async def watch(self) -> None:
-        """Take the scene's messages until cancelled. Like viser's own client, it first
-        reports its camera: viser counts a client as connected from that message on."""
-        subprotocol = Subprotocol(f"viser-v{viser.__version__}")
-        async with connect(self.socket, subprotocols=[subprotocol], max_size=2**26) as ws:
-            await ws.send(msgspec.msgpack.encode({**CAMERA, "type": "ViewerCameraMessage"}))
-            async for message in ws:
-                self.messages += 1
-                self.megabytes += len(message) / 1e6
 
 
 async def run_devices(
@@ -260,17 +185,7 @@ async def run_flooded(
 
 def view_socket(clinic: Clinic, session_id: int) -> str:
     """The viser address the dashboard's 3D view of the session connects to."""
-    url = clinic.call("GET", f"/api/sessions/{session_id}/view")["url"]
-    return parse_qs(urlsplit(url).query)["websocket"][0]
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process (Linux's /proc; NaN elsewhere)."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
-    except OSError:
-        return float("nan")
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return view_address(clinic.call("GET", f"/api/sessions/{session_id}/view"))
 
 
 def print_figures(devices: list[ReferenceDevice], wall_s: float, server_cpu_s: float) -> None:
@@ -302,6 +217,10 @@ def database(kind: str, root: Path) -> Iterator[str | None]:
 
 
 def loadtest(args: argparse.Namespace) -> int:
+    if args.soak:
+        return soak.run(args)
+    if args.floor:
+        return floor.run(args)
     kind = "postgresql" if args.processes > 1 else args.database
     with (
         tempfile.TemporaryDirectory(prefix="synergyfit-loadtest-") as folder,
@@ -409,5 +328,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0,
         metavar="N",
         help="meanwhile, N clients signing in with wrong passwords (default 0: none)",
+    )
+    parser.add_argument(
+        "--soak",
+        type=int,
+        default=0,
+        metavar="N",
+        help="instead: N sessions' whole lives, reporting the server's memory and descriptors",
+    )
+    parser.add_argument(
+        "--concurrency", type=int, default=20, metavar="C", help="--soak: sessions at a time"
+    )
+    parser.add_argument(
+        "--watch-every",
+        type=int,
+        default=5,
+        metavar="W",
+        help="--soak: a dashboard and a 3D viewer on every W-th session while it runs",
+    )
+    parser.add_argument(
+        "--floor",
+        action="store_true",
+        help="instead: the machine's floor (a bare durable SQLite commit, a bare WebSocket echo)",
     )
     parser.set_defaults(handler=loadtest)
