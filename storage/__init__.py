@@ -116,6 +116,7 @@ from storage.sessions import (
     resume_session,
     start_session,
     stop_session,
+    token_hash_matches,
 )
 from storage.sign_ins import end_sign_ins, sign_out, signed_out
 
@@ -225,5 +226,6 @@ __all__ = [
     "signed_out",
     "start_session",
     "stop_session",
+    "token_hash_matches",
     "upgrade",
 ]

@@ -58,6 +58,9 @@ class LiveSession:
     end_reason: EndReason | None
     accepted: bool | None
     archived_at: datetime | None
+    device_token_hash: str | None = dataclasses.field(repr=False)
+    """The digest of the device token (`storage.token_hash_matches`): the reach's own check
+    reads it here, in the same statement."""
     failed_in_a_row: int
     """Failed reaches since the last scored one (or since the start)."""
 

@@ -333,8 +333,13 @@ _TOKEN_HASH = select(_sessions.c.device_token_hash).where(_sessions.c.id == bind
 
 def device_token_matches(db: Session, session_id: int, token: str) -> bool:
     """Whether `token` is the session's current device token (False for a missing session).
-    One column read by Core: it is checked on every reach."""
+    One column read by Core."""
     expected = db.connection().execute(_TOKEN_HASH, {"session_id": session_id}).scalar()
+    return token_hash_matches(expected, token)
+
+
+def token_hash_matches(expected: str | None, token: str) -> bool:
+    """Whether `token` is the one whose digest is `expected` (None: no token was issued)."""
     return expected is not None and hmac.compare_digest(expected, _digest(token))
 
 

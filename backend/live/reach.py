@@ -82,19 +82,24 @@ class Live:
         self,
         session_id: int,
         reach: ReachIn | None = None,
-        authorize: Callable[[Session], None] | None = None,
+        authorize: Callable[[LiveSession | None], None] | None = None,
     ) -> Recorded:
         """Record one reach (blocking: call from a worker thread). `reach` None: a simulated
         session's next reach, made by its task. `authorize` checks the caller (raising to
-        refuse) in the reach's own database session, before anything is read.
+        refuse) against the session as read (None: there is none), before anything else.
 
         Raises `storage.WrongState` unless running (a simulated session included),
         `storage.IterationOutOfOrder` for a future index, `storage.NotFound`.
         """
         with self.gate.session(session_id), self._open_db() as db:
+            try:
+                session = storage.read_session(db, session_id)
+            except storage.NotFound:
+                if authorize is not None:
+                    authorize(None)  # a caller is refused alike, whether or not it exists
+                raise
             if authorize is not None:
-                authorize(db)
-            session = storage.read_session(db, session_id)
+                authorize(session)
             person = None
             if reach is None:
                 if session.state != SessionState.running:

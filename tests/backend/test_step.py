@@ -51,6 +51,7 @@ def live_session(p: personalizer.base.Personalizer, **changes) -> LiveSession:
         end_reason=None,
         accepted=None,
         archived_at=None,
+        device_token_hash=None,
         failed_in_a_row=0,
     )
     return dataclasses.replace(session, **changes)

@@ -11,6 +11,7 @@ the same 401, so a caller without a token learns nothing about which sessions ex
 import asyncio
 import json
 import time
+from collections.abc import Callable
 from typing import Annotated
 
 from fastapi import (
@@ -78,11 +79,24 @@ class RefusalBudget:
         return True
 
 
-def check_device_token(db: Session, session_id: int, token: str | None) -> None:
+def refuse_unless(token: str | None, matches: Callable[[str], bool]) -> None:
+    """401 without a token, or with one that is not the session's."""
     if not token:
         raise unauthorized(ErrorCode.device_token_missing, "a device token is required")
-    if not storage.device_token_matches(db, session_id, token):
+    if not matches(token):
         raise unauthorized(ErrorCode.device_token_wrong, "not a device token of this session")
+
+
+def check_device_token(db: Session, session_id: int, token: str | None) -> None:
+    refuse_unless(token, lambda t: storage.device_token_matches(db, session_id, t))
+
+
+def check_token_of(session: storage.LiveSession | None, token: str | None) -> None:
+    """`check_device_token` on the session as a reach reads it (None: no such session)."""
+    refuse_unless(
+        token,
+        lambda t: session is not None and storage.token_hash_matches(session.device_token_hash, t),
+    )
 
 
 def device(
@@ -161,7 +175,7 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
 
     def submit(reach: ReachIn) -> Recorded:
         return live.record(
-            session_id, reach, authorize=lambda db: check_device_token(db, session_id, token)
+            session_id, reach, authorize=lambda session: check_token_of(session, token)
         )
 
     try:
