@@ -72,7 +72,10 @@ async def soak(
     ends: dict[str, int] = {}
     next_k = 0
     headers = {"Authorization": f"Bearer {token}"}
-    async with httpx.AsyncClient(base_url=url, headers=headers, timeout=60) as http:
+    # connections idle for less than the server's keep-alive (uvicorn: 5 s), so none is
+    # reused just as the server closes it
+    limits = httpx.Limits(keepalive_expiry=2.0)
+    async with httpx.AsyncClient(base_url=url, headers=headers, timeout=60, limits=limits) as http:
 
         async def worker() -> None:
             nonlocal next_k

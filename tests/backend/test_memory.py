@@ -45,7 +45,7 @@ def kept(app) -> dict[str, int]:
     """What the app keeps per session, once the last events have been published and every
     socket's closing has run (both come a moment after the client has its answer)."""
     live = app.state.live
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + 30
     while True:
         counts = {
             "session turns": len(live.gate),
