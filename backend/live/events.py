@@ -15,12 +15,9 @@ from typing import Any
 
 from backend.live.fanout import Event
 from backend.schemas import IterationOut, SessionOut
-from storage import SessionState, notify
+from storage import ENDED_STATES, notify
 
 QUEUE_LIMIT = 1000
-
-
-ENDED = {SessionState.finished, SessionState.stopped, SessionState.failed}
 
 
 def scene_reach(row: dict[str, Any], speed: float | None) -> dict[str, Any]:
@@ -54,7 +51,7 @@ def session_event(session: SessionOut) -> Event:
     return Event(
         session.id,
         f'{{"type":"session","session":{session.model_dump_json()}}}',
-        ended=session.state in ENDED,
+        ended=session.state in ENDED_STATES,
     )
 
 
@@ -78,7 +75,7 @@ def parse_event(text: str) -> Event:
     if body["type"] == "missed":
         return Event(session["id"], text, missed=True)
     if body["type"] == "session":
-        return Event(session["id"], text, ended=session.get("state") in ENDED)
+        return Event(session["id"], text, ended=session.get("state") in ENDED_STATES)
     scene = body.pop("scene", None)
     if scene is not None:
         text = json.dumps(body, separators=(",", ":"))
