@@ -12,7 +12,7 @@ import time
 import tracemalloc
 from pathlib import Path
 
-from tests.backend.test_api import connected_session
+from tests.helpers import connected_session
 
 REACHES = 3
 ROOT = Path(__file__).resolve().parents[2]
