@@ -420,7 +420,7 @@ class SessionOut(Out):
                 "iteration": session.next_iteration,
                 "personalized_theta": accepted_theta,
                 "limits_that_bind": registry.limits_that_bind(
-                    session.personalizer_kind,
+                    session.tuning,
                     task.SafeRange(session.theta_min, session.theta_max, session.max_step),
                 ),
                 "converged": None if result is None else result["verdict"] == "converged",
