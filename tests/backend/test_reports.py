@@ -13,7 +13,7 @@ import storage
 from backend import cli
 from backend.live import task_sources
 from backend.views.reports import data, export
-from personalizer import GreyBoxPatient, base, task
+from personalizer import GreyBoxPatient, base, one_session, task
 from storage import ENDED_STATES, TaskKind
 from tests.helpers import (
     ADMIN_PASSWORD,
@@ -222,7 +222,8 @@ def test_json_round_trips_and_is_enough_to_rerun_the_simulated_session(client, a
         },
         **base.range_settings(algorithm.settings_type, safe),
     )
-    p = algorithm(settings)
+    # as the live path steps it: one session's update (scalar where the algorithm has one)
+    p = one_session.SCALAR.get(algorithm.kind, algorithm).from_state(algorithm(settings).state)
     patient = GreyBoxPatient.from_state(
         task_sources.initial_task_state(
             TaskKind(session["task_kind"]), session["subject"], session["seed"]

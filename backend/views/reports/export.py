@@ -16,7 +16,9 @@ personalizer from ``tuning`` and ``personalizer_settings`` (``theta_0`` included
 kept to the session's range (``theta_min``, ``theta_max``, ``max_step``, with
 `personalizer.registry.create`'s ``safe_range``), and the simulated patient from ``subject``
 and ``seed`` (`backend.live.task_sources.initial_task_state`), then take
-``planned_iterations`` reaches.
+``planned_iterations`` reaches, stepping the personalizer as the live path does
+(`personalizer.one_session`: the scalar update where the algorithm has one, which agrees with
+the batched class to 1e-9 but not always to the last bit).
 Only the patient's code identifies them; their display name and notes stay out of an export.
 """
 
