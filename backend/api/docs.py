@@ -2,19 +2,25 @@
 internet: their scripts and styles are the copies the `fastapi-offline` package ships
 (MIT, like Swagger UI and ReDoc themselves), served from this server. The pages carry no
 inline script (Swagger UI starts from ``frontend_static/docs/swagger-init.js``), and their
-Content-Security-Policy keeps every load on this server: ReDoc's sidebar asks for its
-maker's logo from a CDN, which the browser refuses instead of sending.
+Content-Security-Policy keeps every load on this server. ReDoc's script is served with the one
+address it would load from the internet (its maker's logo, from a CDN, in the sidebar) left
+blank: the logo's own error handler then leaves it out, so the page sends no request off the
+machine and logs no error.
 """
 
+from functools import cache
 from pathlib import Path
 
 import fastapi_offline
 from fastapi import APIRouter, FastAPI
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, Response
 from fastapi.staticfiles import StaticFiles
 
 ASSETS = Path(fastapi_offline.__file__).parent / "static"
 ASSETS_URL = "/docs-assets"
+
+REDOC_LOGO = "https://cdn.redoc.ly/redoc/logo-mini.svg"
+REDOC_SCRIPT = "/docs/redoc.standalone.js"
 
 router = APIRouter(include_in_schema=False)
 
@@ -55,8 +61,25 @@ def redoc() -> HTMLResponse:
     return _page(
         "SynergyFit API (ReDoc)",
         "",
-        f'<redoc spec-url="/openapi.json"></redoc><script src="{ASSETS_URL}/redoc.standalone.js">'
-        "</script>",
+        f'<redoc spec-url="/openapi.json"></redoc><script src="{REDOC_SCRIPT}"></script>',
+    )
+
+
+@cache
+def _offline_redoc() -> bytes:
+    script = (ASSETS / "redoc.standalone.js").read_text(encoding="utf-8")
+    if REDOC_LOGO not in script:
+        raise RuntimeError(f"ReDoc's script no longer names {REDOC_LOGO}: check what it loads")
+    return script.replace(REDOC_LOGO, "").encode()
+
+
+@router.get(REDOC_SCRIPT)
+def redoc_script() -> Response:
+    """ReDoc's script without its one remote address (the sidebar's logo)."""
+    return Response(
+        _offline_redoc(),
+        media_type="text/javascript",
+        headers={"Cache-Control": "public, max-age=3600"},
     )
 
 

@@ -14,11 +14,12 @@ def test_swagger_ui_loads_from_this_server_only(page, server):
     screenshot(page, "30-docs-swagger")
 
 
-def test_redoc_loads_from_this_server_only(page, server, watch):
-    # ReDoc's sidebar asks for its maker's logo from a CDN: the page's policy refuses it
-    # (a console message), so no request is sent
-    watch.allow_refused_by_csp.append(r"^https://cdn\.redoc\.ly/redoc/logo-mini\.svg$")
+def test_redoc_loads_from_this_server_only_with_a_clean_console(page, server):
+    # the `page` fixture fails on any console error: a logo refused by the page's policy
+    # would be one
     page.goto(f"{server.url}/redoc")
     expect(page.get_by_role("heading", name="SynergyFit", exact=False).first).to_be_visible()
     expect(page.get_by_text("/api/auth/token").first).to_be_attached()
+    expect(page.get_by_text("API docs by Redocly")).to_be_attached()  # the sidebar is drawn
+    assert page.locator("img[alt='redocly logo']").count() == 0
     screenshot(page, "31-docs-redoc", full_page=False)  # the whole reference is very long
