@@ -61,7 +61,7 @@ def test_an_imported_session_is_exported_reported_and_accepted_like_any_other(
     exported = client.get(f"/api/sessions/{sid}/export.csv", headers=auth)
     assert exported.status_code == 200
     table = list(csv.DictReader(io.StringIO(exported.text)))
-    assert len(table) == 80 and float(table[0]["theta"]) == 1.0
+    assert len(table) == 80 and float(table[0]["Theta used"]) == 1.0
     whole = client.get(f"/api/sessions/{sid}/export.json", headers=auth).json()
     assert whole["session"]["task_kind"] == "imported"
     pdf = client.get(f"/api/sessions/{sid}/report.pdf", headers=auth)

@@ -97,21 +97,6 @@ def exports(session_id: int) -> list[str]:
     ]
 
 
-def parse_cell(name: str, cell: str):
-    """The inverse of the CSV's encoding (backend.views.reports.export)."""
-    if cell == "":
-        return None
-    if name in ("discarded", "held"):
-        return {"true": True, "false": False}[cell]
-    if name in ("id", "session_id", "index"):
-        return int(cell)
-    if name == "mode":
-        return cell
-    if name == "received_at":
-        return datetime.fromisoformat(cell)
-    return float(cell)
-
-
 def same(exported, stored) -> None:
     """Equal, and floats bit for bit (float.hex tells 0.1 + 2e-17 from 0.1)."""
     if isinstance(stored, float):
@@ -177,23 +162,41 @@ def test_patient_pdf_lists_sessions_and_the_latest_summary(
     assert len(pngs) == pages >= 1
 
 
-def test_csv_is_one_row_a_reach_of_scalar_columns_that_round_trip(client, auth, finished, db):
+def test_csv_is_one_row_a_reach_in_clinical_words_rounded_to_its_precision(
+    client, auth, finished, db
+):
     response = client.get(f"/api/sessions/{finished['id']}/export.csv", headers=auth)
     assert response.headers["content-type"].startswith("text/csv")
+    header = response.text.splitlines()[0]
+    assert header.split(",")[:5] == [
+        "Patient code",
+        "Session",
+        "Reach",
+        "Theta used",
+        "Best theta so far",
+    ]
+    assert "theta_hat" not in header and "curvature" not in header and "mode" not in header
     rows = list(csv.DictReader(io.StringIO(response.text)))
     stored = storage.list_iterations(db, finished["id"])
     assert len(rows) == len(stored) == 60
     nested = {"personalizer_state", "task_state", "trajectory", "lsl_clock"}  # in the JSON only
-    assert set(rows[0]) == set(export.columns(stored[0])) - nested | {
-        "patient_code",
-        "failure_reason",
-    }
-    assert {r["patient_code"] for r in rows} == {"P-001"}
+    scalars = set(export.columns(stored[0])) - nested - {"id"}
+    assert {c.field for c in export.CSV_COLUMNS} == scalars | {"patient_code", "failure_reason"}
+    assert {r["Patient code"] for r in rows} == {"P-001"}
     assert max(len(cell) for row in rows for cell in row.values()) < 40  # no blobs
+    assert set(export.MODE_WORDS) == set(personalizer.MODES)
     for row, original in zip(rows, stored, strict=True):
-        for name, value in export.columns(original).items():
-            if name not in nested:
-                same(parse_cell(name, row[name]), value)
+        assert int(row["Reach"]) == original.index
+        assert row["Theta used"] == f"{original.theta:.3f}"
+        assert row["Best theta so far"] == f"{original.theta_hat:.3f}"
+        assert row["Score"] == ("" if original.score is None else f"{original.score:.2f}")
+        assert row["Failed"] == ("yes" if original.discarded else "no")
+        assert row["What the method did"] == export.MODE_WORDS[original.mode]
+        assert len(row["Recorded at (UTC)"]) == len("2026-12-20 17:35:53")
+        for column in export.CSV_COLUMNS:  # a float never longer than its precision
+            if column.digits is not None and row[column.header]:
+                assert len(row[column.header].partition(".")[2]) == column.digits
+    assert any(r["What the method did"] == "Exploring" for r in rows)
 
 
 def test_json_round_trips_and_is_enough_to_rerun_the_simulated_session(client, auth, accepted, db):
@@ -247,11 +250,11 @@ def test_discarded_reaches_are_exported_and_listed_in_the_report(
             io.StringIO(client.get(f"/api/sessions/{session_id}/export.csv", headers=auth).text)
         )
     )
-    assert [int(r["index"]) for r in rows if r["discarded"] == "true"] == [3, 7, 8]
-    assert all(r["score"] == "" for r in rows if r["discarded"] == "true")
-    reasons = [r["failure_reason"] for r in rows if r["discarded"] == "true"]
+    assert [int(r["Reach"]) for r in rows if r["Failed"] == "yes"] == [3, 7, 8]
+    assert all(r["Score"] == "" for r in rows if r["Failed"] == "yes")
+    reasons = [r["Why it failed"] for r in rows if r["Failed"] == "yes"]
     assert reasons == ["too slow by 0.40 s (3.40 s, the limit is 3 s)"] * 3  # the PDF's words
-    assert all(r["failure_reason"] == "" for r in rows if r["discarded"] == "false")
+    assert all(r["Why it failed"] == "" for r in rows if r["Failed"] == "no")
     document = client.get(f"/api/sessions/{session_id}/export.json", headers=auth).json()
     assert [r["index"] for r in document["iterations"] if r["discarded"]] == [3, 7, 8]
     assert len(document["iterations"]) == len(storage.list_iterations(db, session_id)) == 15
@@ -269,7 +272,7 @@ def test_a_session_with_no_iteration_exports_and_reports(client, auth, patient, 
     session_id = create_session(client, auth, patient, SIMULATED)
     csv_text, json_doc, pdf = (client.get(url, headers=auth) for url in exports(session_id))
     assert csv_text.status_code == json_doc.status_code == pdf.status_code == 200
-    assert csv_text.text == ",".join(export.CSV_FIELDS) + "\n"
+    assert csv_text.text == ",".join(c.header for c in export.CSV_COLUMNS) + "\n"
     assert json_doc.json()["iterations"] == [] and json_doc.json()["personalized_synergy"] is None
     assert "No reach was recorded" in pdf_text(pdf.content, tmp_path)
     patient_pdf = client.get(f"/api/patients/{patient['id']}/report.pdf", headers=auth)

@@ -1,15 +1,18 @@
-"""A session's raw data: CSV of every reach, JSON of the session and every iteration.
+"""A session's raw data: a clinical CSV of every reach, and a JSON of the session and every
+iteration exactly as stored.
 
-The CSV is what a spreadsheet opens cleanly: one row a reach (discarded ones included), every
-scalar column, round-tripping exactly (floats as Python's shortest repr, which parses back to
-the same IEEE double; an empty cell is a NULL; booleans are ``true``/``false``), then the
-patient's code and a failed reach's reason (the words every view shows,
-`backend.schemas.discard_reason`). The nested
-columns (``personalizer_state``, ``task_state``, ``trajectory``: kilobytes a row, a
-trajectory near a spreadsheet's 32,767-character cell limit) are in the JSON only, which
-carries every stored column of every iteration.
+The CSV is what a clinician opens in a spreadsheet: one row a reach (failed ones included),
+headed in the dashboard's words (the patient's code, the session, the reach, θ used, best θ so
+far, the score, ...; `CSV_COLUMNS` maps each header to its stored column, and docs/data-model.md
+lists them), every number rounded to what it is measured to (θ to 0.001, scores, centimetres
+and seconds to 0.01), yes/no for the flags, the method's step in words and a failed reach's
+reason in the words every view shows (`backend.schemas.discard_reason`). An empty cell is a
+missing value. The nested columns (``personalizer_state``, ``task_state``, ``trajectory``:
+kilobytes a row) are in the JSON only.
 
-The JSON also holds the session row (all settings, the seed, the full subject parameters and
+The JSON is the exact export, for a round trip or a re-run: every stored column of every
+iteration, floats to the last bit (JSON's shortest repr parses back to the same IEEE double).
+It also holds the session row (all settings, the seed, the full subject parameters and
 the final personalizer and task state), the patient's id and code, the clinician and the
 personalized synergy. That is enough to re-run a simulated session exactly: build the
 personalizer from ``tuning`` and ``personalizer_settings`` (``theta_0`` included),
@@ -27,7 +30,7 @@ import io
 import json
 from datetime import datetime
 from importlib import metadata
-from typing import Any
+from typing import Any, NamedTuple
 
 from sqlalchemy import inspect
 
@@ -37,11 +40,46 @@ from storage import FittingSession, Iteration
 
 FORMAT = "synergyfit.session-export"
 FORMAT_VERSION = 1
-_NESTED = ("personalizer_state", "task_state", "trajectory", "lsl_clock")
-STORED_FIELDS = tuple(a.key for a in inspect(Iteration).column_attrs if a.key not in _NESTED)
-"""The stored scalar columns, in the table's order."""
-CSV_FIELDS = (*STORED_FIELDS, "patient_code", "failure_reason")
-"""The CSV's columns: the stored ones, then who (the patient's code) and why a reach failed."""
+
+MODE_WORDS = {
+    "init": "Warming up",
+    "gradient": "Gradient step",
+    "newton": "Newton step",
+    "explore": "Exploring",
+    "exploit": "Closing in on the best theta",
+}
+"""The method's step at a reach (`personalizer.MODES`), as the dashboard words it."""
+
+
+class Column(NamedTuple):
+    header: str
+    field: str
+    """A stored column of `Iteration`, or ``patient_code`` / ``failure_reason``."""
+    digits: int | None = None
+    """Decimals a float is rounded to."""
+
+
+CSV_COLUMNS = (
+    Column("Patient code", "patient_code"),
+    Column("Session", "session_id"),
+    Column("Reach", "index"),
+    Column("Theta used", "theta", 3),
+    Column("Best theta so far", "theta_hat", 3),
+    Column("Uncertainty of best theta (sd)", "uncertainty", 3),
+    Column("Score", "score", 2),
+    Column("Smoothed score", "filtered_score", 2),
+    Column("End error (cm)", "end_error_cm", 2),
+    Column("Reach time (s)", "reach_time_s", 2),
+    Column("Failed", "discarded"),
+    Column("Why it failed", "failure_reason"),
+    Column("Theta held by the clinician", "held"),
+    Column("What the method did", "mode"),
+    Column("Slope of score against theta", "gradient", 3),
+    Column("Bend of score against theta", "curvature", 3),
+    Column("Recorded at (UTC)", "received_at"),
+)
+"""The clinical CSV's columns, in order: its header and the stored column it shows (every
+stored scalar but the row's internal id)."""
 _PRIVATE = ("device_token_hash",)
 
 
@@ -62,22 +100,24 @@ def _dumps(value: object, **kwargs: Any) -> str:
     return json.dumps(value, default=_json_default, allow_nan=False, ensure_ascii=False, **kwargs)
 
 
-def _cell(value: object) -> str:
+def _cell(column: Column, value: object) -> str:
     if value is None:
         return ""
     if isinstance(value, bool):
-        return "true" if value else "false"
+        return "yes" if value else "no"
     if isinstance(value, float):
-        return repr(value)
+        return f"{value:.{column.digits}f}"
     if isinstance(value, datetime):
-        return value.isoformat()
+        return value.isoformat(sep=" ", timespec="seconds").removesuffix("+00:00")
+    if column.field == "mode":
+        return MODE_WORDS.get(str(value), str(value))
     return str(value)
 
 
 def session_csv(report: SessionReport) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(CSV_FIELDS)
+    writer.writerow(column.header for column in CSV_COLUMNS)
     for row in report.iterations:
         values = columns(row) | {
             "patient_code": report.patient.code,
@@ -85,7 +125,7 @@ def session_csv(report: SessionReport) -> str:
             if row.discarded
             else None,
         }
-        writer.writerow([_cell(values[name]) for name in CSV_FIELDS])
+        writer.writerow([_cell(column, values[column.field]) for column in CSV_COLUMNS])
     return out.getvalue()
 
 
