@@ -15,6 +15,8 @@ export const STATE_WORDS = {
 export const PAUSE_WORDS = {
   [PauseReason.failed_reaches]:
     "reaches failed again and again: check the task and the patient, then resume or stop",
+  [PauseReason.storage_unavailable]:
+    "the database could not record reaches (busy, or its disk full); none was lost: it resumes by itself when the database answers again within a minute, else resume it then",
 };
 
 export const TASK_WORDS = {

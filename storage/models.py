@@ -112,6 +112,7 @@ class PauseReason(enum.StrEnum):
     """Why the service paused a session (a clinician's pause has no reason)."""
 
     failed_reaches = "failed-reaches"  # failed reaches in a row: check the task and the patient
+    storage_unavailable = "storage-unavailable"  # the database could not take reaches for a while
 
 
 class SessionState(enum.StrEnum):

@@ -201,12 +201,18 @@ def pause_session(
     )
 
 
-def resume_session(db: Session, session_id: int) -> FittingSession:
+def resume_session(
+    db: Session, session_id: int, paused_for: PauseReason | None = None
+) -> FittingSession:
+    """Running again; with `paused_for`, only a session the service paused for that reason
+    (else `WrongState`)."""
+    reason = () if paused_for is None else (FittingSession.pause_reason == paused_for,)
     return _transition(
         db,
         session_id,
         "resume",
         (SessionState.paused,),
+        *reason,
         state=SessionState.running,
         pause_reason=None,
     )

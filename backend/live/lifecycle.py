@@ -16,7 +16,9 @@ A decision on a result is signed: the route has checked the clinician's password
 
 A reach's own transitions (its session finished, stopped or paused for failed reaches) are
 `end_after_reach` and `pause_for_failures`, called by the live path in the writer's turn;
-the live path announces them with the reach. After a restart, `unfinished_after_restart`
+the live path announces them with the reach. A simulated session whose reaches storage
+cannot take is paused (`pause_for_storage`) and resumed once storage answers
+(`resume_after_storage`) by its driver. After a restart, `unfinished_after_restart`
 finishes the sessions whose last reach was stored but whose finish was not.
 """
 
@@ -404,22 +406,56 @@ def pause_for_failures(
 ) -> FittingSession | None:
     """Pause after `FAILED_IN_A_ROW` failed reaches, for the clinician to look; the paused
     session, or None when it was paused or stopped meanwhile."""
+    return _service_change(db, session.id, PauseReason.failed_reaches, writer, pause=True)
+
+
+def pause_for_storage(
+    db: Session, session_id: int, writer: AbstractContextManager[object]
+) -> FittingSession | None:
+    """Pause a simulated session whose reaches storage could not take (`storage-unavailable`);
+    None when it was paused or stopped meanwhile. Raises what storage raises while it still
+    cannot answer."""
+    return _service_change(db, session_id, PauseReason.storage_unavailable, writer, pause=True)
+
+
+def resume_after_storage(
+    db: Session, session_id: int, writer: AbstractContextManager[object]
+) -> FittingSession | None:
+    """Resume a session `pause_for_storage` paused, storage answering again; None when a
+    clinician stopped it meanwhile."""
+    return _service_change(db, session_id, PauseReason.storage_unavailable, writer, pause=False)
+
+
+def _service_change(
+    db: Session,
+    session_id: int,
+    reason: PauseReason,
+    writer: AbstractContextManager[object],
+    *,
+    pause: bool,
+) -> FittingSession | None:
+    """The service's own pause (or resume of its pause for `reason`), audited with the reason
+    and committed; None when the session is not in the state it changes."""
     with writer:
         try:
-            paused = storage.pause_session(db, session.id, PauseReason.failed_reaches)
+            changed = (
+                storage.pause_session(db, session_id, reason)
+                if pause
+                else storage.resume_session(db, session_id, paused_for=reason)
+            )
         except storage.WrongState:
             db.rollback()
             return None
         storage.audit(
             db,
-            "pause",
+            "pause" if pause else "resume",
             None,
-            patient_id=session.patient_id,
-            session_id=session.id,
-            detail={"reason": PauseReason.failed_reaches},
+            patient_id=changed.patient_id,
+            session_id=session_id,
+            detail={"reason": reason},
         )
         db.commit()
-    return paused
+    return changed
 
 
 def accept(db: Session, session: FittingSession, clinician_id: int, body: AcceptIn) -> float:

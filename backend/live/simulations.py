@@ -10,10 +10,13 @@ database) at the session's pace, and stops when the session is no longer running
 its lease back so that a resume on any process can drive it at once.
 
 Storage that cannot answer now (SQLite locked past its timeout, a full disk, PostgreSQL
-away) never fails a simulated session: nothing was recorded, so its driver waits and tries
-the same reach again, backing off from `RETRY_FIRST_S` to at most `RETRY_MAX_S`, and goes on
-by itself once storage answers; a lease this process holds without a driver (its driver
-ended while storage was away) is driven again at the next heartbeat.
+away) never fails a simulated session and never loses or repeats a reach: nothing of the
+failed reach was recorded, and the same reach is taken again from the stored task state.
+Its driver pauses the session (`storage-unavailable`, recorded with the first write storage
+takes again) and resumes it, trying `STORAGE_RETRIES` times, backing off from
+`RETRY_FIRST_S` to at most `RETRY_MAX_S`; after that the session stays paused, with its
+reason, for the clinician to resume. A lease this process holds without a driver (its
+driver ended while storage was away) is driven again at the next heartbeat.
 """
 
 import asyncio
@@ -39,6 +42,9 @@ HEARTBEAT_S = 1.0
 """How often leases are renewed and orphaned simulations looked for."""
 RETRY_FIRST_S, RETRY_MAX_S = 0.25, 5.0
 """A driver's wait before trying again after storage could not answer, doubled each time."""
+STORAGE_RETRIES = 12
+"""Tries (about 45 s) to pause and resume a session storage could not take a reach of,
+before it waits, paused, for the clinician."""
 STORAGE_UNAVAILABLE = (OperationalError, PoolTimeout)
 """What the database raises when it cannot answer now (it stored nothing)."""
 
@@ -143,21 +149,11 @@ class Simulations:
                 if session.speed
                 else task_sources.REAL_TIME_PERIOD_S[TaskKind(session.task_kind)]
             )
-            retry_s = RETRY_FIRST_S
             while True:
                 try:
                     running = await asyncio.to_thread(self._step, session_id)
                 except STORAGE_UNAVAILABLE as error:
-                    log.warning(
-                        "simulated session %s waits for storage (%s): again in %.2g s",
-                        session_id,
-                        getattr(error, "orig", error),
-                        retry_s,
-                    )
-                    await asyncio.sleep(retry_s)
-                    retry_s = min(2 * retry_s, RETRY_MAX_S)
-                    continue
-                retry_s = RETRY_FIRST_S
+                    running = await self._wait_for_storage(session_id, error)
                 if running:
                     await asyncio.sleep(period)
                 elif session_id in self._rewake:
@@ -184,6 +180,48 @@ class Simulations:
             except STORAGE_UNAVAILABLE:
                 await asyncio.sleep(retry_s)
                 retry_s = min(2 * retry_s, RETRY_MAX_S)
+
+    async def _wait_for_storage(self, session_id: int, error: Exception) -> bool:
+        """Pause the session for storage and resume it once storage answers (whether it runs
+        on); after `STORAGE_RETRIES` tries, it is left paused once storage takes that."""
+        retry_s = RETRY_FIRST_S
+        for attempt in range(STORAGE_RETRIES):
+            log.warning(
+                "simulated session %s waits for storage (%s): try %d of %d in %.2g s",
+                session_id,
+                getattr(error, "orig", error),
+                attempt + 1,
+                STORAGE_RETRIES,
+                retry_s,
+            )
+            await asyncio.sleep(retry_s)
+            retry_s = min(2 * retry_s, RETRY_MAX_S)
+            try:
+                # Each is a no-op unless the session is as it expects: a clinician's pause or
+                # stop meanwhile stands, and a pause made by an earlier try is resumed.
+                await self._changed(lifecycle.pause_for_storage, session_id)
+                return await self._changed(lifecycle.resume_after_storage, session_id)
+            except STORAGE_UNAVAILABLE as again:
+                error = again
+        log.warning("simulated session %s pauses until a clinician resumes it", session_id)
+        while True:  # it must not stay running without a driver
+            try:
+                await self._changed(lifecycle.pause_for_storage, session_id)
+                return False
+            except STORAGE_UNAVAILABLE:
+                await asyncio.sleep(RETRY_MAX_S)
+
+    async def _changed(self, change, session_id: int) -> bool:
+        """The service's change of the session, committed and told (whether it was made)."""
+
+        def change_and_tell() -> bool:
+            with self._open_db() as db:
+                changed = change(db, session_id, self._live.gate.writer)
+                if changed is not None:
+                    self._live.changed(db, changed)
+                return changed is not None
+
+        return await asyncio.to_thread(change_and_tell)
 
     def _step(self, session_id: int) -> bool:
         """One simulated reach, published; whether the session runs on."""

@@ -112,3 +112,11 @@ def test_the_check_sees_each_way_of_spelling_one():
             "1000",
         ]
     )
+
+
+def test_the_dashboard_words_every_pause_reason():
+    """A session the service paused says why in words (format.js's PAUSE_WORDS), whatever the
+    reason."""
+    source = (FRONTEND / "format.js").read_text()
+    words = source[source.index("export const PAUSE_WORDS") :].split("};")[0]
+    assert [r.name for r in PauseReason if f"[PauseReason.{r.name}]:" not in words] == []
