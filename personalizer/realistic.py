@@ -8,12 +8,13 @@ J = 0.5·x_T² + 0.5·x_S² (trunk and shoulder compensation, cm², lower is bet
 property (real people)                       how the patients here reproduce it
 ===========================================  ===============================================
 cost at θ₀ = 1.0 → at θ*: 35 → 7, 88 → 10,   J* ~ U(6, 18) cm²; the learnt cost at θ₀ follows
-64 → 16 cm²                                  from the walls: 42–700 cm² (10th–90th centile)
+64 → 16 cm²                                  from the walls: 50–515 cm² (10th–90th centile)
 noise sd near θ* / near θ₀: 3.2 / 10.1,      sd = s*·(J/J*)^α, s* = ρ J*, ρ ~ U(0.3, 0.45),
 3.8 / 15.3, 7.1 / 25.6 cm²                   α ~ U(0.6, 0.9): it grows with the cost
 gain from θ₀ to θ*: 6.7–20.5 noise sd        G ~ LogU(6, 20) noise sds at 0.6 from θ*
-cost rise at θ* ± 0.1: 0.21–0.43 noise sd    a power p ~ U(2, 3) of |d|: the rise at ±0.1 is
-                                             G/6^p, 0.03–0.55 sd; flat bottom, steep walls
+cost rise at θ* ± 0.1: 0.21–0.43 noise sd    b ~ U(0.2, 0.45) noise sds (the two sides'
+                                             mean), which sets the power p = ln(G/b)/ln 6 of
+                                             |d|: 1.45–2.57; flat bottom, steep walls
 asymmetry (rise 0.3 below ÷ 0.3 above):      A ~ LogU(1.2, 4), the side below θ* (where θ₀
 3.7, 1.5, 1.3                                lies) the steeper
 right-skewed residuals (skewness 0.3–2.2)    a standardised gamma of skewness U(0.3, 2.2)
@@ -35,6 +36,11 @@ and reach r (from 0) at θ scores ``score = −max(L_r J_ss(θ) + sd(L_r J_ss(θ
 ``v_r = √c w_r + √(1 − c) e_r``, w an AR(1) of unit variance, e the skewed innovation. The
 score is minus the cost because personalizers maximise it. `preference(θ)` is the noise-free
 −L_r J_ss(θ) of the reach about to be made (what the benchmark's regret uses).
+
+The rise at ±0.1 is drawn from the measured range rather than from the power: a power drawn
+on its own (2–3) gave the bottom 0.06–0.26 noise sds (10th–90th centile), flatter than any
+real person's, so a ±0.1 band no person shows was asked of the personalizers. For θ* in the
+real sessions' 1.45–1.76 the gain from θ₀ is 8–28 noise sds (10th–90th centile).
 
 The family is run in a session range of 0.8–2.6 (`THETA_RANGE`), which holds every θ*: a
 clinician widens the default 0.8–2.4 for a patient whose best θ is high.
@@ -72,10 +78,10 @@ class Person:
     """s*, cm²: the noise sd at θ*."""
     noise_power: float
     """α: sd ∝ J^α."""
-    power: float
-    """p: the bathtub's power of |θ − θ*| (2: a parabola; more: flatter bottom, steeper walls)."""
+    bottom: float
+    """b, noise sds: the cost rise 0.1 from θ*, the mean of the two sides."""
     wall: float
-    """G, noise sds: the cost rise 0.6 from θ*, before the side's weight."""
+    """G, noise sds: the cost rise 0.6 from θ*, the mean of the two sides."""
     asymmetry: float
     """A: rise 0.3 below θ* over rise 0.3 above."""
     skewness: float
@@ -85,6 +91,12 @@ class Person:
     """L₀: the cost's factor at the first reach."""
     learning_reaches: float
     """R: reaches after which the factor is 1."""
+
+    @property
+    def power(self) -> float:
+        """p: the bathtub's power of |θ − θ*|, from its rises at 0.1 and 0.6 (2: a parabola;
+        more: a flatter bottom and steeper walls)."""
+        return math.log(self.wall / self.bottom) / math.log(6)
 
 
 def people(n: int, rng: np.random.Generator) -> list[Person]:
@@ -99,7 +111,7 @@ def people(n: int, rng: np.random.Generator) -> list[Person]:
         best_cost=best,
         noise_at_best=rng.uniform(0.3, 0.45, n) * best,
         noise_power=rng.uniform(0.6, 0.9, n),
-        power=rng.uniform(2, 3, n),
+        bottom=rng.uniform(0.2, 0.45, n),
         wall=log_uniform(6, 20),
         asymmetry=log_uniform(1.2, 4),
         skewness=rng.uniform(0.3, 2.2, n),
@@ -126,7 +138,9 @@ class RealisticPatient:
         self.relative_degree, self.noise_scale, self.reaches = relative_degree, noise_scale, 0
         self.accepted = accepted
         """θ of an earlier accepted session (the warm-start variant), or None."""
-        column = {f.name: np.array([getattr(p, f.name) for p in subjects]) for f in _FIELDS}
+        column = {
+            name: np.array([getattr(p, name) for p in subjects]) for name in (*_FIELDS, "power")
+        }
         self._p = column
         ratio = column["asymmetry"]
         self._below, self._above = 2 * ratio / (1 + ratio), 2 / (1 + ratio)
@@ -174,4 +188,4 @@ class RealisticPatient:
         return -np.maximum(cost + self.noise_sd(cost) * v, 0.0)
 
 
-_FIELDS = dataclasses.fields(Person)
+_FIELDS = tuple(f.name for f in dataclasses.fields(Person))

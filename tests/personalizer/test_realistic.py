@@ -70,8 +70,12 @@ def test_the_map_is_an_asymmetric_bathtub_steeper_below_its_optimum():
     asymmetry = np.array([p.asymmetry for p in patient.subjects])
     assert_allclose(rise[-0.3] / rise[0.3], asymmetry, rtol=1e-12)
     assert asymmetry.min() >= 1.2 and asymmetry.max() <= 4
-    # a flat bottom (a small rise at ±0.1 in noise sds) and steep walls (6–20 sds at 0.6)
-    assert np.median((rise[-0.1] + rise[0.1]) / 2) < 0.5
+    # a flat bottom: the rise at ±0.1 is the real people's 0.21–0.43 noise sds (the two
+    # sides' mean), and steep walls: 6–20 sds at 0.6
+    bottom = (rise[-0.1] + rise[0.1]) / 2
+    assert_allclose(bottom, [p.bottom for p in patient.subjects], rtol=1e-12)
+    assert bottom.min() >= 0.2 and bottom.max() <= 0.45
+    assert np.percentile(bottom, 10) < 0.25 and np.percentile(bottom, 90) > 0.4
     wall = (patient.steady_cost(star - 0.6) + patient.steady_cost(star + 0.6)) / 2
     assert_allclose((wall - patient.steady_cost(star)) / noise, [p.wall for p in patient.subjects])
 
