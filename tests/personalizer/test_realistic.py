@@ -113,7 +113,7 @@ def test_the_lag_variant_scores_the_previous_reach_and_the_warm_variant_has_move
 
 
 def test_bayes_learning_finds_more_realistic_optima_than_bayes_quadratic():
-    # the tuning population, 30 people × 2 sessions (at 40 × 3: 48 % against 88 %)
+    # the tuning population, 30 people × 2 sessions (at 30 × 3: 47 % against 87 %)
     rows = run_suite(
         scenario_groups(["realistic"], population_seed=TUNING, people=30, seeds=2),
         ["bayes-quadratic", "bayes-learning"],
