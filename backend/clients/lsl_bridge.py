@@ -15,6 +15,15 @@ and ignores the others: silently a repeat of the reach it just had acknowledged 
 application saw the command repeated while its patient reached), saying so for anything else
 (stale or future iterations, malformed samples).
 
+On this machine only, by default: liblsl finds streams and answers searches across the local
+network, and its discovery sockets listen on every address. A bridge runs next to its
+application, so unless it is told `--network` (or given an LSL configuration of the
+operator's own in ``$LSLAPICFG``), it sets liblsl's resolve scope to this machine and its
+discovery listener to the loopback address (`THIS_MACHINE`): a stream published elsewhere on
+the network is never taken for the application's, and nobody else on the network finds the
+bridge's commands by searching. liblsl (1.18) has no setting for the address of an outlet's
+data port: it listens on every address; docs/lsl.md says what to keep behind a firewall.
+
 Clocks: each forwarded reach carries its LSL timestamp (the sender's clock), the bridge's
 `time_correction()` for the sender and the bridge's `local_clock()` at arrival; the server
 stores them with the reach (``lsl_clock``), so reaches line up with other LSL recordings.
@@ -23,6 +32,7 @@ stores them with the reach (``lsl_clock``), so reaches line up with other LSL re
 import argparse
 import asyncio
 import math
+import os
 import sys
 from dataclasses import dataclass
 from typing import Any
@@ -48,6 +58,24 @@ COMMAND_NAME = "SynergyFit-Command-{session}"
 COMMAND_CHANNELS = (("iteration", "count"), ("theta", "ratio"), ("state", "code"))
 STATES = ("created", "running", "paused", "finished", "stopped", "failed")
 """The command's state channel is the index of the session's state in this tuple."""
+
+
+THIS_MACHINE = """\
+[ports]
+IPv6 = disable
+
+[multicast]
+ResolveScope = machine
+ListenAddress = 127.0.0.1
+"""
+"""liblsl's configuration for a bridge and its application on one machine."""
+
+
+def keep_lsl_to_this_machine(network: bool) -> None:
+    """Before any other LSL call: this machine's scope, unless `network` or the operator's
+    own configuration (``$LSLAPICFG``) says otherwise."""
+    if not network and not os.environ.get("LSLAPICFG"):
+        pylsl.set_config_content(THIS_MACHINE)
 
 
 def command_outlet(session_id: int) -> pylsl.StreamOutlet:
@@ -168,9 +196,10 @@ def lsl_bridge(args: argparse.Namespace) -> int:
     def say(text: str) -> None:
         print(f"      {text}", flush=True)
 
+    keep_lsl_to_this_machine(args.network)
     try:
-        inlet = reach_inlet(args.stream, args.max_wait)
         outlet = command_outlet(args.session)
+        inlet = reach_inlet(args.stream, args.max_wait)
         source, target = inlet.info(), COMMAND_NAME.format(session=args.session)
         say(f"reaches from {source.name()!r} ({source.hostname()}), commands on {target!r}")
         bridge = LslBridge(inlet=inlet, outlet=outlet, on_reach=show, say=say)
@@ -191,5 +220,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_connection_arguments(parser)  # --max-wait also bounds the search for the reach stream
     parser.add_argument(
         "--stream", metavar="NAME", help=f"the {REACH_TYPE} stream's name (default: the first)"
+    )
+    parser.add_argument(
+        "--network",
+        action="store_true",
+        help="find the application's stream, and be found, across the local network (default:"
+        " this machine only; $LSLAPICFG, when set, decides instead)",
     )
     parser.set_defaults(handler=lsl_bridge)

@@ -269,3 +269,65 @@ def test_without_a_reach_stream_the_bridge_says_so_and_stops(lsl_config, live_se
     assert done.returncode == 1
     assert f"no LSL stream with type='{REACH_TYPE}' and name='nobody-publishes-this'" in done.stderr
     assert clinic.iterations(session_id) == []
+
+
+def listening_sockets(pid: int) -> set[tuple[str, str, int]]:
+    """(protocol, address, port) of every socket process `pid` has bound, from /proc."""
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    bound = set()
+    for protocol in ("udp", "udp6", "tcp", "tcp6"):
+        for line in Path(f"/proc/{pid}/net/{protocol}").read_text().splitlines()[1:]:
+            fields = line.split()
+            if fields[9] not in inodes:
+                continue
+            address, port = fields[1].split(":")
+            if protocol.endswith("6"):
+                shown = "::" if set(address) == {"0"} else address
+            else:
+                shown = ".".join(str(b) for b in reversed(bytes.fromhex(address)))
+            bound.add((protocol, shown, int(port, 16)))
+    return bound
+
+
+def bridge_sockets(network: bool) -> set[tuple[str, str, int]]:
+    """The sockets of a bridge, with no $LSLAPICFG, while it looks for a stream nobody
+    publishes (its command outlet is up by then)."""
+    env = {k: v for k, v in os.environ.items() if k != "LSLAPICFG"}
+    command = [*synergyfit_command(), "lsl-bridge", "--url", "http://127.0.0.1:9"]
+    command += ["--session", "7", "--stream", f"nobody-{uuid.uuid4().hex}", "--max-wait", "30"]
+    bridge = subprocess.Popen(
+        [*command, *(["--network"] if network else [])],
+        env={**env, "SYNERGYFIT_DEVICE_TOKEN": "t" * 32},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while not any(port == MULTICAST_PORT for _, _, port in listening_sockets(bridge.pid)):
+            assert bridge.poll() is None and time.monotonic() < deadline, "no outlet came up"
+            time.sleep(0.2)
+        time.sleep(0.5)
+        return listening_sockets(bridge.pid)
+    finally:
+        bridge.kill()
+        bridge.wait(timeout=10)
+
+
+MULTICAST_PORT = 16571
+"""liblsl's discovery port, where an outlet answers searches."""
+
+
+def test_a_bridge_keeps_lsl_discovery_to_this_machine_unless_told_network():
+    own = bridge_sockets(network=False)
+    discovery = {(protocol, address) for protocol, address, port in own if port == MULTICAST_PORT}
+    assert discovery == {("udp", "127.0.0.1")}, own
+    assert not [s for s in own if s[0].endswith("6")], own  # nothing on IPv6
+    shared = bridge_sockets(network=True)
+    assert ("udp", "0.0.0.0", MULTICAST_PORT) in shared, shared
