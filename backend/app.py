@@ -82,8 +82,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.dashboards = Dashboards(asyncio.get_running_loop())
         fanout.subscribe(app.state.dashboards)
         app.state.scene = SceneView(
-            settings.host, settings.viser_port, settings.signing_key(), app.state.open_db
+            settings.host,
+            settings.viser_port,
+            settings.signing_key(),
+            app.state.open_db,
+            api_port=settings.port,
         )
+        app.state.revocations.on_revoke(app.state.scene.revoked)
         scene_feed = ThreadSubscriber("3d-scene", app.state.scene.recorded, keep_up=True)
         fanout.subscribe(scene_feed)
         listener = None

@@ -1,6 +1,7 @@
 """Service settings: one `BaseSettings`, read from ``SYNERGYFIT_*`` environment variables."""
 
 import os
+import re
 import secrets
 from functools import cache
 from pathlib import Path
@@ -24,6 +25,10 @@ class Settings(BaseSettings):
     """How long a write waits for another writer's lock before the request gets a 503."""
     host: str = "127.0.0.1"
     port: int = 8000
+    public_host: str | None = None
+    """The host name clients reach this server by, in the addresses it hands out (the 3D
+    view's); default: `host`, or ``localhost`` when that is every address. Never taken from a
+    request's ``Host`` header, which any client may set."""
     viser_port: int = 8080
     admin_email: str | None = None
     """With `admin_password`: the first admin, created when there are no clinicians."""
@@ -61,11 +66,25 @@ class Settings(BaseSettings):
     def _upper(cls, level: object) -> object:
         return level.upper() if isinstance(level, str) else level
 
+    @field_validator("public_host")
+    @classmethod
+    def _a_host_name(cls, host: str | None) -> str | None:
+        if host is not None and not re.fullmatch(r"[A-Za-z0-9.-]{1,253}|[0-9A-Fa-f:]{2,39}", host):
+            raise ValueError("a host name or address, without scheme, port or path")
+        return host
+
     @field_validator("clinic_timezone")
     @classmethod
     def _known_zone(cls, name: str) -> str:
         ZoneInfo(name)  # an unknown zone stops the start-up, with its name
         return name
+
+    def reached_at(self) -> str:
+        """The host of the addresses the service hands out (`public_host`)."""
+        host = self.public_host or self.host
+        if host in ("0.0.0.0", "::", ""):
+            return "localhost"
+        return f"[{host}]" if ":" in host else host
 
     def zone(self) -> ZoneInfo:
         return ZoneInfo(self.clinic_timezone)

@@ -118,7 +118,7 @@ from storage.sessions import (
     stop_session,
     token_hash_matches,
 )
-from storage.sign_ins import end_sign_ins, sign_out, signed_out
+from storage.sign_ins import end_sign_ins, sign_in_ended, sign_out, signed_out
 
 __all__ = [
     "DEFAULT_DATABASE_URL",
@@ -221,6 +221,7 @@ __all__ = [
     "resume_session",
     "revoke_acceptance",
     "set_password",
+    "sign_in_ended",
     "sign_out",
     "signatures_of",
     "signed_out",

@@ -28,3 +28,13 @@ def end_sign_ins(db: Session, clinician: Clinician) -> None:
     """Refuse every token issued to `clinician` until now."""
     clinician.sign_in_generation += 1
     db.flush()
+
+
+def sign_in_ended(db: Session, clinician: Clinician, generation: int, token_id: str) -> bool:
+    """Whether the sign-in `token_id` (of sign-in generation `generation`) no longer stands:
+    its clinician deactivated, their sign-ins ended since, or this one signed out."""
+    return (
+        not clinician.active
+        or generation != clinician.sign_in_generation
+        or signed_out(db, token_id)
+    )

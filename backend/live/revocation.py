@@ -12,7 +12,7 @@ process's listener passes it to its `Revocations` (`grant_of`); this process rev
 import asyncio
 import json
 from collections import defaultdict
-from collections.abc import Hashable, Iterator
+from collections.abc import Callable, Hashable, Iterator
 from contextlib import contextmanager
 
 from sqlalchemy.orm import Session
@@ -55,6 +55,12 @@ class Revocations:
     def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
         self._loop = loop
         self._held: dict[Hashable, set[asyncio.Event]] = defaultdict(set)
+        self._listeners: list[Callable[[Grant], None]] = []
+
+    def on_revoke(self, listener: Callable[[Grant], None]) -> None:
+        """Also tell `listener` of every revocation, in the revoking thread (the 3D view closes
+        its viewers there: they are not this loop's sockets)."""
+        self._listeners.append(listener)
 
     @contextmanager
     def held(self, *grants: Grant) -> Iterator[asyncio.Event]:
@@ -72,6 +78,8 @@ class Revocations:
 
     def revoke(self, grant: Grant) -> None:
         """Close every socket of this process holding `grant`; callable from any thread."""
+        for listener in self._listeners:
+            listener(grant)
         self._loop.call_soon_threadsafe(self._revoke, grant)
 
     def _revoke(self, grant: Grant) -> None:

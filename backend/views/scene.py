@@ -2,11 +2,14 @@
 
 One `ViserServer` lives in the app's lifespan. Sessions are kept apart with **per-client
 scenes**: a viewer opens the viser page with ``?websocket=ws://host:port/session/<id>/<key>``
-(the dashboard gets that URL from ``GET /api/sessions/{id}/view``); on connect the scene for
-that session is built in the client's own scene (`client.scene`), so two viewers of two
-sessions never see each other's nodes, and the global scene stays empty. The key is an HMAC
-of the session id with the service's signing key: the viser port has no sign-in of its own,
-so a session can only be watched through a URL a signed-in clinician obtained.
+(the dashboard gets that address from ``GET /api/sessions/{id}/view``); on connect the scene
+for that session is built in the client's own scene (`client.scene`), so two viewers of two
+sessions never see each other's nodes, and the global scene stays empty. The viser port has
+no sign-in of its own: the key (`view_key`) is minted for one clinician's sign-in and one
+session, opens a viewer for a few minutes only, and an open viewer is closed when that sign-in
+is revoked (signed out, deactivated, reactivated, password reset), in whichever process.
+Every HTTP answer of the viser port carries security headers of its own (`viewer_headers`):
+its page may be framed by the dashboard only.
 
 Nodes are created once per viewer (`ArmScene`) under ``/session/<id>/…`` and afterwards only
 moved (``position``, ``wxyz``, ``points``, label text), grouped in ``client.atomic()``.
@@ -19,8 +22,7 @@ for it. What the view keeps of a session goes when its last viewer leaves and wh
 session ends.
 """
 
-import hashlib
-import hmac
+import asyncio
 import re
 import threading
 import time
@@ -29,10 +31,15 @@ from urllib.parse import urlsplit
 
 import numpy as np
 import viser
+import viser.infra._infra as viser_infra
 from sqlalchemy.orm import Session, sessionmaker
+from websockets.http11 import Response
 
 import storage
+from backend.live import revocation
 from backend.live.fanout import Event
+from backend.views import view_key
+from backend.views.view_key import ViewKey
 from personalizer.kinematic import (
     COMPLETION_RADIUS_M,
     END_TARGET,
@@ -163,15 +170,68 @@ def frame_camera(server: viser.ViserServer) -> None:
     camera.fov = np.radians(45.0)  # viser's 75° would show the whole room
 
 
+def viewer_headers(api_port: int) -> dict[str, str]:
+    """The viser port's security headers. Its page is viser's self-contained one (inline
+    scripts that decompress more inline code, a WebAssembly module, code evaluated from
+    strings), so scripts may be inline and evaluated here, and styles inline, as they may not
+    on the API's port; the page shows no text of ours as HTML. It connects to its own port only,
+    loads nothing from elsewhere, and only a page of the API's port (the dashboard) may frame
+    it (``frame-ancestors``: browsers ignore the older ``X-Frame-Options`` when it is set, and
+    that header cannot name another port)."""
+    return {
+        "Content-Security-Policy": "; ".join(
+            (
+                "default-src 'self'",
+                "script-src 'self' 'unsafe-inline' 'unsafe-eval' 'wasm-unsafe-eval'",
+                "style-src 'self' 'unsafe-inline'",
+                "img-src 'self' data: blob:",
+                "font-src 'self' data:",
+                "worker-src 'self' blob:",
+                "connect-src 'self' data: blob:",
+                "object-src 'none'",
+                "base-uri 'none'",
+                "form-action 'none'",
+                f"frame-ancestors http://*:{api_port} https://*:{api_port}",
+            )
+        ),
+        "X-Content-Type-Options": "nosniff",
+        "Referrer-Policy": "no-referrer",
+        "Cache-Control": "no-store",
+    }
+
+
+def answer_with_headers(headers: dict[str, str]) -> None:
+    """Every HTTP answer viser's server builds (its page, its 404s) gets `headers`: viser
+    makes them with `websockets.http11.Response` by name in its server module, and offers no
+    hook of its own (viser 1.1; tests/backend/test_scene.py pins this)."""
+
+    def response(status, reason, answer_headers, body=b""):
+        for name, value in headers.items():
+            answer_headers[name] = value
+        return Response(status, reason, answer_headers, body)
+
+    viser_infra.Response = response
+
+
 class SceneView:
     """The viser server and the scenes of everyone watching a session."""
 
-    def __init__(self, host: str, port: int, key: str, open_db: sessionmaker[Session]) -> None:
-        self._key = key.encode()
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        key: str,
+        open_db: sessionmaker[Session],
+        api_port: int,
+    ) -> None:
+        self._key = key
         self._open_db = open_db
+        answer_with_headers(viewer_headers(api_port))
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.port = self.server.get_port()  # viser moves to the next free port silently
         self._scenes: dict[int, dict[int, tuple[viser.ClientHandle, ArmScene]]] = {}
+        self._grants: dict[int, tuple[revocation.Grant, ...]] = {}
+        """client id → the grants its viewer was opened with"""
         self._generation: dict[int, int] = {}
         self._lock = threading.Lock()
         frame_camera(self.server)
@@ -184,44 +244,70 @@ class SceneView:
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
 
-    def view_key(self, session_id: int) -> str:
-        return hmac.new(self._key, f"view:{session_id}".encode(), hashlib.sha256).hexdigest()[:32]
+    def path(self, view: ViewKey) -> str:
+        """The viewer's path for `view`, with a key that opens it for `view_key.MINUTES`."""
+        return f"/session/{view.session_id}/{view_key.issue(view, self._key)}"
 
-    def path(self, session_id: int) -> str:
-        return f"/session/{session_id}/{self.view_key(session_id)}"
+    def _connection(self, client_id: int) -> Any:
+        # viser does not hand the connection to callbacks; its live connections are keyed by
+        # client id (viser 1.1). tests/backend/test_scene.py pins this.
+        return self.server._websock_server._live_connections.get(client_id)
 
-    def _requested_session(self, client: viser.ClientHandle) -> int | None:
-        # viser does not hand the connection's URL to callbacks; its live connections are
-        # keyed by client id (viser 1.1). tests/backend/test_scene.py pins this.
-        connection = self.server._websock_server._live_connections.get(client.client_id)
+    def _requested(self, client: viser.ClientHandle) -> ViewKey | None:
+        connection = self._connection(client.client_id)
+        if connection is None:
+            return None
         parts = urlsplit(connection.request.path).path.strip("/").split("/")
         if len(parts) != 3 or parts[0] != "session" or not SESSION_ID.fullmatch(parts[1]):
             return None
-        session_id = int(parts[1])
-        return session_id if hmac.compare_digest(parts[2], self.view_key(session_id)) else None
+        return view_key.read(parts[2], int(parts[1]), self._key)
 
     def _connect(self, client: viser.ClientHandle) -> None:
-        session_id = self._requested_session(client)
-        if session_id is None:
-            client.add_notification("No session", "Open the 3D view from the dashboard.")
+        view = self._requested(client)
+        if view is None:
+            client.add_notification(
+                "No session", "This address has expired: open the 3D view from the dashboard."
+            )
             return
         with self._open_db() as db:
-            info = session_info(db, session_id)
+            info = session_info(db, view.session_id) if view_key.still_valid(db, view) else None
         if info is None:
-            client.add_notification("No session", f"Session {session_id} does not exist.")
+            client.add_notification(
+                "No session", "This sign-in has ended: open the 3D view from the dashboard."
+            )
             return
         arm, title, latest = info
         with client.atomic():
-            scene = ArmScene(client.scene, f"/session/{session_id}", arm, title)
+            scene = ArmScene(client.scene, f"/session/{view.session_id}", arm, title)
             if latest is not None:
                 scene.show(latest)
         with self._lock:
-            self._scenes.setdefault(session_id, {})[client.client_id] = (client, scene)
+            self._scenes.setdefault(view.session_id, {})[client.client_id] = (client, scene)
+            self._grants[client.client_id] = (
+                revocation.clinician(view.clinician_id),
+                revocation.sign_in(view.token_id),
+            )
+
+    def revoked(self, grant: revocation.Grant) -> None:
+        """Close every viewer opened with `grant` (any thread): its scene stops at once, and
+        viser's page, reconnecting with the same key, is refused."""
+        with self._lock:
+            closing = [client_id for client_id, grants in self._grants.items() if grant in grants]
+        loop = self.server._websock_server._background_event_loop
+        for client_id in closing:
+            self._forget(client_id)
+            connection = self._connection(client_id)
+            if connection is not None and loop is not None:
+                asyncio.run_coroutine_threadsafe(connection.close(), loop)
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
+        self._forget(client.client_id)
+
+    def _forget(self, client_id: int) -> None:
         with self._lock:
+            self._grants.pop(client_id, None)
             for session_id, viewers in list(self._scenes.items()):
-                viewers.pop(client.client_id, None)
+                viewers.pop(client_id, None)
                 if not viewers:
                     del self._scenes[session_id]
 

@@ -1,6 +1,8 @@
 // The session's 3D view: viser's page for this session (the seated arm, both targets, the
 // latest reach), embedded large, full screen on request; and the replay of every stored
 // reach, opened in a new tab from a short-lived signed link (a tab cannot send our token).
+// The viewer's key opens it for a few minutes: a minute before it expires the frame is
+// opened again with a new one (viser's page reconnects with the address it was given).
 
 import * as api from "../api.js";
 import { h, replace } from "../dom.js";
@@ -62,31 +64,45 @@ export function view3dPanel(sessionId) {
     }
   });
 
-  api
-    .getView(sessionId)
-    .then((answer) => {
-      replace(
-        body,
-        h("iframe", {
-          src: answer.url,
-          title: "3D view of the patient’s arm, the targets and the latest reach",
-          class: "view3d-frame",
-          allow: "fullscreen",
-        }),
-      );
-      fullScreen.disabled = false;
-    })
-    .catch((error) => {
-      if (error?.status === 401) return;
-      replace(
-        body,
-        h(
-          "p",
-          { class: "view3d-unavailable", role: "status" },
-          "3D view unavailable",
-          h("span", { class: "hint" }, describe(error, { thing: "session" })),
-        ),
-      );
-    });
+  const open = () =>
+    api
+      .getView(sessionId)
+      .then((answer) => {
+        replace(
+          body,
+          h("iframe", {
+            src: viewerAddress(answer),
+            title: "3D view of the patient’s arm, the targets and the latest reach",
+            class: "view3d-frame",
+            allow: "fullscreen",
+          }),
+        );
+        fullScreen.disabled = false;
+        window.setTimeout(() => {
+          if (panel.isConnected) open();
+        }, Math.max(answer.expires_in - 60, 30) * 1000);
+      })
+      .catch(unavailable);
+  const unavailable = (error) => {
+    if (error?.status === 401) return;
+    replace(
+      body,
+      h(
+        "p",
+        { class: "view3d-unavailable", role: "status" },
+        "3D view unavailable",
+        h("span", { class: "hint" }, describe(error, { thing: "session" })),
+      ),
+    );
+  };
+  open();
   return panel;
+}
+
+/** The viser page of a view, on the host this dashboard was loaded from. */
+function viewerAddress(view) {
+  const secure = location.protocol === "https:";
+  const origin = `${location.hostname}:${view.port}`;
+  const socket = `${secure ? "wss:" : "ws:"}//${origin}${view.path}`;
+  return `${secure ? "https:" : "http:"}//${origin}/?websocket=${encodeURIComponent(socket)}`;
 }

@@ -1,5 +1,10 @@
 """The 3D view of a session: the live viewer's address, and a replay behind a signed link.
 
+The viewer's address carries a key minted for the clinician's sign-in and this session, good
+for a few minutes (`backend.views.view_key`): the dashboard asks again before it expires. Its
+host is the one the service is configured to be reached at (`Settings.public_host`), never
+the request's ``Host`` header, which any client may set.
+
 The replay opens in its own browser tab, which cannot send the dashboard's bearer header: a
 signed-in clinician asks for a link (``POST …/replay-link``), valid for a few minutes and for
 this session's replay only, and the tab opens it.
@@ -12,12 +17,21 @@ from fastapi.responses import HTMLResponse
 from pydantic import BaseModel
 
 import storage
-from backend.api.deps import ClinicianDep, DbDep, FittingSessionDep, SessionId, SettingsDep
+from backend.api.deps import (
+    ClinicianDep,
+    DbDep,
+    FittingSessionDep,
+    SessionId,
+    SettingsDep,
+    SignInDep,
+)
 from backend.api.errors import ApiError
 from backend.api.headers import REPLAY_POLICY
 from backend.api.responses import RECORD, SIGNED_IN
 from backend.api.security import InvalidToken, issue_link, link_clinician_id
+from backend.views import view_key
 from backend.views.replay import replay_html
+from backend.views.view_key import ViewKey
 
 router = APIRouter(prefix="/api/sessions", tags=["3D view"], responses=SIGNED_IN | RECORD)
 
@@ -26,8 +40,14 @@ REPLAY_LINK_MINUTES = 5
 
 class View(BaseModel):
     url: str
-    """The viser page showing this session (embed it in an iframe)."""
+    """The viser page showing this session (embed it in an iframe), at the configured host."""
     port: int
+    path: str
+    """The viewer's WebSocket path on `port` (a browser page builds the address from the host
+    it was loaded from)."""
+    expires_in: int
+    """Seconds the key in `path` opens a viewer (an open viewer stays until its sign-in
+    ends)."""
 
 
 class Link(BaseModel):
@@ -38,12 +58,19 @@ class Link(BaseModel):
 
 
 @router.get("/{session_id}/view")
-def view(session: FittingSessionDep, request: Request) -> View:
-    session_id = session.id
+def view(
+    session: FittingSessionDep, sign_in: SignInDep, settings: SettingsDep, request: Request
+) -> View:
     scene = request.app.state.scene
-    host = request.url.hostname
-    socket = f"ws://{host}:{scene.port}{scene.path(session_id)}"
-    return View(url=f"http://{host}:{scene.port}/?websocket={socket}", port=scene.port)
+    view = ViewKey(sign_in.clinician_id, session.id, sign_in.token_id, sign_in.generation)
+    path = scene.path(view)
+    origin = f"{settings.reached_at()}:{scene.port}"
+    return View(
+        url=f"http://{origin}/?websocket=ws://{origin}{path}",
+        port=scene.port,
+        path=path,
+        expires_in=view_key.MINUTES * 60,
+    )
 
 
 @router.post("/{session_id}/replay-link")
