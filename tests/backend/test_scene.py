@@ -20,6 +20,7 @@ from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 from backend.api.security import issue_link
+from backend.clients.watchers import CAMERA
 from backend.local.localserver import LocalServer
 from backend.views import view_key
 from backend.views.scene import _wxyz_from_z_to
@@ -56,27 +57,13 @@ def view_of(client, headers, session_id: int) -> dict:
     return answer.json()
 
 
-CAMERA = {
-    "type": "ViewerCameraMessage",
-    "wxyz": (1.0, 0.0, 0.0, 0.0),
-    "position": (0.0, 1.0, 2.0),
-    "fov": 0.8,
-    "near": 0.01,
-    "far": 100.0,
-    "image_height": 400,
-    "image_width": 600,
-    "look_at": (0.0, 1.0, 0.0),
-    "up_direction": (0.0, 1.0, 0.0),
-}
-"""What viser's page sends first: a viewer counts as connected once its camera is known."""
-
-
 @contextmanager
 def open_viewer(port: int, path: str) -> Iterator[Any]:
     """A viewer's WebSocket as viser's page opens it."""
     url = f"ws://127.0.0.1:{port}{path}"
     with connect(url, subprotocols=[f"viser-v{viser.__version__}"], open_timeout=15) as viewer:
-        viewer.send(msgspec.msgpack.encode(CAMERA))
+        # viser counts a viewer as connected once its camera is known
+        viewer.send(msgspec.msgpack.encode({**CAMERA, "type": "ViewerCameraMessage"}))
         yield viewer
 
 
