@@ -19,6 +19,7 @@ from backend.api.routes import (
     admin,
     auth,
     constants,
+    device,
     events,
     fhir,
     health,
@@ -26,7 +27,6 @@ from backend.api.routes import (
     personalizers,
     reports,
     sessions,
-    task,
     view,
 )
 from backend.api.security import PasswordPool, SignInLimiter
@@ -145,7 +145,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         patients,
         personalizers,
         sessions,
-        task,
+        device,
         events,
         view,
         reports,

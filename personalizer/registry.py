@@ -1,5 +1,6 @@
 """Personalizers by name, and resuming any of them from a stored state."""
 
+import functools
 from typing import Any
 
 from personalizer import base, task
@@ -102,9 +103,11 @@ def create(
     return algorithm(settings, prior=prior, **overrides)
 
 
-def limits_that_bind(name: str, safe_range: task.SafeRange) -> list[str]:
+@functools.cache
+def limits_that_bind(name: str, safe_range: task.SafeRange) -> tuple[str, ...]:
     """Where a session's `safe_range` keeps the tuning `name` from what it does on its own,
-    in plain words (empty when the session leaves it as it is).
+    in plain words (empty when the session leaves it as it is). Cached: every reach's event
+    says it, and clinics use a handful of ranges.
 
     A tuning's own range and step are its defaults; a session replaces them with the clinic's
     (`create(..., safe_range=...)`), and the live path limits every step to the session's.
@@ -127,7 +130,7 @@ def limits_that_bind(name: str, safe_range: task.SafeRange) -> list[str]:
     if own_step is None or own_step > safe_range.max_step:
         alone = "has no step limit" if own_step is None else f"steps up to {own_step:g}"
         said.append(f"θ moves at most {safe_range.max_step:g} a reach; the method alone {alone}")
-    return said
+    return tuple(said)
 
 
 def from_state(state: dict[str, Any]) -> base.Personalizer:

@@ -53,4 +53,4 @@ RECORD = errors(404)
 LIFECYCLE = errors(409)
 ADMIN = errors(403)
 DEVICE_ERRORS = errors(400, 401, 409, 422, 503)
-"""The device's REST endpoints (an unknown session is a 401 there: see `routes.task`)."""
+"""The device's REST endpoints (an unknown session is a 401 there: see `routes.device`)."""

@@ -54,7 +54,7 @@ def grant_of(message: str) -> Grant | None:
 class Revocations:
     def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
         self._loop = loop
-        self._held: dict[Hashable, set[asyncio.Event]] = defaultdict(set)
+        self._held: dict[Hashable, set[asyncio.Future[None]]] = defaultdict(set)
         self._listeners: list[Callable[[Grant], None]] = []
 
     def on_revoke(self, listener: Callable[[Grant], None]) -> None:
@@ -63,14 +63,16 @@ class Revocations:
         self._listeners.append(listener)
 
     @contextmanager
-    def held(self, *grants: Grant) -> Iterator[asyncio.Event]:
-        """An event set when one of `grants` is revoked while the caller's socket is open."""
-        revoked = asyncio.Event()
+    def held(self, *grants: Grant) -> Iterator[asyncio.Future[None]]:
+        """A future done when one of `grants` is revoked while the caller's socket is open
+        (awaitable beside the socket's own reads, as it is; cancelled when the socket ends)."""
+        revoked = self._loop.create_future()
         for grant in grants:
             self._held[grant].add(revoked)
         try:
             yield revoked
         finally:
+            revoked.cancel()
             for grant in grants:
                 self._held[grant].discard(revoked)
                 if not self._held[grant]:
@@ -84,4 +86,5 @@ class Revocations:
 
     def _revoke(self, grant: Grant) -> None:
         for revoked in self._held.get(grant, ()):
-            revoked.set()
+            if not revoked.done():
+                revoked.set_result(None)

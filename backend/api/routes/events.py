@@ -75,14 +75,13 @@ async def events(
         revocations = websocket.app.state.revocations
         with revocations.held(*grants) as revoked:
             closed = asyncio.ensure_future(_wait_closed(websocket))
-            ended = asyncio.ensure_future(revoked.wait())
             while True:
                 getter = asyncio.ensure_future(watcher.queue.get())
-                await asyncio.wait({getter, closed, ended}, return_when=asyncio.FIRST_COMPLETED)
-                if closed.done() or ended.done():
-                    for pending in (getter, closed, ended):
-                        pending.cancel()
-                    if revoked.is_set():
+                await asyncio.wait({getter, closed, revoked}, return_when=asyncio.FIRST_COMPLETED)
+                if closed.done() or revoked.done():
+                    getter.cancel()
+                    closed.cancel()
+                    if revoked.done():
                         await websocket.close(CloseCode.not_signed_in, "this sign-in has ended")
                     return
                 event = getter.result()

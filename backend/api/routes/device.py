@@ -223,17 +223,26 @@ def _next(answer: ReachAnswer) -> str:
     return f'{{"type":"next",{answer.model_dump_json()[1:]}'
 
 
-async def _receive_unless(websocket: WebSocket, revoked: asyncio.Event) -> str | None:
-    """The next text message, or None once `revoked` is set. A binary frame is answered as
-    a message that is not JSON (it is not one)."""
-    receiving = asyncio.ensure_future(websocket.receive())
-    waiting = asyncio.ensure_future(revoked.wait())
-    await asyncio.wait({receiving, waiting}, return_when=asyncio.FIRST_COMPLETED)
-    if not receiving.done():
-        receiving.cancel()
+async def _receive_unless(websocket: WebSocket, revoked: asyncio.Future[object]) -> str | None:
+    """The next text message, or None once `revoked` is done (it cancels the read: this runs
+    for every reach, so it waits on one future, not on a set of them). A binary frame is
+    answered as a message that is not JSON (it is not one)."""
+    if revoked.done():
         return None
-    waiting.cancel()
-    message = receiving.result()
+    receiving = asyncio.ensure_future(websocket.receive())
+
+    def stop(_: object) -> None:
+        receiving.cancel()
+
+    revoked.add_done_callback(stop)
+    try:
+        message = await receiving
+    except asyncio.CancelledError:
+        if revoked.done():
+            return None
+        raise
+    finally:
+        revoked.remove_done_callback(stop)
     if message["type"] == "websocket.disconnect":
         raise WebSocketDisconnect(message.get("code", CloseCode.normal))
     return message.get("text") or ""
