@@ -1,5 +1,5 @@
 """The FastAPI application: its lifespan owns the engine, the live path and its fan-out, the
-simulations, the 3D view, the sign-in limiter; routes under /api, the dashboard at /."""
+simulations, the 3D view, the sign-in limit; routes under /api, the dashboard at /."""
 
 import asyncio
 import gc
@@ -29,7 +29,7 @@ from backend.api.routes import (
     sessions,
     view,
 )
-from backend.api.security import PasswordPool, SignInLimiter
+from backend.api.security import PasswordPool, SignInLimit
 from backend.live import revocation
 from backend.live.events import Dashboards, parse_event
 from backend.live.fanout import Fanout, ThreadSubscriber
@@ -72,8 +72,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.open_db = storage.make_sessionmaker(engine)
         with app.state.open_db() as db:
             bootstrap_admin(db, settings)
-        app.state.sign_in_limiter = SignInLimiter(
-            settings.sign_in_attempts, settings.sign_in_window_s
+        app.state.sign_in_limit = SignInLimit(
+            settings.sign_in_attempts, settings.sign_in_address_attempts, settings.sign_in_window_s
         )
         app.state.passwords = PasswordPool(settings.password_workers, settings.password_queue)
         app.state.revocations = Revocations(asyncio.get_running_loop())

@@ -39,7 +39,11 @@ class Settings(BaseSettings):
     token_minutes: int = 8 * 60
     """How long a clinician's sign-in lasts (a clinic day)."""
     sign_in_attempts: int = 5
-    """Failed sign-ins per email and client within `sign_in_window_s` before a 429."""
+    """Sign-in attempts per email and client (or per email and known browser) within
+    `sign_in_window_s` before a 429; a success clears them."""
+    sign_in_address_attempts: int = 50
+    """Sign-in attempts per client address, every email together, from browsers that have
+    not signed the account in before, within `sign_in_window_s` before a 429."""
     sign_in_window_s: float = 300.0
     demo: bool = False
     """Create a demo clinician, patient and running simulated session at start-up."""

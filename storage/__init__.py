@@ -8,6 +8,7 @@ personalizer or the web layer: personalizer and task states are JSON that storag
 without reading.
 """
 
+from storage import sign_in_limits
 from storage.archive import archive_patient, archive_session, restore_patient, restore_session
 from storage.audit import audit, audit_log
 from storage.clinicians import (
@@ -222,6 +223,7 @@ __all__ = [
     "revoke_acceptance",
     "set_password",
     "sign_in_ended",
+    "sign_in_limits",
     "sign_out",
     "signatures_of",
     "signed_out",

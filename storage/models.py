@@ -166,6 +166,30 @@ class SignOut(Base):
     expires_at: Mapped[datetime] = mapped_column(index=True)
 
 
+class SignInCount(Base):
+    """Sign-in attempts of one key (an email and client address, a client address, an email
+    and known device) in its current window; shared by every server process. The key is
+    stored as its SHA-256 digest: no email or address is kept here."""
+
+    __tablename__ = "sign_in_counts"
+
+    key: Mapped[str] = mapped_column(String(64), primary_key=True)
+    window_started_s: Mapped[float] = mapped_column(index=True)
+    """Seconds since the epoch (compared and reset in SQL, in one statement)."""
+    attempts: Mapped[int]
+
+
+class KnownDevice(Base):
+    """A browser that signed a clinician in before (its cookie's SHA-256 digest): its correct
+    password goes through while strangers' attempts on the same account are throttled."""
+
+    __tablename__ = "known_devices"
+
+    device: Mapped[str] = mapped_column(String(64), primary_key=True)
+    clinician_id: Mapped[int] = mapped_column(ForeignKey("clinicians.id"), index=True)
+    signed_in_at: Mapped[datetime] = mapped_column(default=utcnow, index=True)
+
+
 class Patient(Base):
     """A pseudonymous patient: the code is the only identifier the dashboard needs, unique
     within the patient's clinic (the clinic of the clinician who registered them)."""

@@ -1,12 +1,9 @@
-"""Clinicians' bearer tokens (signed JWTs that expire), the sign-in rate limit, and the small
-pool that hashes passwords."""
+"""Clinicians' bearer tokens (signed JWTs that expire), the sign-in limit (counted in the
+database), and the small pool that hashes passwords."""
 
 import asyncio
 import dataclasses
 import secrets
-import threading
-import time
-from collections import defaultdict, deque
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from datetime import UTC, datetime, timedelta
@@ -14,6 +11,7 @@ from typing import Any, TypeVar
 
 import jwt
 from fastapi import Request, status
+from fastapi.concurrency import run_in_threadpool
 from sqlalchemy.orm import Session
 
 import storage
@@ -88,39 +86,56 @@ def _clinician_id(sub: object, code: str) -> int:
     return int(sub)
 
 
-class SignInLimiter:
-    """At most `attempts` sign-in attempts per key (email and client address) in `window_s`
-    seconds, a success clearing the count.
+@dataclasses.dataclass(frozen=True)
+class SignInLimit:
+    """At most `attempts` sign-in attempts per email and client address (or per email and
+    known device) in `window_s` seconds, and at most `address_attempts` per client address
+    for every email together; a success clears its keys. Counted in the database
+    (`storage.sign_in_limits`), so every server process counts the same attempts.
 
-    An attempt is counted when it starts (`attempt`), before the slow password check: counted
-    only once it failed, fifty concurrent guesses would all be checked before the first one
-    counted.
+    A browser that signed this clinician in before (its device cookie, `DEVICE_COOKIE`) is
+    counted on its own: strangers' guesses, even from the same address, never lock it out;
+    its own wrong guesses do.
     """
 
-    def __init__(self, attempts: int, window_s: float) -> None:
-        self.attempts, self.window_s = attempts, window_s
-        self._attempts: dict[str, deque[float]] = defaultdict(deque)
-        self._lock = threading.Lock()
+    attempts: int
+    address_attempts: int
+    window_s: float
 
-    def attempt(self, key: str) -> float:
-        """Count an attempt of `key` and return 0, or refuse it (counting nothing) and return
-        the seconds until `key` may try again."""
-        with self._lock:
-            recent = self._recent(key)
-            if len(recent) >= self.attempts:
-                return recent[0] + self.window_s - time.monotonic()
-            recent.append(time.monotonic())
-            return 0.0
+    def keys(self, db: Session, email: str, client: str, device: str) -> list[tuple[str, int]]:
+        """The keys an attempt is counted against, each with its limit."""
+        email = email.strip().lower()
+        if device:
+            known = storage.sign_in_limits.known_device_of(db, device)
+            account = storage.get_clinician_by_email(db, email) if known else None
+            if account is not None and account.id == known:
+                return [(f"device|{email}|{device}", self.attempts)]
+        # the address first: once it is refused, a flood's attempts are refused without a write
+        return [(f"address|{client}", self.address_attempts), (f"{email}|{client}", self.attempts)]
 
-    def succeeded(self, key: str) -> None:
-        with self._lock:
-            self._attempts.pop(key, None)
+    def attempt(self, db: Session, keys: list[tuple[str, int]]) -> float:
+        """Count an attempt against every key and return 0, or the seconds until the first
+        refusing key's window ends. Committed at once: another process's next attempt sees
+        it."""
+        for key, limit in keys:
+            wait = storage.sign_in_limits.count_attempt(db, key, limit, self.window_s)
+            if wait > 0:
+                db.commit()
+                return wait
+        db.commit()
+        return 0.0
 
-    def _recent(self, key: str) -> deque[float]:
-        recent = self._attempts[key]
-        while recent and recent[0] < time.monotonic() - self.window_s:
-            recent.popleft()
-        return recent
+    def succeeded(self, db: Session, keys: list[tuple[str, int]]) -> None:
+        for key, _ in keys:
+            if not key.startswith("address|"):  # an address's count stays: it counts strangers
+                storage.sign_in_limits.clear(db, key)
+        storage.sign_in_limits.forget_ended_windows(db, self.window_s)
+        db.commit()
+
+
+DEVICE_COOKIE = "synergyfit_device"
+"""A random value the browser keeps after a sign-in (HttpOnly, SameSite=Strict, for
+``/api/auth`` only): the server knows its digest and whom it signed in."""
 
 
 def _link_key(key: str) -> str:
@@ -190,18 +205,32 @@ class PasswordPool:
         self._executor.shutdown(wait=True, cancel_futures=True)
 
 
+def _counted(request: Request, email: str) -> tuple[list[tuple[str, int]], float]:
+    """Count a sign-in attempt (its own database session, committed at once): its keys, and
+    0 or the seconds to wait."""
+    limit: SignInLimit = request.app.state.sign_in_limit
+    client = request.client.host if request.client else ""
+    device = request.cookies.get(DEVICE_COOKIE, "")[:64]
+    with request.app.state.open_db() as db:
+        keys = limit.keys(db, email, client, device)
+        return keys, limit.attempt(db, keys)
+
+
+def _cleared(request: Request, keys: list[tuple[str, int]]) -> None:
+    with request.app.state.open_db() as db:
+        request.app.state.sign_in_limit.succeeded(db, keys)
+
+
 async def checked_password(request: Request, db: Session, email: str, password: str) -> Clinician:
     """The clinician whose email and password these are, for a sign-in or any action that
     asks for the password again.
 
-    An attempt counts against the limit of the (email, client) pair before the password is
+    An attempt counts against the sign-in limit (`SignInLimit`) before the password is
     checked (429 past it); the check waits in the password pool, never in the live path's
     threads (503 when the pool is full); a wrong email or password is a 401.
     """
-    client = request.client.host if request.client else ""
-    key = f"{email.strip().lower()}|{client}"
-    limiter, passwords = request.app.state.sign_in_limiter, request.app.state.passwords
-    if (wait := limiter.attempt(key)) > 0:
+    keys, wait = await run_in_threadpool(_counted, request, email)
+    if wait > 0:
         seconds = int(wait) + 1
         raise ApiError(
             status.HTTP_429_TOO_MANY_REQUESTS,
@@ -211,7 +240,7 @@ async def checked_password(request: Request, db: Session, email: str, password: 
             retry_after_s=seconds,
         )
     try:
-        clinician = await passwords.run(storage.authenticate, db, email, password)
+        clinician = await request.app.state.passwords.run(storage.authenticate, db, email, password)
     except Busy as error:
         raise ApiError(
             status.HTTP_503_SERVICE_UNAVAILABLE,
@@ -223,5 +252,5 @@ async def checked_password(request: Request, db: Session, email: str, password: 
         raise ApiError(
             status.HTTP_401_UNAUTHORIZED, ErrorCode.wrong_credentials, "wrong email or password"
         )
-    limiter.succeeded(key)
+    await run_in_threadpool(_cleared, request, keys)
     return clinician

@@ -1,15 +1,16 @@
 """Sign-in (OAuth2 password flow) and clinician accounts."""
 
+import secrets
 from typing import Annotated
 
-from fastapi import APIRouter, Form, Request, status
+from fastapi import APIRouter, Form, Request, Response, status
 from fastapi.concurrency import run_in_threadpool
 from sqlalchemy.orm import Session
 
 import storage
 from backend.api.deps import AdminDep, ClinicianDep, DbDep, SettingsDep, SignInDep
 from backend.api.responses import ADMIN, SIGNED_IN, errors
-from backend.api.security import checked_password, issue_token
+from backend.api.security import DEVICE_COOKIE, checked_password, issue_token
 from backend.live import revocation
 from backend.schemas import ClinicianIn, ClinicianOut, SignInForm, Token
 from storage import Role
@@ -17,19 +18,40 @@ from storage import Role
 router = APIRouter(prefix="/api", tags=["auth"])
 
 
-def _record_sign_in(db: Session, clinician_id: int) -> None:
+DEVICE_DAYS = storage.sign_in_limits.KNOWN_DEVICE_DAYS
+
+
+def _record_sign_in(db: Session, clinician_id: int, device: str) -> None:
     storage.audit(db, "sign-in", clinician_id)
+    storage.sign_in_limits.remember_device(db, device, clinician_id)
     db.commit()
 
 
 @router.post("/auth/token", responses=errors(400, 401, 422, 429, 503))
 async def sign_in(
-    form: Annotated[SignInForm, Form()], request: Request, db: DbDep, settings: SettingsDep
+    form: Annotated[SignInForm, Form()],
+    request: Request,
+    response: Response,
+    db: DbDep,
+    settings: SettingsDep,
 ) -> Token:
-    """The password is checked by `security.checked_password`: rate-limited per (email,
-    client), off the live path's threads."""
+    """The password is checked by `security.checked_password`: limited per (email, client)
+    and per client, or per (email, browser) for a browser that signed this clinician in
+    before, off the live path's threads. A success sets that browser's device cookie."""
     clinician = await checked_password(request, db, form.username, form.password)
-    await run_in_threadpool(_record_sign_in, db, clinician.id)
+    device = request.cookies.get(DEVICE_COOKIE, "")
+    if not (device.isascii() and 32 <= len(device) <= 64):
+        device = secrets.token_urlsafe(32)
+    await run_in_threadpool(_record_sign_in, db, clinician.id, device)
+    response.set_cookie(
+        DEVICE_COOKIE,
+        device,
+        max_age=DEVICE_DAYS * 24 * 3600,
+        path="/api/auth",
+        secure=request.url.scheme == "https",
+        httponly=True,
+        samesite="strict",
+    )
     token = issue_token(
         clinician.id, clinician.sign_in_generation, settings.signing_key(), settings.token_minutes
     )
