@@ -10,12 +10,12 @@ Two floors, each measured as the live path's own work is:
 The load test's figures (`synergyfit loadtest`) stand beside these.
 """
 
-import argparse
 import asyncio
 import multiprocessing
 import sqlite3
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -115,7 +115,17 @@ async def _warm(port: int) -> None:
         await ws.recv()
 
 
-def run(args: argparse.Namespace) -> int:
+@dataclass(frozen=True)
+class Floor:
+    commit_cpu_ms: float
+    commit_wall_ms: float
+    echo_cpu_ms: float
+    echo_p50_ms: float
+    echo_p99_ms: float
+
+
+def run() -> Floor:
+    """Both floors, measured and printed."""
     with tempfile.TemporaryDirectory(prefix="synergyfit-floor-") as folder:
         cpu_ms, wall_ms = sqlite_commit(Path(folder))
     print(
@@ -128,4 +138,4 @@ def run(args: argparse.Namespace) -> int:
         f" {echo_cpu_ms:.3f} ms server CPU per message, round trip p50 {p50:.2f} ms,"
         f" p99 {p99:.2f} ms"
     )
-    return 0
+    return Floor(cpu_ms, wall_ms, echo_cpu_ms, p50, p99)

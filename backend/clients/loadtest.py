@@ -24,6 +24,7 @@ only, bounded by `--timeout`; the servers are stopped at the end whatever happen
 import argparse
 import asyncio
 import contextlib
+import dataclasses
 import multiprocessing
 import sys
 import tempfile
@@ -39,7 +40,7 @@ import numpy as np
 from sqlalchemy import bindparam, text
 
 import storage
-from backend.clients import floor, soak
+from backend.clients import floor, goals, soak
 from backend.clients.device import ReferenceDevice, task_url
 from backend.clients.proc import cpu_seconds
 from backend.clients.watchers import Dashboard, Viewer, view_address
@@ -188,7 +189,21 @@ def view_socket(clinic: Clinic, session_id: int) -> str:
     return view_address(clinic.call("GET", f"/api/sessions/{session_id}/view"))
 
 
-def print_figures(devices: list[ReferenceDevice], wall_s: float, server_cpu_s: float) -> None:
+@dataclass(frozen=True)
+class Figures:
+    """One run's figures, as printed."""
+
+    reaches: int
+    reaches_per_s: float
+    p50_ms: float
+    p99_ms: float
+    cpu_ms: float
+    """The servers' CPU per reach."""
+    clean: bool
+    """Nothing lost, duplicated or missing, every session finished, every watcher served."""
+
+
+def print_figures(devices: list[ReferenceDevice], wall_s: float, server_cpu_s: float) -> Figures:
     round_trips_ms = 1000 * np.array([r.round_trip_s for d in devices for r in d.acknowledged])
     reaches = len(round_trips_ms)
     p50, p99 = np.percentile(round_trips_ms, [50, 99])
@@ -198,6 +213,7 @@ def print_figures(devices: list[ReferenceDevice], wall_s: float, server_cpu_s: f
     )
     cpu_ms = 1000 * server_cpu_s / reaches
     print(f"server CPU {cpu_ms:.2f} ms per reach: at most {1000 / cpu_ms:.0f} reaches/s per core")
+    return Figures(reaches, reaches / wall_s, float(p50), float(p99), cpu_ms, clean=False)
 
 
 @contextlib.contextmanager
@@ -220,7 +236,16 @@ def loadtest(args: argparse.Namespace) -> int:
     if args.soak:
         return soak.run(args)
     if args.floor:
-        return floor.run(args)
+        floor.run()
+        return 0
+    if args.goals:
+        return goals.run(args, run)
+    measured = run(args)
+    return 0 if measured is not None and measured.clean else 1
+
+
+def run(args: argparse.Namespace) -> Figures | None:
+    """One load as `args` say, printed as it goes; None when it timed out."""
     kind = "postgresql" if args.processes > 1 else args.database
     with (
         tempfile.TemporaryDirectory(prefix="synergyfit-loadtest-") as folder,
@@ -266,11 +291,11 @@ def loadtest(args: argparse.Namespace) -> int:
             server_cpu_s = sum(map(cpu_seconds, pids)) - cpu_before
         except TimeoutError:
             print(f"loadtest: not done after {args.timeout:.0f} s", file=sys.stderr)
-            return 1
+            return None
         finally:
             for server in servers:
                 server.stop()
-        print_figures(devices, wall_s, server_cpu_s)
+        measured = print_figures(devices, wall_s, server_cpu_s)
         acknowledged = {
             session_id: [r.iteration for r in d.acknowledged]
             for d, (session_id, _) in zip(devices, sessions, strict=True)
@@ -293,7 +318,7 @@ def loadtest(args: argparse.Namespace) -> int:
             f" {sum(v.megabytes for v in viewers):.1f} MB"
         )
     clean = check.lost == check.duplicated == check.gaps == check.unfinished == 0
-    return 0 if clean and watched_ok == viewed == len(dashboards) else 1
+    return dataclasses.replace(measured, clean=clean and watched_ok == viewed == len(dashboards))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -350,5 +375,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--floor",
         action="store_true",
         help="instead: the machine's floor (a bare durable SQLite commit, a bare WebSocket echo)",
+    )
+    parser.add_argument(
+        "--goals",
+        action="store_true",
+        help="instead: the floor, then each of the live path's goals measured, in a table",
     )
     parser.set_defaults(handler=loadtest)
