@@ -61,6 +61,7 @@ class ErrorCode(enum.StrEnum):
     session_live = "session-live"
     already_decided = "already-decided"
     not_accepted = "not-accepted"
+    superseded = "superseded"
     needs_override = "needs-override"
     no_prosthesis = "no-prosthesis"
     wrong_prosthesis = "wrong-prosthesis"

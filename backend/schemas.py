@@ -387,6 +387,9 @@ class SessionOut(Out):
     """The θ accepted from this session's result, if it was (and the acceptance stands)."""
     revoked_at: datetime | None = None
     """When the acceptance was revoked: accepted, then revoked (`accepted` stays true)."""
+    superseded_by: int | None = None
+    """The later session whose accepted θ replaced this one's as the patient's personalized
+    synergy (this acceptance stands, but its θ is no longer the patient's)."""
     signatures: list[SignatureOut] = []
     """The signed decisions on its result, oldest first."""
     converged: bool | None

@@ -89,6 +89,9 @@ function conflict(error, context) {
   if (error.code === ErrorCode.not_accepted) {
     return "This result is not accepted (or its acceptance was already revoked). The screen shows it as it is now.";
   }
+  if (error.code === ErrorCode.superseded) {
+    return "A later session’s accepted θ is the patient’s synergy now: send that one to the prosthesis (or revoke it first).";
+  }
   if (error.code === ErrorCode.already_decided) {
     return "This result was already accepted or rejected. The screen shows the decision.";
   }

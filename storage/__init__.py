@@ -36,6 +36,7 @@ from storage.errors import (
     PatientHasLiveSession,
     PatientHasSessions,
     StorageError,
+    Superseded,
     TooManyNotes,
     WrongProsthesis,
     WrongState,
@@ -98,6 +99,7 @@ from storage.results import (
     reject_result,
     revoke_acceptance,
     signatures_of,
+    superseded_by,
 )
 from storage.sessions import (
     claim_simulations,
@@ -160,6 +162,7 @@ __all__ = [
     "Signature",
     "Signed",
     "StorageError",
+    "Superseded",
     "TaskKind",
     "TooManyNotes",
     "WrongProsthesis",
@@ -229,6 +232,7 @@ __all__ = [
     "signed_out",
     "start_session",
     "stop_session",
+    "superseded_by",
     "token_hash_matches",
     "upgrade",
 ]

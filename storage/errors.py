@@ -85,6 +85,18 @@ class NotAccepted(StorageError):
         )
 
 
+class Superseded(StorageError):
+    """Sending a session's accepted θ to the prosthesis when a later acceptance has replaced it
+    as the patient's personalized synergy: the prosthesis holds the patient's θ, not an old one."""
+
+    def __init__(self, session_id: int, by: int) -> None:
+        super().__init__(
+            f"session {session_id}'s accepted θ is no longer the patient's: session {by}'s"
+            " acceptance replaced it (send that one, or revoke it first)"
+        )
+        self.by = by
+
+
 class WrongProsthesis(StorageError):
     """A device acknowledged a configuration sent to another prosthesis."""
 

@@ -166,6 +166,19 @@ def accepted_synergy(db: Session, patient_id: int) -> PersonalizedSynergy | None
     ).first()
 
 
+def superseded_by(db: Session, session: FittingSession) -> int | None:
+    """The session whose acceptance replaced this one's as the patient's personalized synergy
+    (this one's acceptance stands, but its θ is no longer the patient's); None when this
+    session's θ is the patient's, or it has no standing acceptance."""
+    if not session.accepted:
+        return None
+    current = accepted_synergy(db, session.patient_id)
+    if current is None or current.session_id == session.id:
+        return None
+    own = accepted_theta_of(db, session)
+    return None if own is None else current.session_id
+
+
 def accepted_theta_of(db: Session, session: FittingSession) -> float | None:
     """The θ accepted from this session's result, if it was and was not revoked."""
     return db.scalars(

@@ -42,6 +42,7 @@ _DOMAIN: dict[type[Exception], tuple[int, ErrorCode]] = {
     storage.AnotherSessionLive: (status.HTTP_409_CONFLICT, ErrorCode.another_session_live),
     storage.AlreadyDecided: (status.HTTP_409_CONFLICT, ErrorCode.already_decided),
     storage.NotAccepted: (status.HTTP_409_CONFLICT, ErrorCode.not_accepted),
+    storage.Superseded: (status.HTTP_409_CONFLICT, ErrorCode.superseded),
     storage.NoProsthesis: (status.HTTP_409_CONFLICT, ErrorCode.no_prosthesis),
     storage.WrongProsthesis: (status.HTTP_409_CONFLICT, ErrorCode.wrong_prosthesis),
     NeedsOverride: (status.HTTP_409_CONFLICT, ErrorCode.needs_override),

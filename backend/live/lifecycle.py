@@ -159,13 +159,16 @@ class Lifecycle:
     ) -> ProsthesisConfigurationOut:
         """Send the session's accepted θ to the patient's prosthesis (by its serial); the
         device picks it up and acknowledges it (`configured`). 409 `not-accepted` unless the
-        acceptance stands, `no-prosthesis` without a serial on the patient's record."""
+        acceptance stands, `superseded` when a later acceptance replaced it as the patient's
+        θ, `no-prosthesis` without a serial on the patient's record."""
         theta = storage.accepted_theta_of(db, session)
         signatures = storage.signatures_of(db, session.id)
         signature = next((s for s in signatures if s.action == Signed.accept), None)
         if theta is None or signature is None:
             revoked = any(s.action == Signed.revoke for s in signatures)
             raise storage.NotAccepted(session.id, revoked=revoked)
+        if by := storage.superseded_by(db, session):
+            raise storage.Superseded(session.id, by)
         patient = storage.get_patient(db, session.patient_id)
         if not patient.prosthesis_serial:
             raise storage.NoProsthesis(patient.id)

@@ -171,6 +171,8 @@ class Live:
         """The API's view of a session, with what only this process knows (its devices)."""
         accepted = storage.accepted_theta_of(db, session) if session.accepted else None
         decision = decision_of(db, session) if session.accepted is not None else {}
+        if superseded := storage.superseded_by(db, session):
+            decision["superseded_by"] = superseded
         return SessionOut.from_row(
             session,
             accepted_theta=accepted,

@@ -117,18 +117,22 @@ function bigButton(kind, words, onclick) {
  * the way to revoke it. */
 export function decided(session, changed) {
   const revoked = session.revoked_at !== null;
+  const current = session.accepted && !revoked && session.superseded_by === null;
   const words = revoked
     ? "Accepted, then revoked: this result is not the patient's θ."
-    : session.accepted
-      ? `✓ Accepted: θ ${theta(session.personalized_theta)} is the patient’s personalized synergy.`
-      : "Rejected: the result stays on this session; the patient’s θ is unchanged.";
+    : !session.accepted
+      ? "Rejected: the result stays on this session; the patient’s θ is unchanged."
+      : current
+        ? `✓ Accepted: θ ${theta(session.personalized_theta)} is the patient’s personalized synergy.`
+        : `Accepted: θ ${theta(session.personalized_theta)} was the patient’s personalized ` +
+          `synergy until session ${session.superseded_by}’s result was accepted.`;
   const kind = revoked ? "revoked" : session.accepted ? "accepted" : "rejected";
   return h(
     "div",
     { class: `decision ${kind}` },
     h("p", { class: "decision-words" }, words),
     h("ul", { class: "signatures" }, session.signatures.map(signatureLine)),
-    session.accepted && !revoked ? sendToProsthesis(session) : null,
+    current ? sendToProsthesis(session) : null,
     session.accepted && !revoked
       ? bigButton("secondary", "Revoke acceptance…", () => signDialog(revokeSpec(session), changed))
       : null,

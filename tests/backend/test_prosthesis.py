@@ -124,3 +124,29 @@ def test_the_reference_device_holds_the_accepted_theta_and_acknowledges_it(live_
     [held] = clinic.call("GET", f"/api/patients/{patient_id}/prosthesis")
     assert (held["serial"], held["theta"]) == (SERIAL, theta)
     assert held["acknowledged_at"] is not None
+
+
+def test_a_superseded_acceptance_says_so_and_is_not_sent_to_the_prosthesis(client, auth):
+    patient = client.post(
+        "/api/patients", json={"code": "P-SUPER", "prosthesis_serial": SERIAL}, headers=auth
+    ).json()
+    first = finished_connected(client, auth, patient)
+    assert session_action(client, auth, first, "accept", **OVERRIDE).status_code == 200
+    second = finished_connected(client, auth, patient)
+    assert session_action(client, auth, second, "accept", **OVERRIDE).status_code == 200
+
+    old = client.get(f"/api/sessions/{first['id']}", headers=auth).json()
+    assert old["personalized_theta"] is not None and old["superseded_by"] == second["id"]
+    assert client.get(f"/api/sessions/{second['id']}", headers=auth).json()["superseded_by"] is None
+    refused = session_action(client, auth, first, "configure")
+    assert refused.status_code == 409 and refused.json()["code"] == "superseded", refused.text
+    assert "session" in refused.json()["detail"]
+    assert session_action(client, auth, second, "configure").status_code == 201
+
+    revoke = {"password": ADMIN_PASSWORD, "reason": "wrong arm"}
+    assert session_action(client, auth, second, "revoke", **revoke).status_code == 200
+    again = client.get(f"/api/sessions/{first['id']}", headers=auth).json()
+    assert again["superseded_by"] is None  # the patient's θ is the first session's again
+    record = client.get(f"/api/patients/{patient['id']}", headers=auth).json()
+    assert record["personalized_session_id"] == first["id"]
+    assert session_action(client, auth, first, "configure").status_code == 201

@@ -147,7 +147,8 @@ def configure_prosthesis(
 ) -> ProsthesisConfigurationOut:
     """Send the session's accepted θ to the patient's prosthesis (its serial on the record):
     the device of the session picks it up (`GET …/configure`, device token) and acknowledges
-    it; until then `acknowledged_at` is null. 409 `not-accepted`, or `no-prosthesis`."""
+    it; until then `acknowledged_at` is null. 409 `not-accepted`, `superseded` (a later
+    acceptance is the patient's θ now), or `no-prosthesis`."""
     return lifecycle.configure(db, session, clinician.id)
 
 

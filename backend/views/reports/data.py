@@ -62,6 +62,8 @@ class SessionReport:
     """The session's result (`results.session_result`): stored when it ended, else so far."""
     synergy: PersonalizedSynergy | None
     """The θ accepted from this session, if it was and the acceptance was not revoked."""
+    superseded_by: int | None
+    """The later session whose acceptance replaced this one's θ as the patient's."""
     decided_by: Clinician | None
     """Who accepted or rejected the result."""
     signatures: Sequence[tuple[Signature, str]]
@@ -173,6 +175,7 @@ def session_report(db: Session, session_id: int, provenance: Provenance) -> Sess
         synergy=next(
             (s for s in synergies if s.session_id == session.id and s.revoked_at is None), None
         ),
+        superseded_by=storage.superseded_by(db, session),
         decided_by=session.decided_by_id and storage.get_clinician(db, session.decided_by_id),
         notes=[(n, authors[n.clinician_id]) for n in notes],
         signatures=[(s, authors[s.clinician_id]) for s in signatures],

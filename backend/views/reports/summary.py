@@ -136,6 +136,11 @@ def headline(report: SessionReport) -> str:
     s, result = report.session, report.result
     if report.synergy is not None:
         who = report.decided_by.display_name if report.decided_by else "an earlier version"
+        if report.superseded_by is not None:
+            return (
+                f"θ = {report.synergy.theta:.3f}, accepted by {who}; no longer the patient's θ:"
+                f" session {report.superseded_by}'s acceptance replaced it"
+            )
         return f"Personalized θ = {report.synergy.theta:.3f}, accepted by {who}"
     if s.accepted is False:
         return f"Result θ = {result['theta']:.3f}, rejected: not the patient's θ"
