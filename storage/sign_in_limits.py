@@ -3,14 +3,16 @@ and remembering the browsers that signed a clinician in before.
 
 An attempt is counted when it starts, before the slow password check, in one statement that
 adds it to its key's window or starts a new window (`count_attempt`): fifty concurrent
-guesses, across any number of processes, are fifty counts. A success clears its key.
+guesses, across any number of processes, are fifty counts. A success clears its account's
+key and takes its own count back from its address's (`uncount`): what stays counted are
+failures.
 """
 
 import hashlib
 import time
 from datetime import timedelta
 
-from sqlalchemy import case, delete, select
+from sqlalchemy import case, delete, select, update
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.orm import Session
 
@@ -57,8 +59,17 @@ def count_attempt(db: Session, key: str, attempts: int, window_s: float) -> floa
 
 
 def clear(db: Session, key: str) -> None:
-    """Forget `key`'s attempts (it signed in), and every window that has ended."""
+    """Forget `key`'s attempts (it signed in)."""
     db.execute(delete(SignInCount).where(SignInCount.key == digest(key)))
+
+
+def uncount(db: Session, key: str) -> None:
+    """Take back one attempt of `key` (it signed in: only failures stay counted)."""
+    db.execute(
+        update(SignInCount)
+        .where(SignInCount.key == digest(key), SignInCount.attempts > 0)
+        .values(attempts=SignInCount.attempts - 1)
+    )
 
 
 def forget_ended_windows(db: Session, window_s: float) -> None:

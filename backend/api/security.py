@@ -90,7 +90,8 @@ def _clinician_id(sub: object, code: str) -> int:
 class SignInLimit:
     """At most `attempts` sign-in attempts per email and client address (or per email and
     known device) in `window_s` seconds, and at most `address_attempts` per client address
-    for every email together; a success clears its keys. Counted in the database
+    for every email together; a success clears its account's count and takes its own attempt
+    back from its address's (failures are what stays counted). Counted in the database
     (`storage.sign_in_limits`), so every server process counts the same attempts.
 
     A browser that signed this clinician in before (its device cookie, `DEVICE_COOKIE`) is
@@ -126,8 +127,12 @@ class SignInLimit:
         return 0.0
 
     def succeeded(self, db: Session, keys: list[tuple[str, int]]) -> None:
+        """The account's key starts again; the address's keeps its failures (another
+        account's success there does not wipe strangers' guesses)."""
         for key, _ in keys:
-            if not key.startswith("address|"):  # an address's count stays: it counts strangers
+            if key.startswith("address|"):
+                storage.sign_in_limits.uncount(db, key)
+            else:
                 storage.sign_in_limits.clear(db, key)
         storage.sign_in_limits.forget_ended_windows(db, self.window_s)
         db.commit()

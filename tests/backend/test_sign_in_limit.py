@@ -94,3 +94,10 @@ def test_one_address_guessing_many_emails_is_throttled_too(client, settings):
     refused = client.post("/api/auth/token", data=form)
     assert refused.status_code == 429 and refused.json()["code"] == "too-many-sign-ins"
     assert 1 <= int(refused.headers["retry-after"]) <= settings.sign_in_window_s + 1
+
+
+def test_signing_in_spends_none_of_the_addresss_attempts(client, settings):
+    right = {"username": ADMIN_EMAIL, "password": ADMIN_PASSWORD}
+    for _ in range(settings.sign_in_address_attempts + 1):
+        client.cookies.clear()  # each time a browser of its own: a stranger to the account
+        assert client.post("/api/auth/token", data=right).status_code == 200
