@@ -29,7 +29,7 @@ from backend.api.routes import (
     sessions,
     view,
 )
-from backend.api.security import PasswordPool, SignInLimit
+from backend.api.security import BoundedPool, SignInLimit
 from backend.live import revocation
 from backend.live.events import Dashboards, parse_event
 from backend.live.fanout import Fanout, ThreadSubscriber
@@ -75,7 +75,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.sign_in_limit = SignInLimit(
             settings.sign_in_attempts, settings.sign_in_address_attempts, settings.sign_in_window_s
         )
-        app.state.passwords = PasswordPool(settings.password_workers, settings.password_queue)
+        app.state.passwords = BoundedPool(
+            settings.password_workers, settings.password_queue, "password"
+        )
+        app.state.sign_in_counts = BoundedPool(2, 4 * settings.password_queue, "sign-in-count")
         app.state.revocations = Revocations(asyncio.get_running_loop())
         fanout = Fanout(cross_process=storage.notify.crosses_processes(engine))
         app.state.live = Live(app.state.open_db, fanout, Presence())
@@ -124,6 +127,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             scene_feed.close()
             app.state.scene.stop()
             app.state.passwords.stop()
+            app.state.sign_in_counts.stop()
             engine.dispose()
 
     app = FastAPI(

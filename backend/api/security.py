@@ -1,5 +1,5 @@
 """Clinicians' bearer tokens (signed JWTs that expire), the sign-in limit (counted in the
-database), and the small pool that hashes passwords."""
+database), and the small pools that count sign-in attempts and hash passwords."""
 
 import asyncio
 import dataclasses
@@ -182,17 +182,18 @@ class Busy(Exception):
     """More password checks are waiting than the pool queues: try again in a moment."""
 
 
-class PasswordPool:
-    """Password hashing (argon2id: tens of milliseconds of CPU and 64 MiB each) on `workers`
-    threads of its own, with at most `queue` checks waiting.
+class BoundedPool:
+    """`workers` threads of its own for one kind of sign-in work, with at most `queue` jobs
+    waiting: password hashing (argon2id: tens of milliseconds of CPU and 64 MiB each), and
+    counting attempts in the database (a write each, behind the database's write lock).
 
     Run in the shared thread pool, a flood of sign-ins took every thread and core the live
     path needs (a device waited 10 s for an acknowledgement); here it waits for, or is
-    refused by, this pool alone.
+    refused by, these pools alone.
     """
 
-    def __init__(self, workers: int, queue: int) -> None:
-        self._executor = ThreadPoolExecutor(workers, thread_name_prefix="password")
+    def __init__(self, workers: int, queue: int, name: str) -> None:
+        self._executor = ThreadPoolExecutor(workers, thread_name_prefix=name)
         self._capacity = workers + queue
         self._taken = 0
 
@@ -231,10 +232,14 @@ async def checked_password(request: Request, db: Session, email: str, password: 
     asks for the password again.
 
     An attempt counts against the sign-in limit (`SignInLimit`) before the password is
-    checked (429 past it); the check waits in the password pool, never in the live path's
-    threads (503 when the pool is full); a wrong email or password is a 401.
+    checked (429 past it); the count and the check each wait in a pool of their own, never in
+    the live path's threads (503 when one is full); a wrong email or password is a 401.
     """
-    keys, wait = await run_in_threadpool(_counted, request, email)
+    counts, passwords = request.app.state.sign_in_counts, request.app.state.passwords
+    try:
+        keys, wait = await counts.run(_counted, request, email)
+    except Busy as error:
+        raise _busy(error) from None
     if wait > 0:
         seconds = int(wait) + 1
         raise ApiError(
@@ -245,17 +250,17 @@ async def checked_password(request: Request, db: Session, email: str, password: 
             retry_after_s=seconds,
         )
     try:
-        clinician = await request.app.state.passwords.run(storage.authenticate, db, email, password)
+        clinician = await passwords.run(storage.authenticate, db, email, password)
     except Busy as error:
-        raise ApiError(
-            status.HTTP_503_SERVICE_UNAVAILABLE,
-            ErrorCode.sign_ins_busy,
-            str(error),
-            {"Retry-After": "1"},
-        ) from None
+        raise _busy(error) from None
     if clinician is None:
         raise ApiError(
             status.HTTP_401_UNAUTHORIZED, ErrorCode.wrong_credentials, "wrong email or password"
         )
     await run_in_threadpool(_cleared, request, keys)
     return clinician
+
+
+def _busy(error: Busy) -> ApiError:
+    retry = {"Retry-After": "1"}
+    return ApiError(status.HTTP_503_SERVICE_UNAVAILABLE, ErrorCode.sign_ins_busy, str(error), retry)
