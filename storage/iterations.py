@@ -2,14 +2,14 @@
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, undefer
 
-from storage import dbapi, notify
+from storage import dbapi, notify, trajectories
 from storage.errors import (
     DuplicateIteration,
     IterationOutOfOrder,
@@ -34,7 +34,7 @@ _FLOATS = (
 
 _COLUMNS = ("session_id", "index", *_FLOATS, "discarded", "held", "mode", "trajectory")
 _COLUMNS += ("lsl_clock", "received_at")
-_JSON = ("trajectory", "lsl_clock")
+_JSON = ("lsl_clock",)
 
 
 def _as_json(name: str, dialect: str) -> str:
@@ -72,6 +72,13 @@ class Recording:
     personalizer_state: str
     task_state: str | None = None
     announce: str | None = None
+    trajectory: bytes | None = dataclasses.field(init=False)
+    """The iteration's trajectory packed (`storage.trajectories`), when the recording is made:
+    in the caller's thread, not in the writer's turn."""
+
+    def __post_init__(self) -> None:
+        packed = trajectories.pack(self.iteration.get("trajectory"))
+        object.__setattr__(self, "trajectory", packed)
 
 
 def record_iteration(db: Session, recording: Recording) -> None:
@@ -129,7 +136,7 @@ def record_iterations(db: Session, recordings: Sequence[Recording]) -> list[Exce
                 if cursor.rowcount != 1:
                     refused_indices.append(at)
                     continue
-                cursor.execute(insert, _values(iteration, dialect))
+                cursor.execute(insert, _values(recording, dialect))
                 if recording.announce is not None:
                     notify.announce(db, recording.announce)
         db.commit()
@@ -152,8 +159,9 @@ def record_iterations(db: Session, recordings: Sequence[Recording]) -> list[Exce
     return refusals
 
 
-def _values(iteration: Mapping[str, Any], dialect: str) -> dict[str, Any]:
-    values = {c: iteration.get(c) for c in _COLUMNS}
+def _values(recording: Recording, dialect: str) -> dict[str, Any]:
+    values = {c: recording.iteration.get(c) for c in _COLUMNS}
+    values["trajectory"] = recording.trajectory
     values["discarded"], values["held"] = bool(values["discarded"]), bool(values["held"])
     received_at = values["received_at"] or utcnow()
     for name in _JSON:
@@ -201,15 +209,36 @@ def get_iteration(db: Session, session_id: int, index: int) -> Iteration | None:
 
 
 def list_iterations(
-    db: Session, session_id: int, *, after: int = 0, limit: int | None = None
+    db: Session,
+    session_id: int,
+    *,
+    after: int = 0,
+    limit: int | None = None,
+    trajectories: bool = False,
 ) -> Sequence[Iteration]:
-    """By index; the first `limit` after index `after` (a page)."""
-    return db.scalars(
+    """By index; the first `limit` after index `after` (a page). A row's trajectory is read
+    when it is first asked for, unless `trajectories` reads them all with the rows."""
+    query = (
         select(Iteration)
         .where(Iteration.session_id == session_id, Iteration.index > after)
         .order_by(Iteration.index)
         .limit(limit)
-    ).all()
+    )
+    if trajectories:
+        query = query.options(undefer(Iteration.trajectory))
+    return db.scalars(query).all()
+
+
+def iteration_pages(
+    db: Session, session_id: int, *, trajectories: bool = False, size: int = 200
+) -> Iterator[Sequence[Iteration]]:
+    """Every iteration by index, `size` at a time (what is held at once stays bounded)."""
+    after = 0
+    while page := list_iterations(
+        db, session_id, after=after, limit=size, trajectories=trajectories
+    ):
+        yield page
+        after = page[-1].index
 
 
 def count_scored(db: Session, session_id: int) -> int:

@@ -6,8 +6,9 @@ Conventions:
   so SQLite and PostgreSQL rows are identical.
 - Enumerations are stored as short strings with a CHECK constraint (not PostgreSQL enum
   types), so adding a value later is a plain batch migration on both backends.
-- JSON columns hold what only the personalizer or the task understands (settings, state,
-  trajectories); storage never looks inside them.
+- JSON columns hold what only the personalizer or the task understands (settings, state);
+  storage never looks inside them. A reach's trajectory is stored packed
+  (`storage.trajectories`, a few kilobytes instead of a hundred of JSON text).
 - Floats are `Float` (8-byte IEEE on both backends), so a stored θ reads back bit-identical.
 """
 
@@ -30,7 +31,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
-from storage.types import UTCDateTime, utcnow
+from storage.types import PackedTrajectory, UTCDateTime, utcnow
 
 # Deterministic constraint names, so migrations can name what they drop (SQLite batch mode
 # needs names to find constraints again).
@@ -328,7 +329,8 @@ class Iteration(Base):
     uncertainty: Mapped[float | None]  # sd of θ̂ (θ units), where the personalizer reports one
     mode: Mapped[str | None] = mapped_column(String(16))  # optimizer mode after the update
     held: Mapped[bool] = mapped_column(default=False)  # θ was held by a clinician
-    trajectory: Mapped[Json | list[Any] | None] = mapped_column(JSON)  # whatever the task sent
+    # The arm over the reach (storage.trajectories), read only when asked for
+    trajectory: Mapped[Json | None] = mapped_column(PackedTrajectory, deferred=True)
     lsl_clock: Mapped[Json | None]  # the reach on LSL's clocks (synergyfit lsl-bridge)
     received_at: Mapped[datetime] = mapped_column(default=utcnow)
 

@@ -4,9 +4,11 @@ from collections.abc import Callable
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import JSON, DateTime
+from sqlalchemy import JSON, DateTime, LargeBinary
 from sqlalchemy.engine import Dialect
 from sqlalchemy.types import TypeDecorator
+
+from storage import trajectories
 
 
 def utcnow() -> datetime:
@@ -55,3 +57,17 @@ class EncodedJSON(TypeDecorator[str]):
             return text
 
         return lambda text: None if text is None else Json(text, dumps=as_is)
+
+
+class PackedTrajectory(TypeDecorator[dict[str, Any]]):
+    """A reach's trajectory in, the same out, stored in its compact binary form
+    (`storage.trajectories`): bytes on SQLite (BLOB) and PostgreSQL (bytea)."""
+
+    impl = LargeBinary
+    cache_ok = True
+
+    def process_bind_param(self, value: dict[str, Any] | None, dialect: Dialect) -> bytes | None:
+        return trajectories.pack(value)
+
+    def process_result_value(self, value: bytes | None, dialect: Dialect) -> dict[str, Any] | None:
+        return trajectories.unpack(value)

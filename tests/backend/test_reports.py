@@ -6,6 +6,7 @@ import subprocess
 from datetime import UTC, datetime
 from zoneinfo import ZoneInfo
 
+import numpy as np
 import pytest
 
 import personalizer
@@ -19,6 +20,7 @@ from tests.helpers import (
     ADMIN_PASSWORD,
     POPPLER,
     SIMULATED,
+    connected_session,
     create_session,
     pdf_text,
     require,
@@ -201,9 +203,11 @@ def test_csv_is_one_row_a_reach_in_clinical_words_rounded_to_its_precision(
 
 def test_json_round_trips_and_is_enough_to_rerun_the_simulated_session(client, auth, accepted, db):
     finished = accepted
-    document = client.get(f"/api/sessions/{finished['id']}/export.json", headers=auth).json()
+    url = f"/api/sessions/{finished['id']}/export.json?trajectories=true"
+    document = client.get(url, headers=auth).json()
     stored = storage.list_iterations(db, finished["id"])
     for row, original in zip(document["iterations"], stored, strict=True):
+        assert row.keys() == export.columns(original).keys()
         for name, value in export.columns(original).items():
             value = value.isoformat() if isinstance(value, datetime) else value
             same(row[name], value)
@@ -238,6 +242,57 @@ def test_json_round_trips_and_is_enough_to_rerun_the_simulated_session(client, a
         p.update(score)
         assert (row["theta"], row["score"], row["theta_hat"]) == (theta, score, p.theta_hat)
     assert len(document["iterations"]) == session["planned_iterations"]
+
+
+def arm_over(reach: int, samples: int = 500) -> dict:
+    t = [k / 90 for k in range(samples)]
+    return {
+        "t": t,
+        "hand": [[0.3 - x / 9, 1.1 + reach / 100, 0.2 + x / 3] for x in t],
+        "shoulder": [0.1 + x / 4 for x in t],
+        "elbow": [1.7 - x / 5 for x in t],
+    }
+
+
+def test_the_json_export_carries_trajectories_only_when_asked(client, auth, patient):
+    session_id, device = connected_session(client, auth, patient)
+    sent = [arm_over(reach) for reach in (1, 2, 3)]
+    for index, trajectory in enumerate(sent, start=1):
+        reach = {"iteration": index, "score": 100.0 + index, "trajectory": trajectory}
+        url = f"/api/sessions/{session_id}/reaches"
+        assert client.post(url, json=reach, headers=device).status_code == 200
+    url = f"/api/sessions/{session_id}/export.json"
+    plain = client.get(url, headers=auth)
+    full = client.get(f"{url}?trajectories=true", headers=auth)
+    assert plain.status_code == full.status_code == 200
+    assert plain.headers["content-disposition"] == full.headers["content-disposition"]
+    assert plain.json()["trajectories"] is False and full.json()["trajectories"] is True
+    assert [r["score"] for r in plain.json()["iterations"]] == [101.0, 102.0, 103.0]
+    assert not any("trajectory" in r for r in plain.json()["iterations"])
+    for row, trajectory in zip(full.json()["iterations"], sent, strict=True):
+        assert row["trajectory"].keys() == trajectory.keys()
+        for name, values in trajectory.items():
+            assert abs(np.asarray(row["trajectory"][name]) - np.asarray(values)).max() <= 5e-7
+    assert len(plain.content) * 10 < len(full.content)
+    assert client.get(f"{url}?trajectories=maybe", headers=auth).status_code == 422
+
+
+def test_the_json_export_is_written_as_its_iterations_are_read(finished, db):
+    """The session first, then each page of iterations as it is read: what is held at once
+    is one page."""
+    report = data.session_report(db, finished["id"], data.Provenance("North", "a test"))
+    read = []
+
+    def pages():
+        for page in storage.iteration_pages(db, finished["id"], size=25):
+            read.append(len(page))
+            yield page
+
+    pieces = export.session_json(report, pages())
+    assert '"iterations": [' in next(pieces) and read == []
+    assert next(pieces).count('"index"') == 25 and read == [25]
+    rest = list(pieces)
+    assert read == [25, 25, 10] and len(rest) == 3
 
 
 def test_discarded_reaches_are_exported_and_listed_in_the_report(

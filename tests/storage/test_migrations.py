@@ -5,10 +5,11 @@ from datetime import UTC, datetime
 from json import dumps, loads
 from pathlib import Path
 
+import numpy as np
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
-from sqlalchemy import CheckConstraint, Connection, Engine, inspect, text
+from sqlalchemy import JSON, CheckConstraint, Connection, Engine, bindparam, inspect, text
 from sqlalchemy.exc import IntegrityError
 
 import personalizer
@@ -474,5 +475,58 @@ def test_0012_adds_the_patient_record_and_prosthesis_history_keeping_the_patient
             assert db.execute(text("SELECT code FROM patients")).scalar_one() == "P-1"
         upgrade(engine)
         assert schema_differences(engine) == []
+    finally:
+        engine.dispose()
+
+
+def test_0014_packs_the_trajectories_and_unpacks_them_on_the_way_back(empty_database_url):
+    """Every stored trajectory becomes its packed form, read back within half a micro-unit
+    (other values kept as they were), and JSON again after a downgrade."""
+    engine = storage.make_engine(empty_database_url)
+    t = [i / 90 for i in range(200)]
+    arm = {"t": t, "hand": [[0.1 * x, 1.1, 0.3 - x / 7] for x in t], "elbow": [1.5 - x for x in t]}
+    odd = {"note": "no series", "t": [0, 1]}
+    try:
+        upgrade(engine, "0013_pause_reason_code")
+        now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
+        with engine.begin() as db:
+            add_clinic_clinician_and_patient(db, now)
+            db.execute(
+                text(
+                    "INSERT INTO fitting_sessions (id, patient_id, clinician_id, task_kind, "
+                    "personalizer_kind, personalizer_settings, start_theta, "
+                    "planned_iterations, state, created_at, next_iteration, theta, "
+                    "theta_hat, personalizer_state, stop_when_confident, "
+                    "theta_min, theta_max, max_step) VALUES (1, 1, 1, 'connected', "
+                    "'grey-box', '{}', 1.0, 40, 'running', :now, 4, 1.2, 1.3, '{}', false, "
+                    "0.8, 2.4, 0.1)"
+                ),
+                {"now": now},
+            )
+            for index, trajectory in ((1, arm), (2, None), (3, odd)):
+                db.execute(
+                    text(
+                        'INSERT INTO iterations (session_id, "index", theta, theta_hat, score, '
+                        "discarded, held, trajectory, received_at) VALUES "
+                        "(1, :index, 1.0, 1.0, 118.0, false, false, :trajectory, :now)"
+                    ).bindparams(bindparam("trajectory", type_=JSON())),
+                    {"now": now, "index": index, "trajectory": trajectory},
+                )
+        upgrade(engine)
+        with engine.connect() as db:
+            raw = db.execute(text('SELECT trajectory FROM iterations ORDER BY "index"')).scalars()
+            kinds = [None if b is None else bytes(b[:2]) for b in raw]
+        assert kinds == [b"T1", None, b"J1"]
+        with storage.make_sessionmaker(engine)() as db:
+            stored = [row.trajectory for row in storage.list_iterations(db, 1)]
+        assert stored[1:] == [None, odd]
+        assert stored[0].keys() == arm.keys()
+        for name, values in arm.items():
+            assert abs(np.asarray(stored[0][name]) - np.asarray(values)).max() <= 5e-7
+        downgrade(engine, "0013_pause_reason_code")
+        with engine.connect() as db:
+            rows = db.execute(text('SELECT trajectory FROM iterations ORDER BY "index"'))
+            back = [loads(v) if isinstance(v, str) else v for v in rows.scalars()]
+        assert back[0] == stored[0] and back[2] == odd and back[1] in (None, "null")
     finally:
         engine.dispose()

@@ -1,10 +1,15 @@
 """Reports and exports: a session's CSV and JSON, session and patient PDFs.
 
 Each request is audited ("export", with the format and what was exported) in the one commit
-that ends it, after the document is built: a failed export leaves no entry.
+that ends it, after the document is built: a failed export leaves no entry. The JSON export
+is streamed (a long session's trajectories are tens of megabytes): it is audited once its
+session is read, before the first byte.
 """
 
-from fastapi import APIRouter, Response
+from collections.abc import Iterator, Sequence
+
+from fastapi import APIRouter, Request, Response
+from fastapi.responses import StreamingResponse
 from sqlalchemy.orm import Session
 
 import storage
@@ -12,7 +17,7 @@ from backend.api.deps import ClinicianDep, DbDep, FittingSessionDep, PatientDep,
 from backend.api.responses import RECORD, SIGNED_IN
 from backend.settings import Settings
 from backend.views.reports import data, export, patient_pdf, session_pdf
-from storage import Clinician, FittingSession
+from storage import Clinician, FittingSession, Iteration
 
 router = APIRouter(prefix="/api", tags=["reports"], responses=SIGNED_IN | RECORD)
 
@@ -40,20 +45,25 @@ def _session_export(
     report = data.session_report(db, session_id, provenance(db, settings, clinician))
     render, media_type, suffix = {
         "csv": (export.session_csv, CSV, "csv"),
-        "json": (export.session_json, JSON, "json"),
         "pdf": (session_pdf.render, PDF, "pdf"),
     }[what]
     body = render(report)
+    _audit_export(db, clinician, report, {"format": what, "of": "session"})
+    return document(body, media_type, f"synergyfit-session-{session_id}.{suffix}")
+
+
+def _audit_export(
+    db: Session, clinician: Clinician, report: data.SessionReport, detail: dict[str, object]
+) -> None:
     storage.audit(
         db,
         "export",
         clinician.id,
         patient_id=report.patient.id,
-        session_id=session_id,
-        detail={"format": what, "of": "session"},
+        session_id=report.session.id,
+        detail=detail,
     )
     db.commit()
-    return document(body, media_type, f"synergyfit-session-{session_id}.{suffix}")
 
 
 @router.get(
@@ -70,14 +80,38 @@ def session_csv(
 
 @router.get(
     "/sessions/{session_id}/export.json",
-    response_class=Response,
+    response_class=StreamingResponse,
     responses={200: {"content": {JSON: {}}}},
 )
 def session_json(
-    session: FittingSessionDep, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
-) -> Response:
-    """The session (all settings, seed, subject) and every iteration: enough to re-run it."""
-    return _session_export(session, "json", clinician, db, settings)
+    request: Request,
+    session: FittingSessionDep,
+    clinician: ClinicianDep,
+    db: DbDep,
+    settings: SettingsDep,
+    trajectories: bool = False,
+) -> StreamingResponse:
+    """The session (all settings, seed, subject) and every iteration: enough to re-run it;
+    each iteration's trajectory too with `trajectories=true`. Streamed, a page of iterations
+    at a time (audited before the first byte)."""
+    report = data.session_report(
+        db, session.id, provenance(db, settings, clinician), iterations=False
+    )
+    open_db = request.app.state.open_db
+
+    def pages() -> Iterator[Sequence[Iteration]]:
+        with open_db() as reader:
+            yield from storage.iteration_pages(reader, session.id, trajectories=trajectories)
+
+    pieces = export.session_json(report, pages(), trajectories=trajectories)
+    detail = {"format": "json", "of": "session", "trajectories": trajectories}
+    _audit_export(db, clinician, report, detail)
+    disposition = f'attachment; filename="synergyfit-session-{session.id}.json"'
+    return StreamingResponse(
+        (piece.encode() for piece in pieces),
+        media_type=JSON,
+        headers={"Content-Disposition": disposition},
+    )
 
 
 @router.get(

@@ -155,8 +155,11 @@ class PatientReport:
         return min(low, task.THETA_MIN), max(high, task.THETA_MAX)
 
 
-def session_report(db: Session, session_id: int, provenance: Provenance) -> SessionReport:
-    """Raises `storage.NotFound` for an unknown session."""
+def session_report(
+    db: Session, session_id: int, provenance: Provenance, *, iterations: bool = True
+) -> SessionReport:
+    """Raises `storage.NotFound` for an unknown session. `iterations` False: without them
+    (for a reader that takes them a page at a time, `storage.iteration_pages`)."""
     session = storage.get_session(db, session_id)
     synergies = storage.personalized_synergies(db, session.patient_id)
     notes = storage.list_notes(db, session.id)
@@ -170,7 +173,7 @@ def session_report(db: Session, session_id: int, provenance: Provenance) -> Sess
         session=session,
         patient=storage.get_patient(db, session.patient_id),
         clinician=storage.get_clinician(db, session.clinician_id),
-        iterations=storage.list_iterations(db, session.id),
+        iterations=storage.list_iterations(db, session.id) if iterations else (),
         result=session.result or results.session_result(db, session),
         synergy=next(
             (s for s in synergies if s.session_id == session.id and s.revoked_at is None), None

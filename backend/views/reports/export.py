@@ -11,7 +11,10 @@ missing value. The nested columns (``personalizer_state``, ``task_state``, ``tra
 kilobytes a row) are in the JSON only.
 
 The JSON is the exact export, for a round trip or a re-run: every stored column of every
-iteration, floats to the last bit (JSON's shortest repr parses back to the same IEEE double).
+iteration, floats to the last bit (JSON's shortest repr parses back to the same IEEE double),
+its trajectory (as stored: to a micro-unit, `storage.trajectories`) only when asked for, since
+a session's trajectories are most of its bytes. It is written a page of iterations at a time
+(`session_json` yields its pieces), so a long session never sits in memory whole.
 It also holds the session row (all settings, the seed, the full subject parameters and
 the final personalizer and task state), the patient's id and code, the clinician and the
 personalized synergy. That is enough to re-run a simulated session exactly: build the
@@ -28,6 +31,7 @@ Only the patient's code identifies them; their display name and notes stay out o
 import csv
 import io
 import json
+from collections.abc import Iterable, Iterator, Sequence
 from datetime import datetime
 from importlib import metadata
 from typing import Any, NamedTuple
@@ -39,7 +43,7 @@ from backend.views.reports.data import SessionReport
 from storage import FittingSession, Iteration
 
 FORMAT = "synergyfit.session-export"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 MODE_WORDS = {
     "init": "Warming up",
@@ -83,10 +87,12 @@ stored scalar but the row's internal id)."""
 _PRIVATE = ("device_token_hash",)
 
 
-def columns(row: Iteration | FittingSession) -> dict[str, Any]:
-    """Every stored column of a row, by attribute name (secrets left out)."""
+def columns(row: Iteration | FittingSession, *, trajectory: bool = True) -> dict[str, Any]:
+    """Every stored column of a row, by attribute name (secrets left out; an iteration's
+    trajectory too unless `trajectory`)."""
+    left_out = _PRIVATE if trajectory else (*_PRIVATE, "trajectory")
     return {
-        a.key: getattr(row, a.key) for a in inspect(type(row)).column_attrs if a.key not in _PRIVATE
+        a.key: getattr(row, a.key) for a in inspect(type(row)).column_attrs if a.key not in left_out
     }
 
 
@@ -129,7 +135,12 @@ def session_csv(report: SessionReport) -> str:
     return out.getvalue()
 
 
-def session_json(report: SessionReport) -> str:
+def session_json(
+    report: SessionReport, pages: Iterable[Sequence[Iteration]], *, trajectories: bool = False
+) -> Iterator[str]:
+    """The JSON export in pieces: the session (built now), then its iterations from `pages`
+    as they are read (one a line), each with its trajectory if `trajectories`, so that what
+    is held at once is one page, however long the session."""
     synergy = report.synergy
     document = {
         "format": FORMAT,
@@ -152,6 +163,20 @@ def session_json(report: SessionReport) -> str:
         "notes": [
             {"at": note.at, "author": author, "text": note.text} for note, author in report.notes
         ],
-        "iterations": [columns(row) for row in report.iterations],
+        "trajectories": trajectories,
+        "iterations": [],  # last: its rows follow the rest
     }
-    return _dumps(document, indent=1)
+    head, tail = _dumps(document, indent=1).rsplit("[]", 1)
+    return _pieces(head + "[", pages, trajectories, "\n ]" + tail)
+
+
+def _pieces(
+    head: str, pages: Iterable[Sequence[Iteration]], trajectories: bool, tail: str
+) -> Iterator[str]:
+    yield head
+    separator = "\n  "
+    for page in pages:
+        rows = [_dumps(columns(row, trajectory=trajectories)) for row in page]
+        yield separator + ",\n  ".join(rows)
+        separator = ",\n  "
+    yield tail
