@@ -17,6 +17,7 @@ JSON, ``b"J1" · zlib(JSON)``, and read back as it was given.
 import json
 import struct
 import zlib
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -28,6 +29,9 @@ _LIMIT = 9e9
 """Largest magnitude stored in micro-units (its micro-units stay exact in a double)."""
 _LEVEL = 1
 _WIDTHS = (("<i2", 16), ("<i4", 32), ("<i8", 64))
+_NUMBERS = {int, float}
+_ROWS = {list, tuple}
+"""A sample of several components (a tuple as a validated request gives it)."""
 """zlib's fastest level: the integers' differences compress about as well at any level."""
 
 
@@ -51,7 +55,7 @@ def pack(trajectory: dict[str, Any] | None) -> bytes | None:
 
 
 def _narrowest(steps: np.ndarray) -> str:
-    largest = np.abs(steps).max() if steps.size else 0
+    largest = int(np.abs(steps).max()) if steps.size else 0
     return next(dtype for dtype, bits in _WIDTHS if largest < 2 ** (bits - 1))
 
 
@@ -82,16 +86,26 @@ def _series(trajectory: dict[str, Any]) -> dict[str, np.ndarray] | None:
         return None
     series = {}
     for name, values in trajectory.items():
-        if not isinstance(values, list):
-            return None
-        try:
-            array = np.asarray(values)
-        except ValueError:  # ragged
-            return None
-        if array.dtype.kind not in "iuf" or array.ndim not in (1, 2):
-            return None  # strings, booleans, None, objects; a single number
-        array = array.astype(float)
-        if not np.all(np.abs(array) <= _LIMIT):
+        array = _floats(values)
+        if array is None or not np.all(np.abs(array) <= _LIMIT):
             return None
         series[name] = array
     return series
+
+
+def _floats(values: Any) -> np.ndarray | None:
+    """A list of numbers, or of equally long lists (or tuples) of numbers, as floats (else
+    None: text, booleans, None, ragged, deeper)."""
+    if not isinstance(values, list | tuple):
+        return None
+    rows = values and type(values[0]) in _ROWS
+    if rows:
+        if not set(map(type, values)) <= _ROWS or len(widths := set(map(len, values))) != 1:
+            return None
+        flat = list(chain.from_iterable(values))
+    else:
+        flat = values
+    if not set(map(type, flat)) <= _NUMBERS:
+        return None
+    array = np.array(flat, dtype=float)
+    return array.reshape(len(values), widths.pop()) if rows else array

@@ -8,6 +8,7 @@ from zoneinfo import ZoneInfo
 
 import numpy as np
 import pytest
+from sqlalchemy import text as sql
 
 import personalizer
 import storage
@@ -15,7 +16,7 @@ from backend import cli
 from backend.live import task_sources
 from backend.views.reports import data, export
 from personalizer import GreyBoxPatient, base, one_session, task
-from storage import ENDED_STATES, TaskKind
+from storage import ENDED_STATES, TaskKind, trajectories
 from tests.helpers import (
     ADMIN_PASSWORD,
     POPPLER,
@@ -274,12 +275,15 @@ def test_the_json_export_carries_trajectories_only_when_asked(client, auth, pati
         for name, values in trajectory.items():
             assert abs(np.asarray(row["trajectory"][name]) - np.asarray(values)).max() <= 5e-7
     assert len(plain.content) * 10 < len(full.content)
+    with client.app.state.open_db() as db:
+        stored = db.execute(sql("SELECT trajectory FROM iterations")).scalars().all()
+    assert [bytes(b[:2]) for b in stored] == [trajectories.PACKED] * 3  # packed, not JSON
     assert client.get(f"{url}?trajectories=maybe", headers=auth).status_code == 422
 
 
 def test_the_json_export_is_written_as_its_iterations_are_read(finished, db):
-    """The session first, then each page of iterations as it is read: what is held at once
-    is one page."""
+    """The session first, then each iteration as its page is read: what is held at once is
+    one page."""
     report = data.session_report(db, finished["id"], data.Provenance("North", "a test"))
     read = []
 
@@ -290,9 +294,12 @@ def test_the_json_export_is_written_as_its_iterations_are_read(finished, db):
 
     pieces = export.session_json(report, pages())
     assert '"iterations": [' in next(pieces) and read == []
-    assert next(pieces).count('"index"') == 25 and read == [25]
+    assert next(pieces).count('"index"') == 1 and read == [25]  # a row at a time
+    for _ in range(25):
+        next(pieces)
+    assert read == [25, 25]
     rest = list(pieces)
-    assert read == [25, 25, 10] and len(rest) == 3
+    assert read == [25, 25, 10] and len(rest) == 60 - 26 + 1  # the rows left, the end
 
 
 def test_discarded_reaches_are_exported_and_listed_in_the_report(

@@ -59,3 +59,11 @@ def test_none_stays_none_and_a_foreign_blob_is_refused():
     assert trajectories.pack(None) is None and trajectories.unpack(None) is None
     with pytest.raises(ValueError, match="not a stored trajectory"):
         trajectories.unpack(b"XX" + b"\x78\x9c\x03\x00\x00\x00\x00\x01")
+
+
+def test_samples_as_tuples_pack_as_lists_do():
+    """A validated reach gives its triples as tuples."""
+    as_lists = {"t": [0.0, 0.5], "hand": [[0.1, 1.1, 0.3], [0.2, 1.0, 0.4]]}
+    as_tuples = {"t": (0.0, 0.5), "hand": [(0.1, 1.1, 0.3), (0.2, 1.0, 0.4)]}
+    assert trajectories.pack(as_tuples) == trajectories.pack(as_lists)
+    assert trajectories.pack(as_tuples)[:2] == trajectories.PACKED

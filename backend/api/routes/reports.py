@@ -22,6 +22,8 @@ from storage import Clinician, FittingSession, Iteration
 router = APIRouter(prefix="/api", tags=["reports"], responses=SIGNED_IN | RECORD)
 
 PDF, CSV, JSON = "application/pdf", "text/csv; charset=utf-8", "application/json"
+PAGE, PAGE_WITH_TRAJECTORIES = 200, 20
+"""Iterations the JSON export reads at a time (a trajectory is up to 18,000 numbers)."""
 
 
 def provenance(db: Session, settings: Settings, clinician: Clinician) -> data.Provenance:
@@ -101,7 +103,10 @@ def session_json(
 
     def pages() -> Iterator[Sequence[Iteration]]:
         with open_db() as reader:
-            yield from storage.iteration_pages(reader, session.id, trajectories=trajectories)
+            size = PAGE_WITH_TRAJECTORIES if trajectories else PAGE
+            yield from storage.iteration_pages(
+                reader, session.id, trajectories=trajectories, size=size
+            )
 
     pieces = export.session_json(report, pages(), trajectories=trajectories)
     detail = {"format": "json", "of": "session", "trajectories": trajectories}

@@ -36,6 +36,7 @@ from datetime import datetime
 from importlib import metadata
 from typing import Any, NamedTuple
 
+import msgspec
 from sqlalchemy import inspect
 
 from backend.schemas import discard_reason
@@ -85,6 +86,7 @@ CSV_COLUMNS = (
 """The clinical CSV's columns, in order: its header and the stored column it shows (every
 stored scalar but the row's internal id)."""
 _PRIVATE = ("device_token_hash",)
+_FAST = msgspec.json.Encoder()
 
 
 def columns(row: Iteration | FittingSession, *, trajectory: bool = True) -> dict[str, Any]:
@@ -176,7 +178,16 @@ def _pieces(
     yield head
     separator = "\n  "
     for page in pages:
-        rows = [_dumps(columns(row, trajectory=trajectories)) for row in page]
-        yield separator + ",\n  ".join(rows)
-        separator = ",\n  "
+        for row in page:
+            yield separator + _row(row, trajectories)
+            separator = ",\n  "
     yield tail
+
+
+def _row(row: Iteration, trajectory: bool) -> str:
+    """An iteration's JSON; its trajectory (tens of thousands of numbers) by msgspec, which
+    writes the same shortest floats several times faster than `json`."""
+    text = _dumps(columns(row, trajectory=False))
+    if not trajectory:
+        return text
+    return f'{text[:-1]}, "trajectory": {_FAST.encode(row.trajectory).decode()}}}'
