@@ -479,7 +479,7 @@ def test_0012_adds_the_patient_record_and_prosthesis_history_keeping_the_patient
         engine.dispose()
 
 
-def test_0014_packs_the_trajectories_and_unpacks_them_on_the_way_back(empty_database_url):
+def test_0015_packs_the_trajectories_and_unpacks_them_on_the_way_back(empty_database_url):
     """Every stored trajectory becomes its packed form, read back within half a micro-unit
     (other values kept as they were), and JSON again after a downgrade."""
     engine = storage.make_engine(empty_database_url)
@@ -487,7 +487,7 @@ def test_0014_packs_the_trajectories_and_unpacks_them_on_the_way_back(empty_data
     arm = {"t": t, "hand": [[0.1 * x, 1.1, 0.3 - x / 7] for x in t], "elbow": [1.5 - x for x in t]}
     odd = {"note": "no series", "t": [0, 1]}
     try:
-        upgrade(engine, "0013_pause_reason_code")
+        upgrade(engine, "0014_sign_in_counts")
         now = datetime(2026, 1, 5, 9, 30, tzinfo=UTC)
         with engine.begin() as db:
             add_clinic_clinician_and_patient(db, now)
@@ -523,7 +523,7 @@ def test_0014_packs_the_trajectories_and_unpacks_them_on_the_way_back(empty_data
         assert stored[0].keys() == arm.keys()
         for name, values in arm.items():
             assert abs(np.asarray(stored[0][name]) - np.asarray(values)).max() <= 5e-7
-        downgrade(engine, "0013_pause_reason_code")
+        downgrade(engine, "0014_sign_in_counts")
         with engine.connect() as db:
             rows = db.execute(text('SELECT trajectory FROM iterations ORDER BY "index"'))
             back = [loads(v) if isinstance(v, str) else v for v in rows.scalars()]

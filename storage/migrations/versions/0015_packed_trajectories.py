@@ -4,8 +4,8 @@ A reach's trajectory was its JSON (about 120 kB for 2,000 samples); it becomes t
 binary form (micro-units, differences, compressed: a tenth or less). Every stored trajectory
 is converted, a batch of rows at a time; the downgrade converts them back to JSON.
 
-Revision ID: 0014_packed_trajectories
-Revises: 0013_pause_reason_code
+Revision ID: 0015_packed_trajectories
+Revises: 0014_sign_in_counts
 """
 
 from collections.abc import Callable, Sequence
@@ -16,8 +16,8 @@ from alembic import op
 
 from storage import trajectories
 
-revision: str = "0014_packed_trajectories"
-down_revision: str | None = "0013_pause_reason_code"
+revision: str = "0015_packed_trajectories"
+down_revision: str | None = "0014_sign_in_counts"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
