@@ -126,7 +126,7 @@ export function decided(session, changed) {
         ? `✓ Accepted: θ ${theta(session.personalized_theta)} is the patient’s personalized synergy.`
         : `Accepted: θ ${theta(session.personalized_theta)} was the patient’s personalized ` +
           `synergy until session ${session.superseded_by}’s result was accepted.`;
-  const kind = revoked ? "revoked" : session.accepted ? "accepted" : "rejected";
+  const kind = revoked ? "revoked" : !session.accepted ? "rejected" : current ? "accepted" : "superseded";
   return h(
     "div",
     { class: `decision ${kind}` },
