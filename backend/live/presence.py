@@ -1,9 +1,12 @@
 """Device presence on this process: the task WebSockets each session has open, and when its
-REST device was last answered (its next reach, or a reach recorded).
+device was last seen (a REST device's request, or a task socket closing).
 
-A WebSocket device is present while its socket is open. A REST device has no connection to
-watch, so it is present while it keeps asking: within `REST_SEEN_S` of its last request
-(docs/device-protocol.md asks a waiting REST device to poll every second or two).
+A WebSocket device is present while its socket is open. A device with no open connection is
+present while it keeps asking: within `REST_SEEN_S` of its last request, or of its socket's
+close while the session waits for Start or Resume. docs/device-protocol.md asks a waiting
+device to ask again every second or two: a REST device polls its next reach, a WebSocket
+device (`synergyfit device`) reconnects, hears the session is still waiting, and closes;
+either way it stays shown as connected.
 """
 
 import threading
@@ -17,7 +20,7 @@ REST_SEEN_S = 5.0
 class Presence:
     def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self._devices: Counter[int] = Counter()
-        self._polled: dict[int, float] = {}  # session → its REST device's last request
+        self._polled: dict[int, float] = {}  # session → when its device was last seen
         self._clock = clock
         self._lock = threading.Lock()
 
@@ -29,8 +32,8 @@ class Presence:
                 del self._devices[session_id]
 
     def polled(self, session_id: int) -> bool:
-        """The session's REST device made a request now; True when it was not being watched
-        (its first request, or its first after falling silent): its watchers should hear."""
+        """The session's device was seen now (a REST request, a socket closing); True when it
+        was not being watched (its first request, or its first after falling silent)."""
         with self._lock:
             new = session_id not in self._polled
             self._polled[session_id] = self._clock()

@@ -43,6 +43,9 @@ from backend.schemas import IterationOut, ReachAnswer, ReachIn, SessionOut, Sign
 from personalizer import task, verdict
 from storage import EndReason, FittingSession, LiveSession, SessionState
 
+WAITING_STATES = (SessionState.created, SessionState.paused)
+"""A connected session's device waits in these, asking again every second or two."""
+
 
 @dataclasses.dataclass(frozen=True)
 class Recorded:
@@ -199,10 +202,26 @@ class Live:
             self.warm.drop(event.session_id)
         return True
 
-    def device_connected(self, session_id: int, change: int) -> None:
-        """A device connected (+1) or went away (−1): tell the session's watchers (blocking)."""
-        self.presence.connected(session_id, change)
-        self._tell(session_id)
+    def device_connected(self, session_id: int) -> None:
+        """A device opened a task socket: its watchers hear if it was not present (blocking)."""
+        present = session_id in self.presence
+        self.presence.connected(session_id, +1)
+        if not present:
+            self._tell(session_id)
+
+    def device_left(self, session_id: int, heard: SessionState) -> None:
+        """A task socket closed, its device having last heard the session `heard` (blocking).
+        A device waiting for Start or Resume closes to ask again a moment later: it was seen
+        now, and its watchers hear it gone only once it has been silent for
+        `presence.REST_SEEN_S`. Otherwise they hear at once."""
+        waiting = heard in WAITING_STATES
+        if waiting:
+            self.presence.polled(session_id)
+        self.presence.connected(session_id, -1)
+        if waiting:
+            self._until_silent(session_id)
+        else:
+            self._tell(session_id)
 
     def device_polled(self, session_id: int) -> None:
         """The session's REST device made a request: its watchers hear when it appears, and

@@ -219,7 +219,7 @@ function resultsTable(sessions) {
               lineKey(LINES[i]),
               h("a", { href: `#/sessions/${s.id}` }, `Session ${s.id}`),
             ),
-            h("td", {}, dateTime(s.started_at ?? s.created_at)),
+            h("td", { class: "when" }, dateTime(s.started_at ?? s.created_at)),
             h("td", { class: `task ${s.task}` }, TASK_WORDS[s.task] ?? s.task),
             h("td", {}, s.result ? reachCount(s.result) : `${Math.max(0, s.iteration - 1)} so far`),
             h("td", { class: "num theta" }, s.result ? theta(s.result.theta) : "—"),

@@ -10,16 +10,17 @@ import { LINES } from "./compare.js";
 import { reachCount, verdictAndDecision } from "./session-outcome.js";
 
 const LIVE = new Set(LIVE_STATES);
+/** [header, the class its cells share]: `pick` and `downloads` are for the screen only. */
 const COLUMNS = [
-  "Compare",
-  "Session",
-  "Date",
-  "Clinician",
-  "Task",
-  "Reaches",
-  "State",
-  "Result",
-  "Files",
+  ["Compare", "pick"],
+  ["Session", null],
+  ["Date", null],
+  ["Clinician", null],
+  ["Task", null],
+  ["Reaches", null],
+  ["State", null],
+  ["Result", "num"],
+  ["Files", "downloads"],
 ];
 
 /** The table, and under it the comparison's button; `changed(words)` reloads after an
@@ -100,9 +101,7 @@ export function patientSessions(sessions, { app, patient, downloadButton, method
       h(
         "tr",
         {},
-        COLUMNS.map((label) =>
-          h("th", { scope: "col", class: label === "Result" ? "num" : null }, label),
-        ),
+        COLUMNS.map(([label, kind]) => h("th", { scope: "col", class: kind }, label)),
       ),
     ),
     h(
@@ -122,7 +121,7 @@ export function patientSessions(sessions, { app, patient, downloadButton, method
             h("a", { href: `#/sessions/${s.id}` }, `Session ${s.id}`),
             s.archived_at ? [h("br"), h("span", { class: "archived-chip" }, "Archived")] : null,
           ),
-          h("td", {}, dateTime(s.created_at)),
+          h("td", { class: "when" }, dateTime(s.created_at)),
           h(
             "td",
             {},

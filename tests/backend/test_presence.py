@@ -1,5 +1,6 @@
-"""Device presence: a WebSocket device while its socket is open, a REST device
-while it keeps asking. The clock is passed in; nothing sleeps."""
+"""Device presence: a WebSocket device while its socket is open, a REST device (or a
+WebSocket device between its connections) while it keeps asking.
+The clock is passed in; nothing sleeps."""
 
 from backend.live.presence import REST_SEEN_S, Presence
 
@@ -42,3 +43,16 @@ def test_a_websocket_device_is_present_while_connected_whatever_rest_says():
     assert 3 in presence
     presence.connected(3, -1)
     assert 3 not in presence
+
+
+def test_a_websocket_device_that_reconnects_to_ask_again_stays_present():
+    clock = Clock()
+    presence = Presence(clock)
+    for _ in range(5):  # a waiting device: connects, hears "created", closes, asks again
+        presence.connected(4, +1)
+        presence.polled(4)  # what the live path notes when its socket closes
+        presence.connected(4, -1)
+        assert 4 in presence
+        clock.now += 1.0
+    clock.now += REST_SEEN_S
+    assert 4 not in presence

@@ -51,6 +51,7 @@ from backend.schemas import (
     ReachAnswer,
     ReachIn,
 )
+from storage import SessionState
 
 router = APIRouter(prefix="/api/sessions", tags=["connected task"])
 bearer = HTTPBearer(auto_error=False)
@@ -187,8 +188,9 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
     except STORAGE_UNAVAILABLE as error:
         await close_unavailable(websocket, error)
         return
-    await run_in_threadpool(live.device_connected, session_id, +1)
+    await run_in_threadpool(live.device_connected, session_id)
     refusals = RefusalBudget()
+    heard = first.state  # the session's state as the device last heard it
     try:
         with websocket.app.state.revocations.held(revocation.device(session_id)) as revoked:
             await websocket.send_text(_next(first))
@@ -200,6 +202,8 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
                 try:
                     recorded = await run_in_threadpool(submit, ReachIn.model_validate_json(text))
                 except (ValidationError, storage.StorageError) as error:
+                    if isinstance(error, storage.WrongState):  # paused, or ended, meanwhile
+                        heard = SessionState(error.state)
                     await _send_error(websocket, error)
                     if not refusals.spend():
                         await websocket.close(POLICY_VIOLATION, "too many refused messages")
@@ -210,13 +214,14 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
                     await websocket.close(code=CloseCode.not_signed_in)
                     return
                 await websocket.send_text(_next(recorded.answer))
+                heard = recorded.answer.state
                 live.publish(recorded)  # after the answer, never before it
     except STORAGE_UNAVAILABLE as error:
         await close_unavailable(websocket, error)
     except WebSocketDisconnect:
         pass
     finally:  # shielded: a cancelled handler still counts its device gone
-        await asyncio.shield(run_in_threadpool(live.device_connected, session_id, -1))
+        await asyncio.shield(run_in_threadpool(live.device_left, session_id, heard))
 
 
 def _next(answer: ReachAnswer) -> str:

@@ -1,0 +1,94 @@
+"""Every page of the dashboard on a phone (390 px) and a tablet (768 px): nothing wider than
+the window (no sideways scrolling; a wide table scrolls inside its own frame), screenshots
+of each to look at."""
+
+import time
+
+import pytest
+from playwright.sync_api import expect
+
+from tests.browser import screenshot, sign_in
+from tests.helpers import ADMIN_PASSWORD, finished_connected
+
+WIDTHS = [
+    pytest.param({"width": 390, "height": 844}, id="390"),
+    pytest.param({"width": 768, "height": 1024}, id="768"),
+]
+
+
+@pytest.fixture(scope="module")
+def record(server) -> tuple[dict, dict, dict]:
+    """A patient with a connected session (accepted, by override) and a simulated one."""
+    api = server.api()
+    patient = api.post(
+        "/api/patients",
+        json={
+            "code": "P-WIDTHS-0123456789",
+            "display_name": "A patient with a rather long display name",
+            "side": "left",
+            "prosthesis_model": "Elbow E2",
+            "prosthesis_serial": "SE-2231-0457",
+        },
+    ).json()
+    connected = finished_connected(api, {}, patient, reaches=8)
+    signed = {"password": ADMIN_PASSWORD, "override_reason": "a short session"}
+    api.post(f"/api/sessions/{connected['id']}/accept", json=signed).raise_for_status()
+    api.post(
+        f"/api/sessions/{connected['id']}/notes",
+        json={"text": "A note long enough to wrap over several lines on a phone's screen."},
+    ).raise_for_status()
+    body = {"task": "simulated", "subject": "A", "seed": 3, "speed": 200, "iterations": 20}
+    simulated = api.post(f"/api/patients/{patient['id']}/sessions", json=body).json()
+    api.post(f"/api/sessions/{simulated['id']}/start").raise_for_status()
+    while api.get(f"/api/sessions/{simulated['id']}").json()["state"] == "running":
+        time.sleep(0.2)
+    return patient, connected, simulated
+
+
+def overflow(page) -> dict:
+    return page.evaluate(
+        """() => ({
+            scrollWidth: document.documentElement.scrollWidth,
+            innerWidth: window.innerWidth,
+            wide: [...document.querySelectorAll('body *')]
+                .filter((e) => e.getBoundingClientRect().right > window.innerWidth + 1
+                    && !e.closest('.table-wrap'))
+                .slice(0, 5)
+                .map((e) => e.tagName + '.' + e.className),
+        })"""
+    )
+
+
+@pytest.mark.parametrize("viewport", WIDTHS)
+def test_no_page_is_wider_than_a_phone_or_a_tablet(page, server, record, viewport):
+    patient, connected, simulated = record
+    page.set_viewport_size(viewport)
+    width = viewport["width"]
+    page.goto(f"{server.url}/#/signin")
+    expect(page.get_by_role("button", name="Sign in")).to_be_visible()
+    pages = {"signin": None}
+    sign_in(page, server)
+    expect(page.get_by_role("heading", name="Patients")).to_be_visible()
+    pages |= {
+        "patients": None,
+        "patient-new": "#/patients/new",
+        "patient": f"#/patients/{patient['id']}",
+        "patient-edit": f"#/patients/{patient['id']}/edit",
+        "session-new": f"#/patients/{patient['id']}/sessions/new",
+        "session-connected": f"#/sessions/{connected['id']}",
+        "session-simulated": f"#/sessions/{simulated['id']}",
+        "compare": f"#/patients/{patient['id']}/compare/{connected['id']},{simulated['id']}",
+        "clinicians": "#/clinicians",
+        "audit": "#/audit",
+    }
+    seen = {}
+    for name, route in pages.items():
+        if route is not None:
+            page.goto(f"{server.url}/{route}")
+        expect(page.locator("main h1").first).to_be_visible()
+        page.wait_for_load_state("networkidle")
+        expect(page.get_by_text("Loading…")).to_have_count(0)
+        screenshot(page, f"90-width-{width}-{name}")
+        seen[name] = overflow(page)
+    too_wide = {n: m for n, m in seen.items() if m["scrollWidth"] > m["innerWidth"]}
+    assert too_wide == {}, too_wide
