@@ -1,19 +1,29 @@
 """The values the service and its clients agree on, each spelled once.
 
-Error codes, the session's states, why a session ended or paused, and the WebSocket close
-codes. The API's schemas type their fields with these enums (so the OpenAPI lists every
-value), the routes raise with them, and the dashboard imports them from ``/constants.js``,
-which `javascript_module` builds from this module: JavaScript never spells one by hand.
+Error codes, the session's states, why a session ended or paused, the WebSocket close codes,
+the tasks a session's reaches come from, the clinicians' roles and a result's verdict. The
+API's schemas type their fields with these enums (so the OpenAPI lists every value), the
+routes raise with them, and the dashboard imports them from ``/constants.js``, which
+`javascript_module` builds from this module: JavaScript never spells one by hand.
 
-The session's states (and their groups, live and ended) and its end and pause reasons are
-columns, so storage defines them (storage imports nothing of the service); they are named
-here with the rest.
+The session's states (and their groups, live and ended), its end and pause reasons, its task
+and a clinician's role are columns, so storage defines them (storage imports nothing of the
+service); they are named here with the rest. The verdict is the personalizer's
+(`personalizer.verdict.VERDICTS`); tests/backend/test_contracts.py holds the two equal.
 """
 
 import enum
 import json
 
-from storage.models import ENDED_STATES, LIVE_STATES, EndReason, PauseReason, SessionState
+from storage.models import (
+    ENDED_STATES,
+    LIVE_STATES,
+    EndReason,
+    PauseReason,
+    Role,
+    SessionState,
+    TaskKind,
+)
 
 __all__ = [
     "ENDED_STATES",
@@ -22,7 +32,10 @@ __all__ = [
     "EndReason",
     "ErrorCode",
     "PauseReason",
+    "Role",
     "SessionState",
+    "TaskKind",
+    "Verdict",
     "javascript_module",
 ]
 
@@ -101,7 +114,24 @@ class CloseCode(enum.IntEnum):
         return cls(4000 + status_code)
 
 
-_ENUMS: tuple[type[enum.Enum], ...] = (ErrorCode, SessionState, EndReason, PauseReason, CloseCode)
+class Verdict(enum.StrEnum):
+    """What a session's result says (``ResultOut.verdict``; docs/verdict.md)."""
+
+    converged = "converged"
+    not_converged = "not-converged"
+    not_found = "not-found"
+
+
+_ENUMS: tuple[type[enum.Enum], ...] = (
+    ErrorCode,
+    SessionState,
+    EndReason,
+    PauseReason,
+    CloseCode,
+    TaskKind,
+    Role,
+    Verdict,
+)
 
 
 def javascript_module() -> str:

@@ -33,12 +33,14 @@ from personalizer.task import (
     THETA_HARD_MAX,
     THETA_HARD_MIN,
 )
+from personalizer.verdict import Verdict
 from storage import (
     AmputationLevel,
     EndReason,
     FittingSession,
     Iteration,
     PauseReason,
+    Role,
     SessionState,
     Side,
     Signed,
@@ -125,7 +127,7 @@ class ClinicianIn(Strict):
     """Normalised (`storage.identities.normal_email`): a look-alike of a taken one is a 409."""
     display_name: Annotated[Name, Field(min_length=1, max_length=200)]
     password: Annotated[Line, Field(min_length=10, max_length=200)]
-    role: Literal["clinician", "admin"] = "clinician"
+    role: Annotated[Role, Lax] = Role.clinician
 
 
 class ClinicianOut(Out):
@@ -133,7 +135,7 @@ class ClinicianOut(Out):
     clinic_id: int
     email: str
     display_name: str
-    role: str
+    role: Role
     active: bool
 
 
@@ -225,7 +227,7 @@ class PatientOut(Out):
     """The patient's personalized θ: the newest one a clinician accepted, if any."""
     personalized_session_id: int | None = None
     """The session whose result that θ was accepted from."""
-    personalized_verdict: Literal["converged", "not-converged", "not-found"] | None = None
+    personalized_verdict: Verdict | None = None
     """That session's verdict: a θ accepted from a result that had not converged says so."""
     last_session_at: datetime | None = None
     archived_at: datetime | None
@@ -314,7 +316,7 @@ class ResultOut(Out):
     lower: float | None
     upper: float | None
     """Its 95 % interval."""
-    verdict: Literal["converged", "not-converged", "not-found"]
+    verdict: Verdict
     reason: str
     """Why, in plain words."""
     applied_range: tuple[float, float] | None = None

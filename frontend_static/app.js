@@ -4,6 +4,7 @@
 // its event stream and charts there), run before the next view renders.
 
 import * as api from "./api.js";
+import { Role } from "./constants.js";
 import { h, replace } from "./dom.js";
 import { describe, signedOutMessage } from "./errors.js";
 import { useClinicZone } from "./format.js";
@@ -73,7 +74,7 @@ function showClinician() {
   document.getElementById("who").hidden = !signedIn;
   document.getElementById("nav").hidden = !signedIn;
   for (const link of document.querySelectorAll("[data-admin]")) {
-    link.hidden = app.clinician?.role !== "admin";
+    link.hidden = app.clinician?.role !== Role.admin;
   }
   document.getElementById("who-name").textContent = signedIn
     ? `${app.clinician.display_name} (${app.clinician.email})`

@@ -1,6 +1,6 @@
 // How values read on screen: states, tasks, θ, dates.
 
-import { PauseReason, SessionState } from "./constants.js";
+import { PauseReason, Role, SessionState, TaskKind } from "./constants.js";
 
 export const STATE_WORDS = {
   [SessionState.created]: "Ready to start",
@@ -19,11 +19,13 @@ export const PAUSE_WORDS = {
     "the database could not record reaches (busy, or its disk full); none was lost: it resumes by itself when the database answers again within a minute, else resume it then",
 };
 
+export const ROLE_WORDS = { [Role.clinician]: "Clinician", [Role.admin]: "Administrator" };
+
 export const TASK_WORDS = {
-  simulated: "Simulated person",
-  kinematic: "Simulated arm (kinematic)",
-  connected: "Connected device",
-  imported: "Imported (recorded elsewhere)",
+  [TaskKind.simulated]: "Simulated person",
+  [TaskKind.kinematic]: "Simulated arm (kinematic)",
+  [TaskKind.connected]: "Connected device",
+  [TaskKind.imported]: "Imported (recorded elsewhere)",
 };
 
 export const MODE_WORDS = {

@@ -2,10 +2,11 @@
 // clinician: deactivate or reactivate, and set a new password.
 
 import * as api from "../api.js";
-import { ErrorCode } from "../constants.js";
+import { ErrorCode, Role } from "../constants.js";
 import { h, heading, replace } from "../dom.js";
 import { describe, fieldErrors } from "../errors.js";
 import { clearErrors, field, formError, input, select, showErrors } from "../forms.js";
+import { ROLE_WORDS } from "../format.js";
 
 const FIELDS = ["email", "display_name", "password", "role"];
 
@@ -69,7 +70,7 @@ export async function render(view, _params, app) {
       { dataset: { clinician: String(c.id) } },
       h("th", { scope: "row" }, c.display_name, self ? " (you)" : ""),
       h("td", {}, c.email),
-      h("td", {}, c.role === "admin" ? "Administrator" : "Clinician"),
+      h("td", {}, ROLE_WORDS[c.role]),
       h(
         "td",
         {},
@@ -89,10 +90,10 @@ export async function render(view, _params, app) {
   const password = input({ type: "password", autocomplete: "new-password" });
   const role = select(
     [
-      ["clinician", "Clinician"],
-      ["admin", "Administrator"],
+      [Role.clinician, ROLE_WORDS[Role.clinician]],
+      [Role.admin, ROLE_WORDS[Role.admin]],
     ],
-    "clinician",
+    Role.clinician,
   );
   const form = h(
     "form",

@@ -3,22 +3,23 @@
 // when the verdict is not converged), reject with a reason, and revoke an acceptance.
 
 import * as api from "../api.js";
+import { Verdict } from "../constants.js";
 import { h } from "../dom.js";
 import { describe } from "../errors.js";
 import { dateTime, theta } from "../format.js";
 import { signDialog } from "./sign-dialog.js";
 
 const VERDICT_NAMES = {
-  converged: "converged",
-  "not-converged": "not converged",
-  "not-found": "not found",
+  [Verdict.converged]: "converged",
+  [Verdict.not_converged]: "not converged",
+  [Verdict.not_found]: "not found",
 };
 
 /** The dialog of an acceptance of θ = `value` (null: the recommendation). */
 export function acceptSpec(session, value) {
   const result = session.result;
   const accepted = value ?? result.theta;
-  const override = result.verdict !== "converged";
+  const override = result.verdict !== Verdict.converged;
   const body = value === null ? {} : { theta: value };
   return {
     title: override ? "Override: accept a result that did not converge?" : "Accept this result?",

@@ -5,7 +5,7 @@
 import * as api from "../api.js";
 import { append, h, heading, patientCrumbs, replace } from "../dom.js";
 import { describe } from "../errors.js";
-import { ENDED_STATES, SessionState } from "../constants.js";
+import { ENDED_STATES, SessionState, TaskKind } from "../constants.js";
 import {
   dateTime,
   MODE_WORDS,
@@ -96,7 +96,7 @@ export async function render(view, [id], app) {
   const charts = sessionCharts(chartsRoot, session);
   const dialog = stopDialog(() => act("stop"));
   const deviceSetup =
-    session.task === "connected" ? devicePanel(sessionId, takeDeviceToken(sessionId)) : null;
+    session.task === TaskKind.connected ? devicePanel(sessionId, takeDeviceToken(sessionId)) : null;
 
   append(view, [
     patientCrumbs(patient, `Session ${session.id}`),
@@ -120,7 +120,7 @@ export async function render(view, [id], app) {
         "div",
         { class: "status-stack" },
         stateBadge,
-        session.task === "connected" ? device : null,
+        session.task === TaskKind.connected ? device : null,
         stream,
       ),
     ),

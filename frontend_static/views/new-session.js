@@ -3,7 +3,7 @@
 // settings, and a simulation's seed, are under "Advanced", their defaults filled in.
 
 import * as api from "../api.js";
-import { ErrorCode } from "../constants.js";
+import { ErrorCode, TaskKind } from "../constants.js";
 import { h, heading, patientCrumbs } from "../dom.js";
 import { describe, fieldErrors } from "../errors.js";
 import { number, theta } from "../format.js";
@@ -51,21 +51,21 @@ export async function render(view, [id]) {
   const taskChoice = choices({
     name: "task",
     legend: "Where the reaches come from",
-    value: "simulated",
+    value: TaskKind.simulated,
     onchange: showTask,
     options: [
       {
-        value: "connected",
+        value: TaskKind.connected,
         label: "The patient, on a connected device",
         hint: "(a VR application or device sends each reach)",
       },
       {
-        value: "simulated",
+        value: TaskKind.simulated,
         label: "A simulated person",
         hint: "(to practise or demonstrate: a model of a study participant)",
       },
       {
-        value: "kinematic",
+        value: TaskKind.kinematic,
         label: "A simulated arm",
         hint: "(a moving model arm with this patient’s segment lengths, shown in 3D)",
       },
@@ -206,12 +206,12 @@ export async function render(view, [id]) {
 
   function showTask() {
     const task = radio("task");
-    subjectChoice.hidden = task !== "simulated";
-    custom.element.hidden = !(task === "simulated" && radio("subject") === "custom");
-    kinematicNote.hidden = task !== "kinematic";
-    connectedNote.hidden = task !== "connected";
-    speedField.hidden = task === "connected";
-    seedField.hidden = task === "connected";
+    subjectChoice.hidden = task !== TaskKind.simulated;
+    custom.element.hidden = !(task === TaskKind.simulated && radio("subject") === "custom");
+    kinematicNote.hidden = task !== TaskKind.kinematic;
+    connectedNote.hidden = task !== TaskKind.connected;
+    speedField.hidden = task === TaskKind.connected;
+    seedField.hidden = task === TaskKind.connected;
     otherThetaField.hidden = radio("start_theta") !== "other";
     const { low, high } = range.shown();
     otherTheta.min = String(low);
@@ -230,7 +230,7 @@ export async function render(view, [id]) {
     if (n === null || !Number.isInteger(n) || n < 1 || n > 1000) {
       errors.set("iterations", "A whole number from 1 to 1000.");
     } else body.iterations = n;
-    if (task !== "connected") {
+    if (task !== TaskKind.connected) {
       const s = numberValue(seed);
       if (s !== null && !(Number.isInteger(s) && s >= 0)) {
         errors.set("seed", "A whole number, 0 or more (or empty).");
@@ -240,7 +240,7 @@ export async function render(view, [id]) {
         errors.set("speed", "More than 0 and at most 1000 reaches per second (or empty).");
       } else if (v !== null) body.speed = v;
     }
-    if (task === "simulated") {
+    if (task === TaskKind.simulated) {
       body.subject = radio("subject") === "custom" ? custom.read(errors) : radio("subject");
     }
     Object.assign(body, range.read(errors));
@@ -287,7 +287,7 @@ export async function render(view, [id]) {
     submit.textContent = "Creating…";
     try {
       const session = await api.createSession(patient.id, body);
-      if (session.task === "connected") {
+      if (session.task === TaskKind.connected) {
         rememberDeviceToken(session.id, await api.issueDeviceToken(session.id));
       }
       location.hash = `#/sessions/${session.id}`;

@@ -4,6 +4,7 @@
 
 import * as api from "../api.js";
 import { axis, COLORS, createChart, dataTable, safeBounds, uPlot } from "../charts.js";
+import { Verdict } from "../constants.js";
 import { append, h, heading, replace } from "../dom.js";
 import { describe } from "../errors.js";
 import {
@@ -300,8 +301,8 @@ function resultsChart(panel, sessions) {
   chart.setData([
     ended.map((_s, i) => i + 1),
     acceptedSoFar,
-    ended.map((s) => shown(s, (x) => x.accepted !== false && x.result.verdict === "converged")),
-    ended.map((s) => shown(s, (x) => x.accepted !== false && x.result.verdict !== "converged")),
+    ended.map((s) => shown(s, (x) => x.accepted !== false && x.result.verdict === Verdict.converged)),
+    ended.map((s) => shown(s, (x) => x.accepted !== false && x.result.verdict !== Verdict.converged)),
     ended.map((s) => shown(s, (x) => x.accepted === false)),
   ]);
   return chart;

@@ -2,7 +2,7 @@
 // verdict in plain words, and the clinician's signed decision on it (decision.js); and the
 // confirmation before stopping one.
 
-import { EndReason, SessionState } from "../constants.js";
+import { EndReason, SessionState, Verdict } from "../constants.js";
 import { h, replace } from "../dom.js";
 import { theta } from "../format.js";
 import { decision, decided as decidedPanel } from "./decision.js";
@@ -21,13 +21,13 @@ export function decisionWords(session) {
 
 /** [chip, what it means, what to do while the result awaits a decision]. */
 export const VERDICT = {
-  converged: ["✓ Converged", "The estimate settled and its 95 % interval is narrow.", ""],
-  "not-converged": [
+  [Verdict.converged]: ["✓ Converged", "The estimate settled and its 95 % interval is narrow.", ""],
+  [Verdict.not_converged]: [
     "⚠ Not converged",
     "The session did not end on a confident θ.",
     "Consider a longer session before accepting it.",
   ],
-  "not-found": [
+  [Verdict.not_found]: [
     "✗ Not found",
     "The data do not show a best θ inside what was tried.",
     "Check the task and the patient’s set-up, then run another session.",

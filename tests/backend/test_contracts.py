@@ -17,11 +17,19 @@ from backend.contracts import (
     EndReason,
     ErrorCode,
     PauseReason,
+    Role,
     SessionState,
+    TaskKind,
+    Verdict,
 )
+from personalizer.verdict import VERDICTS
 
 FRONTEND = Path(__file__).resolve().parents[2] / "frontend_static"
-ENUMS = (ErrorCode, SessionState, EndReason, PauseReason, CloseCode)
+ENUMS = (ErrorCode, SessionState, EndReason, PauseReason, CloseCode, TaskKind, Role, Verdict)
+WORDS = (ErrorCode, SessionState, EndReason, PauseReason, TaskKind, Role, Verdict)
+"""The enums of words (the close codes are numbers)."""
+KEYED = (EndReason, PauseReason, TaskKind, Verdict)
+"""The enums the dashboard keys its wording on (``{[Verdict.converged]: "…"}``)."""
 
 
 @pytest.fixture(scope="module")
@@ -54,27 +62,39 @@ def test_the_openapi_schema_lists_the_same_values(app_client):
 
     def values(model: str, field: str) -> list[str]:
         prop = schemas[model]["properties"][field]
-        ref = next((o["$ref"] for o in prop.get("anyOf", [prop]) if "$ref" in o), prop.get("$ref"))
-        return schemas[ref.rsplit("/", 1)[1]]["enum"]
+        typed = next(o for o in prop.get("anyOf", [prop]) if o.get("type") != "null")
+        return (
+            typed["enum"] if "enum" in typed else schemas[typed["$ref"].rsplit("/", 1)[1]]["enum"]
+        )
 
     assert values("ErrorOut", "code") == [c.value for c in ErrorCode]
     assert values("ErrorOut", "state") == [s.value for s in SessionState]
     assert values("SessionOut", "state") == [s.value for s in SessionState]
     assert values("SessionOut", "end_reason") == [r.value for r in EndReason]
     assert values("SessionOut", "pause_reason") == [r.value for r in PauseReason]
+    assert values("SessionOut", "task") == [t.value for t in TaskKind]
+    assert values("ClinicianOut", "role") == [r.value for r in Role]
+    assert values("ResultOut", "verdict") == [v.value for v in Verdict]
+    assert values("PatientOut", "personalized_verdict") == [v.value for v in Verdict]
+    assert set(Verdict) == set(VERDICTS)  # the personalizer's own list
 
 
 def hand_spelled(source: str) -> list[str]:
     """Contract values a JavaScript module compares with, collects or keys on by hand."""
-    words = {m.value for kind in (ErrorCode, SessionState, EndReason, PauseReason) for m in kind}
+    words = {m.value for kind in WORDS for m in kind}
     quoted = r'"([a-z-]+)"'
-    found = re.findall(rf"[!=]==\s*{quoted}|{quoted}\s*[!=]==|case\s+{quoted}", source)
+    found = re.findall(
+        rf"[!=]==\s*{quoted}|{quoted}\s*[!=]==|case\s+{quoted}|value:\s*{quoted}", source
+    )
     found = [next(filter(None, groups)) for groups in found]
     found += [
         w for s in re.findall(r"new Set\(\[([^\]]*)\]", source) for w in re.findall(quoted, s)
     ]
-    keys = {m.value for kind in (EndReason, PauseReason) for m in kind}
-    found += [k for k in re.findall(rf"^\s*{quoted}\s*:", source, re.M) if k in keys]
+    paired = {m.value for kind in (TaskKind, Role) for m in kind}
+    found += [w for w in re.findall(rf"\[\s*{quoted}\s*,", source) if w in paired]  # [value, words]
+    keys = {m.value for kind in KEYED for m in kind}
+    named = re.findall(r'^\s*"?([a-z][a-z-]*)"?\s*:', source, re.M)  # quoted or bare keys
+    found += [k for k in named if k in keys]
     spelled = [w for w in found if w in words]
     numbers = r"(\d{4})"
     closes = re.findall(rf"(?:[!=]==|close\()\s*{numbers}\b|\b{numbers}\s*[!=]==", source)
@@ -100,6 +120,12 @@ def test_the_check_sees_each_way_of_spelling_one():
         if (close.code === 4401) z();
         socket.close(1000, "bye");
         const RETRY_MS = [500, 1000, 4000];
+        const TASKS = {
+          kinematic: "Simulated arm",
+        };
+        const ROLES = [["admin", "Administrator"]];
+        h("input", { value: "connected" });
+        if (result.verdict !== "not-found") w();
     """
     assert sorted(hand_spelled(source)) == sorted(
         [
@@ -110,6 +136,10 @@ def test_the_check_sees_each_way_of_spelling_one():
             "too-many-failed-reaches",
             "4401",
             "1000",
+            "kinematic",
+            "admin",
+            "connected",
+            "not-found",
         ]
     )
 
