@@ -1,11 +1,15 @@
 // The live session: its state in big letters, reach n of N, the controls (holding θ too), the
 // 3D view, the live charts, the clinicians' notes, and the result with its verdict for the
 // clinician to accept or reject when it ends.
+//
+// The page is built once (`buildPage`); every change of the session or a new reach updates
+// its text in place from one small state object (`show`), at most once a frame, so a box being
+// typed in keeps its focus and its value.
 
 import * as api from "../api.js";
-import { append, h, heading, patientCrumbs, replace } from "../dom.js";
-import { describe } from "../errors.js";
 import { ENDED_STATES, SessionState, TaskKind } from "../constants.js";
+import { append, h, heading, patientCrumbs } from "../dom.js";
+import { describe } from "../errors.js";
 import {
   dateTime,
   MODE_WORDS,
@@ -17,25 +21,19 @@ import {
 } from "../format.js";
 import { SessionStream } from "../live.js";
 import { devicePanel, takeDeviceToken } from "./device.js";
-import { sessionCharts } from "./session-charts.js";
 import { holdPanel } from "./hold.js";
 import { notesPanel } from "./notes.js";
+import { sessionCharts } from "./session-charts.js";
 import { showOutcome, stopDialog } from "./session-outcome.js";
 import { view3dPanel } from "./view3d.js";
 
 const ENDED = new Set(ENDED_STATES);
 
-/** What the method is doing: "Ended" once the session ended, "Held" while a clinician holds
- * θ (the method then only learns), else its mode at the last reach. */
-function modeWords(session, last) {
-  if (ENDED.has(session.state)) return "Ended";
-  if (session.held_theta !== null) return "Held";
-  return last?.mode ? MODE_WORDS[last.mode] : "—";
-}
+/** The actions each state offers, in order. */
 const ACTIONS = {
-  created: ["start", "stop"],
-  running: ["pause", "stop"],
-  paused: ["resume", "stop"],
+  [SessionState.created]: ["start", "stop"],
+  [SessionState.running]: ["pause", "stop"],
+  [SessionState.paused]: ["resume", "stop"],
 };
 const ACTION_LABELS = { start: "Start", pause: "Pause", resume: "Resume", stop: "Stop…" };
 const STREAM_WORDS = {
@@ -45,6 +43,14 @@ const STREAM_WORDS = {
   ended: "Session ended",
 };
 
+/** What the method is doing: "Ended" once the session ended, "Held" while a clinician holds
+ * θ (the method then only learns), else its mode at the last reach. */
+function modeWords(session, last) {
+  if (ENDED.has(session.state)) return "Ended";
+  if (session.held_theta !== null) return "Held";
+  return last?.mode ? MODE_WORDS[last.mode] : "—";
+}
+
 /** [status, words] of a connected session's device, from the session's state, whether the
  * device is connected now, and how many reaches it has sent (a device that sent some and is
  * gone was lost; one that never connected was not seen yet). */
@@ -52,263 +58,317 @@ export function deviceStatus(state, connected, reaches) {
   if (connected && state === SessionState.created) return ["ready", "Device ready: press Start"];
   if (connected && state === SessionState.paused) return ["ready", "Device ready: press Resume"];
   if (connected) return ["running", "Device connected: reaches arriving"];
-  if (reaches > 0 || state === SessionState.running) {
-    return reaches > 0
-      ? ["lost", "Device lost: waiting for it to reconnect…"]
-      : ["not-seen", "Device not connected yet: the session waits for it"];
+  if (reaches > 0) return ["lost", "Device lost: waiting for it to reconnect…"];
+  if (state === SessionState.running) {
+    return ["not-seen", "Device not connected yet: the session waits for it"];
   }
   return ["not-seen", "Device not connected yet: set it up below"];
 }
 
-export async function render(view, [id], app) {
-  const sessionId = Number(id);
-  let session = await api.getSession(sessionId);
-  const [patient, personalizers] = await Promise.all([
-    api.getPatient(session.patient_id),
-    api.listPersonalizers(),
-  ]);
-  const method = personalizers.find((p) => p.name === session.personalizer);
-  let iterations = [];
-  let busy = false;
+/** The reach count in words: scored reach n of N, and every reach where some were repeated. */
+function progressWords(state) {
+  const { session, iterations } = state;
+  const scored = iterations.filter((it) => !it.discarded).length;
+  const repeated = iterations.length - scored;
+  const notes = [
+    repeated
+      ? `${scored} scored, ${repeated} repeated (failed reaches are repeated at the same θ).`
+      : "",
+    session.state === SessionState.paused && session.pause_reason
+      ? `Paused: ${PAUSE_WORDS[session.pause_reason]}.`
+      : "",
+    session.archived_at
+      ? "Archived: out of the patient’s session list (restore it from the patient’s page)."
+      : "",
+  ];
+  return {
+    scored,
+    text: repeated
+      ? `Scored reach ${scored} of ${session.iterations} · reach ${iterations.length} with ${repeated} repeated`
+      : `Reach ${scored} of ${session.iterations}`,
+    note: notes.filter(Boolean).join(" "),
+  };
+}
 
-  // --- the parts of the page ----------------------------------------------------------------
-  const stateBadge = h("p", { class: "state-badge", role: "status", "aria-live": "polite" });
-  const device = h("p", { class: "device-indicator", role: "status", "aria-live": "polite" });
-  const stream = h("p", { class: "stream-status", role: "status", "aria-live": "polite" });
-  const progressText = h("p", { class: "progress-text" });
-  const progressBar = h("progress", {
-    max: String(session.iterations),
-    value: "0",
-    "aria-label": "Reaches done",
-  });
-  const progressNote = h("p", { class: "hint progress-note" });
-  const controls = h("div", { class: "controls", role: "group", "aria-label": "Session controls" });
-  const actionError = h("p", { class: "action-error", role: "alert", hidden: true });
-  const result = h("section", { class: "result", hidden: true, "aria-live": "polite" });
-  const hold = holdPanel(sessionId, (next) => setSession(next));
-  const numbers = {
+function statusLine(klass) {
+  return h("p", { class: klass, role: "status", "aria-live": "polite" });
+}
+
+/** The controls, every one built once: an action's button, and the links shown at the end. */
+function buildControls(patient, { act, askStop }) {
+  const buttons = Object.fromEntries(
+    Object.entries(ACTION_LABELS).map(([action, label]) => [
+      action,
+      h(
+        "button",
+        {
+          type: "button",
+          class: `button big ${action === "stop" ? "danger" : "primary"}`,
+          dataset: { action },
+          hidden: true,
+          onclick: () => (action === "stop" ? askStop() : act(action)),
+        },
+        label,
+      ),
+    ]),
+  );
+  const after = [
+    h(
+      "a",
+      { class: "button big primary", href: `#/patients/${patient.id}/sessions/new`, hidden: true },
+      "New session",
+    ),
+    h(
+      "a",
+      { class: "button big secondary", href: `#/patients/${patient.id}`, hidden: true },
+      "Back to the patient",
+    ),
+  ];
+  const element = h(
+    "div",
+    { class: "controls", role: "group", "aria-label": "Session controls" },
+    Object.values(buttons),
+    after,
+  );
+  return { element, buttons, after };
+}
+
+function showControls(controls, { session, busy }) {
+  const offered = ACTIONS[session.state] ?? [];
+  for (const [action, button] of Object.entries(controls.buttons)) {
+    button.hidden = !offered.includes(action);
+    button.disabled = busy;
+  }
+  for (const link of controls.after) link.hidden = !ENDED.has(session.state);
+}
+
+function titleBlock(session, patient, method) {
+  const limits = session.limits_that_bind;
+  return h(
+    "div",
+    {},
+    heading(`${patient.code} · session ${session.id}`),
+    h(
+      "p",
+      { class: "subtitle" },
+      `${TASK_WORDS[session.task]} · ${method?.label ?? session.personalizer} · started at θ ${theta(session.start_theta)} · safe θ ${session.theta_min}–${session.theta_max} · created ${dateTime(session.created_at)}`,
+    ),
+    limits.length
+      ? h("p", { class: "subtitle" }, `This session's limits apply: ${limits.join("; ")}.`)
+      : null,
+  );
+}
+
+function nowNumbers(parts) {
+  const item = (label, number, ...more) => h("div", {}, h("dt", {}, label), number, ...more);
+  return h(
+    "dl",
+    { class: "now" },
+    item("θ for the next reach", parts.theta),
+    item("Best θ so far", parts.thetaHat),
+    item(
+      "Last score",
+      parts.score,
+      h("dd", { class: "hint" }, "Higher is better: closer and faster (0–200)."),
+    ),
+    item("The method is", parts.mode),
+  );
+}
+
+/** Every part of the page, built once; `on` holds what its controls do. */
+function buildPage(view, { session, patient, method }, on) {
+  const connected = session.task === TaskKind.connected;
+  const parts = {
+    badge: statusLine("state-badge"),
+    device: connected ? statusLine("device-indicator") : null,
+    stream: statusLine("stream-status"),
+    progressText: h("p", { class: "progress-text" }),
+    progressBar: h("progress", {
+      max: String(session.iterations),
+      value: "0",
+      "aria-label": "Reaches done",
+    }),
+    progressNote: h("p", { class: "hint progress-note" }),
+    controls: buildControls(patient, on),
+    actionError: h("p", { class: "action-error", role: "alert", hidden: true }),
+    result: h("section", { class: "result", hidden: true, "aria-live": "polite" }),
+    hold: holdPanel(session.id, on.changed),
+    deviceSetup: connected ? devicePanel(session.id, takeDeviceToken(session.id)) : null,
     theta: h("dd", { class: "big-number" }),
     thetaHat: h("dd", { class: "big-number" }),
     score: h("dd", { class: "big-number" }),
     mode: h("dd", { class: "big-number mode" }),
+    chartsRoot: h("div", { class: "charts" }),
+    dialog: stopDialog(on.stop),
   };
-  const chartsRoot = h("div", { class: "charts" });
-  const charts = sessionCharts(chartsRoot, session);
-  const dialog = stopDialog(() => act("stop"));
-  const deviceSetup =
-    session.task === TaskKind.connected ? devicePanel(sessionId, takeDeviceToken(sessionId)) : null;
-
+  parts.charts = sessionCharts(parts.chartsRoot, session);
   append(view, [
     patientCrumbs(patient, `Session ${session.id}`),
     h(
       "div",
       { class: "live-head" },
-      h(
-        "div",
-        {},
-        heading(`${patient.code} · session ${session.id}`),
-        h(
-          "p",
-          { class: "subtitle" },
-          `${TASK_WORDS[session.task]} · ${method?.label ?? session.personalizer} · started at θ ${theta(session.start_theta)} · safe θ ${session.theta_min}–${session.theta_max} · created ${dateTime(session.created_at)}`,
-        ),
-        session.limits_that_bind.length
-          ? h("p", { class: "subtitle" }, `This session's limits apply: ${session.limits_that_bind.join("; ")}.`)
-          : null,
-      ),
-      h(
-        "div",
-        { class: "status-stack" },
-        stateBadge,
-        session.task === TaskKind.connected ? device : null,
-        stream,
-      ),
+      titleBlock(session, patient, method),
+      h("div", { class: "status-stack" }, parts.badge, parts.device, parts.stream),
     ),
     h(
       "section",
       { class: "panel live-bar", "aria-label": "Progress and controls" },
-      h("div", { class: "progress" }, progressText, progressBar, progressNote),
-      controls,
-      actionError,
-      hold.element,
+      h("div", { class: "progress" }, parts.progressText, parts.progressBar, parts.progressNote),
+      parts.controls.element,
+      parts.actionError,
+      parts.hold.element,
     ),
-    result,
-    deviceSetup,
-    h(
-      "dl",
-      { class: "now" },
-      h("div", {}, h("dt", {}, "θ for the next reach"), numbers.theta),
-      h("div", {}, h("dt", {}, "Best θ so far"), numbers.thetaHat),
-      h(
-        "div",
-        {},
-        h("dt", {}, "Last score"),
-        numbers.score,
-        h("dd", { class: "hint" }, "Higher is better: closer and faster (0–200)."),
-      ),
-      h("div", {}, h("dt", {}, "The method is"), numbers.mode),
-    ),
-    view3dPanel(sessionId),
-    chartsRoot,
-    notesPanel(sessionId),
-    dialog,
+    parts.result,
+    parts.deviceSetup,
+    nowNumbers(parts),
+    view3dPanel(session.id),
+    parts.chartsRoot,
+    notesPanel(session.id),
+    parts.dialog,
   ]);
+  return parts;
+}
 
-  // --- showing the state --------------------------------------------------------------------
-  function showState() {
-    const state = session.state;
-    stateBadge.textContent = stateWord(state);
-    stateBadge.dataset.state = state;
-    if (deviceSetup) {
-      deviceSetup.hidden = ENDED.has(state);
-      device.hidden = ENDED.has(state);
-      const [status, words] = deviceStatus(state, session.device_connected, iterations.length);
-      device.dataset.device = status;
-      device.textContent = words;
-    }
-    const scored = iterations.filter((it) => !it.discarded).length;
-    const discarded = iterations.length - scored;
-    progressText.textContent = discarded
-      ? `Scored reach ${scored} of ${session.iterations} · reach ${iterations.length} with ${discarded} repeated`
-      : `Reach ${scored} of ${session.iterations}`;
-    progressBar.value = scored;
-    progressBar.setAttribute("aria-valuetext", `${scored} of ${session.iterations} reaches`);
-    progressNote.textContent = [
-      discarded
-        ? `${scored} scored, ${discarded} repeated (failed reaches are repeated at the same θ).`
-        : "",
-      state === SessionState.paused && session.pause_reason
-        ? `Paused: ${PAUSE_WORDS[session.pause_reason]}.`
-        : "",
-      session.archived_at
-        ? "Archived: out of the patient’s session list (restore it from the patient’s page)."
-        : "",
-    ]
-      .filter(Boolean)
-      .join(" ");
-    const last = iterations.at(-1);
-    const lastScored = iterations.findLast((it) => !it.discarded);
-    numbers.theta.textContent = ENDED.has(state) ? "—" : theta(session.theta);
-    // Before its first scored reach a session has estimated nothing of this patient yet
-    numbers.thetaHat.textContent = lastScored ? theta(session.theta_hat) : "—";
-    numbers.score.textContent = lastScored ? number(lastScored.score) : "—";
-    numbers.mode.textContent = modeWords(session, last);
-    showControls(state);
-    hold.show(session);
-    showResult();
-  }
+function showDevice(parts, { session, iterations }) {
+  if (!parts.device) return;
+  const ended = ENDED.has(session.state);
+  parts.deviceSetup.hidden = ended;
+  parts.device.hidden = ended;
+  const [status, words] = deviceStatus(session.state, session.device_connected, iterations.length);
+  parts.device.dataset.device = status;
+  parts.device.textContent = words;
+}
 
-  function showControls(state) {
-    const actions = ACTIONS[state] ?? [];
-    replace(
-      controls,
-      actions.map((action) =>
-        h(
-          "button",
-          {
-            type: "button",
-            class: `button big ${action === "stop" ? "danger" : "primary"}`,
-            dataset: { action },
-            disabled: busy,
-            onclick: () => (action === "stop" ? dialog.showModal() : act(action)),
-          },
-          ACTION_LABELS[action],
-        ),
-      ),
-      ENDED.has(state)
-        ? [
-            h(
-              "a",
-              { class: "button big primary", href: `#/patients/${patient.id}/sessions/new` },
-              "New session",
-            ),
-            h(
-              "a",
-              { class: "button big secondary", href: `#/patients/${patient.id}` },
-              "Back to the patient",
-            ),
-          ]
-        : null,
-    );
-  }
+function showNumbers(parts, { session, iterations }) {
+  const lastScored = iterations.findLast((it) => !it.discarded);
+  parts.theta.textContent = ENDED.has(session.state) ? "—" : theta(session.theta);
+  // Before its first scored reach a session has estimated nothing of this patient yet
+  parts.thetaHat.textContent = lastScored ? theta(session.theta_hat) : "—";
+  parts.score.textContent = lastScored ? number(lastScored.score) : "—";
+  parts.mode.textContent = modeWords(session, iterations.at(-1));
+}
 
-  function showResult() {
-    result.hidden = !ENDED.has(session.state);
-    if (!result.hidden) showOutcome(result, session, setSession);
-  }
+/** The page from `state` ({session, iterations, busy}): text and visibility, in place. */
+function show(parts, state, changed) {
+  const { session } = state;
+  parts.badge.textContent = stateWord(session.state);
+  parts.badge.dataset.state = session.state;
+  showDevice(parts, state);
+  const progress = progressWords(state);
+  parts.progressText.textContent = progress.text;
+  parts.progressBar.value = progress.scored;
+  parts.progressBar.setAttribute(
+    "aria-valuetext",
+    `${progress.scored} of ${session.iterations} reaches`,
+  );
+  parts.progressNote.textContent = progress.note;
+  showNumbers(parts, state);
+  showControls(parts.controls, state);
+  parts.hold.show(session);
+  // the outcome changes only with the session (a decision, a revocation), never with a reach
+  parts.result.hidden = !ENDED.has(session.state);
+  if (!parts.result.hidden) showOutcome(parts.result, session, changed);
+}
 
+function showStream(stream, status, attempt = 0) {
+  stream.dataset.stream = status;
+  stream.textContent =
+    STREAM_WORDS[status] + (status === "reconnecting" && attempt > 1 ? ` (attempt ${attempt})` : "");
+}
+
+export async function render(view, [id], app) {
+  const sessionId = Number(id);
+  const session = await api.getSession(sessionId);
+  const [patient, personalizers] = await Promise.all([
+    api.getPatient(session.patient_id),
+    api.listPersonalizers(),
+  ]);
+  const method = personalizers.find((p) => p.name === session.personalizer);
+  const state = { session, iterations: [], busy: false };
   let frame = null;
+  let live = null;
+
   function redraw() {
     if (frame) return;
     frame = requestAnimationFrame(() => {
       frame = null;
-      showState();
-      charts.update(iterations);
+      show(parts, state, setSession);
+      parts.charts.update(state.iterations);
     });
   }
 
   function setSession(next) {
-    session = next;
+    state.session = next;
     redraw();
-    if (ENDED.has(session.state)) {
-      live.close();
-      showStream("ended");
+    if (ENDED.has(next.state)) {
+      live?.close();
+      showStream(parts.stream, "ended");
     }
   }
 
-  function showStream(status, attempt = 0) {
-    stream.dataset.stream = status;
-    stream.textContent =
-      STREAM_WORDS[status] +
-      (status === "reconnecting" && attempt > 1 ? ` (attempt ${attempt})` : "");
-  }
-
-  // --- actions --------------------------------------------------------------------------
   async function act(action) {
-    busy = true;
-    actionError.hidden = true;
-    showControls(session.state);
+    state.busy = true;
+    parts.actionError.hidden = true;
+    showControls(parts.controls, state);
+    let next = state.session;
     try {
-      session = await api.changeSession(sessionId, action);
+      next = await api.changeSession(sessionId, action);
     } catch (error) {
       if (error.status === 401) return;
-      actionError.textContent = describe(error, { thing: "session", action });
-      actionError.hidden = false;
-      if (error.status === 409) session = await api.getSession(sessionId).catch(() => session);
+      parts.actionError.textContent = describe(error, { thing: "session", action });
+      parts.actionError.hidden = false;
+      if (error.status === 409) next = await api.getSession(sessionId).catch(() => next);
     } finally {
-      busy = false;
-      setSession(session);
-      const next = controls.querySelector("button.primary, a.primary");
-      if (next && !document.querySelector("dialog[open]")) next.focus();
+      state.busy = false;
+      setSession(next);
+      showControls(parts.controls, state);
+      const offered = parts.controls.element.querySelector(
+        "button.primary:not([hidden]), a.primary:not([hidden])",
+      );
+      if (offered && !document.querySelector("dialog[open]")) offered.focus();
     }
   }
 
-  // --- the stream -----------------------------------------------------------------------
-  const live = new SessionStream(sessionId, {
-    status: showStream,
-    snapshot(next, fresh) {
-      iterations = iterations.concat(fresh);
-      setSession(next);
+  const parts = buildPage(
+    view,
+    { session, patient, method },
+    {
+      act,
+      askStop: () => parts.dialog.showModal(),
+      stop: () => act("stop"),
+      changed: setSession,
     },
-    iteration(iteration, next) {
-      iterations.push(iteration);
-      setSession(next);
-    },
-    session: setSession,
-    notFound() {
-      showStream("ended");
-      actionError.textContent = "This session no longer exists on the server.";
-      actionError.hidden = false;
-    },
-  });
-  showState();
-  charts.update(iterations);
+  );
+  live = sessionStream(sessionId, state, parts, setSession);
+  show(parts, state, setSession);
+  parts.charts.update(state.iterations);
   live.start(0);
 
   return () => {
     live.close();
     if (frame) cancelAnimationFrame(frame);
-    charts.destroy();
-    if (dialog.open) dialog.close();
+    parts.charts.destroy();
+    if (parts.dialog.open) parts.dialog.close();
   };
+}
+
+/** The session's live events, each folded into `state`. */
+function sessionStream(sessionId, state, parts, setSession) {
+  return new SessionStream(sessionId, {
+    status: (status, attempt) => showStream(parts.stream, status, attempt),
+    snapshot(next, fresh) {
+      state.iterations = state.iterations.concat(fresh);
+      setSession(next);
+    },
+    iteration(iteration, next) {
+      state.iterations.push(iteration);
+      setSession(next);
+    },
+    session: setSession,
+    notFound() {
+      showStream(parts.stream, "ended");
+      parts.actionError.textContent = "This session no longer exists on the server.";
+      parts.actionError.hidden = false;
+    },
+  });
 }

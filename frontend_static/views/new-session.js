@@ -1,6 +1,10 @@
 // A new fitting session for a patient, asking first what a clinician decides: where the
 // reaches come from, how many, and where θ starts. The method (personalizer) and its
 // settings, and a simulation's seed, are under "Advanced", their defaults filled in.
+//
+// The form is built once from its parts (where the reaches come from, the run, where θ
+// starts); `showChoices` shows and hides what the choices ask for, `readBody` reads the
+// request body from it.
 
 import * as api from "../api.js";
 import { ErrorCode, TaskKind } from "../constants.js";
@@ -38,21 +42,13 @@ function segment(cm) {
   return cm ? `${number(cm)} cm` : "not recorded (default used)";
 }
 
-export async function render(view, [id]) {
-  const [patient, personalizers, limits] = await Promise.all([
-    api.getPatient(id),
-    api.listPersonalizers(),
-    api.safeRange(),
-  ]);
-  const form = h("form", { class: "panel form new-session", novalidate: true });
-  const radio = (name) => form.querySelector(`input[name="${name}"]:checked`)?.value;
-
-  // --- task ---------------------------------------------------------------------------
-  const taskChoice = choices({
+/** Where the reaches come from: the task, which simulated person, and a note for each. */
+function taskFields(patient, onchange) {
+  const task = choices({
     name: "task",
     legend: "Where the reaches come from",
     value: TaskKind.simulated,
-    onchange: showTask,
+    onchange,
     options: [
       {
         value: TaskKind.connected,
@@ -71,11 +67,11 @@ export async function render(view, [id]) {
       },
     ],
   });
-  const subjectChoice = choices({
+  const subject = choices({
     name: "subject",
     legend: "Which simulated person",
     value: "A",
-    onchange: showTask,
+    onchange,
     options: [
       { value: "A", label: "Study participant A", hint: "(modelled from the published study)" },
       { value: "B", label: "Study participant B", hint: "(a harder one to fit)" },
@@ -95,8 +91,12 @@ export async function render(view, [id]) {
     "After you create the session, the device token and the address the device connects to " +
       "are shown once, on the session’s page.",
   );
+  const element = h("div", {}, task, subject, custom.element, kinematicNote, connectedNote);
+  return { element, subject, custom, kinematicNote, connectedNote };
+}
 
-  // --- the run --------------------------------------------------------------------------
+/** How many reaches, how fast, with which seed, and whether to stop once confident. */
+function runFields() {
   const iterations = input({ type: "number", min: "1", max: "1000", step: "1", value: "150" });
   const seed = input({ type: "number", min: "0", step: "1", placeholder: "random" });
   const speed = input({
@@ -106,19 +106,51 @@ export async function render(view, [id]) {
     step: "any",
     placeholder: "real time",
   });
-  const stopWhenConfident = h("input", {
-    type: "checkbox",
-    id: "stop-when-confident",
-    checked: true,
+  const stopWhenConfident = h("input", { type: "checkbox", id: "stop-when-confident", checked: true });
+  const elements = [
+    field({
+      name: "iterations",
+      label: "Number of reaches",
+      control: iterations,
+      hint:
+        "1 to 1000. A reach takes 2–2.5 s: 150 reaches, with rests, take 30 to 60 minutes. " +
+        "A failed reach is repeated.",
+    }),
+    h(
+      "div",
+      { class: "field checkbox" },
+      stopWhenConfident,
+      h(
+        "label",
+        { for: "stop-when-confident" },
+        "Stop when confident: end early once the result is confident",
+      ),
+    ),
+  ];
+  const speedField = field({
+    name: "speed",
+    label: "Speed, reaches per second",
+    control: speed,
+    hint: "Empty: real time (one reach every 2–2.5 s).",
   });
-  const range = safeRangeFields(limits, showTask);
+  const seedField = field({
+    name: "seed",
+    label: "Seed",
+    control: seed,
+    hint: "The same seed replays the same simulated person exactly. Empty: a random one.",
+  });
+  return { iterations, seed, speed, stopWhenConfident, elements, speedField, seedField };
+}
+
+/** Where θ starts: the patient's accepted θ, 1.0, or another inside the safe range. */
+function startFields(patient, onchange) {
   const last = patient.personalized_theta;
-  const otherTheta = input({ type: "number", step: "0.01", value: "1.0" });
-  const startChoice = choices({
+  const other = input({ type: "number", step: "0.01", value: "1.0" });
+  const choice = choices({
     name: "start_theta",
     legend: "Start from",
     value: last === null ? "1.0" : "last",
-    onchange: showTask,
+    onchange,
     options: [
       {
         value: "last",
@@ -132,176 +164,184 @@ export async function render(view, [id]) {
       { value: "other", label: "Another θ" },
     ],
   });
-  const otherThetaField = field({
+  const otherField = field({
     name: "start_theta",
     label: "Start θ",
-    control: otherTheta,
+    control: other,
     hint: "Within the session’s safe range.",
   });
-  const otherThetaHint = otherThetaField.querySelector(".hint");
-  const speedField = field({
-    name: "speed",
-    label: "Speed, reaches per second",
-    control: speed,
-    hint: "Empty: real time (one reach every 2–2.5 s).",
-  });
-  const seedField = field({
-    name: "seed",
-    label: "Seed",
-    control: seed,
-    hint: "The same seed replays the same simulated person exactly. Empty: a random one.",
-  });
-  const tuning = personalizerFields(personalizers);
+  return { choice, other, otherField, otherHint: otherField.querySelector(".hint") };
+}
 
-  const advanced = h(
+/** Every part of the form, built once, in `form`. */
+function buildForm(form, { patient, personalizers, limits }, onchange) {
+  const parts = {
+    task: taskFields(patient, onchange),
+    run: runFields(),
+    range: safeRangeFields(limits, onchange),
+    start: startFields(patient, onchange),
+    tuning: personalizerFields(personalizers),
+    submit: h("button", { type: "submit", class: "button primary big" }, "Create session"),
+  };
+  parts.advanced = h(
     "details",
     { class: "advanced" },
     h("summary", {}, "Advanced: the method and its settings"),
-    tuning.element,
-    seedField,
+    parts.tuning.element,
+    parts.run.seedField,
   );
-
-  const submit = h("button", { type: "submit", class: "button primary big" }, "Create session");
   form.append(
     formError(),
     h(
       "div",
       { class: "form-columns" },
-      h("div", {}, taskChoice, subjectChoice, custom.element, kinematicNote, connectedNote),
+      parts.task.element,
       h(
         "div",
         {},
-        field({
-          name: "iterations",
-          label: "Number of reaches",
-          control: iterations,
-          hint:
-            "1 to 1000. A reach takes 2–2.5 s: 150 reaches, with rests, take 30 to 60 minutes. " +
-            "A failed reach is repeated.",
-        }),
-        h(
-          "div",
-          { class: "field checkbox" },
-          stopWhenConfident,
-          h(
-            "label",
-            { for: "stop-when-confident" },
-            "Stop when confident: end early once the result is confident",
-          ),
-        ),
-        speedField,
-        range.element,
-        startChoice,
-        otherThetaField,
+        parts.run.elements,
+        parts.run.speedField,
+        parts.range.element,
+        parts.start.choice,
+        parts.start.otherField,
       ),
     ),
-    advanced,
+    parts.advanced,
     h(
       "div",
       { class: "actions" },
-      submit,
+      parts.submit,
       h("a", { class: "button secondary", href: `#/patients/${patient.id}` }, "Cancel"),
     ),
   );
+  return parts;
+}
 
-  function showTask() {
-    const task = radio("task");
-    subjectChoice.hidden = task !== TaskKind.simulated;
-    custom.element.hidden = !(task === TaskKind.simulated && radio("subject") === "custom");
-    kinematicNote.hidden = task !== TaskKind.kinematic;
-    connectedNote.hidden = task !== TaskKind.connected;
-    speedField.hidden = task === TaskKind.connected;
-    seedField.hidden = task === TaskKind.connected;
-    otherThetaField.hidden = radio("start_theta") !== "other";
-    const { low, high } = range.shown();
-    otherTheta.min = String(low);
-    otherTheta.max = String(high);
-    otherThetaHint.textContent = `Within the session’s safe range, ${low} to ${high}.`;
+/** Show what the choices (`radio(name)`: the chosen value) ask for, hide the rest. */
+function showChoices(parts, radio) {
+  const task = radio("task");
+  const { subject, custom, kinematicNote, connectedNote } = parts.task;
+  subject.hidden = task !== TaskKind.simulated;
+  custom.element.hidden = !(task === TaskKind.simulated && radio("subject") === "custom");
+  kinematicNote.hidden = task !== TaskKind.kinematic;
+  connectedNote.hidden = task !== TaskKind.connected;
+  parts.run.speedField.hidden = task === TaskKind.connected;
+  parts.run.seedField.hidden = task === TaskKind.connected;
+  const { other, otherField, otherHint } = parts.start;
+  otherField.hidden = radio("start_theta") !== "other";
+  const { low, high } = parts.range.shown();
+  other.min = String(low);
+  other.max = String(high);
+  otherHint.textContent = `Within the session’s safe range, ${low} to ${high}.`;
+}
+
+/** A simulation's seed and speed into `body`, their problems into `errors`. */
+function readSimulation(run, body, errors) {
+  const s = numberValue(run.seed);
+  if (s !== null && !(Number.isInteger(s) && s >= 0)) {
+    errors.set("seed", "A whole number, 0 or more (or empty).");
+  } else if (s !== null) body.seed = s;
+  const v = numberValue(run.speed);
+  if (v !== null && !(v > 0 && v <= 1000)) {
+    errors.set("speed", "More than 0 and at most 1000 reaches per second (or empty).");
+  } else if (v !== null) body.speed = v;
+}
+
+/** The start θ into `body` (none: the patient's accepted θ), its problems into `errors`. */
+function readStart(parts, chosen, body, errors) {
+  const { low, high } = parts.range.shown();
+  if (chosen === "1.0" && !(low <= 1.0 && 1.0 <= high)) {
+    errors.set("start_theta", `θ 1.0 lies outside the range ${low} to ${high}: choose a θ in it.`);
+  } else if (chosen === "1.0") body.start_theta = 1.0;
+  if (chosen === "other") {
+    const start = numberValue(parts.start.other);
+    if (start === null || !(start >= low && start <= high)) {
+      errors.set("start_theta", `A θ from ${low} to ${high}.`);
+    } else body.start_theta = start;
   }
+}
 
-  /** The request body and the problems found before sending it. */
-  function build() {
-    const errors = new Map();
-    const task = radio("task");
-    const { personalizer, overrides } = tuning.read(errors);
-    const body = { task, personalizer, stop_when_confident: stopWhenConfident.checked };
-    if (Object.keys(overrides).length) body.personalizer_settings = overrides;
-    const n = numberValue(iterations);
-    if (n === null || !Number.isInteger(n) || n < 1 || n > 1000) {
-      errors.set("iterations", "A whole number from 1 to 1000.");
-    } else body.iterations = n;
-    if (task !== TaskKind.connected) {
-      const s = numberValue(seed);
-      if (s !== null && !(Number.isInteger(s) && s >= 0)) {
-        errors.set("seed", "A whole number, 0 or more (or empty).");
-      } else if (s !== null) body.seed = s;
-      const v = numberValue(speed);
-      if (v !== null && !(v > 0 && v <= 1000)) {
-        errors.set("speed", "More than 0 and at most 1000 reaches per second (or empty).");
-      } else if (v !== null) body.speed = v;
-    }
-    if (task === TaskKind.simulated) {
-      body.subject = radio("subject") === "custom" ? custom.read(errors) : radio("subject");
-    }
-    Object.assign(body, range.read(errors));
-    const { low, high } = range.shown();
-    if (radio("start_theta") === "1.0" && !(low <= 1.0 && 1.0 <= high)) {
-      errors.set("start_theta", `θ 1.0 lies outside the range ${low} to ${high}: choose a θ in it.`);
-    } else if (radio("start_theta") === "1.0") body.start_theta = 1.0;
-    if (radio("start_theta") === "other") {
-      const start = numberValue(otherTheta);
-      if (start === null || !(start >= low && start <= high)) {
-        errors.set("start_theta", `A θ from ${low} to ${high}.`);
-      } else body.start_theta = start;
-    }
-    if ([...errors.keys()].some((k) => k === "seed" || k.startsWith("personalizer_settings."))) {
-      advanced.open = true;
-    }
-    return { body, errors };
+/** The request body and the problems found before sending it. */
+function readBody(parts, radio) {
+  const errors = new Map();
+  const task = radio("task");
+  const { personalizer, overrides } = parts.tuning.read(errors);
+  const body = { task, personalizer, stop_when_confident: parts.run.stopWhenConfident.checked };
+  if (Object.keys(overrides).length) body.personalizer_settings = overrides;
+  const n = numberValue(parts.run.iterations);
+  if (n === null || !Number.isInteger(n) || n < 1 || n > 1000) {
+    errors.set("iterations", "A whole number from 1 to 1000.");
+  } else body.iterations = n;
+  if (task !== TaskKind.connected) readSimulation(parts.run, body, errors);
+  if (task === TaskKind.simulated) {
+    const subject = radio("subject");
+    body.subject = subject === "custom" ? parts.task.custom.read(errors) : subject;
   }
-
-  function refused(error) {
-    if (error.code === ErrorCode.invalid_range) {
-      showErrors(form, new Map(), [], `The safe range was not accepted: ${describe(error)}`);
-    } else if (error.code === ErrorCode.invalid_settings) {
-      advanced.open = true;
-      tuning.refused(describe(error));
-      showErrors(form, new Map(), [], "The personalizer settings were not accepted: see below.");
-    } else if (error.status === 422) {
-      const { byField, rest } = fieldErrors(error, FIELDS);
-      if ([...byField.keys()].some((k) => k === "seed" || k.startsWith("personalizer"))) {
-        advanced.open = true;
-      }
-      showErrors(form, custom.place(byField), rest.map(symbols));
-    } else {
-      showErrors(form, new Map(), [], describe(error, { thing: "patient" }));
-    }
+  Object.assign(body, parts.range.read(errors));
+  readStart(parts, radio("start_theta"), body, errors);
+  if ([...errors.keys()].some((k) => k === "seed" || k.startsWith("personalizer_settings."))) {
+    parts.advanced.open = true;
   }
+  return { body, errors };
+}
 
-  form.addEventListener("submit", async (event) => {
+/** The server's refusal, said where it belongs. */
+function showRefusal(form, parts, error) {
+  if (error.code === ErrorCode.invalid_range) {
+    showErrors(form, new Map(), [], `The safe range was not accepted: ${describe(error)}`);
+  } else if (error.code === ErrorCode.invalid_settings) {
+    parts.advanced.open = true;
+    parts.tuning.refused(describe(error));
+    showErrors(form, new Map(), [], "The personalizer settings were not accepted: see below.");
+  } else if (error.status === 422) {
+    const { byField, rest } = fieldErrors(error, FIELDS);
+    if ([...byField.keys()].some((k) => k === "seed" || k.startsWith("personalizer"))) {
+      parts.advanced.open = true;
+    }
+    showErrors(form, parts.task.custom.place(byField), rest.map(symbols));
+  } else {
+    showErrors(form, new Map(), [], describe(error, { thing: "patient" }));
+  }
+}
+
+/** Create the session from `body`, then open its page (a connected one with its token). */
+async function create(form, parts, patient, body) {
+  const { submit } = parts;
+  submit.disabled = true;
+  submit.textContent = "Creating…";
+  try {
+    const session = await api.createSession(patient.id, body);
+    if (session.task === TaskKind.connected) {
+      rememberDeviceToken(session.id, await api.issueDeviceToken(session.id));
+    }
+    location.hash = `#/sessions/${session.id}`;
+  } catch (error) {
+    submit.disabled = false;
+    submit.textContent = "Create session";
+    if (error.status !== 401) showRefusal(form, parts, error);
+  }
+}
+
+export async function render(view, [id]) {
+  const [patient, personalizers, limits] = await Promise.all([
+    api.getPatient(id),
+    api.listPersonalizers(),
+    api.safeRange(),
+  ]);
+  const form = h("form", { class: "panel form new-session", novalidate: true });
+  const radio = (name) => form.querySelector(`input[name="${name}"]:checked`)?.value;
+  const parts = buildForm(form, { patient, personalizers, limits }, () => showChoices(parts, radio));
+  form.addEventListener("submit", (event) => {
     event.preventDefault();
     clearErrors(form);
-    const { body, errors } = build();
+    const { body, errors } = readBody(parts, radio);
     if (errors.size) return showErrors(form, errors);
-    submit.disabled = true;
-    submit.textContent = "Creating…";
-    try {
-      const session = await api.createSession(patient.id, body);
-      if (session.task === TaskKind.connected) {
-        rememberDeviceToken(session.id, await api.issueDeviceToken(session.id));
-      }
-      location.hash = `#/sessions/${session.id}`;
-    } catch (error) {
-      submit.disabled = false;
-      submit.textContent = "Create session";
-      if (error.status !== 401) refused(error);
-    }
+    return create(form, parts, patient, body);
   });
-
   view.append(
     patientCrumbs(patient, "New session"),
     heading(`New session for ${patient.code}`),
     form,
   );
-  showTask();
+  showChoices(parts, radio);
 }

@@ -23,155 +23,145 @@ const COLUMNS = [
   ["Files", "downloads"],
 ];
 
-/** The table, and under it the comparison's button; `changed(words)` reloads after an
- * archive or a restore, saying what happened. */
-export function patientSessions(sessions, { app, patient, downloadButton, methods, changed }) {
-  const chosen = new Set();
-  const problem = h("p", { class: "action-error", role: "alert", hidden: true });
-  const compare = h(
+/** The comparison's button and hint, from the sessions ticked (`chosen`). */
+function compareBar(app, patient, chosen) {
+  const button = h(
     "button",
     { type: "button", class: "button primary", disabled: true },
     "Compare the chosen sessions",
   );
-  const compareHint = h("p", { class: "hint", id: "compare-hint" }, "");
-  compare.setAttribute("aria-describedby", "compare-hint");
-  compare.addEventListener("click", () => {
+  const hint = h("p", { class: "hint", id: "compare-hint" }, "");
+  button.setAttribute("aria-describedby", "compare-hint");
+  button.addEventListener("click", () => {
     const ids = [...chosen].sort((a, b) => a - b).join(",");
     app.go(`#/patients/${patient.id}/compare/${ids}`);
   });
-  function showChoice() {
-    compare.disabled = chosen.size < 2 || chosen.size > LINES.length;
-    compareHint.textContent =
+  function show() {
+    button.disabled = chosen.size < 2 || chosen.size > LINES.length;
+    hint.textContent =
       chosen.size < 2
         ? "Tick two or more sessions to see them side by side."
         : chosen.size > LINES.length
           ? `At most ${LINES.length} at a time: untick ${chosen.size - LINES.length}.`
           : `${chosen.size} sessions chosen.`;
   }
-  showChoice();
+  show();
+  return { element: h("div", { class: "compare-bar" }, button, hint), show };
+}
 
-  function archiveButton(s) {
-    if (LIVE.has(s.state)) return h("span", { class: "hint" }, "stop it to archive");
-    const action = s.archived_at ? "restore" : "archive";
-    const label = s.archived_at ? "Restore" : "Archive";
-    const button = h(
-      "button",
-      { type: "button", class: "button secondary small", "aria-label": `${label} session ${s.id}` },
-      label,
-    );
-    button.addEventListener("click", async () => {
-      button.disabled = true;
-      problem.hidden = true;
-      try {
-        await api.changeSession(s.id, action);
-        await changed(
-          s.archived_at
-            ? `Session ${s.id} is restored.`
-            : `Session ${s.id} is archived: every record is kept; “Show archived sessions” shows it.`,
-        );
-      } catch (error) {
-        if (error.status === 401) return;
-        problem.textContent = `Session ${s.id}: ${describe(error, { thing: "session", action })}`;
-        problem.hidden = false;
-        button.disabled = false;
-      }
-    });
-    return button;
-  }
+/** Archive (or restore) session `s`; a refusal is said in `problem`, a success reloads. */
+function archiveButton(s, problem, changed) {
+  if (LIVE.has(s.state)) return h("span", { class: "hint" }, "stop it to archive");
+  const action = s.archived_at ? "restore" : "archive";
+  const label = s.archived_at ? "Restore" : "Archive";
+  const button = h(
+    "button",
+    { type: "button", class: "button secondary small", "aria-label": `${label} session ${s.id}` },
+    label,
+  );
+  button.addEventListener("click", async () => {
+    button.disabled = true;
+    problem.hidden = true;
+    try {
+      await api.changeSession(s.id, action);
+      await changed(
+        s.archived_at
+          ? `Session ${s.id} is restored.`
+          : `Session ${s.id} is archived: every record is kept; “Show archived sessions” shows it.`,
+      );
+    } catch (error) {
+      if (error.status === 401) return;
+      problem.textContent = `Session ${s.id}: ${describe(error, { thing: "session", action })}`;
+      problem.hidden = false;
+      button.disabled = false;
+    }
+  });
+  return button;
+}
 
-  function pick(s) {
-    const box = h("input", {
-      type: "checkbox",
-      "aria-label": `Compare session ${s.id}`,
-      onchange: () => {
-        if (box.checked) chosen.add(s.id);
-        else chosen.delete(s.id);
-        showChoice();
-      },
-    });
-    return box;
-  }
+function pick(s, chosen, changed) {
+  const box = h("input", {
+    type: "checkbox",
+    "aria-label": `Compare session ${s.id}`,
+    onchange: () => {
+      if (box.checked) chosen.add(s.id);
+      else chosen.delete(s.id);
+      changed();
+    },
+  });
+  return box;
+}
 
+function downloads(s, downloadButton) {
+  return [
+    downloadButton("PDF", api.REPORTS.sessionPdf(s.id), { name: `Session ${s.id} report (PDF)` }),
+    downloadButton("CSV", api.REPORTS.sessionCsv(s.id), { name: `Session ${s.id} export (CSV)` }),
+    downloadButton("JSON", api.REPORTS.sessionJson(s.id), {
+      name: `Session ${s.id} export (JSON)`,
+    }),
+  ];
+}
+
+/** One session's row; `row` holds what its cells need. */
+function sessionRow(s, row) {
+  const reaches = s.result
+    ? reachCount(s.result)
+    : `${Math.max(0, s.iteration - 1)} of ${s.iterations}`;
+  const result =
+    s.result === null
+      ? "—"
+      : [h("span", { class: "theta" }, theta(s.result.theta)), h("br"), verdictAndDecision(s)];
+  return h(
+    "tr",
+    { dataset: { session: String(s.id) }, class: s.archived_at ? "archived" : null },
+    h("td", { class: "pick" }, pick(s, row.chosen, row.choiceChanged)),
+    h(
+      "th",
+      { scope: "row", class: "nowrap" },
+      h("a", { href: `#/sessions/${s.id}` }, `Session ${s.id}`),
+      s.archived_at ? [h("br"), h("span", { class: "archived-chip" }, "Archived")] : null,
+    ),
+    h("td", { class: "when" }, dateTime(s.created_at)),
+    h("td", {}, s.clinician_id === row.app.clinician?.id ? "You" : `Clinician #${s.clinician_id}`),
+    h(
+      "td",
+      {},
+      TASK_WORDS[s.task] ?? s.task,
+      h("br"),
+      h("span", { class: "hint" }, row.methods.get(s.personalizer) ?? s.personalizer),
+    ),
+    h("td", {}, reaches),
+    h("td", {}, h("span", { class: "state-chip", dataset: { state: s.state } }, stateWord(s.state))),
+    h("td", { class: "num" }, result),
+    h(
+      "td",
+      { class: "downloads" },
+      downloads(s, row.downloadButton),
+      h("br"),
+      archiveButton(s, row.problem, row.changed),
+    ),
+  );
+}
+
+/** The table, and under it the comparison's button; `changed(words)` reloads after an
+ * archive or a restore, saying what happened. */
+export function patientSessions(sessions, { app, patient, downloadButton, methods, changed }) {
+  const chosen = new Set();
+  const problem = h("p", { class: "action-error", role: "alert", hidden: true });
+  const bar = compareBar(app, patient, chosen);
+  const row = { app, methods, downloadButton, problem, changed, chosen, choiceChanged: bar.show };
   const table = h(
     "table",
     { class: "table sessions" },
     h(
       "thead",
       {},
-      h(
-        "tr",
-        {},
-        COLUMNS.map(([label, kind]) => h("th", { scope: "col", class: kind }, label)),
-      ),
+      h("tr", {}, COLUMNS.map(([label, kind]) => h("th", { scope: "col", class: kind }, label))),
     ),
     h(
       "tbody",
       {},
-      sessions.map((s) =>
-        h(
-          "tr",
-          {
-            dataset: { session: String(s.id) },
-            class: s.archived_at ? "archived" : null,
-          },
-          h("td", { class: "pick" }, pick(s)),
-          h(
-            "th",
-            { scope: "row", class: "nowrap" },
-            h("a", { href: `#/sessions/${s.id}` }, `Session ${s.id}`),
-            s.archived_at ? [h("br"), h("span", { class: "archived-chip" }, "Archived")] : null,
-          ),
-          h("td", { class: "when" }, dateTime(s.created_at)),
-          h(
-            "td",
-            {},
-            s.clinician_id === app.clinician?.id ? "You" : `Clinician #${s.clinician_id}`,
-          ),
-          h(
-            "td",
-            {},
-            TASK_WORDS[s.task] ?? s.task,
-            h("br"),
-            h("span", { class: "hint" }, methods.get(s.personalizer) ?? s.personalizer),
-          ),
-          h(
-            "td",
-            {},
-            s.result ? reachCount(s.result) : `${Math.max(0, s.iteration - 1)} of ${s.iterations}`,
-          ),
-          h(
-            "td",
-            {},
-            h("span", { class: "state-chip", dataset: { state: s.state } }, stateWord(s.state)),
-          ),
-          h(
-            "td",
-            { class: "num" },
-            s.result === null
-              ? "—"
-              : [
-                  h("span", { class: "theta" }, theta(s.result.theta)),
-                  h("br"),
-                  verdictAndDecision(s),
-                ],
-          ),
-          h(
-            "td",
-            { class: "downloads" },
-            downloadButton("PDF", api.REPORTS.sessionPdf(s.id), {
-              name: `Session ${s.id} report (PDF)`,
-            }),
-            downloadButton("CSV", api.REPORTS.sessionCsv(s.id), {
-              name: `Session ${s.id} export (CSV)`,
-            }),
-            downloadButton("JSON", api.REPORTS.sessionJson(s.id), {
-              name: `Session ${s.id} export (JSON)`,
-            }),
-            h("br"),
-            archiveButton(s),
-          ),
-        ),
-      ),
+      sessions.map((s) => sessionRow(s, row)),
     ),
   );
   return h(
@@ -179,6 +169,6 @@ export function patientSessions(sessions, { app, patient, downloadButton, method
     { class: "patient-sessions" },
     problem,
     h("div", { class: "table-wrap" }, table),
-    h("div", { class: "compare-bar" }, compare, compareHint),
+    bar.element,
   );
 }

@@ -7,118 +7,73 @@ import { axis, COLORS, createChart, dataTable, safeBounds, uPlot } from "../char
 import { Verdict } from "../constants.js";
 import { append, h, heading, replace } from "../dom.js";
 import { describe } from "../errors.js";
-import {
-  dateTime,
-  parseTime,
-  stateWord,
-  TASK_WORDS,
-  theta,
-  widestRange,
-} from "../format.js";
+import { dateTime, parseTime, theta, widestRange } from "../format.js";
 import { acceptedFrom } from "./decision.js";
 import { prosthesisPanel, recordList } from "./patient-record.js";
 import { patientSessions } from "./patient-sessions.js";
 import { decisionWords, VERDICT } from "./session-outcome.js";
 
-export async function render(view, [id], app) {
-  const [patient, personalizers] = await Promise.all([
-    api.getPatient(id),
-    api.listPersonalizers(),
-  ]);
-  const methods = new Map(personalizers.map((p) => [p.name, p.label]));
-  const downloadError = h("p", { class: "action-error", role: "alert", hidden: true });
-  const archived = Boolean(patient.archived_at);
-
-  function downloadButton(label, report, { name = label } = {}) {
+/** A button that downloads `report`; a failure is said in `problem`. */
+function downloadMaker(problem) {
+  return function downloadButton(label, report, { name = label } = {}) {
     const button = h(
       "button",
-      {
-        type: "button",
-        class: "button secondary small",
-        "aria-label": name === label ? null : name,
-      },
+      { type: "button", class: "button secondary small", "aria-label": name === label ? null : name },
       label,
     );
     button.addEventListener("click", async () => {
-      downloadError.hidden = true;
+      problem.hidden = true;
       button.disabled = true;
       try {
         await api.download(report);
       } catch (error) {
         if (error.status === 401) return;
-        downloadError.textContent =
+        problem.textContent =
           error.status === 404
             ? `${name}: not available on this server yet.`
             : `${name}: ${describe(error, { thing: "report" })}`;
-        downloadError.hidden = false;
+        problem.hidden = false;
       } finally {
         button.disabled = false;
       }
     });
     return button;
-  }
+  };
+}
 
-  const record = recordList(patient);
-
-  const resultsPanel = h("section", { class: "panel" });
-  const sessionsPanel = h(
-    "section",
-    { class: "panel", "aria-labelledby": "sessions-title" },
-    h("h2", { id: "sessions-title" }, "Sessions"),
-  );
-  let chart = null;
-  let sessionsTable = null;
-
-  const sessionsStatus = h("p", { class: "count", role: "status", "aria-live": "polite" });
-
-  /** (Re)draw the results and the sessions, archived ones too when asked; `words` say why. */
-  async function load(words = "") {
-    sessionsStatus.textContent = words;
-    const sessions = await api.listSessions(patient.id, { archived: showArchived.checked });
-    chart?.destroy();
-    chart = resultsChart(resultsPanel, sessions.filter((s) => s.result !== null));
-    sessionsTable?.remove();
-    sessionsTable = sessions.length
-      ? patientSessions([...sessions].sort((a, b) => b.id - a.id), {
-          app,
-          patient,
-          downloadButton,
-          methods,
-          changed: load,
-        })
-      : h("p", { class: "muted" }, "No sessions yet. Start one with “New session”.");
-    sessionsPanel.append(sessionsTable);
-  }
-  const showArchived = h("input", {
-    type: "checkbox",
-    id: "show-archived-sessions",
-    onchange: () =>
-      load().catch((error) => {
-        sessionsStatus.textContent = describe(error, { thing: "patient" });
-      }),
-  });
-
-  const archiveError = h("p", { class: "action-error", role: "alert", hidden: true });
-  const archiveButton = h(
+/** Archive (or restore) the patient: its button, and where a refusal is said. */
+function archiveControl(patient, app) {
+  const archived = Boolean(patient.archived_at);
+  const error = h("p", { class: "action-error", role: "alert", hidden: true });
+  const button = h(
     "button",
     { type: "button", class: "button secondary" },
     archived ? "Restore patient" : "Archive patient",
   );
-  archiveButton.addEventListener("click", async () => {
-    archiveButton.disabled = true;
-    archiveError.hidden = true;
+  button.addEventListener("click", async () => {
+    button.disabled = true;
+    error.hidden = true;
     try {
       await api.archivePatient(patient.id, archived ? "restore" : "archive");
       app.go(location.hash);
-    } catch (error) {
-      if (error.status === 401) return;
-      archiveError.textContent = describe(error, { thing: "patient" });
-      archiveError.hidden = false;
-      archiveButton.disabled = false;
+    } catch (failure) {
+      if (failure.status === 401) return;
+      error.textContent = describe(failure, { thing: "patient" });
+      error.hidden = false;
+      button.disabled = false;
     }
   });
+  return { button, error };
+}
 
-  append(view, [
+function pageHead(patient, downloadButton, archive) {
+  const archived = Boolean(patient.archived_at);
+  const newSession = h(
+    "a",
+    { class: "button primary big", href: `#/patients/${patient.id}/sessions/new` },
+    "New session",
+  );
+  return [
     h(
       "nav",
       { class: "crumbs", "aria-label": "Breadcrumb" },
@@ -132,20 +87,10 @@ export async function render(view, [id], app) {
       h(
         "div",
         { class: "actions" },
-        archived
-          ? null
-          : h(
-              "a",
-              { class: "button primary big", href: `#/patients/${patient.id}/sessions/new` },
-              "New session",
-            ),
-        h(
-          "a",
-          { class: "button secondary", href: `#/patients/${patient.id}/edit` },
-          "Edit patient",
-        ),
+        archived ? null : newSession,
+        h("a", { class: "button secondary", href: `#/patients/${patient.id}/edit` }, "Edit patient"),
         downloadButton("Patient report (PDF)", api.REPORTS.patientPdf(patient.id, patient.code)),
-        patient.live_session ? null : archiveButton,
+        patient.live_session ? null : archive.button,
       ),
     ),
     archived
@@ -156,56 +101,92 @@ export async function render(view, [id], app) {
             "Restore the patient to start a new session.",
         )
       : null,
-    downloadError,
-    archiveError,
+  ];
+}
+
+function currentTheta(patient) {
+  return h(
+    "section",
+    { class: "panel current-theta", "aria-labelledby": "current-theta-title" },
+    h("h2", { id: "current-theta-title" }, "Personalized θ"),
+    h("p", { class: "personalized" }, theta(patient.personalized_theta)),
     h(
-      "div",
-      { class: "patient-top" },
-      h("section", { class: "panel", "aria-label": "Patient record" }, record),
-      h(
-        "section",
-        { class: "panel current-theta", "aria-labelledby": "current-theta-title" },
-        h("h2", { id: "current-theta-title" }, "Personalized θ"),
-        h("p", { class: "personalized" }, theta(patient.personalized_theta)),
-        h(
-          "p",
-          { class: "hint" },
-          patient.personalized_theta === null
-            ? "No accepted result yet: a new session starts from θ 1.0."
-            : [
-                acceptedFrom(patient),
-                ". A new session starts here and confirms or refines it.",
-              ],
-        ),
-      ),
+      "p",
+      { class: "hint" },
+      patient.personalized_theta === null
+        ? "No accepted result yet: a new session starts from θ 1.0."
+        : [acceptedFrom(patient), ". A new session starts here and confirms or refines it."],
     ),
-    prosthesisPanel(patient),
-    resultsPanel,
-    sessionsPanel,
-  ]);
-  sessionsPanel.append(
+  );
+}
+
+/** The results chart and the sessions table, built once and redrawn by `load` from the
+ * server's list (archived sessions too when asked). */
+function sessionsPart(patient, context) {
+  const state = { chart: null, table: null };
+  const results = h("section", { class: "panel" });
+  const status = h("p", { class: "count", role: "status", "aria-live": "polite" });
+  const showArchived = h("input", { type: "checkbox", id: "show-archived-sessions" });
+  const panel = h(
+    "section",
+    { class: "panel", "aria-labelledby": "sessions-title" },
+    h("h2", { id: "sessions-title" }, "Sessions"),
     h(
       "div",
       { class: "choice show-archived" },
       showArchived,
       h("label", { for: "show-archived-sessions" }, "Show archived sessions"),
     ),
-    sessionsStatus,
+    status,
   );
-  await load();
-  return () => chart?.destroy();
+  async function load(words = "") {
+    status.textContent = words;
+    const sessions = await api.listSessions(patient.id, { archived: showArchived.checked });
+    state.chart?.destroy();
+    state.chart = resultsChart(results, sessions.filter((s) => s.result !== null));
+    state.table?.remove();
+    state.table = sessions.length
+      ? patientSessions([...sessions].sort((a, b) => b.id - a.id), { ...context, changed: load })
+      : h("p", { class: "muted" }, "No sessions yet. Start one with “New session”.");
+    panel.append(state.table);
+  }
+  showArchived.addEventListener("change", () =>
+    load().catch((error) => {
+      status.textContent = describe(error, { thing: "patient" });
+    }),
+  );
+  return { elements: [results, panel], load, destroy: () => state.chart?.destroy() };
 }
 
-/** The chart and table of each ended session's result, in `panel`; the chart (or null). */
-function resultsChart(panel, sessions) {
-  const ended = [...sessions].sort((a, b) => a.id - b.id);
-  const [low, high] = widestRange(ended);
-  if (!ended.length) {
-    const none = "The result of each ended session will be plotted here.";
-    replace(panel, h("p", { class: "muted" }, none));
-    return null;
-  }
-  const resultsTable = dataTable("Results over sessions", [
+export async function render(view, [id], app) {
+  const [patient, personalizers] = await Promise.all([
+    api.getPatient(id),
+    api.listPersonalizers(),
+  ]);
+  const methods = new Map(personalizers.map((p) => [p.name, p.label]));
+  const downloadError = h("p", { class: "action-error", role: "alert", hidden: true });
+  const downloadButton = downloadMaker(downloadError);
+  const archive = archiveControl(patient, app);
+  const sessions = sessionsPart(patient, { app, patient, downloadButton, methods });
+  append(view, [
+    pageHead(patient, downloadButton, archive),
+    downloadError,
+    archive.error,
+    h(
+      "div",
+      { class: "patient-top" },
+      h("section", { class: "panel", "aria-label": "Patient record" }, recordList(patient)),
+      currentTheta(patient),
+    ),
+    prosthesisPanel(patient),
+    sessions.elements,
+  ]);
+  await sessions.load();
+  return sessions.destroy;
+}
+
+function resultsTable(ended) {
+  const table = dataTable("Results over sessions", [
     ["Date", (s) => dateTime(s.ended_at ?? s.created_at)],
     ["Session", (s) => String(s.id)],
     ["Result θ", (s) => theta(s.result.theta)],
@@ -213,8 +194,12 @@ function resultsChart(panel, sessions) {
     ["Verdict", (s) => VERDICT[s.result.verdict]?.[0] ?? s.result.verdict],
     ["Decision", (s) => decisionWords(s)],
   ]);
-  resultsTable.update(ended);
-  const chartFigure = h(
+  table.update(ended);
+  return table.element;
+}
+
+function resultsFigure() {
+  return h(
     "figure",
     {
       class: "chart",
@@ -233,78 +218,82 @@ function resultsChart(panel, sessions) {
     ),
     h("div", { class: "chart-body" }),
   );
+}
 
-  replace(panel, chartFigure, resultsTable.element);
-  const chart = createChart(
-    chartFigure,
-    {
-      scales: {
-        x: { time: false, range: (_u, min, max) => [min - 0.5, max + 0.5] },
-        y: { range: [low - 0.1, high + 0.1] },
-      },
-      axes: [
-        axis("Session, by date", {
-          splits: (u) => u.data[0],
-          values: (_u, splits) => splits.map((i) => sessionDay(ended[i - 1])),
-        }),
-        axis("θ"),
-      ],
-      // The legend's marks as the points are drawn (filled, open, grey), not uPlot's squares.
-      legend: {
-        markers: {
-          fill: (_u, i) => [null, "transparent", COLORS.primary, "#fff", "#d5dade"][i],
-          stroke: (_u, i) => [null, COLORS.primary, COLORS.primary, COLORS.secondary, "#8a949e"][i],
-          width: 3,
-        },
-      },
-      series: [
-        { label: "Session", value: (_u, i) => (i ? sessionDay(ended[i - 1], true) : "—") },
-        {
-          label: "Accepted θ",
-          stroke: COLORS.primary,
-          width: 2,
-          paths: uPlot.paths.stepped({ align: 1 }),
-          points: { show: false },
-        },
-        {
-          label: "Converged",
-          stroke: COLORS.primary,
-          width: 0,
-          paths: () => null,
-          points: { show: true, size: 12, fill: COLORS.primary },
-        },
-        {
-          label: "Not converged or not found",
-          stroke: COLORS.secondary,
-          width: 0,
-          paths: () => null,
-          points: { show: true, size: 12, fill: "#fff", width: 3 },
-        },
-        {
-          label: "Rejected",
-          stroke: "#8a949e",
-          width: 0,
-          paths: () => null,
-          points: { show: true, size: 12, fill: "#d5dade", width: 2 },
-        },
-      ],
-      hooks: { draw: [safeBounds(low, high)] },
+/** A series of points only (no line), drawn as `points` says. */
+function pointsOnly(label, stroke, points) {
+  return { label, stroke, width: 0, paths: () => null, points: { show: true, size: 12, ...points } };
+}
+
+function resultsOptions(ended, low, high) {
+  return {
+    scales: {
+      x: { time: false, range: (_u, min, max) => [min - 0.5, max + 0.5] },
+      y: { range: [low - 0.1, high + 0.1] },
     },
-    200,
-  );
+    axes: [
+      axis("Session, by date", {
+        splits: (u) => u.data[0],
+        values: (_u, splits) => splits.map((i) => sessionDay(ended[i - 1])),
+      }),
+      axis("θ"),
+    ],
+    // The legend's marks as the points are drawn (filled, open, grey), not uPlot's squares.
+    legend: {
+      markers: {
+        fill: (_u, i) => [null, "transparent", COLORS.primary, "#fff", "#d5dade"][i],
+        stroke: (_u, i) => [null, COLORS.primary, COLORS.primary, COLORS.secondary, "#8a949e"][i],
+        width: 3,
+      },
+    },
+    series: [
+      { label: "Session", value: (_u, i) => (i ? sessionDay(ended[i - 1], true) : "—") },
+      {
+        label: "Accepted θ",
+        stroke: COLORS.primary,
+        width: 2,
+        paths: uPlot.paths.stepped({ align: 1 }),
+        points: { show: false },
+      },
+      pointsOnly("Converged", COLORS.primary, { fill: COLORS.primary }),
+      pointsOnly("Not converged or not found", COLORS.secondary, { fill: "#fff", width: 3 }),
+      pointsOnly("Rejected", "#8a949e", { fill: "#d5dade", width: 2 }),
+    ],
+    hooks: { draw: [safeBounds(low, high)] },
+  };
+}
+
+/** [x, the θ accepted so far, converged, not converged or not found, rejected]. */
+function resultsData(ended) {
   let accepted = null;
   const acceptedSoFar = ended.map((s) => {
     if (s.accepted && !s.revoked_at) accepted = s.personalized_theta;
     return accepted;
   });
-  const shown = (s, keep) => (keep(s) ? s.result.theta : null);
-  chart.setData([
+  const converged = (s) => s.result.verdict === Verdict.converged;
+  const where = (keep) => ended.map((s) => (keep(s) ? s.result.theta : null));
+  return [
     ended.map((_s, i) => i + 1),
     acceptedSoFar,
-    ended.map((s) => shown(s, (x) => x.accepted !== false && x.result.verdict === Verdict.converged)),
-    ended.map((s) => shown(s, (x) => x.accepted !== false && x.result.verdict !== Verdict.converged)),
-    ended.map((s) => shown(s, (x) => x.accepted === false)),
-  ]);
+    where((s) => s.accepted !== false && converged(s)),
+    where((s) => s.accepted !== false && !converged(s)),
+    where((s) => s.accepted === false),
+  ];
+}
+
+/** The chart and table of each ended session's result, in `panel`; the chart (or null). */
+function resultsChart(panel, sessions) {
+  const ended = [...sessions].sort((a, b) => a.id - b.id);
+  if (!ended.length) {
+    const none = "The result of each ended session will be plotted here.";
+    replace(panel, h("p", { class: "muted" }, none));
+    return null;
+  }
+  const [low, high] = widestRange(ended);
+  const figure = resultsFigure();
+  replace(panel, figure, resultsTable(ended));
+  const chart = createChart(figure, resultsOptions(ended, low, high), 200);
+  chart.setData(resultsData(ended));
   return chart;
 }
 

@@ -18,7 +18,8 @@ def test_redoc_loads_from_this_server_only_with_a_clean_console(page, server):
     # the `page` fixture fails on any console error: a logo refused by the page's policy
     # would be one
     page.goto(f"{server.url}/redoc")
-    expect(page.get_by_role("heading", name="SynergyFit", exact=False).first).to_be_visible()
+    title = page.get_by_role("heading", name="SynergyFit", exact=False).first
+    expect(title).to_be_visible(timeout=30_000)  # the whole reference is drawn first
     expect(page.get_by_text("/api/auth/token").first).to_be_attached()
     expect(page.get_by_text("API docs by Redocly")).to_be_attached()  # the sidebar is drawn
     assert page.locator("img[alt='redocly logo']").count() == 0
