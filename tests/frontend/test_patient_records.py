@@ -119,11 +119,9 @@ def test_archive_and_restore_a_session_and_a_patient(page, server, viewport):
     ]
 
 
-@pytest.mark.parametrize("viewport", WIDTHS)
-def test_the_patient_list_shows_a_running_session_and_keeps_it_up_to_date(page, server, viewport):
-    page.set_viewport_size(viewport)
-    width = viewport["width"]
-    patient = new_patient(server, f"P-RUNNING-{width}")
+def test_the_patient_list_shows_a_running_session_and_keeps_it_up_to_date(page, server):
+    """Its updates are waited for once; the running row is looked at at each width."""
+    patient = new_patient(server, "P-RUNNING")
     session_id, device = connected_session(server, patient, 150)
     for _ in range(2):
         device.reach()
@@ -134,7 +132,11 @@ def test_the_patient_list_shows_a_running_session_and_keeps_it_up_to_date(page, 
     expect(live).to_have_attribute("href", f"#/sessions/{session_id}")
     device.reach()  # no reload: the list asks again by itself
     expect(live).to_have_text(f"Session {session_id} running, reach 3 of 150", timeout=10_000)
-    screenshot(page, f"63-patient-list-running-{width}")
+    for viewport in WIDTHS:
+        page.set_viewport_size(viewport.values[0])
+        expect(live).to_be_visible()
+        expect(live).to_have_text(f"Session {session_id} running, reach 3 of 150")
+        screenshot(page, f"63-patient-list-running-{viewport.id}")
     server.api().post(f"/api/sessions/{session_id}/pause").raise_for_status()
     expect(live).to_have_text(f"Session {session_id} paused, reach 3 of 150", timeout=10_000)
     server.api().post(f"/api/sessions/{session_id}/stop").raise_for_status()
@@ -208,21 +210,27 @@ def test_sessions_side_by_side(page, server, watch, viewport):
     )
 
 
-@pytest.mark.parametrize("viewport", WIDTHS)
-def test_a_rest_device_shows_ready_running_and_lost(page, server, viewport):
-    page.set_viewport_size(viewport)
-    width = viewport["width"]
-    patient = new_patient(server, f"P-REST-{width}")
+def test_a_rest_device_shows_ready_running_and_lost(page, server):
+    """Each state is waited for once (lost takes 5 s of silence); the indicator is looked at
+    at each width."""
+    patient = new_patient(server, "P-REST")
     session_id, device = connected_session(server, patient, 5, start=False)
     sign_in(page, server)
     page.goto(f"{server.url}/#/sessions/{session_id}")
     indicator = page.locator(".device-indicator")
+
+    def at_each_width(text: str, name: str) -> None:
+        for viewport in WIDTHS:
+            page.set_viewport_size(viewport.values[0])
+            expect(indicator).to_be_visible()
+            expect(indicator).to_have_text(text)
+            screenshot(page, f"{name}-{viewport.id}")
+
     expect(indicator).to_have_text("Device not connected yet: set it up below")
     assert device.next()["state"] == "created"  # it polls, waiting for Start
-    expect(indicator).to_have_text("Device ready: press Start")
+    at_each_width("Device ready: press Start", "66-rest-device-ready")
     best = page.locator("dt", has_text="Best θ so far").locator("xpath=following-sibling::dd")
     expect(best).to_have_text("—")  # nothing estimated before a reach
-    screenshot(page, f"66-rest-device-ready-{width}")
     page.get_by_role("button", name="Start").click()
     expect(page.locator(".state-badge")).to_have_text("Running")
     device.reach()
@@ -232,6 +240,6 @@ def test_a_rest_device_shows_ready_running_and_lost(page, server, viewport):
     expect(best).to_have_text(re.compile(r"^\d\.\d{3}$"))
     # silent for 5 s: lost; asking again: back
     expect(indicator).to_have_text("Device lost: waiting for it to reconnect…", timeout=10_000)
-    screenshot(page, f"67-rest-device-lost-{width}")
+    at_each_width("Device lost: waiting for it to reconnect…", "67-rest-device-lost")
     device.next()
     expect(indicator).to_have_text("Device connected: reaches arriving")
