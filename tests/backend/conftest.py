@@ -1,26 +1,46 @@
 """Fixtures for the service: the app in-process on a real database, signed-in clients."""
 
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
 
 import storage
-from backend.app import create_app
+from backend.app import bootstrap_admin, create_app
 from backend.local.localserver import LocalServer
 from backend.settings import Settings
-from tests.helpers import ADMIN_EMAIL, ADMIN_PASSWORD, SECRET_KEY, sign_in
+from tests.helpers import ADMIN_EMAIL, ADMIN_PASSWORD, SECRET_KEY, sign_in, sqlite_copy
+
+FIRST_ADMIN = {"admin_email": ADMIN_EMAIL, "admin_password": ADMIN_PASSWORD}
+
+
+@pytest.fixture(scope="session")
+def admin_sqlite(tmp_path_factory, migrated_sqlite) -> Path:
+    """A copy of the root conftest's `migrated_sqlite` with the first admin
+    (`helpers.ADMIN_EMAIL`) made as the app's start-up makes it: an app on a copy of it starts
+    without hashing the admin's password (argon2: tens of milliseconds of CPU, once per app).
+    The real `synergyfit serve` processes start on `migrated_sqlite` and make it themselves."""
+    folder = tmp_path_factory.mktemp("admin")
+    url = sqlite_copy(migrated_sqlite, folder)
+    engine = storage.make_engine(url)
+    try:
+        with storage.make_sessionmaker(engine)() as db:
+            bootstrap_admin(db, Settings(database_url=url, **FIRST_ADMIN))
+    finally:
+        engine.dispose()
+    return folder / "synergyfit.db"
 
 
 @pytest.fixture
-def settings(tmp_path, fresh_database) -> Settings:
-    """The service's settings on a fresh SQLite file at the newest migration."""
+def settings(tmp_path, admin_sqlite) -> Settings:
+    """The service's settings on a fresh SQLite file at the newest migration, with the first
+    admin of these settings already made (`admin_sqlite`)."""
     return Settings(
-        database_url=fresh_database("sqlite"),
+        database_url=sqlite_copy(admin_sqlite, tmp_path),
         data_dir=tmp_path,
-        admin_email=ADMIN_EMAIL,
-        admin_password=ADMIN_PASSWORD,
         secret_key=SECRET_KEY,
+        **FIRST_ADMIN,
     )
 
 
