@@ -21,12 +21,14 @@ lint: $(STAMP)
 
 # The storage tests also run on a throw-away PostgreSQL server, whose binaries this installs;
 # the dashboard's tests drive Debian's Chromium, and the report tests read PDFs with poppler's
-# pdftotext and pdftoppm: the scripts install each when missing.
+# pdftotext and pdftoppm: the scripts install each when missing. Two pytest workers (xdist),
+# each with its own servers, PostgreSQL and Chromium: most tests wait on a server or a browser.
+# A test file stays on one worker, so its module fixtures are made once.
 test: lint
 	bash scripts/ensure-postgres.sh
 	bash scripts/ensure-chromium.sh
 	bash scripts/ensure-poppler.sh
-	$(VENV)/bin/pytest --durations=10
+	$(VENV)/bin/pytest -n 2 --dist loadfile --durations=10
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis
