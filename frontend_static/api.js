@@ -236,6 +236,11 @@ export const REPORTS = {
   sessionPdf: (id) => ({ path: `/api/sessions/${id}/report.pdf`, file: `session-${id}.pdf` }),
   sessionCsv: (id) => ({ path: `/api/sessions/${id}/export.csv`, file: `session-${id}.csv` }),
   sessionJson: (id) => ({ path: `/api/sessions/${id}/export.json`, file: `session-${id}.json` }),
+  /** The JSON export with every reach's trajectory (a device's or the simulated arm's). */
+  sessionJsonWithTrajectories: (id) => ({
+    path: `/api/sessions/${id}/export.json?trajectories=true`,
+    file: `session-${id}-trajectories.json`,
+  }),
   patientPdf: (id, code) => ({ path: `/api/patients/${id}/report.pdf`, file: `${code}.pdf` }),
 };
 

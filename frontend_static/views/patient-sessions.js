@@ -99,6 +99,11 @@ function downloads(s, downloadButton) {
     downloadButton("JSON", api.REPORTS.sessionJson(s.id), {
       name: `Session ${s.id} export (JSON)`,
     }),
+    s.task === "simulated"
+      ? null
+      : downloadButton("JSON + arm", api.REPORTS.sessionJsonWithTrajectories(s.id), {
+          name: `Session ${s.id} export with the arm's trajectories (JSON)`,
+        }),
   ];
 }
 
