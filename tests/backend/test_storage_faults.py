@@ -172,8 +172,8 @@ def as_without_trouble(client, auth, outaged: int) -> None:
 UNAVAILABLE = storage.PauseReason.storage_unavailable
 
 
-def test_a_locked_database_pauses_a_simulated_session_which_resumes_by_itself(settings):
-    settings = settings.model_copy(update={"lock_timeout_s": 0.2})
+def test_a_locked_database_pauses_a_simulated_session_which_resumes_by_itself(any_database):
+    settings = any_database.model_copy(update={"lock_timeout_s": 0.2})
     with TestClient(create_app(settings)) as client:
         auth = sign_in(client)
         session_id = simulated_session(client, auth)
