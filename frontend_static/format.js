@@ -16,7 +16,7 @@ export const PAUSE_WORDS = {
   [PauseReason.failed_reaches]:
     "reaches failed again and again: check the task and the patient, then resume or stop",
   [PauseReason.storage_unavailable]:
-    "the database could not record reaches (busy, or its disk full); none was lost: it resumes by itself when the database answers again within a minute, else resume it then",
+    "the database could not record reaches for too long (busy, or its disk full); none was lost: resume once it answers again",
 };
 
 export const ROLE_WORDS = { [Role.clinician]: "Clinician", [Role.admin]: "Administrator" };
