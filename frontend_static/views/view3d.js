@@ -8,6 +8,23 @@ import * as api from "../api.js";
 import { h, replace } from "../dom.js";
 import { describe } from "../errors.js";
 
+/** viser lays its page out for a phone below 576 px, its developer panel open over the view:
+ * a narrower frame is drawn this wide and scaled down to fit. */
+const DESKTOP_PX = 600;
+
+/** Fit the frame in `body`: at its own width, or at DESKTOP_PX scaled down to `body`'s. */
+function fitFrame(body) {
+  const frame = body.querySelector("iframe");
+  if (!frame) return;
+  const scale = Math.min(1, body.clientWidth / DESKTOP_PX);
+  const scaled = scale < 1;
+  const full = document.fullscreenElement === body;
+  frame.style.width = scaled ? `${DESKTOP_PX}px` : "";
+  frame.style.transform = scaled ? `scale(${scale})` : "";
+  frame.style.height = scaled && full ? `${body.clientHeight / scale}px` : "";
+  body.style.height = scaled && !full ? `${frame.offsetHeight * scale}px` : "";
+}
+
 export function view3dPanel(sessionId) {
   const body = h(
     "div",
@@ -49,6 +66,10 @@ export function view3dPanel(sessionId) {
   );
 
   fullScreen.addEventListener("click", () => body.requestFullscreen?.());
+  const resized = new ResizeObserver(() =>
+    body.isConnected ? fitFrame(body) : resized.disconnect(),
+  );
+  resized.observe(body);
   replay.addEventListener("click", async () => {
     problem.hidden = true;
     replay.disabled = true;
@@ -77,6 +98,7 @@ export function view3dPanel(sessionId) {
             allow: "fullscreen",
           }),
         );
+        fitFrame(body);
         fullScreen.disabled = false;
         window.setTimeout(() => {
           if (panel.isConnected) open();

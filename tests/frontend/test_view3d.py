@@ -50,14 +50,18 @@ def shares(pixels: np.ndarray) -> dict[str, float]:
 
 def look_at_the_frame(page, frame_element, name: str) -> dict[str, float]:
     """Screenshots of the frame until the scene has faded in; its colour shares then."""
+    # viser's desktop layout (on a phone the frame is drawn that wide and scaled down)
+    laid_out = frame_element.evaluate("e => [e.offsetWidth, e.offsetHeight]")
+    assert laid_out[0] >= 576 and laid_out[1] >= 400, laid_out
     box = frame_element.bounding_box()
-    assert box["width"] >= 576 and box["height"] >= 400, box  # viser's desktop layout
+    assert box["width"] <= page.viewport_size["width"], box  # and fits the window
     deadline = time.monotonic() + 60
     while True:
         path = element_screenshot(page, frame_element, name)
         pixels = np.asarray(Image.open(path).convert("RGB"), dtype=float)
         outside_notice = np.ones(pixels.shape[:2], dtype=bool)
-        outside_notice[: NOTICE[0], : NOTICE[1]] = False
+        scale = min(1.0, box["width"] / laid_out[0])  # the notice is scaled with the frame
+        outside_notice[: round(NOTICE[0] * scale), : round(NOTICE[1] * scale)] = False
         seen = shares(pixels[outside_notice])
         if seen["skin"] > 0.004 and seen["blue target"] > 0.0002:
             return seen
@@ -82,7 +86,7 @@ def test_the_embedded_view_shows_the_arm_not_the_developer_panel(page, server, r
     # keeps too busy for Playwright.
     expect(frame.get_by_text("Software WebGL rendering detected")).to_be_visible(timeout=30_000)
 
-    for width in (1280, 768):  # the same page, then narrowed to a tablet's width
+    for width in (1280, 768, 390):  # the same page, narrowed to a tablet's, a phone's width
         if width != page.viewport_size["width"]:
             page.set_viewport_size({"width": width, "height": 900})
         seen = look_at_the_frame(page, frame_element, f"20-view3d-{width}")

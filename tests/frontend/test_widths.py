@@ -86,7 +86,7 @@ def test_no_page_is_wider_than_a_phone_or_a_tablet(page, server, record, viewpor
         if route is not None:
             page.goto(f"{server.url}/{route}")
         expect(page.locator("main h1").first).to_be_visible()
-        page.wait_for_load_state("networkidle")
+        page.wait_for_load_state("networkidle", timeout=30_000)
         expect(page.get_by_text("Loading…")).to_have_count(0)
         screenshot(page, f"90-width-{width}-{name}")
         seen[name] = overflow(page)
