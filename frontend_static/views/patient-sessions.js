@@ -2,7 +2,7 @@
 // reports, archiving it, and a tick box to choose it for the comparison.
 
 import * as api from "../api.js";
-import { LIVE_STATES } from "../constants.js";
+import { LIVE_STATES, TaskKind } from "../constants.js";
 import { h } from "../dom.js";
 import { describe } from "../errors.js";
 import { dateTime, stateWord, TASK_WORDS, theta } from "../format.js";
@@ -99,7 +99,7 @@ function downloads(s, downloadButton) {
     downloadButton("JSON", api.REPORTS.sessionJson(s.id), {
       name: `Session ${s.id} export (JSON)`,
     }),
-    s.task === "simulated"
+    s.task === TaskKind.simulated
       ? null
       : downloadButton("JSON + arm", api.REPORTS.sessionJsonWithTrajectories(s.id), {
           name: `Session ${s.id} export with the arm's trajectories (JSON)`,
