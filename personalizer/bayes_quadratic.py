@@ -713,13 +713,46 @@ def _score_unit(scores: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(unit) & (unit > 0), unit, 1.0)
 
 
+def move(
+    settings: BayesQuadraticSettings,
+    state: BayesQuadraticState,
+    theta_hat: np.ndarray,
+    uncertainty: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The policy (module doc): the target T, the probe centre C, the next θ and the mode,
+    from the estimate after reach `state.iteration` (made at `state.theta`)."""
+    i, theta = state.iteration, state.theta
+    a, max_step = settings.dither_amplitude, settings.max_step
+    lo, hi = settings.theta_min + a, settings.theta_max - a
+    holding = i <= settings.init_iterations
+    target = state.target
+    draw = i - settings.init_iterations - 1
+    if not holding and draw % settings.explore_hold == 0:
+        offset = settings.explore_scale * uncertainty * _quasi_normal(draw // settings.explore_hold)
+        cap = settings.explore_cap
+        target = np.clip(theta_hat + np.clip(offset, -cap, cap), lo, hi)
+    centre = state.centre
+    if not holding:
+        centre = base.limit_step(
+            centre, centre + settings.optimizer_gain * (target - centre), max_step
+        )
+        centre = np.clip(base.limit_step(theta, centre, max_step), lo, hi)
+    probe = 0.0 if holding else a * math.sin(settings.omega_o * (i + 1))
+    next_theta = base.limit_step(theta, centre + probe, max_step)
+    next_theta = np.clip(next_theta, settings.theta_min, settings.theta_max)
+    if holding:
+        mode = np.full(len(theta), _INIT)
+    else:
+        mode = np.where(np.abs(target - theta_hat) > a, _EXPLORE, _EXPLOIT)
+    return target, centre, next_theta, mode
+
+
 def step(
     settings: BayesQuadraticSettings, state: BayesQuadraticState, scores: np.ndarray
 ) -> tuple[BayesQuadraticState, base.StepOutput]:
     """One reach's update for every subject; `scores` (n,) were measured at `state.theta`."""
     base.check_scores(scores)
-    i, a, max_step = state.iteration, settings.dither_amplitude, settings.max_step
-    theta = state.theta
+    i, theta = state.iteration, state.theta
     n_s = settings.unit_reaches
     score_ref = scores.copy() if i == 1 else state.score_ref
     first, unit, model = state.first, state.unit, state
@@ -748,27 +781,7 @@ def step(
     gradient = beta[1] + 2 * beta[2] * x
     filtered = score_ref + beta[0] + (beta[1] + beta[2] * x) * x
 
-    lo, hi = settings.theta_min + a, settings.theta_max - a
-    holding = i <= settings.init_iterations
-    target = state.target
-    draw = i - settings.init_iterations - 1
-    if not holding and draw % settings.explore_hold == 0:
-        offset = settings.explore_scale * uncertainty * _quasi_normal(draw // settings.explore_hold)
-        cap = settings.explore_cap
-        target = np.clip(theta_hat + np.clip(offset, -cap, cap), lo, hi)
-    centre = state.centre
-    if not holding:
-        centre = base.limit_step(
-            centre, centre + settings.optimizer_gain * (target - centre), max_step
-        )
-        centre = np.clip(base.limit_step(theta, centre, max_step), lo, hi)
-    probe = 0.0 if holding else a * math.sin(settings.omega_o * (i + 1))
-    next_theta = base.limit_step(theta, centre + probe, max_step)
-    next_theta = np.clip(next_theta, settings.theta_min, settings.theta_max)
-    if holding:
-        mode = np.full(len(scores), _INIT)
-    else:
-        mode = np.where(np.abs(target - theta_hat) > a, _EXPLORE, _EXPLOIT)
+    target, centre, next_theta, mode = move(settings, state, theta_hat, uncertainty)
 
     new_state = dataclasses.replace(
         model,
