@@ -4,6 +4,7 @@ import functools
 from typing import Any
 
 from personalizer import base, task
+from personalizer.bayes_local import BayesLocalPersonalizer, BayesLocalSettings
 from personalizer.bayes_quadratic import BayesQuadraticPersonalizer, BayesQuadraticSettings
 from personalizer.bayesopt import BayesOptPersonalizer, BayesOptSettings
 from personalizer.blackbox import BlackBoxPersonalizer, BlackBoxSettings
@@ -22,6 +23,10 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
         BayesQuadraticPersonalizer,
         BayesQuadraticSettings(learning_weight=10.0, sigma_weight=0.5),
     ),
+    "bayes-local": (
+        BayesLocalPersonalizer,
+        BayesLocalSettings(learning_weight=10.0, sigma_weight=0.5),
+    ),
 }
 """Each named personalizer: its algorithm and settings. `DEFAULT` is the product's.
 
@@ -29,6 +34,8 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
 - ``bayes-learning``: the same for a patient who learns the task during the session: the
   first 30 reaches count less (their noise is taken as up to 11× larger) and the noise prior
   weighs half a reach (`bayes_quadratic`, "learning");
+- ``bayes-local``: ``bayes-learning``'s filter, its estimate replaced by a quadratic refitted
+  near θ̂ (kernel-weighted, with or without learning terms, lag 0 or 1: `bayes_local`);
 - ``grey-box``: the paper's grey-box extremum seeker, product tuning; ``paper``: as printed;
 - ``paper-as-run``: the extremum seeker the paper's authors ran in their study (`paper_as_run`);
 - ``black-box``: the earlier black-box extremum seeker the paper compares against;
@@ -45,6 +52,11 @@ PLAIN_WORDS: dict[str, tuple[str, str]] = {
         "Preference curve, learning patient",
         "The preference curve for a patient still learning the task: the first reaches count "
         "less; moves at most 0.1 a reach.",
+    ),
+    "bayes-local": (
+        "Preference curve, local",
+        "The preference curve for a learning patient, its best θ read from the reaches near "
+        "it; moves at most 0.1 a reach.",
     ),
     "grey-box": (
         "Paper's method, tuned",

@@ -8,6 +8,7 @@ from scipy import stats
 from backend.cli import main
 from personalizer import TUNINGS, create, realistic, verdict
 from personalizer.base import Prior
+from personalizer.bayes_local import local_estimate
 from personalizer.benchmark.suite import run_suite, scenario_groups, sessions
 from personalizer.scenarios import FAMILIES, SCENARIOS, TUNING, WARM_PRIOR_SD
 
@@ -112,14 +113,22 @@ def test_the_lag_variant_scores_the_previous_reach_and_the_warm_variant_has_move
         assert_allclose(first, warm.accepted)
 
 
-def test_bayes_learning_finds_more_realistic_optima_than_bayes_quadratic():
-    # the tuning population, 30 people × 2 sessions (at 30 × 3: 47 % against 87 %)
+@pytest.mark.parametrize(
+    ("better", "worse", "seeds", "margin"),
+    [
+        # the tuning population, 30 people × 2 sessions (at 30 × 3: 47 % against 87 %)
+        ("bayes-learning", "bayes-quadratic", 2, 0.25),
+        # 30 people × 3 sessions: 86.7 % against 93.3 %
+        ("bayes-local", "bayes-learning", 3, 0.05),
+    ],
+)
+def test_each_learning_personalizer_finds_more_realistic_optima(better, worse, seeds, margin):
     rows = run_suite(
-        scenario_groups(["realistic"], population_seed=TUNING, people=30, seeds=2),
-        ["bayes-quadratic", "bayes-learning"],
+        scenario_groups(["realistic"], population_seed=TUNING, people=30, seeds=seeds),
+        [worse, better],
     )
     within = {r.personalizer: r.within for r in rows}
-    assert within["bayes-learning"] >= within["bayes-quadratic"] + 0.25, within
+    assert within[better] >= within[worse] + margin, within
     assert all(r.out_of_range == 0 and r.max_step <= 0.1 + 1e-12 for r in rows)
 
 
@@ -135,7 +144,26 @@ def test_benchmark_realistic_prints_the_family_for_every_registered_personalizer
         }
 
 
-@pytest.mark.parametrize("name", ["bayes-quadratic", "bayes-learning"])
+def test_bayes_local_never_shows_a_theta_the_patient_did_not_try():
+    traj = sessions(patients(people=10, seeds=2), "bayes-local", 150, None, (0.8, 2.6))
+    probe = TUNINGS["bayes-local"][1].dither_amplitude
+    low = np.minimum.accumulate(traj.theta, axis=0) - probe
+    high = np.maximum.accumulate(traj.theta, axis=0) + probe
+    assert np.all((low - 1e-12 <= traj.theta_hat) & (traj.theta_hat <= high + 1e-12))
+
+
+def test_the_local_estimate_is_exact_on_a_quadratic_and_absent_without_a_maximum():
+    theta = np.linspace(1.4, 2.0, 60)[None]
+    settings = TUNINGS["bayes-local"][1]
+    concave = 100 - 80 * (theta - 1.73) ** 2
+    local, sd = local_estimate(settings, np.array([1.7]), theta, concave, settings.bandwidth)
+    assert abs(local[0] - 1.73) < 1e-4 and sd[0] < 1e-4  # the ridge's shrinkage, no more
+    for scores in (80 * (theta - 1.73) ** 2, 30 * theta):  # convex; a slope without a peak
+        local, _ = local_estimate(settings, np.array([1.7]), theta, scores, settings.bandwidth)
+        assert np.isnan(local[0])
+
+
+@pytest.mark.parametrize("name", ["bayes-quadratic", "bayes-learning", "bayes-local"])
 def test_a_session_of_pure_noise_never_ends_converged(name):
     # 100 + N(0, 40²) whatever θ, 30 reaches, θ held at 2.0 on reaches 6-20: no optimum at all
     for seed in range(100):
@@ -163,9 +191,10 @@ class _InOtherUnits:
         return self.a * self.patient.reach(theta) + self.b
 
 
-def test_bayes_learning_is_the_same_on_scores_in_other_units():
-    reference = sessions(patients(people=10, seeds=2), "bayes-learning", 150)
+@pytest.mark.parametrize("name", ["bayes-learning", "bayes-local"])
+def test_the_learning_personalizers_are_the_same_on_scores_in_other_units(name):
+    reference = sessions(patients(people=10, seeds=2), name, 150)
     for a, b in ((0.1, 0.0), (10.0, 0.0), (1.0, 500.0)):
-        other = sessions(_InOtherUnits(patients(people=10, seeds=2), a, b), "bayes-learning", 150)
+        other = sessions(_InOtherUnits(patients(people=10, seeds=2), a, b), name, 150)
         assert np.max(np.abs(other.theta - reference.theta)) <= 1e-9
         assert np.max(np.abs(other.theta_hat - reference.theta_hat)) <= 1e-9
