@@ -31,6 +31,11 @@ from sqlalchemy.orm import Session, sessionmaker
 
 DEFAULT_DATABASE_URL = "sqlite:///./data/synergyfit.db"
 LOCK_TIMEOUT_S = 10.0
+POOL_SIZE = 20
+"""Connections a process keeps open: as many as its requests use at once under load (the
+server's worker threads), so that a busy server reuses them. With SQLAlchemy's default of 5,
+every request beyond the fifth at a time opened a new connection and closed it after: on
+SQLite a file opened and configured again for each reach, on PostgreSQL a new server process."""
 
 
 def make_engine(
@@ -45,8 +50,12 @@ def make_engine(
     if url.get_backend_name() == "postgresql":
         timeout = f"-c lock_timeout={round(lock_timeout_s * 1000)}"
         kwargs["connect_args"] = {"options": timeout, **kwargs.get("connect_args", {})}
-    if url.get_backend_name() == "sqlite" and url.database not in (None, "", ":memory:"):
+    in_memory = url.get_backend_name() == "sqlite" and url.database in (None, "", ":memory:")
+    if url.get_backend_name() == "sqlite" and not in_memory:
         _create_private(Path(url.database))
+    if not in_memory:  # an in-memory SQLite is one connection, not a pool
+        kwargs.setdefault("pool_size", POOL_SIZE)
+        kwargs.setdefault("max_overflow", POOL_SIZE)
     # NaN is not JSON: refuse it at write time rather than store a row PostgreSQL rejects and
     # SQLite keeps as text that no strict reader can parse.
     engine = create_engine(url, json_serializer=partial(json.dumps, allow_nan=False), **kwargs)

@@ -24,6 +24,22 @@ def test_every_sqlite_connection_is_durable_and_checks_foreign_keys(engine):
     assert pragma(engine, "busy_timeout") == storage.db.LOCK_TIMEOUT_S * 1000
 
 
+def test_a_busy_process_keeps_its_connections_open_for_the_next_requests(engine):
+    """As many at once as the server's worker threads use are kept open when returned: the
+    next request reuses one instead of opening (SQLite: a file configured again; PostgreSQL:
+    a new server process)."""
+    at_once = storage.db.POOL_SIZE
+    connections = [engine.connect() for _ in range(at_once)]
+    opened = {id(c.connection.dbapi_connection) for c in connections}
+    for connection in connections:
+        connection.close()
+    assert engine.pool.checkedin() == at_once
+    again = [engine.connect() for _ in range(at_once)]
+    assert {id(c.connection.dbapi_connection) for c in again} == opened
+    for connection in again:
+        connection.close()
+
+
 def test_a_sqlite_file_gets_its_folder(tmp_path):
     engine = storage.make_engine(f"sqlite:///{tmp_path / 'new' / 'folder' / 'x.db'}")
     try:
