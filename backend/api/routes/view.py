@@ -99,7 +99,7 @@ def replay(
         raise ApiError(status.HTTP_401_UNAUTHORIZED, error.code, str(error)) from None
     session = storage.get_session(db, session_id)
     patient = storage.get_patient(db, session.patient_id)
-    rows = list(storage.list_iterations(db, session_id))
+    rows = list(storage.list_iterations(db, session_id, trajectories=True))
     storage.audit(
         db,
         "export",
