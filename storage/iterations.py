@@ -9,7 +9,7 @@ from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, undefer
 
-from storage import dbapi, notify, trajectories
+from storage import dbapi, notify
 from storage.errors import (
     DuplicateIteration,
     IterationOutOfOrder,
@@ -77,6 +77,8 @@ class Recording:
     in the caller's thread, not in the writer's turn."""
 
     def __post_init__(self) -> None:
+        from storage import trajectories  # numpy, imported once a reach is recorded (`types`)
+
         packed = trajectories.pack(self.iteration.get("trajectory"))
         object.__setattr__(self, "trajectory", packed)
 

@@ -8,8 +8,6 @@ from sqlalchemy import JSON, DateTime, LargeBinary
 from sqlalchemy.engine import Dialect
 from sqlalchemy.types import TypeDecorator
 
-from storage import trajectories
-
 
 def utcnow() -> datetime:
     return datetime.now(UTC)
@@ -66,8 +64,15 @@ class PackedTrajectory(TypeDecorator[dict[str, Any]]):
     impl = LargeBinary
     cache_ok = True
 
+    # The codec (numpy) is imported when a trajectory is first stored or read, not with the
+    # models: the HTTP layer's error mapping imports storage and stays free of numerics.
+
     def process_bind_param(self, value: dict[str, Any] | None, dialect: Dialect) -> bytes | None:
+        from storage import trajectories
+
         return trajectories.pack(value)
 
     def process_result_value(self, value: bytes | None, dialect: Dialect) -> dict[str, Any] | None:
+        from storage import trajectories
+
         return trajectories.unpack(value)
