@@ -11,6 +11,7 @@ import threading
 import time
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
+from urllib.parse import parse_qs, urlsplit
 
 import jwt
 import pytest
@@ -187,9 +188,11 @@ def test_a_simulated_session_end_to_end(page, server, watch):
     expect(state).to_have_text("Ready to start")
     expect(page.locator(".stream-status")).to_have_text("Live data")
     view3d = page.locator("[data-panel='view3d']")
-    expect(view3d.locator("iframe")).to_have_attribute(
-        "src", re.compile(rf"^http://127\.0\.0\.1:{server.viser_port}/\?websocket=ws://")
+    expect(view3d.locator("iframe")).to_have_attribute(  # the scene's socket, URL-encoded
+        "src", re.compile(rf"^http://127\.0\.0\.1:{server.viser_port}/\?websocket=ws%3A%2F%2F")
     )
+    socket = parse_qs(urlsplit(view3d.locator("iframe").get_attribute("src")).query)["websocket"]
+    assert socket[0].startswith(f"ws://127.0.0.1:{server.viser_port}/session/")
     assert points(page, "score") == 0
     screenshot(page, "06-live-created")
 
