@@ -20,8 +20,11 @@ from tests.helpers import require
 LOOPBACK = {"127.0.0.1", "localhost", "::1", "[::1]"}
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser() -> Iterator[object]:
+    """One Chromium for a test module. Playwright's sync API keeps an event loop running in
+    this thread while it is open, so it is closed before the next module, which on the same
+    xdist worker may be one that calls `asyncio.run()`."""
     require(str(CHROMIUM), "run scripts/ensure-chromium.sh")
     from playwright.sync_api import sync_playwright
 
