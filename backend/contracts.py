@@ -18,6 +18,7 @@ import json
 from storage.models import (
     ENDED_STATES,
     LIVE_STATES,
+    REAL_PATIENT_TASKS,
     EndReason,
     PauseReason,
     Role,
@@ -28,6 +29,7 @@ from storage.models import (
 __all__ = [
     "ENDED_STATES",
     "LIVE_STATES",
+    "REAL_PATIENT_TASKS",
     "CloseCode",
     "EndReason",
     "ErrorCode",
@@ -136,11 +138,17 @@ _ENUMS: tuple[type[enum.Enum], ...] = (
 
 def javascript_module() -> str:
     """The ES module ``/constants.js``: each enum as a frozen object of name → value, and the
-    state groups as frozen arrays."""
+    groups (live and ended states, the tasks a real patient did) as frozen arrays."""
     lines = ["// Built by the server from backend/contracts.py: the values it sends and expects."]
     for kind in _ENUMS:
         members = {member.name: member.value for member in kind}
         lines.append(f"export const {kind.__name__} = Object.freeze({json.dumps(members)});")
-    for name, states in (("LIVE_STATES", LIVE_STATES), ("ENDED_STATES", ENDED_STATES)):
-        lines.append(f"export const {name} = Object.freeze({json.dumps(list(states))});")
+    groups = (
+        ("LIVE_STATES", LIVE_STATES),
+        ("ENDED_STATES", ENDED_STATES),
+        ("REAL_PATIENT_TASKS", REAL_PATIENT_TASKS),
+    )
+    for name, members in groups:
+        values = sorted(members) if isinstance(members, frozenset) else list(members)
+        lines.append(f"export const {name} = Object.freeze({json.dumps(values)});")
     return "\n".join(lines) + "\n"

@@ -4,7 +4,7 @@
 
 import * as api from "../api.js";
 import { axis, COLORS, createChart, dataTable, safeBounds, uPlot } from "../charts.js";
-import { Verdict } from "../constants.js";
+import { REAL_PATIENT_TASKS, Verdict } from "../constants.js";
 import { append, h, heading, replace } from "../dom.js";
 import { describe } from "../errors.js";
 import { dateTime, parseTime, theta, widestRange } from "../format.js";
@@ -143,7 +143,9 @@ function sessionsPart(patient, context) {
     status.textContent = words;
     const sessions = await api.listSessions(patient.id, { archived: showArchived.checked });
     state.chart?.destroy();
-    state.chart = resultsChart(results, sessions.filter((s) => s.result !== null));
+    const ended = sessions.filter((s) => s.result !== null);
+    const real = ended.filter((s) => REAL_PATIENT_TASKS.includes(s.task));
+    state.chart = resultsChart(results, real, ended.length - real.length);
     state.table?.remove();
     state.table = sessions.length
       ? patientSessions([...sessions].sort((a, b) => b.id - a.id), { ...context, changed: load })
@@ -281,17 +283,26 @@ function resultsData(ended) {
   ];
 }
 
-/** The chart and table of each ended session's result, in `panel`; the chart (or null). */
-function resultsChart(panel, sessions) {
+/** The chart and table of each ended session's result with the patient, in `panel` (practice
+ * sessions, simulated, are counted beside it, not plotted); the chart (or null). */
+function resultsChart(panel, sessions, practice) {
   const ended = [...sessions].sort((a, b) => a.id - b.id);
+  const apart = practice
+    ? h(
+        "p",
+        { class: "muted" },
+        `${practice} practice (simulated) session${practice === 1 ? " is" : "s are"} not ` +
+          "plotted: their results are not the patient’s.",
+      )
+    : null;
   if (!ended.length) {
-    const none = "The result of each ended session will be plotted here.";
-    replace(panel, h("p", { class: "muted" }, none));
+    const none = "The result of each ended session with the patient will be plotted here.";
+    replace(panel, h("p", { class: "muted" }, none), apart);
     return null;
   }
   const [low, high] = widestRange(ended);
   const figure = resultsFigure();
-  replace(panel, figure, resultsTable(ended));
+  replace(panel, figure, resultsTable(ended), apart);
   const chart = createChart(figure, resultsOptions(ended, low, high), 200);
   chart.setData(resultsData(ended));
   return chart;

@@ -13,6 +13,7 @@ from backend.app import create_app
 from backend.contracts import (
     ENDED_STATES,
     LIVE_STATES,
+    REAL_PATIENT_TASKS,
     CloseCode,
     EndReason,
     ErrorCode,
@@ -54,6 +55,7 @@ def test_constants_js_serves_every_contract_from_its_enum(app_client):
     served = exports(answer.text)
     expected = {kind.__name__: {m.name: m.value for m in kind} for kind in ENUMS}
     expected |= {"LIVE_STATES": list(LIVE_STATES), "ENDED_STATES": list(ENDED_STATES)}
+    expected |= {"REAL_PATIENT_TASKS": sorted(REAL_PATIENT_TASKS)}
     assert served == expected
 
 

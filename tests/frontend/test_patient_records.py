@@ -9,6 +9,7 @@ import pytest
 from playwright.sync_api import expect
 
 from tests.browser import points, screenshot, sign_in, wait_for_points
+from tests.helpers import poll_until
 
 WIDTHS = [
     pytest.param({"width": 1280, "height": 800}, id="1280"),
@@ -243,3 +244,24 @@ def test_a_rest_device_shows_ready_running_and_lost(page, server):
     at_each_width("Device lost: waiting for it to reconnect…", "67-rest-device-lost")
     device.next()
     expect(indicator).to_have_text("Device connected: reaches arriving")
+
+
+def test_practice_sessions_are_kept_out_of_the_patients_results(page, server):
+    patient = new_patient(server, "P-PRACTICE")
+    real = finished_session(server, patient, 3, 1.4)
+    api = server.api()
+    body = {"task": "simulated", "iterations": 20, "speed": 1000}
+    practice = api.post(f"/api/patients/{patient}/sessions", json=body).json()["id"]
+    api.post(f"/api/sessions/{practice}/start").raise_for_status()
+    poll_until(
+        lambda: api.get(f"/api/sessions/{practice}").json()["result"] is not None,
+        what="the practice session's result",
+    )
+    sign_in(page, server)
+    page.goto(f"{server.url}/#/patients/{patient}")
+    expect(page.locator("table.sessions tbody tr")).to_have_count(2)  # both listed
+    page.get_by_text("Results over sessions: the numbers as a table").click()
+    results = page.locator("table.data-table").filter(has_text="Results over sessions")
+    expect(results.locator("tbody tr")).to_have_count(1)
+    expect(results.locator("tbody tr")).to_contain_text(str(real))
+    expect(page.get_by_text("1 practice (simulated) session is not plotted")).to_be_visible()
