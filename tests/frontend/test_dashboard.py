@@ -267,7 +267,8 @@ def test_a_simulated_session_end_to_end(page, server, watch):
     expect(page.locator(".current-theta .personalized")).to_have_text(
         f"{finished['personalized_theta']:.3f}"
     )
-    assert points(page, "personalized") == 1
+    # a simulated session is practice: counted beside the patient's results, not plotted
+    expect(page.get_by_text("1 practice (simulated) session is not plotted")).to_be_visible()
     expect(page.locator(".current-theta")).to_contain_text(f"Accepted from session {session_id}")
     screenshot(page, "10-patient-page")
 
