@@ -13,6 +13,7 @@ const ACTIONS = {
   "create-patient": "Added a patient",
   "update-patient": "Changed a patient",
   "create-session": "Created a session",
+  "import-session": "Imported a session",
   start: "Started a session",
   pause: "Paused a session",
   resume: "Resumed a session",
@@ -29,6 +30,7 @@ const ACTIONS = {
   note: "Added a note",
   "device-token": "Issued a device token",
   export: "Exported or printed",
+  "create-clinic": "Created a clinic",
   "create-clinician": "Added a clinician",
   "update-clinician": "Changed a clinician",
   "reset-password": "Set a new password",
@@ -82,8 +84,10 @@ export async function render(view) {
     return day.toISOString();
   };
 
+  let asked = 0; // the newest request: an older answer arriving after it is not shown
   async function show() {
     problem.hidden = true;
+    const mine = ++asked;
     try {
       const entries = await api.auditLog({
         clinician_id: who.value,
@@ -92,6 +96,7 @@ export async function render(view) {
         since: dayStart(since),
         until: dayStart(until, 1),
       });
+      if (mine !== asked) return;
       replace(
         body,
         entries.map((e) =>
@@ -116,7 +121,7 @@ export async function render(view) {
       count.textContent =
         entries.length === 1 ? "1 entry" : `${entries.length} entries (newest first, at most 200)`;
     } catch (error) {
-      if (error.status === 401) return;
+      if (error.status === 401 || mine !== asked) return;
       problem.textContent = describe(error);
       problem.hidden = false;
     }
