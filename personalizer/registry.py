@@ -115,11 +115,11 @@ def create(
     return algorithm(settings, prior=prior, **overrides)
 
 
-@functools.cache
+@functools.lru_cache(maxsize=256)
 def limits_that_bind(name: str, safe_range: task.SafeRange) -> tuple[str, ...]:
     """Where a session's `safe_range` keeps the tuning `name` from what it does on its own,
     in plain words (empty when the session leaves it as it is). Cached: every reach's event
-    says it, and clinics use a handful of ranges.
+    says it, and clinics use a handful of ranges (bounded: a range is any three numbers).
 
     A tuning's own range and step are its defaults; a session replaces them with the clinic's
     (`create(..., safe_range=...)`), and the live path limits every step to the session's.
