@@ -291,8 +291,10 @@ function resultsChart(panel, sessions, practice) {
     ? h(
         "p",
         { class: "muted" },
-        `${practice} practice (simulated) session${practice === 1 ? " is" : "s are"} not ` +
-          "plotted: their results are not the patient’s.",
+        practice === 1
+          ? "1 practice (simulated) session is not plotted: its result is not the patient’s."
+          : `${practice} practice (simulated) sessions are not plotted: their results are not ` +
+            "the patient’s.",
       )
     : null;
   if (!ended.length) {
