@@ -465,9 +465,9 @@ class IterationOut(Out):
 
 
 def discard_reason(end_error_cm: float | None, reach_time_s: float | None) -> str:
-    """A failed reach in a clinician's words, the one wording every view shows (table, 3D
-    label, PDF, CSV): missed by how much, too slow by how much, or both, with the task's
-    thresholds; else the device's own verdict."""
+    """A failed reach in a clinician's words, the one wording every view shows (table, PDF,
+    CSV; the 3D label, short for a phone, says only "failed, repeated"): missed by how much,
+    too slow by how much, or both, with the task's thresholds; else the device's own verdict."""
     reasons = []
     if end_error_cm is not None and end_error_cm > COMPLETION_RADIUS_CM:
         miss = end_error_cm - COMPLETION_RADIUS_CM

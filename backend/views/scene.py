@@ -142,13 +142,10 @@ class ArmScene:
     def show(self, iteration: dict[str, Any]) -> None:
         """The latest reach's path (or end-error ring) and the label."""
         score = iteration.get("score")
+        # Two short lines: a phone's frame is drawn 600 px wide, and one line ran past it.
+        outcome = "failed, repeated" if score is None else f"score {score:.0f}"
         self.label.text = (
-            f"{self.title} · reach {iteration['index']} · θ = {iteration['theta']:.3f}"
-            + (
-                f" · failed: {iteration.get('discard_reason')}"
-                if score is None
-                else f" · score {score:.0f}"
-            )
+            f"{self.title}\nreach {iteration['index']} · θ = {iteration['theta']:.3f} · {outcome}"
         )
         trajectory = iteration.get("trajectory")
         error = iteration.get("end_error_cm")

@@ -48,8 +48,18 @@ def shares(pixels: np.ndarray) -> dict[str, float]:
     }
 
 
-def look_at_the_frame(page, frame_element, name: str) -> dict[str, float]:
-    """Screenshots of the frame until the scene has faded in; its colour shares then."""
+def white_at_the_right_edge(pixels: np.ndarray) -> int:
+    """Pure white pixels on the frame's last columns, below viser's folded panel bar and above
+    the rounded corner: the white behind the scene's label, where the label runs past the
+    frame's edge."""
+    height = pixels.shape[0]
+    edge = pixels[height // 4 : height - 8, -4:]
+    return int((edge >= 250).all(axis=-1).sum())
+
+
+def look_at_the_frame(page, frame_element, name: str) -> tuple[dict[str, float], np.ndarray]:
+    """Screenshots of the frame until the scene has faded in; its colour shares and its pixels
+    then."""
     # viser's desktop layout (on a phone the frame is drawn that wide and scaled down)
     laid_out = frame_element.evaluate("e => [e.offsetWidth, e.offsetHeight]")
     assert laid_out[0] >= 576 and laid_out[1] >= 400, laid_out
@@ -64,7 +74,7 @@ def look_at_the_frame(page, frame_element, name: str) -> dict[str, float]:
         outside_notice[: round(NOTICE[0] * scale), : round(NOTICE[1] * scale)] = False
         seen = shares(pixels[outside_notice])
         if seen["skin"] > 0.004 and seen["blue target"] > 0.0002:
-            return seen
+            return seen, pixels
         assert time.monotonic() < deadline, seen
         time.sleep(1)
 
@@ -89,7 +99,8 @@ def test_the_embedded_view_shows_the_arm_not_the_developer_panel(page, server, r
     for width in (1280, 768, 390):  # the same page, narrowed to a tablet's, a phone's width
         if width != page.viewport_size["width"]:
             page.set_viewport_size({"width": width, "height": 900})
-        seen = look_at_the_frame(page, frame_element, f"20-view3d-{width}")
+        seen, pixels = look_at_the_frame(page, frame_element, f"20-view3d-{width}")
+        assert white_at_the_right_edge(pixels) == 0, width  # the label fits in the frame
         assert seen["background"] > 0.45, seen  # mostly the scene's own background
         assert seen["panel white"] < 0.06, seen  # the label and the folded panel bar
         assert seen["prosthesis and torso"] > 0.02, seen
