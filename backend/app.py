@@ -30,6 +30,7 @@ from backend.api.routes import (
     view,
 )
 from backend.api.security import BoundedPool, SignInLimit
+from backend.contracts import AuditAction
 from backend.live import revocation
 from backend.live.events import Dashboards, parse_event
 from backend.live.fanout import Fanout, ThreadSubscriber
@@ -57,7 +58,9 @@ def bootstrap_admin(db: Session, settings: Settings) -> None:
         storage.Role.admin,
         clinic_id=storage.first_clinic(db, settings.clinic_name).id,
     )
-    storage.audit(db, "create-clinician", None, detail={"clinician_id": admin.id, "first": True})
+    storage.audit(
+        db, AuditAction.create_clinician, None, detail={"clinician_id": admin.id, "first": True}
+    )
     db.commit()
     log.info("created the first admin, %s", admin.email)
 

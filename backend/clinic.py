@@ -10,6 +10,7 @@ import os
 import sys
 
 import storage
+from backend.contracts import AuditAction
 from backend.settings import Settings
 
 
@@ -43,7 +44,10 @@ def add_clinic(args: argparse.Namespace) -> int:
                 clinic_id=clinic.id,
             )
             storage.audit(
-                db, "create-clinic", None, detail={"clinic_id": clinic.id, "admin_id": admin.id}
+                db,
+                AuditAction.create_clinic,
+                None,
+                detail={"clinic_id": clinic.id, "admin_id": admin.id},
             )
             db.commit()
     except storage.AlreadyExists as error:

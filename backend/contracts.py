@@ -1,7 +1,8 @@
 """The values the service and its clients agree on, each spelled once.
 
 Error codes, the session's states, why a session ended or paused, the WebSocket close codes,
-the tasks a session's reaches come from, the clinicians' roles and a result's verdict. The
+the tasks a session's reaches come from, the clinicians' roles, a result's verdict and the
+audit log's actions. The
 API's schemas type their fields with these enums (so the OpenAPI lists every value), the
 routes raise with them, and the dashboard imports them from ``/constants.js``, which
 `javascript_module` builds from this module: JavaScript never spells one by hand.
@@ -30,6 +31,7 @@ __all__ = [
     "ENDED_STATES",
     "LIVE_STATES",
     "REAL_PATIENT_TASKS",
+    "AuditAction",
     "CloseCode",
     "EndReason",
     "ErrorCode",
@@ -124,6 +126,46 @@ class Verdict(enum.StrEnum):
     not_found = "not-found"
 
 
+class AuditAction(enum.StrEnum):
+    """What an audit log entry records (``AuditOut.action``, the ``action`` filter of
+    ``GET /api/audit``); the dashboard words each (views/audit.js)."""
+
+    # signing in and out, the clinic and its clinicians
+    sign_in = "sign-in"
+    sign_out = "sign-out"
+    create_clinic = "create-clinic"
+    create_clinician = "create-clinician"
+    update_clinician = "update-clinician"
+    reset_password = "reset-password"
+    # patients
+    create_patient = "create-patient"
+    update_patient = "update-patient"
+    archive_patient = "archive-patient"
+    restore_patient = "restore-patient"
+    # a session's life
+    create_session = "create-session"
+    import_session = "import-session"
+    device_token = "device-token"
+    start = "start"
+    pause = "pause"
+    resume = "resume"
+    hold = "hold"
+    release = "release"
+    stop = "stop"
+    finish = "finish"
+    note = "note"
+    archive_session = "archive-session"
+    restore_session = "restore-session"
+    # its result, signed, and the prosthesis
+    accept = "accept"
+    reject = "reject"
+    revoke = "revoke"
+    configure = "configure"
+    configured = "configured"
+    # what left the service
+    export = "export"
+
+
 _ENUMS: tuple[type[enum.Enum], ...] = (
     ErrorCode,
     SessionState,
@@ -133,6 +175,7 @@ _ENUMS: tuple[type[enum.Enum], ...] = (
     TaskKind,
     Role,
     Verdict,
+    AuditAction,
 )
 
 

@@ -13,6 +13,7 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 import storage
+from backend.contracts import AuditAction
 from backend.live import results
 from backend.live.lifecycle import stored_settings
 from personalizer import recorded
@@ -74,7 +75,7 @@ def import_session(
     session = storage.finish_imported(db, session.id, rows, result)
     storage.audit(
         db,
-        "import-session",
+        AuditAction.import_session,
         clinician_id,
         patient_id=patient.id,
         session_id=session.id,

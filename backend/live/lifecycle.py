@@ -34,6 +34,7 @@ from sqlalchemy.orm import Session
 
 import personalizer
 import storage
+from backend.contracts import AuditAction
 from backend.live import task_sources
 from backend.live.errors import InvalidDecision, InvalidRange, InvalidSettings, NeedsOverride
 from backend.live.results import session_result
@@ -88,19 +89,29 @@ class Lifecycle:
         """A new session in state `created` (see `new_session`)."""
         session = new_session(db, patient, clinician_id, body)
         storage.audit(
-            db, "create-session", clinician_id, patient_id=patient.id, session_id=session.id
+            db,
+            AuditAction.create_session,
+            clinician_id,
+            patient_id=patient.id,
+            session_id=session.id,
         )
         db.commit()
         return self._live.session_out(db, session)
 
     def start(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
-        return self._running(db, storage.start_session(db, session.id), "start", clinician_id)
+        return self._running(
+            db, storage.start_session(db, session.id), AuditAction.start, clinician_id
+        )
 
     def pause(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
-        return self._told(db, storage.pause_session(db, session.id), "pause", clinician_id)
+        return self._told(
+            db, storage.pause_session(db, session.id), AuditAction.pause, clinician_id
+        )
 
     def resume(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
-        return self._running(db, storage.resume_session(db, session.id), "resume", clinician_id)
+        return self._running(
+            db, storage.resume_session(db, session.id), AuditAction.resume, clinician_id
+        )
 
     def stop(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
         """Stop before the plan, keeping the result of the reaches so far (audited by `end`)."""
@@ -116,7 +127,7 @@ class Lifecycle:
         return self._told(
             db,
             storage.hold_theta(db, session.id, theta),
-            "hold",
+            AuditAction.hold,
             clinician_id,
             detail={"theta": theta},
         )
@@ -125,7 +136,7 @@ class Lifecycle:
         return self._told(
             db,
             storage.hold_theta(db, session.id, None),
-            "release",
+            AuditAction.release,
             clinician_id,
             detail={"theta": None},
         )
@@ -142,7 +153,7 @@ class Lifecycle:
     ) -> SessionOut:
         """The result kept on the session only, with the clinician's reason."""
         session = storage.reject_result(db, session.id, clinician_id, body.reason)
-        return self._told(db, session, "reject", clinician_id)
+        return self._told(db, session, AuditAction.reject, clinician_id)
 
     def revoke(
         self, db: Session, session: FittingSession, clinician_id: int, body: RevokeIn
@@ -152,7 +163,7 @@ class Lifecycle:
         revoked = storage.revoke_acceptance(db, session.id, clinician_id, body.reason)
         now = storage.accepted_synergy(db, session.patient_id)
         detail = {"theta": revoked.theta, "patient_theta": now and now.theta}
-        return self._told(db, session, "revoke", clinician_id, detail=detail)
+        return self._told(db, session, AuditAction.revoke, clinician_id, detail=detail)
 
     def configure(
         self, db: Session, session: FittingSession, clinician_id: int
@@ -183,7 +194,7 @@ class Lifecycle:
         )
         storage.audit(
             db,
-            "configure",
+            AuditAction.configure,
             clinician_id,
             patient_id=patient.id,
             session_id=session.id,
@@ -201,7 +212,7 @@ class Lifecycle:
         )
         storage.audit(
             db,
-            "configured",
+            AuditAction.configured,
             None,
             patient_id=configuration.patient_id,
             session_id=session_id,
@@ -212,16 +223,16 @@ class Lifecycle:
 
     def archive(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
         return self._told(
-            db, storage.archive_session(db, session.id), "archive-session", clinician_id
+            db, storage.archive_session(db, session.id), AuditAction.archive_session, clinician_id
         )
 
     def restore(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
         return self._told(
-            db, storage.restore_session(db, session.id), "restore-session", clinician_id
+            db, storage.restore_session(db, session.id), AuditAction.restore_session, clinician_id
         )
 
     def _running(
-        self, db: Session, session: FittingSession, action: str, clinician_id: int
+        self, db: Session, session: FittingSession, action: AuditAction, clinician_id: int
     ) -> SessionOut:
         out = self._told(db, session, action, clinician_id)
         if session.task_kind != TaskKind.connected and session.state == SessionState.running:
@@ -232,7 +243,7 @@ class Lifecycle:
         self,
         db: Session,
         session: FittingSession,
-        action: str,
+        action: AuditAction,
         clinician_id: int,
         detail: dict[str, float | None] | None = None,
     ) -> SessionOut:
@@ -361,7 +372,7 @@ def end(
         ended = change(db, session.id, end_reason=reason, result=result)
         storage.audit(
             db,
-            "finish" if ended.state == SessionState.finished else "stop",
+            AuditAction.finish if ended.state == SessionState.finished else AuditAction.stop,
             clinician_id,
             patient_id=session.patient_id,
             session_id=session.id,
@@ -451,7 +462,7 @@ def _service_change(
             return None
         storage.audit(
             db,
-            "pause" if pause else "resume",
+            AuditAction.pause if pause else AuditAction.resume,
             None,
             patient_id=changed.patient_id,
             session_id=session_id,
@@ -492,7 +503,7 @@ def accept(db: Session, session: FittingSession, clinician_id: int, body: Accept
     )
     storage.audit(
         db,
-        "accept",
+        AuditAction.accept,
         clinician_id,
         patient_id=session.patient_id,
         session_id=session.id,

@@ -2,42 +2,43 @@
 // by who, what, patient and a time span, newest first.
 
 import * as api from "../api.js";
+import { AuditAction } from "../constants.js";
 import { h, heading, replace } from "../dom.js";
 import { describe } from "../errors.js";
 import { dateTime } from "../format.js";
 import { field, input, select } from "../forms.js";
 
-/** The actions the service writes, in a clinician's words. */
+/** Every action the service writes (`AuditAction`), in a clinician's words. */
 const ACTIONS = {
-  "sign-in": "Signed in",
-  "create-patient": "Added a patient",
-  "update-patient": "Changed a patient",
-  "create-session": "Created a session",
-  "import-session": "Imported a session",
-  start: "Started a session",
-  pause: "Paused a session",
-  resume: "Resumed a session",
-  stop: "Stopped a session",
-  hold: "Held θ",
-  release: "Released θ",
-  finish: "A session finished",
-  accept: "Accepted a result (signed)",
-  reject: "Rejected a result (signed)",
-  revoke: "Revoked an acceptance (signed)",
-  configure: "Sent θ to a prosthesis",
-  configured: "A prosthesis acknowledged θ",
-  "sign-out": "Signed out",
-  note: "Added a note",
-  "device-token": "Issued a device token",
-  export: "Exported or printed",
-  "create-clinic": "Created a clinic",
-  "create-clinician": "Added a clinician",
-  "update-clinician": "Changed a clinician",
-  "reset-password": "Set a new password",
-  "archive-patient": "Archived a patient",
-  "restore-patient": "Restored a patient",
-  "archive-session": "Archived a session",
-  "restore-session": "Restored a session",
+  [AuditAction.sign_in]: "Signed in",
+  [AuditAction.create_patient]: "Added a patient",
+  [AuditAction.update_patient]: "Changed a patient",
+  [AuditAction.create_session]: "Created a session",
+  [AuditAction.import_session]: "Imported a session",
+  [AuditAction.start]: "Started a session",
+  [AuditAction.pause]: "Paused a session",
+  [AuditAction.resume]: "Resumed a session",
+  [AuditAction.stop]: "Stopped a session",
+  [AuditAction.hold]: "Held θ",
+  [AuditAction.release]: "Released θ",
+  [AuditAction.finish]: "A session finished",
+  [AuditAction.accept]: "Accepted a result (signed)",
+  [AuditAction.reject]: "Rejected a result (signed)",
+  [AuditAction.revoke]: "Revoked an acceptance (signed)",
+  [AuditAction.configure]: "Sent θ to a prosthesis",
+  [AuditAction.configured]: "A prosthesis acknowledged θ",
+  [AuditAction.sign_out]: "Signed out",
+  [AuditAction.note]: "Added a note",
+  [AuditAction.device_token]: "Issued a device token",
+  [AuditAction.export]: "Exported or printed",
+  [AuditAction.create_clinic]: "Created a clinic",
+  [AuditAction.create_clinician]: "Added a clinician",
+  [AuditAction.update_clinician]: "Changed a clinician",
+  [AuditAction.reset_password]: "Set a new password",
+  [AuditAction.archive_patient]: "Archived a patient",
+  [AuditAction.restore_patient]: "Restored a patient",
+  [AuditAction.archive_session]: "Archived a session",
+  [AuditAction.restore_session]: "Restored a session",
 };
 
 /** An entry's detail as readable fields ("theta 1.750 · verdict not-converged"), numbers

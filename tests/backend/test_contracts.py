@@ -14,6 +14,7 @@ from backend.contracts import (
     ENDED_STATES,
     LIVE_STATES,
     REAL_PATIENT_TASKS,
+    AuditAction,
     CloseCode,
     EndReason,
     ErrorCode,
@@ -26,9 +27,20 @@ from backend.contracts import (
 from personalizer.verdict import VERDICTS
 
 FRONTEND = Path(__file__).resolve().parents[2] / "frontend_static"
-ENUMS = (ErrorCode, SessionState, EndReason, PauseReason, CloseCode, TaskKind, Role, Verdict)
+ENUMS = (
+    ErrorCode,
+    SessionState,
+    EndReason,
+    PauseReason,
+    CloseCode,
+    TaskKind,
+    Role,
+    Verdict,
+    AuditAction,
+)
 WORDS = (ErrorCode, SessionState, EndReason, PauseReason, TaskKind, Role, Verdict)
-"""The enums of words (the close codes are numbers)."""
+"""The enums of words (the close codes are numbers; the audit actions share their words with
+the lifecycle's routes, start, pause, hold…, and have a check of their own below)."""
 KEYED = (EndReason, PauseReason, TaskKind, Verdict)
 """The enums the dashboard keys its wording on (``{[Verdict.converged]: "…"}``)."""
 
@@ -78,6 +90,11 @@ def test_the_openapi_schema_lists_the_same_values(app_client):
     assert values("ClinicianOut", "role") == [r.value for r in Role]
     assert values("ResultOut", "verdict") == [v.value for v in Verdict]
     assert values("PatientOut", "personalized_verdict") == [v.value for v in Verdict]
+    assert values("AuditOut", "action") == [a.value for a in AuditAction]
+    audit = app_client.get("/openapi.json").json()["paths"]["/api/audit"]["get"]
+    [action] = [p for p in audit["parameters"] if p["name"] == "action"]
+    typed = next(o for o in action["schema"]["anyOf"] if o.get("type") != "null")
+    assert schemas[typed["$ref"].rsplit("/", 1)[1]]["enum"] == [a.value for a in AuditAction]
     assert set(Verdict) == set(VERDICTS)  # the personalizer's own list
 
 
@@ -152,3 +169,36 @@ def test_the_dashboard_words_every_pause_reason():
     source = (FRONTEND / "format.js").read_text()
     words = source[source.index("export const PAUSE_WORDS") :].split("};")[0]
     assert [r.name for r in PauseReason if f"[PauseReason.{r.name}]:" not in words] == []
+
+
+def words_per_action(source: str) -> dict[str, str]:
+    """The audit page's ``ACTIONS``: each ``[AuditAction.name]: "words"`` entry, by name; an
+    entry keyed otherwise (by hand, or by another enum) is listed under its key as written."""
+    block = source[source.index("const ACTIONS = {") :].split("};")[0]
+    entries = re.findall(r'^\s*(\[[^\]]*\]|"[^"]*"|[\w-]+)\s*:\s*"([^"]*)",?$', block, re.M)
+    return {re.sub(r"^\[AuditAction\.(\w+)\]$", r"\1", key): words for key, words in entries}
+
+
+def test_the_audit_page_words_every_action_and_no_other():
+    """Every action the service writes reads in words on the audit page (and is offered as a
+    filter); a word for an action that does not exist fails too."""
+    words = words_per_action((FRONTEND / "views" / "audit.js").read_text())
+    actions = {a.name for a in AuditAction}
+    assert {"without words": actions - set(words), "no such action": set(words) - actions} == {
+        "without words": set(),
+        "no such action": set(),
+    }
+    assert all(words.values())
+
+
+def test_the_audit_words_check_sees_a_missing_or_a_stray_action():
+    source = """
+        const ACTIONS = {
+          [AuditAction.sign_in]: "Signed in",
+          [AuditAction.sign_up]: "Signed up",
+          "note": "Added a note",
+        };
+    """
+    words = words_per_action(source)
+    assert words == {"sign_in": "Signed in", "sign_up": "Signed up", '"note"': "Added a note"}
+    assert set(words) - {a.name for a in AuditAction} == {"sign_up", '"note"'}

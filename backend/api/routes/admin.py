@@ -20,9 +20,9 @@ from backend.api.deps import AdminDep, ClinicianId, DbDep
 from backend.api.errors import ApiError
 from backend.api.paging import IdCursor, limit_query, page, paged
 from backend.api.responses import ADMIN, RECORD, SIGNED_IN, errors
-from backend.contracts import ErrorCode
+from backend.contracts import AuditAction, ErrorCode
 from backend.live import revocation
-from backend.schemas import LINE, MAX_ID, ClinicianOut, Moment, Name, Out, Strict
+from backend.schemas import MAX_ID, ClinicianOut, Moment, Name, Out, Strict
 
 router = APIRouter(prefix="/api", tags=["administration"], responses=SIGNED_IN | ADMIN)
 RecordId = Annotated[int | None, Query(ge=1, le=MAX_ID)]
@@ -55,7 +55,7 @@ class AuditOut(Out):
     at: datetime
     clinician_id: int | None
     """None: the system (start-up, a resumed session)."""
-    action: str
+    action: AuditAction
     patient_id: int | None
     session_id: int | None
     detail: dict[str, Any] | None
@@ -88,7 +88,7 @@ def change_clinician(
         end_sign_ins(db, clinician)
     storage.audit(
         db,
-        "update-clinician",
+        AuditAction.update_clinician,
         admin.id,
         detail={"clinician_id": clinician.id, "fields": sorted(changes)},
     )
@@ -111,7 +111,7 @@ def reset_password(
     clinician = storage.get_clinician(db, clinician_id, clinic_id=admin.clinic_id)
     storage.set_password(db, clinician_id, body.password)
     end_sign_ins(db, clinician)
-    storage.audit(db, "reset-password", admin.id, detail={"clinician_id": clinician_id})
+    storage.audit(db, AuditAction.reset_password, admin.id, detail={"clinician_id": clinician_id})
     db.commit()
     request.app.state.revocations.revoke(revocation.clinician(clinician_id))
 
@@ -132,7 +132,7 @@ def audit_log(
     db: DbDep,
     response: Response,
     clinician_id: RecordId = None,
-    action: Annotated[str | None, Query(max_length=32, pattern=LINE)] = None,
+    action: AuditAction | None = None,
     patient_id: RecordId = None,
     session_id: RecordId = None,
     since: Moment | None = None,

@@ -11,6 +11,7 @@ import storage
 from backend.api.deps import AdminDep, ClinicianDep, DbDep, SettingsDep, SignInDep
 from backend.api.responses import ADMIN, SIGNED_IN, errors
 from backend.api.security import DEVICE_COOKIE, checked_password, issue_token
+from backend.contracts import AuditAction
 from backend.live import revocation
 from backend.schemas import ClinicianIn, ClinicianOut, SignInForm, Token
 from storage import Role
@@ -22,7 +23,7 @@ DEVICE_DAYS = storage.sign_in_limits.KNOWN_DEVICE_DAYS
 
 
 def _record_sign_in(db: Session, clinician_id: int, device: str) -> None:
-    storage.audit(db, "sign-in", clinician_id)
+    storage.audit(db, AuditAction.sign_in, clinician_id)
     storage.sign_in_limits.remember_device(db, device, clinician_id)
     db.commit()
 
@@ -65,7 +66,7 @@ def sign_out(sign_in: SignInDep, db: DbDep, request: Request) -> None:
     storage.sign_out(db, sign_in.token_id, sign_in.expires_at)
     grant = revocation.sign_in(sign_in.token_id)
     revocation.announce(db, grant)
-    storage.audit(db, "sign-out", sign_in.clinician_id)
+    storage.audit(db, AuditAction.sign_out, sign_in.clinician_id)
     db.commit()
     request.app.state.revocations.revoke(grant)
 
@@ -88,6 +89,6 @@ def create_clinician(body: ClinicianIn, admin: AdminDep, db: DbDep) -> Clinician
         Role(body.role),
         clinic_id=admin.clinic_id,
     )
-    storage.audit(db, "create-clinician", admin.id, detail={"clinician_id": clinician.id})
+    storage.audit(db, AuditAction.create_clinician, admin.id, detail={"clinician_id": clinician.id})
     db.commit()
     return ClinicianOut.model_validate(clinician)

@@ -14,7 +14,7 @@ from backend.api.deps import ClinicianDep, DbDep, FittingSessionDep, PatientDep,
 from backend.api.errors import ApiError
 from backend.api.responses import RECORD, SIGNED_IN, errors
 from backend.api.routes.reports import document, provenance
-from backend.contracts import ErrorCode
+from backend.contracts import AuditAction, ErrorCode
 from backend.views.fhir import bundle, record
 
 router = APIRouter(prefix="/api", tags=["FHIR"], responses=SIGNED_IN | RECORD)
@@ -27,7 +27,7 @@ def _answer(
     of = "patient" if session_id is None else "session"
     storage.audit(
         db,
-        "export",
+        AuditAction.export,
         clinician.id,
         patient_id=patient_id,
         session_id=session_id,

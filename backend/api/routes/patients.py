@@ -12,7 +12,7 @@ from backend.api.deps import ClinicianDep, DbDep, LifecycleDep, LiveDep, Patient
 from backend.api.errors import ApiError
 from backend.api.paging import IdCursor, limit_query, page, paged
 from backend.api.responses import RECORD, SIGNED_IN, errors
-from backend.contracts import ErrorCode
+from backend.contracts import AuditAction, ErrorCode
 from backend.live import imported
 from backend.schemas import (
     PATIENT_CODE,
@@ -63,7 +63,7 @@ def create_patient(body: PatientIn, clinician: ClinicianDep, db: DbDep) -> Patie
     patient = storage.create_patient(
         db, body.code, clinician.id, **body.model_dump(exclude={"code"})
     )
-    storage.audit(db, "create-patient", clinician.id, patient_id=patient.id)
+    storage.audit(db, AuditAction.create_patient, clinician.id, patient_id=patient.id)
     db.commit()
     return patient_out(db, patient)
 
@@ -117,7 +117,7 @@ def update_patient(
         setattr(patient, name, value)
     storage.audit(
         db,
-        "update-patient",
+        AuditAction.update_patient,
         clinician.id,
         patient_id=patient.id,
         detail={"fields": sorted(changes)},
@@ -130,19 +130,23 @@ def update_patient(
 def archive_patient(patient: PatientDep, clinician: ClinicianDep, db: DbDep) -> PatientOut:
     """Take the patient out of the usual list, keeping every record (409 while one of their
     sessions is running or paused, with its `other_session_id`, or when already archived)."""
-    return _archive(db, storage.archive_patient, "archive-patient", patient.id, clinician.id)
+    return _archive(
+        db, storage.archive_patient, AuditAction.archive_patient, patient.id, clinician.id
+    )
 
 
 @router.post("/{patient_id}/restore", responses=RECORD | errors(409))
 def restore_patient(patient: PatientDep, clinician: ClinicianDep, db: DbDep) -> PatientOut:
     """Bring an archived patient back to the usual list (409 when not archived)."""
-    return _archive(db, storage.restore_patient, "restore-patient", patient.id, clinician.id)
+    return _archive(
+        db, storage.restore_patient, AuditAction.restore_patient, patient.id, clinician.id
+    )
 
 
 def _archive(
     db: Session,
     change: Callable[[Session, int], Patient],
-    action: str,
+    action: AuditAction,
     patient_id: int,
     clinician_id: int,
 ) -> PatientOut:

@@ -15,6 +15,7 @@ from sqlalchemy.orm import Session
 import storage
 from backend.api.deps import ClinicianDep, DbDep, FittingSessionDep, PatientDep, SettingsDep
 from backend.api.responses import RECORD, SIGNED_IN
+from backend.contracts import AuditAction
 from backend.settings import Settings
 from backend.views.reports import data, export, patient_pdf, session_pdf
 from storage import Clinician, FittingSession, Iteration
@@ -59,7 +60,7 @@ def _audit_export(
 ) -> None:
     storage.audit(
         db,
-        "export",
+        AuditAction.export,
         clinician.id,
         patient_id=report.patient.id,
         session_id=report.session.id,
@@ -142,7 +143,11 @@ def patient_report(
     """The patient's sessions, personalized θ over time, and the latest session's summary."""
     body = patient_pdf.render(data.patient_report(db, patient, provenance(db, settings, clinician)))
     storage.audit(
-        db, "export", clinician.id, patient_id=patient.id, detail={"format": "pdf", "of": "patient"}
+        db,
+        AuditAction.export,
+        clinician.id,
+        patient_id=patient.id,
+        detail={"format": "pdf", "of": "patient"},
     )
     db.commit()
     return document(body, PDF, f"synergyfit-patient-{patient.id}.pdf")

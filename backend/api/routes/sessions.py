@@ -15,6 +15,7 @@ from backend.api.deps import ClinicianDep, DbDep, FittingSessionDep, LifecycleDe
 from backend.api.paging import IdCursor, limit_query, page, paged
 from backend.api.responses import LIFECYCLE, RECORD, SIGNED_IN, errors
 from backend.api.signing import confirm_signature
+from backend.contracts import AuditAction
 from backend.live import revocation
 from backend.schemas import (
     AcceptIn,
@@ -209,7 +210,7 @@ def add_note(
     note = storage.add_note(db, session.id, clinician.id, body.text, reach)
     storage.audit(
         db,
-        "note",
+        AuditAction.note,
         clinician.id,
         patient_id=session.patient_id,
         session_id=session.id,
@@ -233,7 +234,11 @@ def issue_device_token(
     task socket is closed at once, in every process); shown once."""
     token = storage.issue_device_token(db, session.id)
     storage.audit(
-        db, "device-token", clinician.id, patient_id=session.patient_id, session_id=session.id
+        db,
+        AuditAction.device_token,
+        clinician.id,
+        patient_id=session.patient_id,
+        session_id=session.id,
     )
     revocation.announce(db, revocation.device(session.id))
     db.commit()

@@ -29,6 +29,7 @@ from backend.api.errors import ApiError
 from backend.api.headers import REPLAY_POLICY
 from backend.api.responses import RECORD, SIGNED_IN
 from backend.api.security import InvalidToken, issue_link, link_clinician_id
+from backend.contracts import AuditAction
 from backend.views import view_key
 from backend.views.replay import replay_html
 from backend.views.view_key import ViewKey
@@ -102,7 +103,7 @@ def replay(
     rows = list(storage.list_iterations(db, session_id, trajectories=True))
     storage.audit(
         db,
-        "export",
+        AuditAction.export,
         clinician_id,
         patient_id=patient.id,
         session_id=session_id,

@@ -15,6 +15,7 @@ from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session
 
 import storage
+from backend.contracts import AuditAction
 from backend.settings import Settings
 
 
@@ -66,7 +67,7 @@ def export_from_shell(
             of = "patient" if exported.session_id is None else "session"
             storage.audit(
                 db,
-                "export",
+                AuditAction.export,
                 None,
                 patient_id=exported.patient_id,
                 session_id=exported.session_id,
