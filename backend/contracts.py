@@ -85,6 +85,7 @@ class ErrorCode(enum.StrEnum):
     archived = "archived"
     not_archived = "not-archived"
     own_account = "own-account"
+    clinic_needed = "clinic-needed"
     too_many_notes = "too-many-notes"
     practice_session = "practice-session"
     # 422: the values sent

@@ -109,6 +109,9 @@ class SignInForm(BaseModel):
 
     username: Annotated[Line, Field(max_length=254)]
     password: Annotated[Line, Field(max_length=200)]
+    clinic_id: Annotated[int | None, Field(ge=1, le=MAX_ID)] = None
+    """Needed only when the email and password are those of accounts in several clinics
+    (a 409 ``clinic-needed`` lists them)."""
 
 
 class Token(Out):
@@ -124,7 +127,8 @@ class ClinicianIn(Strict):
         Field(min_length=3, max_length=254, pattern=rf"^[^@\s{CONTROL}]+@[^@\s{CONTROL}]+$"),
         AfterValidator(identities.normal_email),
     ]
-    """Normalised (`storage.identities.normal_email`): a look-alike of a taken one is a 409."""
+    """Normalised (`storage.identities.normal_email`): the clinic's own account with this
+    email or a look-alike of it is a 409."""
     display_name: Annotated[Name, Field(min_length=1, max_length=200)]
     password: Annotated[Line, Field(min_length=10, max_length=200)]
     role: Annotated[Role, Lax] = Role.clinician

@@ -122,9 +122,12 @@ async function everyPage(path) {
 
 // --- sign-in ------------------------------------------------------------------------------
 
-export async function signIn(email, password) {
+/** `clinicId`: only when the server asked for it (`clinic-needed`: one email and password in
+ * several clinics). */
+export async function signIn(email, password, clinicId = null) {
+  const form = { username: email, password, ...(clinicId ? { clinic_id: clinicId } : {}) };
   const answer = await request("POST", "/api/auth/token", {
-    form: { username: email, password },
+    form,
     authenticated: false,
   });
   sessionStorage.setItem(TOKEN_KEY, answer.access_token);

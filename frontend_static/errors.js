@@ -36,6 +36,9 @@ export function describe(error, context = {}) {
     const thing = context.thing ?? "item";
     return `This ${thing} was not found. It may have been removed, or the link is out of date.`;
   }
+  if (code === ErrorCode.clinic_needed) {
+    return "This email and password open an account in more than one clinic. Choose the clinic, then sign in.";
+  }
   if (status === 409) return conflict(error, context);
   if (status === 422) return invalid(error);
   if (code === ErrorCode.too_many_sign_ins) return tooManyAttempts(error.body.retry_after_s);

@@ -1,14 +1,26 @@
 """Clinicians: accounts and sign-in checks. Passwords are hashed with argon2id.
 
+An account belongs to one clinic: its email is unique within the clinic (and two emails that
+look alike, `identities.skeleton`, are one there), and another clinic may have an account of
+its own with the same email (one person working in two clinics), which no clinic learns of.
+
+Sign-in costs one argon2 hash whatever the email: none, one or several accounts. The accounts
+of one email share a salt (the email's first account's, random when it was made), so one hash
+of the password is compared with each of them; an unknown email costs one hash too. Different
+salts would cost a hash per account, and the time a sign-in took would tell how many clinics
+know the email. (Two accounts of one email with the same password have the same hash: a reader
+of the database learns that one person chose the same password twice, nothing more.)
+
 Like every function in `storage` except `record_iteration`, these add and flush but never
 commit: the use case that calls them commits once.
 """
 
+import base64
+import hmac
 from collections.abc import Sequence
-from functools import cache
 
-from argon2 import PasswordHasher
-from argon2.exceptions import InvalidHashError, VerifyMismatchError
+from argon2 import PasswordHasher, extract_parameters
+from argon2.exceptions import InvalidHashError
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
@@ -19,16 +31,42 @@ from storage.models import Clinician, Role
 _hasher = PasswordHasher()  # argon2-cffi's defaults: RFC 9106's low-memory argon2id profile
 
 
-@cache
-def _dummy_hash() -> str:
-    """Verified against when the email is unknown, so a wrong email costs as long as a wrong
-    password and sign-in timing does not reveal who has an account. Made on first use: a
-    hash takes a good fraction of a second, which `import storage` should not pay."""
-    return _hasher.hash("not a password")
-
-
 def _normalise(email: str) -> str:
     return email.strip().lower()
+
+
+def _salt(encoded: str) -> bytes | None:
+    """The salt of an encoded argon2 hash (``$argon2id$v=19$m=…,t=…,p=…$salt$hash``)."""
+    parts = encoded.split("$")
+    if len(parts) != 6:
+        return None
+    try:
+        return base64.b64decode(parts[4] + "=" * (-len(parts[4]) % 4), validate=True)
+    except ValueError:
+        return None
+
+
+def _email_salt(db: Session, email: str) -> bytes | None:
+    """The salt of `email`'s accounts: its first account's (None: it has none yet)."""
+    first = db.scalar(
+        select(Clinician.password_hash).where(Clinician.email == email).order_by(Clinician.id)
+    )
+    return _salt(first) if first else None
+
+
+def _password_hash(db: Session, email: str, password: str) -> str:
+    """`password` hashed with today's parameters and the salt of `email`'s accounts."""
+    return _hasher.hash(password, salt=_email_salt(db, email))
+
+
+def _hashed_like(encoded: str, password: str) -> str | None:
+    """`password` hashed with the parameters and salt of `encoded`; None if it is no hash."""
+    salt = _salt(encoded)
+    try:
+        hasher = PasswordHasher.from_parameters(extract_parameters(encoded))
+    except InvalidHashError:
+        return None
+    return hasher.hash(password, salt=salt) if salt else None
 
 
 def create_clinician(
@@ -40,16 +78,17 @@ def create_clinician(
     *,
     clinic_id: int,
 ) -> Clinician:
-    """A new clinician of clinic `clinic_id`. Emails are unique across clinics: one sign-in
-    form serves them all; and two that look alike (`identities.skeleton`) are one."""
+    """A new clinician of clinic `clinic_id`; `AlreadyExists` when the clinic has an account
+    with this email or one that looks like it. Other clinics' accounts play no part."""
     email = _normalise(email)
     looks = skeleton(email)
-    if any(skeleton(taken) == looks for taken in db.scalars(select(Clinician.email))):
+    taken = db.scalars(select(Clinician.email).where(Clinician.clinic_id == clinic_id))
+    if any(skeleton(other) == looks for other in taken):
         raise AlreadyExists(f"a clinician with an email like {email!r} exists")
     clinician = Clinician(
         email=email,
         display_name=display_name,
-        password_hash=_hasher.hash(password),
+        password_hash=_password_hash(db, email, password),
         role=role,
         clinic_id=clinic_id,
     )
@@ -66,8 +105,12 @@ def get_clinician(db: Session, clinician_id: int, *, clinic_id: int | None = Non
     return clinician
 
 
-def get_clinician_by_email(db: Session, email: str) -> Clinician | None:
-    return db.scalars(select(Clinician).where(Clinician.email == _normalise(email))).first()
+def get_clinician_by_email(db: Session, email: str, *, clinic_id: int) -> Clinician | None:
+    """The account of clinic `clinic_id` with this email, if it has one."""
+    query = select(Clinician).where(
+        Clinician.email == _normalise(email), Clinician.clinic_id == clinic_id
+    )
+    return db.scalars(query).first()
 
 
 def list_clinicians(db: Session, *, clinic_id: int | None = None) -> Sequence[Clinician]:
@@ -83,23 +126,42 @@ def count_clinicians(db: Session) -> int:
     return db.scalar(select(func.count()).select_from(Clinician)) or 0
 
 
-def authenticate(db: Session, email: str, password: str) -> Clinician | None:
-    """The active clinician with this email and password, else None.
+def authenticate(
+    db: Session, email: str, password: str, *, clinic_id: int | None = None
+) -> list[Clinician]:
+    """The active accounts with this email (in clinic `clinic_id`, when given) whose password
+    this is: none, one, or several when one person chose the same password in several clinics.
 
-    Re-hashes the password when argon2's parameters have been raised since it was set; the
-    caller's commit (with its sign-in audit entry) stores the new hash.
+    One hash for every account sharing a salt and parameters (all of an email's, but for an
+    account not signed in since the parameters were raised, or made by two clinics at the same
+    moment); one for an unknown email. A matched account's hash is remade, by the caller's
+    commit (with its sign-in audit entry), with today's parameters and the email's salt.
     """
-    clinician = get_clinician_by_email(db, email)
-    try:
-        _hasher.verify(clinician.password_hash if clinician else _dummy_hash(), password)
-    except (VerifyMismatchError, InvalidHashError):
-        return None
-    if clinician is None or not clinician.active:
-        return None
-    if _hasher.check_needs_rehash(clinician.password_hash):
-        clinician.password_hash = _hasher.hash(password)
-    return clinician
+    email = _normalise(email)
+    query = select(Clinician).where(Clinician.email == email).order_by(Clinician.id)
+    if clinic_id is not None:
+        query = query.where(Clinician.clinic_id == clinic_id)
+    accounts = db.scalars(query).all()
+    hashed: dict[str, str | None] = {}  # by salt and parameters: the hash up to its last "$"
+    matched = []
+    for account in accounts:
+        setting = account.password_hash.rpartition("$")[0]
+        if setting not in hashed:
+            hashed[setting] = _hashed_like(account.password_hash, password)
+        mine = hashed[setting]
+        if mine is not None and hmac.compare_digest(mine, account.password_hash):
+            matched.append(account)
+    if all(mine is None for mine in hashed.values()):
+        _hasher.hash(password)  # an unknown email costs a hash too
+    matched = [account for account in matched if account.active]
+    salt = _email_salt(db, email) if matched else None
+    for account in matched:
+        stale = _hasher.check_needs_rehash(account.password_hash)
+        if stale or _salt(account.password_hash) != salt:
+            account.password_hash = _hasher.hash(password, salt=salt)
+    return matched
 
 
 def set_password(db: Session, clinician_id: int, password: str) -> None:
-    get_clinician(db, clinician_id).password_hash = _hasher.hash(password)
+    clinician = get_clinician(db, clinician_id)
+    clinician.password_hash = _password_hash(db, clinician.email, password)

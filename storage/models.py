@@ -143,11 +143,15 @@ class Clinic(Base):
 
 
 class Clinician(Base):
+    """A clinician's account in one clinic. The email is unique within the clinic: a person
+    working in two clinics has an account in each (`storage.clinicians`)."""
+
     __tablename__ = "clinicians"
+    __table_args__ = (UniqueConstraint("clinic_id", "email"),)
 
     id: Mapped[int] = mapped_column(primary_key=True)
     clinic_id: Mapped[int] = mapped_column(ForeignKey("clinics.id"), index=True)
-    email: Mapped[str] = mapped_column(String(254), unique=True)  # stored lower-case
+    email: Mapped[str] = mapped_column(String(254))  # stored lower-case
     display_name: Mapped[str] = mapped_column(String(200))
     password_hash: Mapped[str] = mapped_column(String(200))  # argon2id, encoded with its params
     role: Mapped[Role] = mapped_column(_enum(Role, "role"), default=Role.clinician)

@@ -4,7 +4,7 @@ Every error has the same envelope (`ErrorOut`, built by `backend.api.errors`): a
 ``detail`` in words (for a 422 of a field, the list of fields and their problems), plus what
 the client needs to recover where there is something: the ``kind`` of record not found
 (404), the session's ``state``, the ``expected_iteration`` or the ``other_session_id`` (409),
-``retry_after_s`` seconds (429, 503).
+the ``clinics`` to sign in to (409 ``clinic-needed``), ``retry_after_s`` seconds (429, 503).
 """
 
 from typing import Any
@@ -20,6 +20,13 @@ class FieldError(BaseModel):
     type: str
 
 
+class ClinicChoice(BaseModel):
+    """A clinic whose account has the email and password of a sign-in."""
+
+    id: int
+    name: str
+
+
 class ErrorOut(BaseModel):
     code: ErrorCode
     detail: str | list[FieldError]
@@ -27,6 +34,7 @@ class ErrorOut(BaseModel):
     state: SessionState | None = None
     expected_iteration: int | None = None
     other_session_id: int | None = None
+    clinics: list[ClinicChoice] | None = None
     retry_after_s: int | None = None
 
 

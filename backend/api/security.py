@@ -7,6 +7,7 @@ import secrets
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from datetime import UTC, datetime, timedelta
+from functools import partial
 from typing import Any, TypeVar
 
 import jwt
@@ -106,11 +107,9 @@ class SignInLimit:
     def keys(self, db: Session, email: str, client: str, device: str) -> list[tuple[str, int]]:
         """The keys an attempt is counted against, each with its limit."""
         email = email.strip().lower()
-        if device:
-            known = storage.sign_in_limits.known_device_of(db, device)
-            account = storage.get_clinician_by_email(db, email) if known else None
-            if account is not None and account.id == known:
-                return [(f"device|{email}|{device}", self.attempts)]
+        known = storage.sign_in_limits.known_device_of(db, device) if device else None
+        if known is not None and storage.get_clinician(db, known).email == email:
+            return [(f"device|{email}|{device}", self.attempts)]
         # the address first: once it is refused, a flood's attempts are refused without a write
         return [(f"address|{client}", self.address_attempts), (f"{email}|{client}", self.attempts)]
 
@@ -227,13 +226,17 @@ def _cleared(request: Request, keys: list[tuple[str, int]]) -> None:
         request.app.state.sign_in_limit.succeeded(db, keys)
 
 
-async def checked_password(request: Request, db: Session, email: str, password: str) -> Clinician:
-    """The clinician whose email and password these are, for a sign-in or any action that
-    asks for the password again.
+async def checked_password(
+    request: Request, db: Session, email: str, password: str, clinic_id: int | None = None
+) -> Clinician:
+    """The clinician whose email and password these are (in clinic `clinic_id`, when given),
+    for a sign-in or any action that asks for the password again.
 
     An attempt counts against the sign-in limit (`SignInLimit`) before the password is
     checked (429 past it); the count and the check each wait in a pool of their own, never in
-    the live path's threads (503 when one is full); a wrong email or password is a 401.
+    the live path's threads (503 when one is full); a wrong email or password is a 401. When
+    they are the email and password of accounts in several clinics, a 409 ``clinic-needed``
+    names those clinics (to the one person who knows that password) and nothing more.
     """
     counts, passwords = request.app.state.sign_in_counts, request.app.state.passwords
     try:
@@ -250,15 +253,29 @@ async def checked_password(request: Request, db: Session, email: str, password: 
             retry_after_s=seconds,
         )
     try:
-        clinician = await passwords.run(storage.authenticate, db, email, password)
+        accounts = await passwords.run(
+            partial(storage.authenticate, clinic_id=clinic_id), db, email, password
+        )
     except Busy as error:
         raise _busy(error) from None
-    if clinician is None:
+    if not accounts:
         raise ApiError(
             status.HTTP_401_UNAUTHORIZED, ErrorCode.wrong_credentials, "wrong email or password"
         )
     await run_in_threadpool(_cleared, request, keys)
-    return clinician
+    if len(accounts) > 1:
+        raise ApiError(
+            status.HTTP_409_CONFLICT,
+            ErrorCode.clinic_needed,
+            "you have an account in more than one clinic: say which to sign in to",
+            clinics=await run_in_threadpool(_clinics_of, db, accounts),
+        )
+    return accounts[0]
+
+
+def _clinics_of(db: Session, accounts: list[Clinician]) -> list[dict[str, Any]]:
+    clinics = [storage.get_clinic(db, account.clinic_id) for account in accounts]
+    return [{"id": clinic.id, "name": clinic.name} for clinic in clinics]
 
 
 def _busy(error: Busy) -> ApiError:

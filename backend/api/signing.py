@@ -17,7 +17,7 @@ async def confirm_signature(
     """The signed-in clinician's own password, confirming a decision; 401 `wrong-password`
     otherwise (the decision is not made, and the sign-in stands)."""
     try:
-        signer = await checked_password(request, db, clinician.email, password)
+        signer = await checked_password(request, db, clinician.email, password, clinician.clinic_id)
     except ApiError as error:
         if error.status_code != status.HTTP_401_UNAUTHORIZED:
             raise

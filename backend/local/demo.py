@@ -27,12 +27,13 @@ def demo_credentials(db: Session, settings: Settings) -> tuple[str, str] | None:
     path = settings.data_dir / "demo-credentials.txt"
     if settings.admin_email:
         return None
-    if path.exists() and storage.get_clinician_by_email(db, DEMO_EMAIL) is not None:
+    clinic = storage.first_clinic(db, settings.clinic_name)
+    clinician = storage.get_clinician_by_email(db, DEMO_EMAIL, clinic_id=clinic.id)
+    if path.exists() and clinician is not None:
         email, password = path.read_text().split()
         return email, password
     password = secrets.token_urlsafe(9)
-    if (clinician := storage.get_clinician_by_email(db, DEMO_EMAIL)) is None:
-        clinic = storage.first_clinic(db, settings.clinic_name)
+    if clinician is None:
         storage.create_clinician(
             db, DEMO_EMAIL, password, "Demo clinician", Role.admin, clinic_id=clinic.id
         )
@@ -49,7 +50,8 @@ def prepare(app: FastAPI, settings: Settings) -> None:
     with app.state.open_db() as db:
         credentials = demo_credentials(db, settings)
         email = credentials[0] if credentials else settings.admin_email
-        clinician = storage.get_clinician_by_email(db, email)
+        clinic = storage.first_clinic(db, settings.clinic_name)
+        clinician = storage.get_clinician_by_email(db, email, clinic_id=clinic.id)
         clinic_patients = storage.list_patients(db, clinic_id=clinician.clinic_id)
         patient = next((p for p in clinic_patients if p.code == DEMO_PATIENT), None)
         if patient is None:

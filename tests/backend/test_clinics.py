@@ -121,3 +121,95 @@ def test_a_clinician_sees_only_their_clinics_patients(any_database, monkeypatch)
         assert colleague["clinic_id"] != north_clinician["clinic_id"]
         assert [x["id"] for x in client.get("/api/patients", headers=north).json()] == [p]
         assert client.get(f"/api/sessions/{s}/iterations", headers=north).json()[0]["score"] == 99.0
+
+
+def test_an_email_of_another_clinic_is_a_fresh_email_to_this_one(any_database, monkeypatch):
+    """An admin learns nothing of another clinic's accounts: creating its email is answered
+    as a fresh email is, the new account is this clinic's own, and the other's stays out of
+    sight; both sign in, and a sign-in that fits both names the clinic."""
+    shared, fresh = "ada@example.org", "new@example.org"
+    with TestClient(create_app(any_database)) as client:
+        north = sign_in(client)
+        add_clinic(any_database, monkeypatch, "South clinic", SOUTH_ADMIN)
+        south = sign_in(client, SOUTH_ADMIN, SOUTH_PASSWORD)
+
+        def create(headers: dict, email: str, password: str) -> tuple[int, dict]:
+            body = {"email": email, "display_name": "Dr Ada", "password": password}
+            answer = client.post("/api/clinicians", json=body, headers=headers)
+            return answer.status_code, answer.json()
+
+        status, south_ada = create(south, shared, "south's password")
+        assert status == 201
+        answers = [create(north, email, "north's password") for email in (shared, fresh)]
+        assert [status for status, _ in answers] == [201, 201]
+        (_, north_ada), (_, new) = answers
+        same_shape = {k: v for k, v in north_ada.items() if k not in ("id", "email", "created_at")}
+        assert same_shape == {
+            k: v for k, v in new.items() if k not in ("id", "email", "created_at")
+        }
+        assert north_ada["clinic_id"] != south_ada["clinic_id"]
+        listed = client.get("/api/clinicians", headers=north).json()
+        assert [c["id"] for c in listed if c["email"] == shared] == [north_ada["id"]]
+        for method, path, body in [
+            ("PATCH", f"/api/clinicians/{south_ada['id']}", {"active": False}),
+            ("POST", f"/api/clinicians/{south_ada['id']}/password", {"password": "taken over!"}),
+        ]:
+            hidden = client.request(method, path, json=body, headers=north)
+            missing = client.request(
+                method, path.replace(str(south_ada["id"]), "999999"), json=body, headers=north
+            )
+            assert hidden.status_code == missing.status_code == 404
+        audit = client.get("/api/audit", headers=north).json()
+        assert south_ada["id"] not in [
+            e["detail"].get("clinician_id") for e in audit if e["detail"]
+        ]
+
+        # the same clinic: the taken email and a look-alike of it
+        assert create(north, shared, "another password")[1]["code"] == "already-exists"
+        dotted = create(north, "ada\u0307@example.org", "another password")
+        assert dotted[0] == 409 and dotted[1]["code"] == "already-exists"
+
+        def me(email: str, password: str, **clinic) -> dict:
+            form = {"username": email, "password": password, **clinic}
+            answer = client.post("/api/auth/token", data=form)
+            assert answer.status_code == 200, answer.text
+            token = {"Authorization": f"Bearer {answer.json()['access_token']}"}
+            return client.get("/api/auth/me", headers=token).json() | {"token": token}
+
+        assert me(shared, "north's password")["id"] == north_ada["id"]
+        assert me(shared, "south's password")["id"] == south_ada["id"]
+        wrong = client.post("/api/auth/token", data={"username": shared, "password": "wrong!"})
+        nobody = client.post("/api/auth/token", data={"username": "no@x.org", "password": "wrong!"})
+        assert wrong.status_code == nobody.status_code == 401
+        assert wrong.json() == nobody.json()
+
+        # one person, one password in both clinics: the sign-in names the clinic
+        reset = {"password": "south's password"}
+        path = f"/api/clinicians/{north_ada['id']}/password"
+        assert client.post(path, json=reset, headers=north).status_code == 204
+        both = client.post("/api/auth/token", data={"username": shared, **reset})
+        assert both.status_code == 409 and both.json()["code"] == "clinic-needed"
+        choices = {c["id"]: c["name"] for c in both.json()["clinics"]}
+        assert set(choices) == {north_ada["clinic_id"], south_ada["clinic_id"]}
+        assert choices[south_ada["clinic_id"]] == "South clinic"
+        in_north = me(shared, reset["password"], clinic_id=north_ada["clinic_id"])
+        in_south = me(shared, reset["password"], clinic_id=south_ada["clinic_id"])
+        assert (in_north["id"], in_south["id"]) == (north_ada["id"], south_ada["id"])
+        elsewhere = {"username": shared, **reset, "clinic_id": 999999}
+        assert client.post("/api/auth/token", data=elsewhere).json() == nobody.json()
+
+        # a reset, a sign-out and a deactivation each end one account's sign-ins only
+        assert client.post("/api/auth/sign-out", headers=in_north["token"]).status_code == 204
+        assert client.get("/api/auth/me", headers=in_south["token"]).status_code == 200
+        change = {"active": False}
+        client.patch(f"/api/clinicians/{north_ada['id']}", json=change, headers=north)
+        assert client.get("/api/auth/me", headers=in_south["token"]).status_code == 200
+        assert me(shared, reset["password"])["id"] == south_ada["id"]
+        path = f"/api/clinicians/{south_ada['id']}/password"
+        assert (
+            client.post(path, json={"password": "south's next one"}, headers=south).status_code
+            == 204
+        )
+        assert client.get("/api/auth/me", headers=in_south["token"]).status_code == 401
+        client.patch(f"/api/clinicians/{north_ada['id']}", json={"active": True}, headers=north)
+        assert me(shared, reset["password"])["id"] == north_ada["id"]

@@ -1,10 +1,13 @@
 """The administration screens, for admins: clinicians and the audit log."""
 
+import os
 import re
+import subprocess
 
 import httpx
 from playwright.sync_api import expect
 
+from backend.local.localserver import Clinic, synergyfit_command
 from tests.browser import screenshot, sign_in
 from tests.helpers import CLINIC_ZONE
 
@@ -71,3 +74,37 @@ def test_a_clinician_sees_no_administration(page, server, watch):
     expect(page.get_by_role("link", name="Clinicians")).to_be_hidden()
     page.goto(f"{server.url}/#/clinicians")
     expect(page.get_by_role("alert")).to_contain_text("Your account is not allowed to do this")
+
+
+def test_one_email_and_password_in_two_clinics_asks_for_the_clinic(page, server, watch):
+    """The clinic is asked for only when the email and password open accounts in two clinics,
+    and the chosen one is signed in to."""
+    watch.allow_http_errors.append((409, r"/api/auth/token$"))
+    south_admin, south_password = "admin@west.example", "west admin's password"
+    env = {**os.environ, "SYNERGYFIT_ADMIN_PASSWORD": south_password}
+    add = ["clinic", "add", "West clinic", "--admin-email", south_admin]
+    add += ["--database-url", server.database_url]
+    subprocess.run([*synergyfit_command(), *add], env=env, check=True, capture_output=True)
+    west = Clinic(server.url, south_admin, south_password)
+    cy = {"email": "cy@two.example", "display_name": "Dr Cy", "password": "one password for both"}
+    for api in (server.api(), west.http):
+        api.post("/api/clinicians", json=cy).raise_for_status()
+
+    page.goto(f"{server.url}/#/patients")
+    clinic = page.get_by_label("Clinic", exact=True)
+    expect(clinic).to_be_hidden()
+    page.get_by_label("Email").fill(cy["email"])
+    page.get_by_label("Password").fill(cy["password"])
+    page.get_by_role("button", name="Sign in").click()
+    expect(page.get_by_role("alert")).to_contain_text("more than one clinic")
+    expect(clinic).to_be_visible()
+    expect(clinic.locator("option")).to_have_count(2)
+    clinic.select_option(label="West clinic")
+    page.get_by_role("button", name="Sign in").click()
+    expect(page.get_by_role("heading", name="Patients")).to_be_visible()
+    me = page.evaluate(
+        """async () => (await fetch("/api/auth/me", {headers: {Authorization:
+        `Bearer ${sessionStorage.getItem("synergyfit.token")}`}})).json()"""
+    )
+    assert (me["email"], me["display_name"]) == (cy["email"], "Dr Cy")
+    assert me["clinic_id"] == west.call("GET", "/api/auth/me")["clinic_id"]

@@ -45,6 +45,14 @@ def password_hash() -> str:
 
 
 @pytest.fixture
+def quick_hashes(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Cheap argon2 parameters: the real ones take about half a second per hash."""
+    monkeypatch.setattr(
+        storage.clinicians, "_hasher", PasswordHasher(time_cost=1, memory_cost=64, parallelism=1)
+    )
+
+
+@pytest.fixture
 def clinic(db: Session) -> storage.Clinic:
     clinic = storage.create_clinic(db, "North clinic")
     db.commit()

@@ -17,14 +17,6 @@ from storage import (
 )
 
 
-@pytest.fixture
-def quick_hashes(monkeypatch):
-    """Cheap argon2 parameters: the real ones take about half a second per hash."""
-    monkeypatch.setattr(
-        storage.clinicians, "_hasher", PasswordHasher(time_cost=1, memory_cost=64, parallelism=1)
-    )
-
-
 def test_clinicians_sign_in_by_email_in_any_case_with_the_right_password_only(
     db, clinic, quick_hashes
 ):
@@ -34,11 +26,11 @@ def test_clinicians_sign_in_by_email_in_any_case_with_the_right_password_only(
     db.commit()
     assert admin.email == "grace@example.org"
     assert admin.password_hash.startswith("$argon2id$")
-    assert storage.authenticate(db, "GRACE@example.org", "s3cret!") == admin
-    assert storage.authenticate(db, "grace@example.org", "wrong") is None
-    assert storage.authenticate(db, "nobody@example.org", "s3cret!") is None
+    assert storage.authenticate(db, "GRACE@example.org", "s3cret!") == [admin]
+    assert storage.authenticate(db, "grace@example.org", "wrong") == []
+    assert storage.authenticate(db, "nobody@example.org", "s3cret!") == []
     admin.active = False
-    assert storage.authenticate(db, "grace@example.org", "s3cret!") is None
+    assert storage.authenticate(db, "grace@example.org", "s3cret!") == []
     with pytest.raises(AlreadyExists):
         storage.create_clinician(db, "grace@EXAMPLE.org", "other", "Grace", clinic_id=clinic.id)
     assert storage.count_clinicians(db) == 1
@@ -52,7 +44,7 @@ def test_signing_in_upgrades_a_hash_made_with_weaker_parameters(
     )
     weak = clinician.password_hash
     monkeypatch.setattr(storage.clinicians, "_hasher", PasswordHasher())
-    assert storage.authenticate(db, "ada@example.org", "s3cret!") == clinician
+    assert storage.authenticate(db, "ada@example.org", "s3cret!") == [clinician]
     assert clinician.password_hash != weak
     assert PasswordHasher().verify(clinician.password_hash, "s3cret!")
 

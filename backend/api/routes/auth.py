@@ -28,7 +28,7 @@ def _record_sign_in(db: Session, clinician_id: int, device: str) -> None:
     db.commit()
 
 
-@router.post("/auth/token", responses=errors(400, 401, 422, 429, 503))
+@router.post("/auth/token", responses=errors(400, 401, 409, 422, 429, 503))
 async def sign_in(
     form: Annotated[SignInForm, Form()],
     request: Request,
@@ -38,8 +38,10 @@ async def sign_in(
 ) -> Token:
     """The password is checked by `security.checked_password`: limited per (email, client)
     and per client, or per (email, browser) for a browser that signed this clinician in
-    before, off the live path's threads. A success sets that browser's device cookie."""
-    clinician = await checked_password(request, db, form.username, form.password)
+    before, off the live path's threads. A success sets that browser's device cookie. One
+    person with the same password in several clinics names the clinic (`clinic_id`) when the
+    409 ``clinic-needed`` asks for it."""
+    clinician = await checked_password(request, db, form.username, form.password, form.clinic_id)
     device = request.cookies.get(DEVICE_COOKIE, "")
     if not (device.isascii() and 32 <= len(device) <= 64):
         device = secrets.token_urlsafe(32)
@@ -80,7 +82,8 @@ def me(clinician: ClinicianDep) -> ClinicianOut:
     "/clinicians", status_code=status.HTTP_201_CREATED, responses=SIGNED_IN | ADMIN | errors(409)
 )
 def create_clinician(body: ClinicianIn, admin: AdminDep, db: DbDep) -> ClinicianOut:
-    """A clinician of the admin's own clinic (409 when the email is taken)."""
+    """A clinician of the admin's own clinic: 409 when the clinic has an account with this
+    email or one like it; another clinic's accounts make no difference to the answer."""
     clinician = storage.create_clinician(
         db,
         body.email,
