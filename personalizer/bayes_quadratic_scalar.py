@@ -89,16 +89,17 @@ def _sampled(
     l22 = math.sqrt(max(vqq - l21 * l21, 1e-12))
     r = (s.theta_max - s.theta_min) / 2
     a1, a2, a0 = -2 * l21, -2 * l22, -2 * q0
+    wide_r = 2 * r
     argmax = []
-    for u, v in zip(z1, z2, strict=True):
+    for u, v in zip(z1, z2, strict=True):  # (the clips written out: this loop is the hot one)
         x = l11 * u + g0
-        curvature = max(a1 * u + a2 * v + a0, 0.0)
+        curvature = a1 * u + a2 * v + a0
         # q ≥ 0: the bound on g's side (a 0/0 on the lower one, where fmax puts a NaN)
-        x = x / curvature if curvature > 0 else (2 * r if x > 0 else -2 * r)
-        argmax.append(_clip(x, -2 * r, 2 * r))
+        x = x / curvature if curvature > 0 else (wide_r if x > 0 else -wide_r)
+        argmax.append(min(max(x, -wide_r), wide_r))
     # exactly rounded sums: all samples on a bound give the bound itself, as numpy's do
     n = len(argmax)
-    x_hat = math.fsum(_clip(x, -r, r) for x in argmax) / n
+    x_hat = math.fsum([min(max(x, -r), r) for x in argmax]) / n
     wide, square = math.fsum(argmax) / n, math.fsum(x * x for x in argmax) / n
     return x_hat, square - 2 * x_hat * wide + x_hat * x_hat
 
@@ -227,10 +228,10 @@ def _score_unit(scores: list[float]) -> float:
     return unit if math.isfinite(unit) and unit > 0 else 1.0
 
 
-def step(s: BayesQuadraticSettings, st: dict[str, Any], score: float):
-    """`batched.step` for one subject: (the state after the reach, `base.StepResult`)."""
-    i, a, max_step = st["iteration"], s.dither_amplitude, s.max_step
-    theta = st["theta"]
+def learn(s: BayesQuadraticSettings, st: dict[str, Any], score: float):
+    """The model part of `batched.step` for one subject: (the model told the reach, with
+    the first reaches, S and J_1; θ̂; its sd; the filtered score, gradient and curvature)."""
+    i, theta = st["iteration"], st["theta"]
     n_s = s.unit_reaches
     score_ref = score if i == 1 else st["score_ref"]
     first, unit, model = st["first"], st["unit"], st
@@ -252,7 +253,14 @@ def step(s: BayesQuadraticSettings, st: dict[str, Any], score: float):
     x = theta - (s.theta_min + s.theta_max) / 2
     gradient = beta[1] + 2 * beta[2] * x
     filtered = score_ref + beta[0] + (beta[1] + beta[2] * x) * x
+    model = model | {"first": first, "unit": unit, "score_ref": score_ref}
+    return model, theta_hat, uncertainty, (filtered, gradient, 2 * beta[2])
 
+
+def move(s: BayesQuadraticSettings, st: dict[str, Any], theta_hat: float, uncertainty: float):
+    """`batched.move` for one subject: the target, the probe centre, the next θ, the mode."""
+    i, a, max_step = st["iteration"], s.dither_amplitude, s.max_step
+    theta = st["theta"]
     lo, hi = s.theta_min + a, s.theta_max - a
     holding = i <= s.init_iterations
     target = st["target"]
@@ -270,23 +278,27 @@ def step(s: BayesQuadraticSettings, st: dict[str, Any], score: float):
     next_theta = _clip(centre + probe, theta - max_step, theta + max_step)
     next_theta = _clip(next_theta, s.theta_min, s.theta_max)
     mode = "init" if holding else ("explore" if abs(target - theta_hat) > a else "exploit")
+    return target, centre, next_theta, mode
+
+
+def step(s: BayesQuadraticSettings, st: dict[str, Any], score: float):
+    """`batched.step` for one subject: (the state after the reach, `base.StepResult`)."""
+    model, theta_hat, uncertainty, (filtered, gradient, curvature) = learn(s, st, score)
+    target, centre, next_theta, mode = move(s, st, theta_hat, uncertainty)
     after = model | {
-        "iteration": i + 1,
+        "iteration": st["iteration"] + 1,
         "theta": next_theta,
         "theta_hat": theta_hat,
         "uncertainty": uncertainty,
         "centre": centre,
         "target": target,
-        "first": first,
-        "unit": unit,
-        "score_ref": score_ref,
     }
     result = base.StepResult(
         theta=next_theta,
         theta_hat=theta_hat,
         filtered_score=filtered,
         gradient=gradient,
-        curvature=2 * beta[2],
+        curvature=curvature,
         mode=mode,
         uncertainty=uncertainty,
     )
@@ -298,6 +310,9 @@ class ScalarBayesQuadratic:
     is held in its stored form (`changing_state`), so storing it needs no conversion."""
 
     kind = BayesQuadraticPersonalizer.kind
+    batched: type[BayesQuadraticPersonalizer] = BayesQuadraticPersonalizer
+    """The batched algorithm this is the scalar update of (its state, its fallback)."""
+    step = staticmethod(step)
 
     def __init__(self, settings: BayesQuadraticSettings, state: dict[str, Any]) -> None:
         self.settings = settings
@@ -306,8 +321,8 @@ class ScalarBayesQuadratic:
 
     @classmethod
     def from_state(cls, state: dict[str, Any]) -> Self:
-        """As `BayesQuadraticPersonalizer.from_state` (the same stored state)."""
-        batched_p = BayesQuadraticPersonalizer.from_state(state)
+        """As the batched algorithm's `from_state` (the same stored state)."""
+        batched_p = cls.batched.from_state(state)
         return cls(batched_p.settings, batched_p.changing_state)
 
     @property
@@ -343,13 +358,13 @@ class ScalarBayesQuadratic:
                 raise ValueError(f"theta {theta!r} is outside the safe range")
             st = st | {"theta": float(theta)}
         try:
-            self._state, self.last = step(self.settings, st, float(score))
+            self._state, self.last = type(self).step(self.settings, st, float(score))
         except (ArithmeticError, ValueError):  # math's domain errors: numpy carries on
             self._batched_update(st, float(score))
         return self.last.theta
 
     def _batched_update(self, st: dict[str, Any], score: float) -> None:
-        p = BayesQuadraticPersonalizer.from_state(
+        p = self.batched.from_state(
             {"kind": self.kind, "settings": dataclasses.asdict(self.settings), **st}
         )
         p.update(score)

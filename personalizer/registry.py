@@ -4,6 +4,7 @@ import functools
 from typing import Any
 
 from personalizer import base, task
+from personalizer.bayes_evidence import BayesEvidencePersonalizer, BayesEvidenceSettings
 from personalizer.bayes_local import BayesLocalPersonalizer, BayesLocalSettings
 from personalizer.bayes_quadratic import BayesQuadraticPersonalizer, BayesQuadraticSettings
 from personalizer.bayesopt import BayesOptPersonalizer, BayesOptSettings
@@ -27,6 +28,7 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
         BayesLocalPersonalizer,
         BayesLocalSettings(learning_weight=10.0, sigma_weight=0.5),
     ),
+    "bayes-evidence": (BayesEvidencePersonalizer, BayesEvidenceSettings()),
 }
 """Each named personalizer: its algorithm and settings. `DEFAULT` is the product's.
 
@@ -36,6 +38,9 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
   weighs half a reach (`bayes_quadratic`, "learning");
 - ``bayes-local``: ``bayes-learning``'s filter, its estimate replaced by a quadratic refitted
   near θ̂ (kernel-weighted, with or without learning terms, lag 0 or 1: `bayes_local`);
+- ``bayes-evidence``: ``bayes-quadratic`` and ``bayes-learning`` side by side on the same
+  reaches, weighed by their evidence (how well each predicted the session's scores), so a
+  patient who learns gets the second and one who does not the first (`bayes_evidence`);
 - ``grey-box``: the paper's grey-box extremum seeker, product tuning; ``paper``: as printed;
 - ``paper-as-run``: the extremum seeker the paper's authors ran in their study (`paper_as_run`);
 - ``black-box``: the earlier black-box extremum seeker the paper compares against;
@@ -57,6 +62,11 @@ PLAIN_WORDS: dict[str, tuple[str, str]] = {
         "Preference curve, local",
         "The preference curve for a learning patient, its best θ read from the reaches near "
         "it; moves at most 0.1 a reach.",
+    ),
+    "bayes-evidence": (
+        "Preference curve, learning or not",
+        "The preference curve for a patient learning the task or not, whichever the scores "
+        "show; moves at most 0.1 a reach.",
     ),
     "grey-box": (
         "Paper's method, tuned",

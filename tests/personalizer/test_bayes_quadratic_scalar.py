@@ -1,4 +1,4 @@
-"""The scalar update of one session agrees with the batched step to 1e-9, reach by reach."""
+"""The scalar updates of one session agree with the batched steps to 1e-9, reach by reach."""
 
 import math
 import random
@@ -8,9 +8,18 @@ import pytest
 from numpy.testing import assert_allclose
 
 from personalizer import SUBJECTS, GreyBoxPatient, Prior, population
+from personalizer.bayes_evidence import BayesEvidencePersonalizer
+from personalizer.bayes_evidence_scalar import ScalarBayesEvidence
 from personalizer.bayes_quadratic import BayesQuadraticPersonalizer
 from personalizer.bayes_quadratic_scalar import ScalarBayesQuadratic
 from personalizer.one_session import resumed
+from personalizer.scenarios import SCENARIOS, TUNING
+
+PAIRS = [
+    (BayesQuadraticPersonalizer, ScalarBayesQuadratic),
+    (BayesEvidencePersonalizer, ScalarBayesEvidence),
+]
+"""Each batched algorithm and its scalar update."""
 
 SETTINGS = [
     {},
@@ -44,11 +53,14 @@ def compare(batched: BayesQuadraticPersonalizer, scalar: ScalarBayesQuadratic) -
             assert getattr(s, name) == pytest.approx(getattr(b, name), rel=1e-9, abs=1e-9), name
 
 
-def session(seed: int, settings: dict, prior: Prior | None, reaches: int = 120) -> None:
+def session(
+    pair, seed: int, settings: dict, prior: Prior | None, reaches: int = 120, person=None
+) -> None:
     rng = random.Random(seed)
-    person = GreyBoxPatient(population(1, seed)[0] if seed % 2 else SUBJECTS["B"], seed=seed)
-    batched = BayesQuadraticPersonalizer(prior=prior, **settings)
-    scalar = ScalarBayesQuadratic.from_state(batched.state)
+    if person is None:
+        person = GreyBoxPatient(population(1, seed)[0] if seed % 2 else SUBJECTS["B"], seed=seed)
+    batched = pair[0](prior=prior, **settings)
+    scalar = pair[1].from_state(batched.state)
     compare(batched, scalar)
     held = None
     for i in range(reaches):
@@ -65,31 +77,55 @@ def session(seed: int, settings: dict, prior: Prior | None, reaches: int = 120) 
         compare(batched, scalar)
 
 
+@pytest.mark.parametrize("pair", PAIRS)
 @pytest.mark.parametrize("settings", SETTINGS)
 @pytest.mark.parametrize("seed", [1, 2, 3])
-def test_the_scalar_update_agrees_with_the_batched_step(seed, settings):
-    session(seed, settings, prior=None)
+def test_the_scalar_update_agrees_with_the_batched_step(pair, seed, settings):
+    session(pair, seed, settings, prior=None)
 
 
+@pytest.mark.parametrize("pair", PAIRS)
 @pytest.mark.parametrize("seed", [4, 5])
-def test_the_scalar_update_agrees_from_a_warm_start(seed):
-    session(seed, {}, prior=Prior(theta=1.7, sd=0.06))
+def test_the_scalar_update_agrees_from_a_warm_start(pair, seed):
+    session(pair, seed, {}, prior=Prior(theta=1.7, sd=0.06))
 
 
-def test_absurd_scores_take_the_batched_step_and_still_agree():
-    batched = BayesQuadraticPersonalizer(outlier_dof=math.inf)
-    scalar = ScalarBayesQuadratic.from_state(batched.state)
+class _OneOf:
+    """One session of a realistic population (its `reach` takes and gives floats)."""
+
+    def __init__(self, name: str, seed: int) -> None:
+        self.patient = SCENARIOS[name].patient(TUNING, people=seed + 1, seeds=1, noise_seed=seed)
+        self.seed = seed
+
+    def reach(self, theta: float) -> float:
+        return self.patient.reach(theta)[self.seed]
+
+
+@pytest.mark.parametrize("name", ["realistic", "realistic-lag", "stationary"])
+@pytest.mark.parametrize("seed", [0, 3])
+def test_the_evidence_scalar_update_agrees_as_the_filters_trade_places(name, seed):
+    # a learning patient hands the estimate to the learner filter, a stationary one keeps it
+    session(PAIRS[1], seed, {}, prior=None, reaches=150, person=_OneOf(name, seed))
+
+
+@pytest.mark.parametrize("pair", PAIRS)
+def test_absurd_scores_take_the_batched_step_and_still_agree(pair):
+    batched = pair[0](outlier_dof=math.inf)
+    scalar = pair[1].from_state(batched.state)
     for score in (100.0, 101.0, 99.0, 100.5, 1e300, -1e300, 1e308, 100.0):
         batched.update(score)
         scalar.update(score)
         compare(batched, scalar)
 
 
-def test_the_live_path_resumes_the_default_on_the_scalar_update():
-    batched = BayesQuadraticPersonalizer()
+@pytest.mark.parametrize(
+    ("tuning", "pair"), [("bayes-quadratic", PAIRS[0]), ("bayes-evidence", PAIRS[1])]
+)
+def test_the_live_path_resumes_on_the_scalar_update(tuning, pair):
+    batched = pair[0]()
     stored = batched.changing_state
-    p = resumed("bayes-quadratic", batched.state["settings"], stored)
-    assert isinstance(p, ScalarBayesQuadratic) and p.changing_state == stored
+    p = resumed(tuning, batched.state["settings"], stored)
+    assert type(p) is pair[1] and p.changing_state == stored
     assert not isinstance(resumed("grey-box", *_state_of("grey-box")), ScalarBayesQuadratic)
 
 

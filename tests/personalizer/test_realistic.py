@@ -1,5 +1,7 @@
 """The realistic scenario family: what real patients do, pinned on seeded populations."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -11,6 +13,7 @@ from personalizer.base import Prior
 from personalizer.bayes_local import local_estimate
 from personalizer.benchmark.suite import run_suite, scenario_groups, sessions
 from personalizer.scenarios import FAMILIES, SCENARIOS, TUNING, WARM_PRIOR_SD
+from personalizer.simulate import Batched
 
 
 def patients(name: str = "realistic", people: int = 30, seeds: int = 1, noise_seed: int = 0):
@@ -120,6 +123,8 @@ def test_the_lag_variant_scores_the_previous_reach_and_the_warm_variant_has_move
         ("bayes-learning", "bayes-quadratic", 2, 0.25),
         # 30 people × 3 sessions: 86.7 % against 93.3 %
         ("bayes-local", "bayes-learning", 3, 0.05),
+        # 30 people × 2 sessions: 46.7 % against 85 %
+        ("bayes-evidence", "bayes-quadratic", 2, 0.25),
     ],
 )
 def test_each_learning_personalizer_finds_more_realistic_optima(better, worse, seeds, margin):
@@ -127,7 +132,8 @@ def test_each_learning_personalizer_finds_more_realistic_optima(better, worse, s
         scenario_groups(["realistic"], population_seed=TUNING, people=30, seeds=seeds),
         [worse, better],
     )
-    within = {r.personalizer: r.within for r in rows}
+    # the family's first scenario, `realistic` itself (the rows hold all four)
+    within = {r.personalizer: r.within for r in rows if r.subject.startswith("realistic (")}
     assert within[better] >= within[worse] + margin, within
     assert all(r.out_of_range == 0 and r.max_step <= 0.1 + 1e-12 for r in rows)
 
@@ -144,9 +150,10 @@ def test_benchmark_realistic_prints_the_family_for_every_registered_personalizer
         }
 
 
-def test_bayes_local_never_shows_a_theta_the_patient_did_not_try():
-    traj = sessions(patients(people=10, seeds=2), "bayes-local", 150, None, (0.8, 2.6))
-    probe = TUNINGS["bayes-local"][1].dither_amplitude
+@pytest.mark.parametrize("name", ["bayes-local", "bayes-evidence"])
+def test_the_estimate_shown_is_never_a_theta_the_patient_did_not_try(name):
+    traj = sessions(patients(people=10, seeds=2), name, 150, None, (0.8, 2.6))
+    probe = TUNINGS[name][1].dither_amplitude
     low = np.minimum.accumulate(traj.theta, axis=0) - probe
     high = np.maximum.accumulate(traj.theta, axis=0) + probe
     assert np.all((low - 1e-12 <= traj.theta_hat) & (traj.theta_hat <= high + 1e-12))
@@ -163,7 +170,9 @@ def test_the_local_estimate_is_exact_on_a_quadratic_and_absent_without_a_maximum
         assert np.isnan(local[0])
 
 
-@pytest.mark.parametrize("name", ["bayes-quadratic", "bayes-learning", "bayes-local"])
+@pytest.mark.parametrize(
+    "name", ["bayes-quadratic", "bayes-learning", "bayes-local", "bayes-evidence"]
+)
 def test_a_session_of_pure_noise_never_ends_converged(name):
     # 100 + N(0, 40²) whatever θ, 30 reaches, θ held at 2.0 on reaches 6-20: no optimum at all
     for seed in range(100):
@@ -191,10 +200,42 @@ class _InOtherUnits:
         return self.a * self.patient.reach(theta) + self.b
 
 
-@pytest.mark.parametrize("name", ["bayes-learning", "bayes-local"])
+@pytest.mark.parametrize("name", ["bayes-learning", "bayes-local", "bayes-evidence"])
 def test_the_learning_personalizers_are_the_same_on_scores_in_other_units(name):
     reference = sessions(patients(people=10, seeds=2), name, 150)
     for a, b in ((0.1, 0.0), (10.0, 0.0), (1.0, 500.0)):
         other = sessions(_InOtherUnits(patients(people=10, seeds=2), a, b), name, 150)
         assert np.max(np.abs(other.theta - reference.theta)) <= 1e-9
         assert np.max(np.abs(other.theta_hat - reference.theta_hat)) <= 1e-9
+
+
+def _final_share(scenario: str) -> np.ndarray:
+    """The learner filter's share p at the end of 30 tuning sessions of `scenario`."""
+    patient = SCENARIOS[scenario].patient(TUNING, people=30, seeds=1)
+    algorithm, settings = TUNINGS["bayes-evidence"]
+    low, high = SCENARIOS[scenario].theta_range
+    settings = dataclasses.replace(settings, theta_min=low, theta_max=high)
+    loop = Batched(algorithm, settings, 30)
+    for _ in range(SCENARIOS[scenario].iterations):
+        loop.update(patient.reach(loop.theta))
+    return loop.state.learner_share
+
+
+def test_the_evidence_gives_a_learner_to_the_learner_filter_and_a_stationary_patient_not():
+    # tuning population, 30 people: p ends above 0.5 in all 30 realistic sessions, below it
+    # in all 30 stationary ones
+    assert np.mean(_final_share("realistic") > 0.5) >= 0.9
+    assert np.mean(_final_share("stationary") < 0.5) >= 0.9
+
+
+def test_bayes_evidence_is_bayes_quadratic_on_a_patient_who_does_not_learn():
+    # tuning population, 30 people × 2 sessions: within 95 % / 96.7 %, settle 32 / 32
+    rows = run_suite(
+        scenario_groups(["stationary", "short"], population_seed=TUNING, people=30, seeds=2),
+        ["bayes-quadratic", "bayes-evidence"],
+    )
+    by = {(r.subject.split()[0], r.personalizer): r for r in rows if "hard" not in r.subject}
+    for scenario in ("stationary", "short"):
+        old, new = by[scenario, "bayes-quadratic"], by[scenario, "bayes-evidence"]
+        assert new.within >= old.within - 0.02, (scenario, old.within, new.within)
+        assert new.settle_iteration <= old.settle_iteration + 2, scenario

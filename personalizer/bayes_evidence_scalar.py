@@ -1,0 +1,99 @@
+"""`bayes_evidence` for one session, in plain Python floats: the live path's update.
+
+The two filters are `bayes_quadratic_scalar`'s scalar update (its model part, `learn`, and its
+policy, `move`), weighed as `bayes_evidence` weighs them, on the same stored state: a session
+can move between this and the batched step at any reach, and the figures agree to rounding
+(a test holds them to 1e-9 on seeded sessions). Where the scalar arithmetic fails the reach
+is taken by the batched step (`bayes_quadratic_scalar.ScalarBayesQuadratic.update`).
+"""
+
+import math
+from typing import Any
+
+from personalizer import base
+from personalizer import bayes_evidence as evidence
+from personalizer import bayes_quadratic_scalar as scalar
+
+_SHARED = evidence._SHARED
+_OWN = evidence._OWN
+
+
+def _share(s: evidence.BayesEvidenceSettings, still: list[float], learner: list[float]) -> float:
+    """`evidence.learner_share` for one subject."""
+
+    def total(log_evidence: list[float]) -> float:
+        top = max(log_evidence)
+        return top + math.log(math.fsum(math.exp(e - top) for e in log_evidence))
+
+    odds = total(learner) - total(still) - s.learner_prior
+    return 0.5 * (1 + math.tanh(0.5 * odds))
+
+
+def _mixture(share: float, still: tuple[float, float], learner: tuple[float, float]):
+    """`evidence.mixture` for one subject."""
+    theta_hat = (1 - share) * still[0] + share * learner[0]
+    variance = (1 - share) * (still[1] ** 2 + (still[0] - theta_hat) ** 2)
+    variance = variance + share * (learner[1] ** 2 + (learner[0] - theta_hat) ** 2)
+    return theta_hat, min(math.sqrt(variance), 1.6)
+
+
+def _tried(s: evidence.BayesEvidenceSettings, theta_hat: float, sd: float, low: float, high: float):
+    """`evidence.tried` for one subject."""
+    a = s.dither_amplitude
+    shown = min(max(theta_hat, max(low - a, s.theta_min)), min(high + a, s.theta_max))
+    cut = theta_hat - shown
+    return shown, min(math.sqrt(sd * sd + cut * cut), 1.6)
+
+
+def step(s: evidence.BayesEvidenceSettings, st: dict[str, Any], score: float):
+    """`evidence.step` for one subject: (the state after the reach, `base.StepResult`)."""
+    shared = {name: st[name] for name in _SHARED}
+    still = shared | {name: st[name] for name in _OWN}
+    still |= {"theta_hat": st["still_hat"], "uncertainty": st["still_sd"]}
+    learner = shared | {name: st[f"learner_{name}"] for name in _OWN}
+    still, still_hat, still_sd, parts = scalar.learn(s, still, score)
+    learner, learner_hat, learner_sd, learnt = scalar.learn(
+        evidence.learner_settings(s), learner, score
+    )
+    share = _share(s, still["log_evidence"], learner["log_evidence"])
+    theta_hat, sd = _mixture(share, (still_hat, still_sd), (learner_hat, learner_sd))
+    target, centre, next_theta, mode = scalar.move(s, st, theta_hat, sd)
+    low, high = min(st["tried_low"], st["theta"]), max(st["tried_high"], st["theta"])
+    shown, shown_sd = _tried(s, theta_hat, sd, low, high)
+    after = st | {name: still[name] for name in (*_OWN, "first", "unit", "score_ref")}
+    after |= {f"learner_{name}": learner[name] for name in _OWN}
+    after |= {
+        "iteration": st["iteration"] + 1,
+        "theta": next_theta,
+        "centre": centre,
+        "target": target,
+        "theta_hat": shown,
+        "uncertainty": shown_sd,
+        "still_hat": still_hat,
+        "still_sd": still_sd,
+        "learner_theta_hat": learner_hat,
+        "learner_uncertainty": learner_sd,
+        "learner_share": share,
+        "tried_low": low,
+        "tried_high": high,
+    }
+    mixed = ((1 - share) * a + share * b for a, b in zip(parts, learnt, strict=True))
+    filtered, gradient, curvature = mixed
+    result = base.StepResult(
+        theta=next_theta,
+        theta_hat=shown,
+        filtered_score=filtered,
+        gradient=gradient,
+        curvature=curvature,
+        mode=mode,
+        uncertainty=shown_sd,
+    )
+    return after, result
+
+
+class ScalarBayesEvidence(scalar.ScalarBayesQuadratic):
+    """`BayesEvidencePersonalizer`'s API for one session, on the scalar update."""
+
+    kind = evidence.BayesEvidencePersonalizer.kind
+    batched = evidence.BayesEvidencePersonalizer
+    step = staticmethod(step)
