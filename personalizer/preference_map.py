@@ -1,16 +1,59 @@
 """A patient's motor preference map fitted to a session's (θ, score) pairs (paper III-B).
 
-The map is the paper's quadratic (eq. 9), fitted by ordinary least squares::
+**The map drawn** is the paper's quadratic (eq. 9), fitted by ordinary least squares to the
+pairs as recorded, each score with the θ applied on its reach::
 
-    u(θ) = λ0 θ² + λ1 θ + λ2 = λ·[θ², θ, 1]        θ* = −λ1 / (2 λ0)   (a maximum when λ0 < 0)
-
-    λ̂ = argmin Σ (J_i − λ·x_i)²,   x_i = [θ_i², θ_i, 1]             least squares
-    Σ_λ = σ̂² (XᵀX)⁻¹,  σ̂² = Σ r_i² / (n − 3)                        parameter covariance
+    u(θ) = λ0 θ² + λ1 θ + λ2 = λ·[θ², θ, 1]        (a maximum when λ0 < 0)
+    λ̂ = argmin Σ (J_i − λ·x_i)²,   Σ_λ = σ̂² (XᵀX)⁻¹,   σ̂² = Σ r_i² / (n − 3)
     band(θ) = u(θ) ± t · √(x(θ)ᵀ Σ_λ x(θ))                           band of the mean map
-    SE(θ*) = √(gᵀ Σ_λ g),  g = ∂θ*/∂λ = [λ1/(2λ0²), −1/(2λ0), 0]     delta method
-    θ* interval = θ* ± t · SE(θ*)
 
-with t the two-sided Student-t quantile at `confidence` on n − 3 degrees of freedom.
+with t the two-sided Student-t quantile at `confidence` on n − 3 degrees of freedom;
+`curvature_z` = λ̂0 / SE(λ̂0) is the verdict's test for a convex map.
+
+**The optimum θ* and its interval** (`Optimum`) are not read off that curve: a session is
+not the static experiment the curve assumes, and three things make its vertex's textbook
+interval too narrow (measured in docs/measurements.md, "The report map's interval"):
+
+1. *The lag.* A patient's score may show the θ of the same reach (relative degree 0, as
+   most real sessions do) or of the reach before (1, the paper's grey-box patient, whose
+   map fitted against the same reach's θ is biased toward where θ came from). Both are
+   fitted, to the same reaches 2..n, the score against θ_{i−d}.
+2. *Learning.* A patient who is still learning the task scores worse on the first reaches
+   whatever θ; while θ walks from θ₀ toward θ* that reads as a slope in θ. Each lag is
+   fitted with and without learning terms e_i·[θ², θ, 1], e_i = exp(−(i − 1)/τ), τ =
+   `LEARNING_DECAY` reaches (a map scaled by a factor that decays); the learnt map is the
+   first three coefficients.
+3. *Noise that grows with the cost*, and a map that is not a parabola. The covariance of
+   each fit is the heteroscedasticity-robust sandwich (HC2, MacKinnon & White 1985):
+   (XᵀX)⁻¹ Xᵀ diag(r_i²/(1 − h_ii)) X (XᵀX)⁻¹, which needs no model of the noise and is
+   also the right covariance of the best-fitting quadratic when the map is not one. Its
+   t quantile is on Bell and McCaffrey's degrees of freedom (Imbens & Kolesár 2016), the
+   number of residuals the variance of θ* effectively rests on: 10–80 in a closed-loop
+   session of 150 reaches, where a few reaches far from θ* carry the curvature, against
+   n − 3 for a textbook fit (whose t would make the interval too short there).
+
+The four fits k are averaged by their evidence, w_k ∝ exp(−BIC_k/2), BIC_k = m ln(RSS_k/m)
++ p_k ln m, with the unconditional covariance of the averaged coefficients (Buckland,
+Burnham & Augustin 1997), which adds the fits' disagreement to their own uncertainty::
+
+    λ̄ = Σ w_k λ_k,   Σ̄ = Σ w_k (Σ_k + (λ_k − λ̄)(λ_k − λ̄)ᵀ),   θ* = −λ̄1 / (2 λ̄0)
+
+The interval is Fieller's for the ratio, the θ where the averaged map's slope is not
+significantly different from 0, {θ : (2λ̄0 θ + λ̄1)² ≤ t² gᵀ Σ̄ g, g = (2θ, 1, 0)}: exact
+for a ratio of normal estimates where the delta method's symmetric interval is not (it is
+longer on the flatter side), and bounded exactly when λ̄0 is more than t standard errors
+below 0 (`Optimum.curvature_z` < −t); otherwise θ* is reported without an interval, as
+undetermined. t is on the fits' evidence-weighted degrees of freedom (`_Fit.dof`).
+
+*The shape check.* A real map is a bathtub, flat-bottomed and asymmetric, whose best-fitting
+parabola has its vertex pulled toward the shallower wall. So the same averaged fit is
+refitted near θ* (each reach weighted by a Gaussian kernel of sd `SHAPE_BANDWIDTH` in θ
+around θ*, cut to the θ applied; the fits keep their weights w_k), and its vertex θ*_loc
+compared with θ*. On a true parabola the two differ by noise only, Var(θ*_loc − θ*) ≈
+Var(θ*_loc) − Var(θ*) (the global fit being the efficient one: Hausman 1978), so the squared
+bias is estimated as b² = max((θ*_loc − θ*)² − (SE_loc² − SE²), 0), and each side of the
+interval is widened to √(side² + (t b)²). A map whose local refit shows no maximum gives no
+interval (undetermined: the data near θ* cannot say whether the parabola holds there).
 
 =====================  ============  =================================================
 symbol                 unit          meaning
@@ -18,27 +61,25 @@ symbol                 unit          meaning
 θ                      —             synergy applied on a reach
 J                      score         that reach's score
 λ = (λ0, λ1, λ2)       score/θ², …   map coefficients
-σ̂                      score         residual standard deviation
-θ*                     —             the map's optimum, the best synergy it predicts
+σ̂                      score         residual standard deviation of the map drawn
+θ*                     —             the optimum, the best synergy the data show
+b                      —             the shape check's bias estimate
 =====================  ============  =================================================
 
-Choices, and what they mean for a reader of the fit:
-
-1. *Pairs as recorded.* Each score is paired with the θ applied on its reach. The map the
-   paper means is the *steady-state* one (identified from θ held for many reaches); a session
-   moves θ every reach, so adaptation transients (the score lags θ) bias the fit a little
-   towards where θ came from. The fit is evidence beside θ̂, not a replacement for it.
-2. *Delta method, not bootstrap,* for the optimum's uncertainty: closed form, deterministic
-   (a report must print the same numbers twice) and accurate while the curvature is well
-   determined. It linearises θ* = −λ1/(2λ0) around λ̂, which fails as λ0 nears 0: there the
-   exact (Fieller) interval for the ratio is unbounded, which happens exactly when λ0 is less
-   than t standard errors below 0. So the interval is given only when `curvature_z` < −t;
-   otherwise θ* is reported without one, as undetermined.
-3. *No optimum* (`theta_star` None) when the fitted map is not concave (λ0 ≥ 0): the data
-   then show no interior maximum, and saying so beats printing one.
+What it assumes and where it breaks: one optimum, the lag 0 or 1 reach (a slower adaptation
+is part of the noise: its residuals are correlated, which the sandwich does not see), the
+learning roughly exponential within the first few τ reaches, and a session whose θ reached
+around θ* (the kernel sees about ±0.3 of it). A session that only walked up one wall
+extrapolates; the report says so. On a strongly asymmetric bathtub the refit near θ* is
+pulled the same way as the parabola, only less, so b understates the bias: on the realistic
+family the interval covers θ* in about 70–83 % of sessions, not 95 %. Failed reaches are
+left out before the pairs are made, so a lag of 1 pairs a score with the θ of the scored
+reach before it. An optimum needs `MIN_OPTIMUM_REACHES`. Closed form: a report prints the
+same numbers twice.
 """
 
 import dataclasses
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -46,14 +87,43 @@ from scipy import stats
 
 MIN_REACHES = 4
 """Fewest scored reaches with a fit: three coefficients, and one residual for σ̂."""
+MIN_OPTIMUM_REACHES = 7
+"""Fewest scored reaches with an optimum: the refits use reaches 2..n, at least two a
+coefficient (the learning terms' fits enter from 13)."""
+LEARNING_DECAY = 8.0
+"""τ, reaches: the decay of the learning terms."""
+SHAPE_BANDWIDTH = 0.15
+"""θ units: the sd of the shape check's kernel around θ*."""
+_ROUNDING = 1e-10
+"""Relative to the scores' spread: residuals below it are rounding error."""
+_LEVERAGE_CAP = 1 - 1e-9
+"""A reach that alone fixes a coefficient (leverage 1) leaves no residual to robustify."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Optimum:
+    """θ*, its interval and what went into it (module doc)."""
+
+    theta: float
+    se: float
+    """SE(θ*) by the delta method on Σ̄, for reading beside the interval."""
+    interval: tuple[float, float] | None
+    curvature_z: float
+    """λ̄0 / SE(λ̄0) of the averaged fit (robust)."""
+    shape_bias: float | None
+    """b, θ units; None where the refit near θ* shows no maximum."""
+    lag_weight: float
+    """Evidence weight of relative degree 1 (0: the score shows the same reach's θ)."""
+    learning_weight: float
+    """Evidence weight of the fits with learning terms."""
 
 
 @dataclasses.dataclass(frozen=True)
 class PreferenceMap:
-    """A fitted quadratic map, its uncertainty and its optimum."""
+    """A fitted quadratic map, its uncertainty and the optimum the session shows."""
 
     lam: tuple[float, float, float]
-    """λ̂ = (λ0, λ1, λ2)."""
+    """λ̂ = (λ0, λ1, λ2) of the map drawn."""
     covariance: tuple[tuple[float, ...], ...]
     """Σ_λ, 3×3."""
     residual_sd: float
@@ -64,6 +134,9 @@ class PreferenceMap:
     """The smallest and largest θ fitted: outside it the map is an extrapolation."""
     confidence: float
     """Of the band and the optimum's interval (0.95: 95 %)."""
+    optimum: Optimum | None
+    """None when the averaged map is not concave (no interior maximum), or with fewer than
+    `MIN_OPTIMUM_REACHES`."""
 
     @property
     def t_quantile(self) -> float:
@@ -82,33 +155,23 @@ class PreferenceMap:
 
     @property
     def curvature_z(self) -> float:
-        """λ0 / SE(λ0): how many standard errors the fitted curvature is below zero (if < 0)."""
+        """λ0 / SE(λ0) of the map drawn: how many standard errors its curvature is below 0."""
         with np.errstate(divide="ignore", invalid="ignore"):  # a noise-free fit: ±inf
             return float(np.float64(self.lam[0]) / np.sqrt(self._cov[0, 0]))
 
     @property
     def theta_star(self) -> float | None:
-        """θ* = −λ1 / (2λ0), None unless the map is concave."""
-        l0, l1, _ = self.lam
-        return -l1 / (2 * l0) if l0 < 0 else None
+        """θ*, None without an interior maximum."""
+        return None if self.optimum is None else self.optimum.theta
 
     @property
     def theta_star_se(self) -> float | None:
-        """SE(θ*) by the delta method; None without an optimum."""
-        if self.theta_star is None:
-            return None
-        l0, l1, _ = self.lam
-        g = np.array([l1 / (2 * l0**2), -1 / (2 * l0), 0.0])
-        return float(np.sqrt(g @ self._cov @ g))
+        return None if self.optimum is None else self.optimum.se
 
     @property
     def theta_star_interval(self) -> tuple[float, float] | None:
-        """θ* ± t·SE(θ*) at `confidence`; None without an optimum or while the curvature is
-        not significantly below 0 (`curvature_z` ≥ −t: the interval would be unbounded)."""
-        if self.theta_star is None or self.curvature_z >= -self.t_quantile:
-            return None
-        half = self.t_quantile * self.theta_star_se
-        return self.theta_star - half, self.theta_star + half
+        """θ*'s interval at `confidence`; None without an optimum or where it is undetermined."""
+        return None if self.optimum is None else self.optimum.interval
 
     @property
     def _cov(self) -> np.ndarray:
@@ -120,12 +183,167 @@ def _design(theta: np.ndarray | float) -> np.ndarray:
     return np.column_stack([theta**2, theta, np.ones_like(theta)])
 
 
+@dataclasses.dataclass(frozen=True)
+class _Fit:
+    lam: np.ndarray
+    """The learnt map's three coefficients."""
+    covariance: np.ndarray
+    """Their 3×3 robust covariance."""
+    bic: float
+    lag: int
+    """Relative degree: the score shows θ_{i−lag}."""
+    learning: bool
+    design: np.ndarray
+    inverse_gram: np.ndarray
+    leverage: np.ndarray
+
+    def dof(self, gradient: np.ndarray) -> float:
+        """Bell and McCaffrey's degrees of freedom of the HC2 variance of gradient·λ: how many
+        residuals that variance rests on (few where a few reaches far from the rest carry
+        the curvature, as in a session that settled near θ*)::
+
+            a = X K ℓ,  d_i² = a_i² / (1 − h_ii),  ν = (Σ a_i²)² / (Σ d_i⁴ (1 − 2h_ii)
+                                                              + tr((K Xᵀ D² X)²))
+        """
+        x, k, h = self.design, self.inverse_gram, self.leverage
+        ell = np.zeros(x.shape[1])
+        ell[:3] = gradient
+        a = x @ (k @ ell)
+        d2 = a * a / (1 - h)
+        kb = k @ (x.T * d2) @ x
+        return float(np.sum(a * a) ** 2 / (np.sum(d2 * d2 * (1 - 2 * h)) + np.trace(kb @ kb)))
+
+
+def _robust_fit(
+    x: np.ndarray, y: np.ndarray, lag: int, learning: bool, weight: np.ndarray | None = None
+) -> _Fit | None:
+    """(Weighted) least squares with the HC2 sandwich; None when the design is rank-deficient
+    or has fewer reaches than twice its coefficients (a fit of few residuals wins any BIC)."""
+    m, p = x.shape
+    w = np.ones(m) if weight is None else weight
+    xw = x * w[:, None]
+    gram = x.T @ xw
+    if m < 2 * p or np.linalg.matrix_rank(gram) < p:
+        return None
+    inverse = np.linalg.inv(gram)
+    beta = inverse @ (xw.T @ y)
+    residual = y - x @ beta
+    leverage = np.minimum(np.einsum("ij,jk,ik->i", x, inverse, xw), _LEVERAGE_CAP)
+    scaled = x * (w * residual / np.sqrt(1 - leverage))[:, None]
+    covariance = inverse @ (scaled.T @ scaled) @ inverse
+    # residuals at rounding error are no evidence: two exact fits tie
+    rss = max(float(residual @ residual), m * (_ROUNDING * np.ptp(y)) ** 2, np.finfo(float).tiny)
+    bic = m * np.log(rss / m) + p * np.log(m)
+    return _Fit(beta[:3], covariance[:3, :3], float(bic), lag, learning, x, inverse, leverage)
+
+
+def _designs(theta: np.ndarray) -> list[tuple[int, bool, np.ndarray]]:
+    """(lag, learning, design) of the four fits, on reaches 2..n."""
+    n = len(theta)
+    decay = np.exp(-np.arange(1, n) / LEARNING_DECAY)[:, None]
+    out = []
+    for lag in (0, 1):
+        x = _design(theta[1 - lag : n - lag])
+        out += [(lag, False, x), (lag, True, np.column_stack([x, decay * x]))]
+    return out
+
+
+def _average(fits: list[_Fit], weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """λ̄ and the unconditional covariance Σ̄ (module doc)."""
+    lam = sum(w * f.lam for w, f in zip(weights, fits, strict=True))
+    covariance = sum(
+        w * (f.covariance + np.outer(f.lam - lam, f.lam - lam))
+        for w, f in zip(weights, fits, strict=True)
+    )
+    return lam, covariance
+
+
+def _vertex(lam: np.ndarray, covariance: np.ndarray) -> tuple[float, float] | None:
+    """θ* and its delta-method SE; None unless concave."""
+    l0, l1, _ = lam
+    if l0 >= 0:
+        return None
+    g = np.array([l1 / (2 * l0**2), -1 / (2 * l0), 0.0])
+    return float(-l1 / (2 * l0)), float(np.sqrt(g @ covariance @ g))
+
+
+def _fieller(lam: np.ndarray, covariance: np.ndarray, t: float) -> tuple[float, float] | None:
+    """{θ : (2λ0θ + λ1)² ≤ t² Var(2λ0θ + λ1)}, None where unbounded."""
+    (l0, l1, _), v = lam, covariance
+    a = 4 * (l0 * l0 - t * t * v[0, 0])
+    b = 4 * (l0 * l1 - t * t * v[0, 1])
+    c = l1 * l1 - t * t * v[1, 1]
+    if l0 >= 0 or a <= 0:
+        return None
+    root = np.sqrt(max(b * b - 4 * a * c, 0.0))  # ≥ 0 whenever a > 0
+    return float((-b - root) / (2 * a)), float((-b + root) / (2 * a))
+
+
+def _evidence_weights(fits: list[_Fit]) -> np.ndarray:
+    bic = np.array([f.bic for f in fits])
+    weights = np.exp(-(bic - bic.min()) / 2)
+    return weights / weights.sum()
+
+
+def _shape_bias(
+    theta: np.ndarray, y: np.ndarray, fits: list[_Fit], weights: np.ndarray, star: float, se: float
+) -> float | None:
+    """b: the move of θ* when the fits are refitted near it, less its noise (module doc)."""
+    centre = float(np.clip(star, theta.min(), theta.max()))
+    local = []
+    for f in fits:
+        shown = theta[1 - f.lag : len(theta) - f.lag]
+        kernel = np.exp(-0.5 * ((shown - centre) / SHAPE_BANDWIDTH) ** 2)
+        local.append(_robust_fit(f.design, y, f.lag, f.learning, kernel))
+    if any(f is None for f in local):
+        return None
+    vertex = _vertex(*_average(local, weights))
+    if vertex is None:
+        return None
+    move, local_se = vertex[0] - star, vertex[1]
+    return float(np.sqrt(max(move * move - max(local_se**2 - se**2, 0.0), 0.0)))
+
+
+def _optimum(theta: np.ndarray, score: np.ndarray, confidence: float) -> Optimum | None:
+    y = score[1:]
+    candidates = (_robust_fit(x, y, lag, learning) for lag, learning, x in _designs(theta))
+    fits = [f for f in candidates if f is not None]
+    if not fits:
+        return None
+    weights = _evidence_weights(fits)
+    lam, covariance = _average(fits, weights)
+    vertex = _vertex(lam, covariance)
+    if vertex is None:
+        return None
+    star, se = vertex
+    gradient = np.array([lam[1] / (2 * lam[0] ** 2), -1 / (2 * lam[0]), 0.0])
+    t = float(stats.t.ppf(0.5 + confidence / 2, weights @ [f.dof(gradient) for f in fits]))
+    bias = _shape_bias(theta, y, fits, weights, star, se)
+    interval = _fieller(lam, covariance, t)
+    if interval is not None and bias is not None:
+        low, high, widen = *interval, t * bias
+        interval = (star - math.hypot(star - low, widen), star + math.hypot(high - star, widen))
+    else:
+        interval = None
+    with np.errstate(divide="ignore", invalid="ignore"):  # a noise-free fit: ±inf
+        curvature_z = float(np.float64(lam[0]) / np.sqrt(covariance[0, 0]))
+    return Optimum(
+        theta=star,
+        se=se,
+        interval=interval,
+        curvature_z=curvature_z,
+        shape_bias=bias,
+        lag_weight=float(sum(w for w, f in zip(weights, fits, strict=True) if f.lag == 1)),
+        learning_weight=float(sum(w for w, f in zip(weights, fits, strict=True) if f.learning)),
+    )
+
+
 def fit(
     theta: Sequence[float] | np.ndarray,
     score: Sequence[float] | np.ndarray,
     confidence: float = 0.95,
 ) -> PreferenceMap | None:
-    """The least-squares quadratic through (θ_i, J_i); None when the data cannot fix one.
+    """The map of (θ_i, J_i) and its optimum; None when the data cannot fix a parabola.
 
     None with fewer than `MIN_REACHES` pairs or fewer than three distinct θ (the design then
     has rank < 3: a parabola is not determined).
@@ -152,4 +370,5 @@ def fit(
         reaches=len(theta),
         theta_range=(float(theta.min()), float(theta.max())),
         confidence=confidence,
+        optimum=_optimum(theta, score, confidence),
     )

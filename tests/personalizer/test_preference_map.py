@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from personalizer import SUBJECTS, TUNINGS, GreyBoxPatient, create, run, run_batch
+from personalizer import SUBJECTS, TUNINGS, GreyBoxPatient, create, registry, run, run_batch
 from personalizer import preference_map as pm
+from personalizer.benchmark.suite import sessions
+from personalizer.scenarios import SCENARIOS, TUNING
 
 A = SUBJECTS["A"]
 
@@ -27,12 +29,24 @@ def se_from_noise(theta: np.ndarray, lam, sigma: float) -> float:
 
 
 def test_exact_quadratic_is_recovered_exactly():
-    theta = np.linspace(0.9, 2.3, 30)
+    theta = np.random.default_rng(0).permutation(np.linspace(0.9, 2.3, 30))  # θ back and forth
     fitted = pm.fit(theta, A.preference(theta))
     assert_allclose(fitted.lam, A.lam, rtol=1e-9)
     assert_allclose(fitted.theta_star, A.theta_star, rtol=1e-12)
     assert_allclose(fitted.value(theta), A.preference(theta), atol=1e-9)
     assert fitted.theta_range == (0.9, 2.3) and fitted.reaches == 30
+
+
+def test_a_sweep_cannot_tell_the_lag_and_its_interval_holds_both_optima():
+    # θ rising in equal steps: a parabola in θ_i is one in θ_{i-1} too, so the same exact
+    # scores fit lag 0 (θ* = 1.673) and lag 1 (θ* one step lower) alike
+    theta = np.linspace(0.9, 2.3, 30)
+    fitted = pm.fit(theta, A.preference(theta))
+    assert_allclose(fitted.lam, A.lam, rtol=1e-9)  # the map drawn: the pairs as recorded
+    assert fitted.optimum.lag_weight == pytest.approx(0.5)
+    low, high = fitted.theta_star_interval
+    step = theta[1] - theta[0]
+    assert low < A.theta_star - step < A.theta_star < high < A.theta_star + step
 
 
 def test_data_that_cannot_fix_a_parabola_gives_no_fit():
@@ -78,9 +92,11 @@ def adaptation_bias(iterations: int) -> float:
 
 
 @pytest.mark.xfail(
+    registry.DEFAULT == "bayes-quadratic",
     strict=True,
-    reason="with the bayes-quadratic personalizer the map's 95 % interval misses θ* here (1.756 vs "
-    "1.673; it covers θ* in 6 of seeds 0-7): the interval ignores the adaptation bias",
+    reason="bayes-quadratic's seed-3 session is one the calibrated interval misses (1.697-1.790 "
+    "against θ* 1.673, its θ* 2.2 sds of such sessions off); it covers θ* in 39 of seeds 0-39, "
+    "and bayes-local's seed 3 (1.640-1.808)",
 )
 def test_recovers_the_optimum_of_a_simulated_session_within_its_noise():
     # Subject A at the paper's noise (σ = 16.8), the paper's 150 reaches. Seed 3 is a session
@@ -108,3 +124,33 @@ def test_most_simulated_sessions_are_within_that_tolerance():
         tolerance = 3 * se_from_noise(theta, A.lam, A.sigma) + bias
         within.append(star is not None and abs(star - A.theta_star) < tolerance)
     assert np.mean(within) >= 0.9
+
+
+def coverage(theta: np.ndarray, score: np.ndarray, star: np.ndarray) -> tuple[float, float]:
+    """Share of sessions (columns) whose 95 % interval covers θ* (none: not covered), and the
+    intervals' median width."""
+    intervals = [pm.fit(theta[:, k], score[:, k]).theta_star_interval for k in range(len(star))]
+    covered = [i is not None and i[0] <= s <= i[1] for i, s in zip(intervals, star, strict=True)]
+    return float(np.mean(covered)), float(np.median([i[1] - i[0] for i in intervals if i]))
+
+
+@pytest.mark.parametrize("name", ["bayes-quadratic", "bayes-local"])
+def test_the_interval_covers_the_optimum_of_simulated_sessions_at_its_level(name):
+    # 100 sessions of subject A (lag 1, the paper's noise): measured 94 % (bayes-quadratic) and
+    # 97 % (bayes-local), median widths 0.141 and 0.130; over 500 sessions 92.8 % and 94.0 %.
+    # The fit against the same reach's θ with the textbook interval covered 78 % and 88 %.
+    traj = sessions(GreyBoxPatient([A] * 100, seed=11), name, 150)
+    covered, width = coverage(traj.theta, traj.score, np.full(100, A.theta_star))
+    assert covered >= 0.9 and width < 0.2  # covering by being wide is no cover
+
+
+def test_the_interval_of_realistic_sessions_is_widened_by_their_shape_and_learning():
+    # 40 realistic people (bathtub maps, noise that grows with the cost, learning; tuning
+    # population) with bayes-local: measured 62 % covered (of all 40; the textbook interval:
+    # 10 % on the held-out population), median width 0.129 — below 95 %: the refit near θ*
+    # shares the parabola's pull toward the shallower wall (docs/measurements.md)
+    patient = SCENARIOS["realistic"].patient(TUNING, people=40, seeds=1)
+    star = patient.theta_star.copy()
+    traj = sessions(patient, "bayes-local", 150, None, SCENARIOS["realistic"].theta_range)
+    covered, width = coverage(traj.theta, traj.score, star)
+    assert covered >= 0.55 and width < 0.25

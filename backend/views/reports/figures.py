@@ -200,7 +200,8 @@ def _draw_fit(ax: Axes, fitted: PreferenceMap, limits: Bounds) -> None:
             grid, lower, upper, where=where, color=THETA_HAT_COLOUR, alpha=alpha, lw=0, label=label
         )
     u = fitted.value(grid)
-    ax.plot(grid, np.where(inside, u, np.nan), color="black", lw=1.4, label="fitted map")
+    curve = "fitted map (score vs θ applied)"
+    ax.plot(grid, np.where(inside, u, np.nan), color="black", lw=1.4, label=curve)
     outside = np.where(inside, np.nan, u)
     ax.plot(grid, outside, color="black", lw=1, ls=":", label="fitted map, extrapolated")
     star = fitted.theta_star

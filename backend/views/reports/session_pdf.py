@@ -23,7 +23,7 @@ from backend.schemas import discard_reason
 from backend.views.reports import figures, layout
 from backend.views.reports.data import SessionReport
 from backend.views.reports.layout import key_values, table, text
-from backend.views.reports.summary import facts, heading, notes, optimum, result
+from backend.views.reports.summary import facts, heading, notes, optimum, result, undetermined
 from personalizer.task import COMPLETION_RADIUS_CM, REACH_TIME_MAX_S
 
 
@@ -52,11 +52,20 @@ def _map_notes(report: SessionReport) -> list[str]:
         f"Least-squares fit of u(θ) = λ·[θ², θ, 1] to the {fitted.reaches} scored reaches, each "
         "score paired with the θ applied on its reach (coefficients ± one standard error). The "
         f"band is the {fitted.confidence:.0%} confidence band of the mean map from the parameter "
-        "covariance σ̂²(XᵀX)⁻¹, paler where it extrapolates beyond the θ reached; the optimum's "
-        "interval (shaded green) is from the delta method (Student t). Points with whiskers are "
-        "the mean ± SD of the score in θ bins, as in the paper's map figure. The session moved θ "
-        "every reach, so adaptation transients bias the map slightly toward where θ came from."
+        "covariance σ̂²(XᵀX)⁻¹, paler where it extrapolates beyond the θ reached. Points with "
+        "whiskers are the mean ± SD of the score in θ bins, as in the paper's map figure.",
+        "θ* and its interval (shaded green) come from refits: the score against the θ of its own "
+        "reach and of the one before, each with and without terms for a patient still learning, "
+        "averaged by their evidence (BIC), with a covariance robust to noise that grows with the "
+        f"score; Fieller's {fitted.confidence:.0%} interval (unlike the delta method's, longer on "
+        "the flatter side), widened by how far a refit near θ* moves θ* beyond its noise.",
     ]
+    found = fitted.optimum
+    if found is not None:
+        notes.append(
+            f"Evidence weight of the previous reach's θ {found.lag_weight:.2f}, of learning "
+            f"{found.learning_weight:.2f}."
+        )
     star = fitted.theta_star
     if star is not None and not fitted.theta_range[0] <= star <= fitted.theta_range[1]:
         notes.append(f"θ* = {star:.3f} lies outside the θ the session reached: an extrapolation.")
@@ -65,9 +74,8 @@ def _map_notes(report: SessionReport) -> list[str]:
         notes.append(f"θ* lies outside the session's safe range [{low:g}, {high:g}].")
     if star is not None and fitted.theta_star_interval is None:
         notes.append(
-            f"The curvature λ0 is not significantly below 0 (at {fitted.confidence:.0%}): the "
-            "data barely show a maximum, θ* is poorly determined and no interval is given (the "
-            "delta method would understate it)."
+            f"No interval is given: {undetermined(fitted)}. θ* is poorly determined; any "
+            "interval would understate it."
         )
     return notes
 

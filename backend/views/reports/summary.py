@@ -7,7 +7,7 @@ from reportlab.platypus import Flowable
 from backend.views.reports.data import Provenance, SessionReport
 from backend.views.reports.layout import key_values, lines, text
 from personalizer import registry
-from personalizer.preference_map import PreferenceMap
+from personalizer.preference_map import MIN_OPTIMUM_REACHES, PreferenceMap
 from storage import EndReason, FittingSession, SessionState, Signature, TaskKind
 
 
@@ -69,16 +69,23 @@ def optimum(fitted: PreferenceMap | None) -> str:
     """θ* of the fitted map with its interval, or why there is none."""
     if fitted is None:
         return "no fit (too few scored reaches or θ values)"
+    if fitted.reaches < MIN_OPTIMUM_REACHES:
+        return f"none: it needs at least {MIN_OPTIMUM_REACHES} scored reaches"
     if fitted.theta_star is None:
         return "none: the fitted map is not concave"
     if fitted.theta_star_interval is None:
-        return (
-            f"{fitted.theta_star:.3f}, interval undetermined: the curvature λ0 is only "
-            f"{-fitted.curvature_z:.1f} standard errors below 0"
-        )
+        return f"{fitted.theta_star:.3f}, interval undetermined: {undetermined(fitted)}"
     low, high = fitted.theta_star_interval
     level = f"{fitted.confidence:.0%}"
     return f"{fitted.theta_star:.3f} ({level} interval {low:.3f} – {high:.3f})"
+
+
+def undetermined(fitted: PreferenceMap) -> str:
+    """Why θ* has no interval, in words."""
+    found = fitted.optimum
+    if found.curvature_z >= -fitted.t_quantile:
+        return f"the curvature λ0 is only {-found.curvature_z:.1f} standard errors below 0"
+    return "near θ* the scores show no maximum of their own (the map's shape cannot be checked)"
 
 
 def method_label(name: str) -> str:
