@@ -22,7 +22,7 @@ from personalizer import SUBJECTS, GreyBoxPatient, preference_map
 from personalizer.benchmark.suite import sessions
 from personalizer.scenarios import HELD_OUT, SCENARIOS
 
-PERSONALIZERS = ("bayes-quadratic", "bayes-local")
+PERSONALIZERS = ("bayes-quadratic", "bayes-local", "bayes-evidence")
 CASES = ("A", "stationary", "realistic", "realistic-lag")
 
 

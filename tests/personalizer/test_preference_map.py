@@ -92,11 +92,12 @@ def adaptation_bias(iterations: int) -> float:
 
 
 @pytest.mark.xfail(
-    registry.DEFAULT == "bayes-quadratic",
+    registry.DEFAULT in ("bayes-quadratic", "bayes-evidence"),
     strict=True,
-    reason="bayes-quadratic's seed-3 session is one the calibrated interval misses (1.697-1.790 "
-    "against θ* 1.673, its θ* 2.2 sds of such sessions off); it covers θ* in 39 of seeds 0-39, "
-    "and bayes-local's seed 3 (1.640-1.808)",
+    reason="the seed-3 session of bayes-quadratic (and of bayes-evidence, the same θ here) is "
+    "one the calibrated interval misses (1.697-1.790 against θ* 1.673, its θ* 2.2 sds of such "
+    "sessions off); it covers θ* in 39 of seeds 0-39; bayes-local's and bayes-learning's "
+    "seed 3 is covered (1.640-1.808)",
 )
 def test_recovers_the_optimum_of_a_simulated_session_within_its_noise():
     # Subject A at the paper's noise (σ = 16.8), the paper's 150 reaches. Seed 3 is a session
