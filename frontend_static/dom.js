@@ -64,3 +64,26 @@ export function patientCrumbs(patient, here) {
     ` › ${here}`,
   );
 }
+
+/** A table of `className` with a caption for screen readers, a head row of `columns` (a
+ * label, or [label, class]) and `body` (its tbody). */
+export function table(className, caption, columns, body) {
+  return h(
+    "table",
+    { class: `table ${className}` },
+    h("caption", { class: "visually-hidden" }, caption),
+    h(
+      "thead",
+      {},
+      h(
+        "tr",
+        {},
+        columns.map((column) => {
+          const [label, cls] = Array.isArray(column) ? column : [column, null];
+          return h("th", { scope: "col", class: cls }, label);
+        }),
+      ),
+    ),
+    body,
+  );
+}

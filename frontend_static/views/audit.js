@@ -1,9 +1,12 @@
 // The audit log (admins only): who did what, to which patient or session, and when; filtered
 // by who, what, patient and a time span, newest first.
+//
+// The filters and the table are built once; each change of a filter asks api.js for the
+// entries again and replaces the rows, unless a newer request has been made since.
 
 import * as api from "../api.js";
 import { AuditAction } from "../constants.js";
-import { h, heading, replace } from "../dom.js";
+import { h, heading, replace, table } from "../dom.js";
 import { describe } from "../errors.js";
 import { dateTime } from "../format.js";
 import { field, input, select } from "../forms.js";
@@ -61,118 +64,120 @@ function named(names, id) {
   return names.get(id) ?? `#${id}`;
 }
 
-export async function render(view) {
-  const [clinicians, patients] = await Promise.all([api.listClinicians(), api.listPatients({ archived: true })]);
-  const names = new Map(clinicians.map((c) => [c.id, c.display_name]));
-  const codes = new Map(patients.map((p) => [p.id, p.code]));
-  const who = select(
-    [["", "Anyone"], ...clinicians.map((c) => [String(c.id), c.display_name])],
-    "",
-  );
-  const what = select([["", "Anything"], ...Object.entries(ACTIONS)], "");
-  const patient = select([["", "Any patient"], ...patients.map((p) => [String(p.id), p.code])], "");
-  const since = input({ type: "date" });
-  const until = input({ type: "date" });
-  const body = h("tbody");
-  const count = h("p", { class: "count", role: "status", "aria-live": "polite" });
-  const problem = h("p", { class: "action-error", role: "alert", hidden: true });
+const COLUMNS = ["When", "Who", "What", "Patient", "Session", "Detail"];
 
-  /** A date field as the start of that day in this browser's zone, as ISO (UTC). */
-  const dayStart = (control, plusDays = 0) => {
-    if (!control.value) return "";
-    const day = new Date(`${control.value}T00:00:00`);
-    day.setDate(day.getDate() + plusDays);
-    return day.toISOString();
+/** A date field as the start of that day in this browser's zone, as ISO (UTC). */
+function dayStart(control, plusDays = 0) {
+  if (!control.value) return "";
+  const day = new Date(`${control.value}T00:00:00`);
+  day.setDate(day.getDate() + plusDays);
+  return day.toISOString();
+}
+
+/** The five filters, their choices from the clinic's clinicians and patients. */
+function filterControls(clinicians, patients) {
+  return {
+    who: select([["", "Anyone"], ...clinicians.map((c) => [String(c.id), c.display_name])], ""),
+    what: select([["", "Anything"], ...Object.entries(ACTIONS)], ""),
+    patient: select([["", "Any patient"], ...patients.map((p) => [String(p.id), p.code])], ""),
+    since: input({ type: "date" }),
+    until: input({ type: "date" }),
   };
+}
 
-  let asked = 0; // the newest request: an older answer arriving after it is not shown
-  async function show() {
-    problem.hidden = true;
-    const mine = ++asked;
-    try {
-      const entries = await api.auditLog({
-        clinician_id: who.value,
-        action: what.value,
-        patient_id: patient.value,
-        since: dayStart(since),
-        until: dayStart(until, 1),
-      });
-      if (mine !== asked) return;
-      replace(
-        body,
-        entries.map((e) =>
-          h(
-            "tr",
-            {},
-            h("td", { class: "nowrap" }, dateTime(e.at)),
-            h("td", {}, e.clinician_id === null ? "The system" : named(names, e.clinician_id)),
-            h("td", {}, ACTIONS[e.action] ?? e.action),
-            h("td", {}, e.patient_id === null ? "—" : named(codes, e.patient_id)),
-            h(
-              "td",
-              {},
-              e.session_id === null
-                ? "—"
-                : h("a", { href: `#/sessions/${e.session_id}` }, `Session ${e.session_id}`),
-            ),
-            h("td", { class: "small" }, detailWords(e.detail)),
-          ),
-        ),
-      );
-      count.textContent =
-        entries.length === 1 ? "1 entry" : `${entries.length} entries (newest first, at most 200)`;
-    } catch (error) {
-      if (error.status === 401 || mine !== asked) return;
-      problem.textContent = describe(error);
-      problem.hidden = false;
-    }
-  }
-  for (const control of [who, what, patient, since, until]) {
-    control.addEventListener("change", show);
-  }
+/** The filters as GET /api/audit's query (the "to" day included). */
+function query(filters) {
+  return {
+    clinician_id: filters.who.value,
+    action: filters.what.value,
+    patient_id: filters.patient.value,
+    since: dayStart(filters.since),
+    until: dayStart(filters.until, 1),
+  };
+}
 
+function entryRow(e, { names, codes }) {
+  return h(
+    "tr",
+    {},
+    h("td", { class: "nowrap" }, dateTime(e.at)),
+    h("td", {}, e.clinician_id === null ? "The system" : named(names, e.clinician_id)),
+    h("td", {}, ACTIONS[e.action] ?? e.action),
+    h("td", {}, e.patient_id === null ? "—" : named(codes, e.patient_id)),
+    h(
+      "td",
+      {},
+      e.session_id === null
+        ? "—"
+        : h("a", { href: `#/sessions/${e.session_id}` }, `Session ${e.session_id}`),
+    ),
+    h("td", { class: "small" }, detailWords(e.detail)),
+  );
+}
+
+/** The entries the filters ask for, in the table; an older answer that arrives after a newer
+ * request is not shown (`state.asked` counts the requests). */
+async function show(state, page) {
+  page.problem.hidden = true;
+  const mine = ++state.asked;
+  try {
+    const entries = await api.auditLog(query(page.filters));
+    if (mine !== state.asked) return;
+    replace(page.body, entries.map((e) => entryRow(e, state)));
+    page.count.textContent =
+      entries.length === 1 ? "1 entry" : `${entries.length} entries (newest first, at most 200)`;
+  } catch (error) {
+    if (error.status === 401 || mine !== state.asked) return;
+    page.problem.textContent = describe(error);
+    page.problem.hidden = false;
+  }
+}
+
+function filterPanel(filters) {
+  return h(
+    "section",
+    { class: "panel form audit-filters", "aria-label": "Filters" },
+    h(
+      "div",
+      { class: "row" },
+      field({ name: "who", label: "Who", control: filters.who }),
+      field({ name: "what", label: "What", control: filters.what }),
+      field({ name: "patient", label: "Patient", control: filters.patient }),
+      field({ name: "since", label: "From (day)", control: filters.since }),
+      field({ name: "until", label: "To (day, included)", control: filters.until }),
+    ),
+  );
+}
+
+export async function render(view) {
+  const [clinicians, patients] = await Promise.all([
+    api.listClinicians(),
+    api.listPatients({ archived: true }),
+  ]);
+  const state = {
+    names: new Map(clinicians.map((c) => [c.id, c.display_name])),
+    codes: new Map(patients.map((p) => [p.id, p.code])),
+    asked: 0,
+  };
+  const page = {
+    filters: filterControls(clinicians, patients),
+    body: h("tbody"),
+    count: h("p", { class: "count", role: "status", "aria-live": "polite" }),
+    problem: h("p", { class: "action-error", role: "alert", hidden: true }),
+  };
+  for (const control of Object.values(page.filters)) {
+    control.addEventListener("change", () => show(state, page));
+  }
   view.append(
     h("div", { class: "view-head" }, heading("Audit log")),
-    h(
-      "section",
-      { class: "panel form audit-filters", "aria-label": "Filters" },
-      h(
-        "div",
-        { class: "row" },
-        field({ name: "who", label: "Who", control: who }),
-        field({ name: "what", label: "What", control: what }),
-        field({ name: "patient", label: "Patient", control: patient }),
-        field({ name: "since", label: "From (day)", control: since }),
-        field({ name: "until", label: "To (day, included)", control: until }),
-      ),
-    ),
+    filterPanel(page.filters),
     h(
       "section",
       { class: "panel" },
-      count,
-      problem,
-      h(
-        "div",
-        { class: "table-wrap" },
-        h(
-          "table",
-          { class: "table audit" },
-          h("caption", { class: "visually-hidden" }, "Audit log"),
-          h(
-            "thead",
-            {},
-            h(
-              "tr",
-              {},
-              ["When", "Who", "What", "Patient", "Session", "Detail"].map((label) =>
-                h("th", { scope: "col" }, label),
-              ),
-            ),
-          ),
-          body,
-        ),
-      ),
+      page.count,
+      page.problem,
+      h("div", { class: "table-wrap" }, table("audit", "Audit log", COLUMNS, page.body)),
     ),
   );
-  await show();
+  await show(state, page);
 }
