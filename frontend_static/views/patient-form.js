@@ -2,6 +2,9 @@
 // the prosthesis (model, serial), the kinematic model's segment lengths (labelled as such, with
 // the server's own limits, read from its OpenAPI schema), notes. Each field's problem is shown
 // next to it, whether the browser or the server found it.
+//
+// The form is built once from its controls (`controls`), checked in the browser (`check`),
+// read into the request body (`requestBody`) and sent through api.js (`save`).
 
 import * as api from "../api.js";
 import { ErrorCode } from "../constants.js";
@@ -52,135 +55,164 @@ function lengthInput(value, [min, max]) {
   });
 }
 
-function form(view, app, patient, limits) {
-  const editing = patient !== null;
-  const code = input({ value: patient?.code ?? "", maxlength: "64", spellcheck: "false" });
-  const name = input({ value: patient?.display_name ?? "", maxlength: "200" });
-  const side = select(
-    [
-      ["", "Not recorded"],
-      ["left", "Left"],
-      ["right", "Right"],
-    ],
-    patient?.side ?? "",
-  );
-  const level = select(LEVELS, patient?.amputation_level ?? "");
-  const lengths = Object.fromEntries(
-    LENGTHS.map((key) => [key, lengthInput(patient?.[key], limits[key])]),
-  );
-  const model = input({ value: patient?.prosthesis_model ?? "", maxlength: "100" });
-  const serial = input({ value: patient?.prosthesis_serial ?? "", maxlength: "64" });
+/** The form's controls, filled from `patient` (null: a new one). */
+function controls(patient, limits) {
   const notes = h("textarea", { rows: "4", maxlength: "5000" });
   notes.value = patient?.notes ?? "";
-  const submit = h(
-    "button",
-    { type: "submit", class: "button primary" },
-    editing ? "Save changes" : "Create patient",
+  return {
+    code: input({ value: patient?.code ?? "", maxlength: "64", spellcheck: "false" }),
+    name: input({ value: patient?.display_name ?? "", maxlength: "200" }),
+    side: select(
+      [
+        ["", "Not recorded"],
+        ["left", "Left"],
+        ["right", "Right"],
+      ],
+      patient?.side ?? "",
+    ),
+    level: select(LEVELS, patient?.amputation_level ?? ""),
+    lengths: Object.fromEntries(
+      LENGTHS.map((key) => [key, lengthInput(patient?.[key], limits[key])]),
+    ),
+    model: input({ value: patient?.prosthesis_model ?? "", maxlength: "100" }),
+    serial: input({ value: patient?.prosthesis_serial ?? "", maxlength: "64" }),
+    notes,
+    submit: h(
+      "button",
+      { type: "submit", class: "button primary" },
+      patient ? "Save changes" : "Create patient",
+    ),
+  };
+}
+
+/** The code: a field for a new patient, a fixed line for one being edited. */
+function codeField(patient, code) {
+  if (!patient) {
+    return field({
+      name: "code",
+      label: "Code",
+      control: code,
+      required: true,
+      hint: `Pseudonymous. ${CODE_RULE}`,
+    });
+  }
+  return h(
+    "div",
+    { class: "field" },
+    h("span", { class: "label" }, "Code"),
+    h(
+      "p",
+      { class: "static" },
+      patient.code,
+      h("span", { class: "hint" }, " (a patient’s code cannot be changed)"),
+    ),
   );
+}
+
+function formElement(patient, c, limits) {
   const cancel = h(
     "a",
-    { class: "button secondary", href: editing ? `#/patients/${patient.id}` : "#/patients" },
+    { class: "button secondary", href: patient ? `#/patients/${patient.id}` : "#/patients" },
     "Cancel",
   );
-
-  const element = h(
+  return h(
     "form",
     { class: "panel form", novalidate: true },
     formError(),
-    editing
-      ? h(
-          "div",
-          { class: "field" },
-          h("span", { class: "label" }, "Code"),
-          h(
-            "p",
-            { class: "static" },
-            patient.code,
-            h("span", { class: "hint" }, " (a patient’s code cannot be changed)"),
-          ),
-        )
-      : field({
-          name: "code",
-          label: "Code",
-          control: code,
-          required: true,
-          hint: `Pseudonymous. ${CODE_RULE}`,
-        }),
+    codeField(patient, c.code),
     field({
       name: "display_name",
       label: "Name",
-      control: name,
+      control: c.name,
       hint: "Optional: leave empty to keep the record pseudonymous.",
     }),
-    amputationFields(side, level, lengths.residual_limb_cm, limits),
-    prosthesisFields(model, serial),
-    modelFields(lengths, limits),
-    field({ name: "notes", label: "Notes", control: notes, wide: true }),
-    h("div", { class: "actions" }, submit, cancel),
+    amputationFields(c.side, c.level, c.lengths.residual_limb_cm, limits),
+    prosthesisFields(c.model, c.serial),
+    modelFields(c.lengths, limits),
+    field({ name: "notes", label: "Notes", control: c.notes, wide: true }),
+    h("div", { class: "actions" }, c.submit, cancel),
   );
+}
 
-  function check() {
-    const errors = new Map();
-    if (!editing) {
-      const value = code.value.trim();
-      if (!value) errors.set("code", "Required.");
-      else if (!CODE.test(value)) errors.set("code", PATTERNS.code);
-    }
-    for (const [fieldName, control] of Object.entries(lengths)) {
-      const value = numberValue(control);
-      const [min, max] = limits[fieldName];
-      if (control.validity.badInput || Number.isNaN(value))
-        errors.set(fieldName, "Enter a number of centimetres.");
-      else if (value !== null && !(value >= min && value <= max)) {
-        errors.set(fieldName, `Must be ${min} to ${max} cm.`);
-      }
-    }
-    return errors;
+/** The problems the browser finds before sending: the code (when new), the lengths. */
+function check(c, editing, limits) {
+  const errors = new Map();
+  if (!editing) {
+    const value = c.code.value.trim();
+    if (!value) errors.set("code", "Required.");
+    else if (!CODE.test(value)) errors.set("code", PATTERNS.code);
   }
-
-  function body() {
-    const fields = {
-      display_name: name.value.trim() || null,
-      side: side.value || null,
-      amputation_level: level.value || null,
-      residual_limb_cm: numberValue(lengths.residual_limb_cm),
-      prosthesis_model: model.value.trim() || null,
-      prosthesis_serial: serial.value.trim() || null,
-      upper_arm_cm: numberValue(lengths.upper_arm_cm),
-      forearm_cm: numberValue(lengths.forearm_cm),
-      notes: notes.value.trim() || null,
-    };
-    if (editing) return fields;
-    const created = { code: code.value.trim() };
-    for (const [key, value] of Object.entries(fields)) if (value !== null) created[key] = value;
-    return created;
+  for (const [fieldName, control] of Object.entries(c.lengths)) {
+    const value = numberValue(control);
+    const [min, max] = limits[fieldName];
+    if (control.validity.badInput || Number.isNaN(value))
+      errors.set(fieldName, "Enter a number of centimetres.");
+    else if (value !== null && !(value >= min && value <= max)) {
+      errors.set(fieldName, `Must be ${min} to ${max} cm.`);
+    }
   }
+  return errors;
+}
 
-  element.addEventListener("submit", async (event) => {
+/** The body to send: every field for a change (null clears one), the filled ones and the
+ * code for a new patient. */
+function requestBody(c, editing) {
+  const fields = {
+    display_name: c.name.value.trim() || null,
+    side: c.side.value || null,
+    amputation_level: c.level.value || null,
+    residual_limb_cm: numberValue(c.lengths.residual_limb_cm),
+    prosthesis_model: c.model.value.trim() || null,
+    prosthesis_serial: c.serial.value.trim() || null,
+    upper_arm_cm: numberValue(c.lengths.upper_arm_cm),
+    forearm_cm: numberValue(c.lengths.forearm_cm),
+    notes: c.notes.value.trim() || null,
+  };
+  if (editing) return fields;
+  const created = { code: c.code.value.trim() };
+  for (const [key, value] of Object.entries(fields)) if (value !== null) created[key] = value;
+  return created;
+}
+
+/** The server's refusal, said next to the field it concerns where it concerns one. */
+function showRefusal(element, error, editing, body) {
+  if (error.status === 422) {
+    const { byField, rest } = fieldErrors(error, FIELDS, PATTERNS);
+    showErrors(element, byField, rest);
+  } else if (error.code === ErrorCode.already_exists && !editing) {
+    const taken = describe(error, { thing: "patient", value: body.code });
+    showErrors(element, new Map([["code", taken]]));
+  } else if (error.status !== 401) {
+    showErrors(element, new Map(), [], describe(error, { thing: "patient" }));
+  }
+}
+
+/** Create or change the patient, then open their page. */
+async function save(app, element, patient, c) {
+  const body = requestBody(c, patient !== null);
+  c.submit.disabled = true;
+  try {
+    const saved = patient
+      ? await api.updatePatient(patient.id, body)
+      : await api.createPatient(body);
+    app.go(`#/patients/${saved.id}`);
+  } catch (error) {
+    c.submit.disabled = false;
+    showRefusal(element, error, patient !== null, body);
+  }
+}
+
+function form(view, app, patient, limits) {
+  const editing = patient !== null;
+  const c = controls(patient, limits);
+  const element = formElement(patient, c, limits);
+  element.addEventListener("submit", (event) => {
     event.preventDefault();
     clearErrors(element);
-    const errors = check();
+    const errors = check(c, editing, limits);
     if (errors.size) return showErrors(element, errors);
-    submit.disabled = true;
-    try {
-      const saved = editing
-        ? await api.updatePatient(patient.id, body())
-        : await api.createPatient(body());
-      app.go(`#/patients/${saved.id}`);
-    } catch (error) {
-      submit.disabled = false;
-      if (error.status === 422) {
-        const { byField, rest } = fieldErrors(error, FIELDS, PATTERNS);
-        showErrors(element, byField, rest);
-      } else if (error.code === ErrorCode.already_exists && !editing) {
-        const taken = describe(error, { thing: "patient", value: body().code });
-        showErrors(element, new Map([["code", taken]]));
-      } else if (error.status !== 401) {
-        showErrors(element, new Map(), [], describe(error, { thing: "patient" }));
-      }
-    }
+    return save(app, element, patient, c);
   });
-
   view.append(
     h(
       "nav",
@@ -191,7 +223,7 @@ function form(view, app, patient, limits) {
     heading(editing ? `Edit patient ${patient.code}` : "New patient"),
     element,
   );
-  (editing ? name : code).focus();
+  (editing ? c.name : c.code).focus();
 }
 
 function amputationFields(side, level, residualLimb, limits) {
