@@ -1,6 +1,10 @@
 // A patient's sessions side by side: the best θ so far and the score over the reaches, one
 // line per session (its colour and dash kept throughout), and their results with 95 %
 // intervals in one table.
+//
+// The page is read once (the sessions and their reaches, through api.js) and built once:
+// `compareFigures` and `compareCharts` draw the two charts, `reachTable` lists the reaches,
+// `resultsTable` the results.
 
 import * as api from "../api.js";
 import {
@@ -12,7 +16,7 @@ import {
   safeBounds,
   WHOLE_STEPS,
 } from "../charts.js";
-import { h, heading, patientCrumbs } from "../dom.js";
+import { h, heading, patientCrumbs, table } from "../dom.js";
 import { dateTime, number, stateWord, TASK_WORDS, theta, widestRange } from "../format.js";
 import { figure, MOVING_AVERAGE, movingAverage } from "./session-charts.js";
 import { reachCount, VERDICT, verdictAndDecision } from "./session-outcome.js";
@@ -62,38 +66,19 @@ function problem(view, patientId, words) {
   );
 }
 
-export async function render(view, [patientId, list]) {
-  const ids = [...new Set(list.split(",").filter(Boolean).map(Number))];
-  const [patient, all] = await Promise.all([
-    api.getPatient(patientId),
-    api.listSessions(patientId, { archived: true }),
-  ]);
+/** Why these sessions cannot be compared, or null when they can. */
+function refusal(ids, all, patient) {
   if (ids.length < 2 || ids.length > LINES.length) {
-    return problem(view, patient.id, `Choose between 2 and ${LINES.length} sessions.`);
+    return `Choose between 2 and ${LINES.length} sessions.`;
   }
   const missing = ids.filter((id) => !all.some((s) => s.id === id));
-  if (missing.length) {
-    return problem(
-      view,
-      patient.id,
-      `Session ${missing.join(", ")} is not one of patient ${patient.code}’s sessions.`,
-    );
-  }
-  const sessions = ids.map((id) => all.find((s) => s.id === id));
-  const [low, high] = widestRange(sessions);
-  const reaches = await Promise.all(sessions.map((s) => api.listIterations(s.id)));
-  const longest = Math.max(2, ...reaches.map((rows) => rows.length));
-  const x = { time: false, range: () => [1, longest] };
-  const xAxis = axis("Reach", { size: 44, incrs: WHOLE_STEPS });
-  const line = (s, i) => ({
-    label: legendLabel(s),
-    stroke: LINES[i][0],
-    dash: LINES[i][1],
-    width: 2.5,
-    spanGaps: true,
-  });
+  return missing.length
+    ? `Session ${missing.join(", ")} is not one of patient ${patient.code}’s sessions.`
+    : null;
+}
 
-  const figures = {
+function compareFigures(low, high) {
+  return {
     theta: figure(
       "compare-theta",
       "Best θ so far",
@@ -105,19 +90,83 @@ export async function render(view, [patientId, list]) {
       `the mean of the last ${MOVING_AVERAGE} reaches, one line per session; higher is better: closer and faster`,
     ),
   };
-  const byReach = dataTable(
-    "Reaches, session by session",
-    [
-      ["Reach", (i) => String(i + 1)],
-      ...sessions.flatMap((s, k) => [
-        [`Session ${s.id}: θ used`, (i) => theta(reaches[k][i]?.theta)],
-        [`Session ${s.id}: best θ`, (i) => theta(reaches[k][i]?.theta_hat)],
-        [`Session ${s.id}: score`, (i) => scoreText(reaches[k][i])],
-      ]),
-    ],
-  );
-  byReach.update([...Array(longest).keys()].filter((i) => reaches.some((rows) => rows[i])));
+}
 
+/** The reaches as a table, session by session: the charts' numbers without the charts. */
+function reachTable(sessions, reaches, longest) {
+  const byReach = dataTable("Reaches, session by session", [
+    ["Reach", (i) => String(i + 1)],
+    ...sessions.flatMap((s, k) => [
+      [`Session ${s.id}: θ used`, (i) => theta(reaches[k][i]?.theta)],
+      [`Session ${s.id}: best θ`, (i) => theta(reaches[k][i]?.theta_hat)],
+      [`Session ${s.id}: score`, (i) => scoreText(reaches[k][i])],
+    ]),
+  ]);
+  byReach.update([...Array(longest).keys()].filter((i) => reaches.some((rows) => rows[i])));
+  return byReach;
+}
+
+/** The two charts, one line per session in its style, the θ chart inside the safe range. */
+function compareCharts(figures, sessions, [low, high], longest) {
+  const x = { time: false, range: () => [1, longest] };
+  const xAxis = axis("Reach", { size: 44, incrs: WHOLE_STEPS });
+  // Each chart its own series (uPlot fills its defaults into them).
+  const series = () => [
+    { label: "Reach" },
+    ...sessions.map((s, i) => ({
+      label: legendLabel(s),
+      stroke: LINES[i][0],
+      dash: LINES[i][1],
+      width: 2.5,
+      spanGaps: true,
+    })),
+  ];
+  // The legend's marks drawn like the lines (solid, dashed, dotted), not as plain squares.
+  const legend = { markers: { width: 3, dash: (_u, i) => (i ? LINES[i - 1][2] : "solid") } };
+  return [
+    createChart(figures.theta, {
+      scales: { x, y: { range: [low - 0.1, high + 0.1] } },
+      axes: [xAxis, axis("θ")],
+      series: series(),
+      legend,
+      hooks: { draw: [safeBounds(low, high)] },
+    }),
+    createChart(figures.score, {
+      scales: { x, y: { auto: true } },
+      axes: [xAxis, axis("Score", { values: compactValues })],
+      series: series(),
+      legend,
+    }),
+  ];
+}
+
+/** Each session's best θ and moving-average score by reach, padded to the longest. */
+function chartData(reaches, longest) {
+  const index = [...Array(longest).keys()].map((i) => i + 1);
+  const padded = (rows, value) => index.map((_n, i) => (rows[i] ? value(rows[i]) : null));
+  const means = reaches.map((rows) => {
+    const mean = movingAverage(rows.map((it) => (it.discarded ? null : it.score)));
+    return index.map((_n, i) => mean[i] ?? null);
+  });
+  return {
+    theta: [index, ...reaches.map((rows) => padded(rows, (it) => it.theta_hat))],
+    score: [index, ...means],
+  };
+}
+
+export async function render(view, [patientId, list]) {
+  const ids = [...new Set(list.split(",").filter(Boolean).map(Number))];
+  const [patient, all] = await Promise.all([
+    api.getPatient(patientId),
+    api.listSessions(patientId, { archived: true }),
+  ]);
+  const refused = refusal(ids, all, patient);
+  if (refused) return problem(view, patient.id, refused);
+  const sessions = ids.map((id) => all.find((s) => s.id === id));
+  const range = widestRange(sessions);
+  const reaches = await Promise.all(sessions.map((s) => api.listIterations(s.id)));
+  const longest = Math.max(2, ...reaches.map((rows) => rows.length));
+  const figures = compareFigures(...range);
   view.append(
     patientCrumbs(patient, "Comparison"),
     h(
@@ -136,38 +185,13 @@ export async function render(view, [patientId, list]) {
       { class: "panel charts compare-charts", "aria-label": "Charts" },
       figures.theta,
       figures.score,
-      byReach.element,
+      reachTable(sessions, reaches, longest).element,
     ),
   );
-
-  const series = sessions.map(line);
-  // The legend's marks drawn like the lines (solid, dashed, dotted), not as plain squares.
-  const legend = { markers: { width: 3, dash: (_u, i) => (i ? LINES[i - 1][2] : "solid") } };
-  const charts = [
-    createChart(figures.theta, {
-      scales: { x, y: { range: [low - 0.1, high + 0.1] } },
-      axes: [xAxis, axis("θ")],
-      series: [{ label: "Reach" }, ...series],
-      legend,
-      hooks: { draw: [safeBounds(low, high)] },
-    }),
-    createChart(figures.score, {
-      scales: { x, y: { auto: true } },
-      axes: [xAxis, axis("Score", { values: compactValues })],
-      series: [{ label: "Reach" }, ...series],
-      legend,
-    }),
-  ];
-  const index = [...Array(longest).keys()].map((i) => i + 1);
-  const padded = (rows, value) => index.map((_n, i) => (rows[i] ? value(rows[i]) : null));
-  charts[0].setData([index, ...reaches.map((rows) => padded(rows, (it) => it.theta_hat))]);
-  charts[1].setData([
-    index,
-    ...reaches.map((rows) => {
-      const mean = movingAverage(rows.map((it) => (it.discarded ? null : it.score)));
-      return index.map((_n, i) => mean[i] ?? null);
-    }),
-  ]);
+  const charts = compareCharts(figures, sessions, range, longest);
+  const data = chartData(reaches, longest);
+  charts[0].setData(data.theta);
+  charts[1].setData(data.score);
   return () => {
     for (const chart of charts) chart.destroy();
   };
@@ -178,60 +202,45 @@ function scoreText(reach) {
   return reach.discarded ? "repeated" : number(reach.score);
 }
 
+const RESULT_COLUMNS = [
+  "Session",
+  "Date",
+  "Task",
+  "Reaches",
+  ["Result θ", "num"],
+  "95 % interval",
+  "Verdict and decision",
+];
+
+/** A session's row of the results table, after a stretch of its line. */
+function resultRow(s, i) {
+  return h(
+    "tr",
+    { dataset: { session: String(s.id) } },
+    h(
+      "th",
+      { scope: "row", class: "nowrap" },
+      lineKey(LINES[i]),
+      h("a", { href: `#/sessions/${s.id}` }, `Session ${s.id}`),
+    ),
+    h("td", { class: "when" }, dateTime(s.started_at ?? s.created_at)),
+    h("td", { class: `task ${s.task}` }, TASK_WORDS[s.task] ?? s.task),
+    h("td", {}, s.result ? reachCount(s.result) : `${Math.max(0, s.iteration - 1)} so far`),
+    h("td", { class: "num theta" }, s.result ? theta(s.result.theta) : "—"),
+    h("td", { class: "nowrap" }, interval(s.result)),
+    h("td", {}, s.result ? verdictAndDecision(s) : stateWord(s.state)),
+  );
+}
+
 function resultsTable(sessions) {
-  const columns = [
-    "Session",
-    "Date",
-    "Task",
-    "Reaches",
-    "Result θ",
-    "95 % interval",
-    "Verdict and decision",
-  ];
   return h(
     "div",
     { class: "table-wrap" },
-    h(
-      "table",
-      { class: "table compare-results" },
-      h("caption", { class: "visually-hidden" }, "Each session's result with its 95 % interval"),
-      h(
-        "thead",
-        {},
-        h(
-          "tr",
-          {},
-          columns.map((label) =>
-            h("th", { scope: "col", class: label.startsWith("Result") ? "num" : null }, label),
-          ),
-        ),
-      ),
-      h(
-        "tbody",
-        {},
-        sessions.map((s, i) =>
-          h(
-            "tr",
-            { dataset: { session: String(s.id) } },
-            h(
-              "th",
-              { scope: "row", class: "nowrap" },
-              lineKey(LINES[i]),
-              h("a", { href: `#/sessions/${s.id}` }, `Session ${s.id}`),
-            ),
-            h("td", { class: "when" }, dateTime(s.started_at ?? s.created_at)),
-            h("td", { class: `task ${s.task}` }, TASK_WORDS[s.task] ?? s.task),
-            h("td", {}, s.result ? reachCount(s.result) : `${Math.max(0, s.iteration - 1)} so far`),
-            h("td", { class: "num theta" }, s.result ? theta(s.result.theta) : "—"),
-            h("td", { class: "nowrap" }, interval(s.result)),
-            h(
-              "td",
-              {},
-              s.result ? verdictAndDecision(s) : stateWord(s.state),
-            ),
-          ),
-        ),
-      ),
+    table(
+      "compare-results",
+      "Each session's result with its 95 % interval",
+      RESULT_COLUMNS,
+      h("tbody", {}, sessions.map(resultRow)),
     ),
   );
 }

@@ -1,6 +1,9 @@
 // The live session's four charts, from its iteration rows: score with its moving average,
 // θ applied and θ̂ inside the safe bounds, the gradient and curvature estimates, and the
 // optimizer mode.
+//
+// Each chart is made once (`scoreChart`, `thetaChart`, `estimatesChart`, `modeChart`), on
+// the shared reach axis; `update` gives them and the reaches' table the rows so far.
 
 import {
   axis,
@@ -56,17 +59,9 @@ function band(iteration, sign) {
   return sd === null || sd === undefined ? null : iteration.theta_hat + sign * sd;
 }
 
-/** The charts of `session` (as GET /api/sessions/{id} gives it): its planned reaches set the
- * axis, its safe range the θ chart's bounds. */
-export function sessionCharts(root, session) {
-  const planned = session.iterations;
-  const [low, high] = [session.theta_min, session.theta_max];
-  const x = {
-    time: false,
-    range: (_u, min, max) => [1, Math.max(planned, max ?? 1, 2)],
-  };
-  const xAxis = axis("Reach", { size: 44, incrs: WHOLE_STEPS });
-  const figures = {
+/** The four figures, their titles and what each shows in words. */
+function chartFigures(low, high) {
+  return {
     score: figure(
       "score",
       "Score of each reach",
@@ -84,7 +79,10 @@ export function sessionCharts(root, session) {
     ),
     mode: figure("mode", "What the method did", "at each reach"),
   };
-  const table = dataTable("Reaches", [
+}
+
+function reachesTable() {
+  return dataTable("Reaches", [
     ["Reach", (it) => String(it.index)],
     ["θ used", (it) => theta(it.theta)],
     ["Best θ so far", (it) => theta(it.theta_hat)],
@@ -92,110 +90,147 @@ export function sessionCharts(root, session) {
     ["End error, cm", (it) => number(it.end_error_cm)],
     ["Reach time, s", (it) => number(it.reach_time_s, 2)],
   ]);
-  root.append(...Object.values(figures), table.element);
+}
 
-  const charts = {
-    score: createChart(figures.score, {
-      scales: { x, y: { auto: true } },
-      axes: [xAxis, axis("Score", { values: compactValues })],
-      series: [
-        { label: "Reach" },
-        {
-          label: "Score",
-          stroke: COLORS.primary,
-          fill: COLORS.primary,
-          paths: () => null,
-          points: { show: true, size: 7, stroke: COLORS.primary, fill: COLORS.primary },
-        },
-        { label: `Mean of ${MOVING_AVERAGE}`, stroke: COLORS.secondary, width: 3, spanGaps: true },
-      ],
-    }),
-    theta: createChart(figures.theta, {
-      scales: { x, y: { range: [low - 0.1, high + 0.1] } },
-      axes: [xAxis, axis("θ")],
-      series: [
-        { label: "Reach" },
-        { label: "θ used", stroke: COLORS.muted, width: 1.5 },
-        { label: "Best θ so far", stroke: COLORS.primary, width: 3.5 },
-        { label: "+ 1 sd", stroke: COLORS.primary, width: 1, dash: [4, 4], spanGaps: true },
-        { label: "− 1 sd", stroke: COLORS.primary, width: 1, dash: [4, 4], spanGaps: true },
-      ],
-      hooks: { draw: [safeBounds(low, high)] },
-    }),
-    estimates: createChart(figures.estimates, {
-      scales: { x, g: { auto: true }, c: { auto: true } },
+/** Each reach's score as a dot, and the moving average as a line. */
+function scoreChart(chartFigure, { x, xAxis }) {
+  return createChart(chartFigure, {
+    scales: { x, y: { auto: true } },
+    axes: [xAxis, axis("Score", { values: compactValues })],
+    series: [
+      { label: "Reach" },
+      {
+        label: "Score",
+        stroke: COLORS.primary,
+        fill: COLORS.primary,
+        paths: () => null,
+        points: { show: true, size: 7, stroke: COLORS.primary, fill: COLORS.primary },
+      },
+      { label: `Mean of ${MOVING_AVERAGE}`, stroke: COLORS.secondary, width: 3, spanGaps: true },
+    ],
+  });
+}
+
+/** θ used and θ̂ ± one sd, inside the safe range's bounds. */
+function thetaChart(chartFigure, { x, xAxis }, [low, high]) {
+  return createChart(chartFigure, {
+    scales: { x, y: { range: [low - 0.1, high + 0.1] } },
+    axes: [xAxis, axis("θ")],
+    series: [
+      { label: "Reach" },
+      { label: "θ used", stroke: COLORS.muted, width: 1.5 },
+      { label: "Best θ so far", stroke: COLORS.primary, width: 3.5 },
+      { label: "+ 1 sd", stroke: COLORS.primary, width: 1, dash: [4, 4], spanGaps: true },
+      { label: "− 1 sd", stroke: COLORS.primary, width: 1, dash: [4, 4], spanGaps: true },
+    ],
+    hooks: { draw: [safeBounds(low, high)] },
+  });
+}
+
+/** The gradient (left axis) and the curvature (right axis) estimates. */
+function estimatesChart(chartFigure, { x, xAxis }) {
+  return createChart(chartFigure, {
+    scales: { x, g: { auto: true }, c: { auto: true } },
+    axes: [
+      xAxis,
+      axis("Slope", { scale: "g", stroke: COLORS.primary, size: 64, values: compactValues }),
+      axis("Bend", {
+        scale: "c",
+        side: 1,
+        stroke: COLORS.violet,
+        grid: { show: false },
+        size: 64,
+        values: compactValues,
+      }),
+    ],
+    series: [
+      { label: "Reach" },
+      { label: "Slope", scale: "g", stroke: COLORS.primary, width: 2.5, spanGaps: true },
+      {
+        label: "Bend",
+        scale: "c",
+        stroke: COLORS.violet,
+        width: 2.5,
+        dash: [6, 4],
+        spanGaps: true,
+      },
+    ],
+  });
+}
+
+/** The optimizer's mode at each reach, as steps between its named levels. */
+function modeChart(chartFigure, { x, xAxis }) {
+  const word = (code) => MODE_WORDS[MODES[code]];
+  return createChart(
+    chartFigure,
+    {
+      scales: { x, y: { range: [-0.4, MODES.length - 0.6] } },
       axes: [
         xAxis,
-        axis("Slope", { scale: "g", stroke: COLORS.primary, size: 64, values: compactValues }),
-        axis("Bend", {
-          scale: "c",
-          side: 1,
-          stroke: COLORS.violet,
-          grid: { show: false },
-          size: 64,
-          values: compactValues,
+        axis("", {
+          size: 120,
+          splits: () => MODES.map((_mode, code) => code),
+          values: (_u, splits) => splits.map((v) => word(v) ?? ""),
         }),
       ],
       series: [
         { label: "Reach" },
-        { label: "Slope", scale: "g", stroke: COLORS.primary, width: 2.5, spanGaps: true },
         {
-          label: "Bend",
-          scale: "c",
-          stroke: COLORS.violet,
-          width: 2.5,
-          dash: [6, 4],
-          spanGaps: true,
+          label: "Mode",
+          stroke: COLORS.teal,
+          width: 3,
+          paths: uPlot.paths.stepped({ align: 1 }),
+          value: (_u, v) => (v === null || v === undefined ? "—" : word(v)),
         },
       ],
-    }),
-    mode: createChart(
-      figures.mode,
-      {
-        scales: { x, y: { range: [-0.4, MODES.length - 0.6] } },
-        axes: [
-          xAxis,
-          axis("", {
-            size: 120,
-            splits: () => MODES.map((_mode, code) => code),
-            values: (_u, splits) => splits.map((v) => MODE_WORDS[MODES[v]] ?? ""),
-          }),
-        ],
-        series: [
-          { label: "Reach" },
-          {
-            label: "Mode",
-            stroke: COLORS.teal,
-            width: 3,
-            paths: uPlot.paths.stepped({ align: 1 }),
-            value: (_u, v) => (v === null || v === undefined ? "—" : MODE_WORDS[MODES[v]]),
-          },
-        ],
-      },
-      180,
-    ),
+    },
+    180,
+  );
+}
+
+/** Every chart's data from the iteration rows so far. */
+function chartData(iterations) {
+  const index = iterations.map((it) => it.index);
+  const column = (value) => iterations.map(value);
+  const scores = column((it) => (it.discarded ? null : it.score));
+  return {
+    score: [index, scores, movingAverage(scores)],
+    theta: [
+      index,
+      column((it) => it.theta),
+      column((it) => it.theta_hat),
+      column((it) => band(it, +1)),
+      column((it) => band(it, -1)),
+    ],
+    estimates: [index, column((it) => it.gradient), column((it) => it.curvature)],
+    mode: [index, column((it) => (it.mode ? MODES.indexOf(it.mode) : null))],
+  };
+}
+
+/** The charts of `session` (as GET /api/sessions/{id} gives it): its planned reaches set the
+ * axis, its safe range the θ chart's bounds. */
+export function sessionCharts(root, session) {
+  const range = [session.theta_min, session.theta_max];
+  const reach = {
+    x: {
+      time: false,
+      range: (_u, _min, max) => [1, Math.max(session.iterations, max ?? 1, 2)],
+    },
+    xAxis: axis("Reach", { size: 44, incrs: WHOLE_STEPS }),
+  };
+  const figures = chartFigures(...range);
+  const table = reachesTable();
+  root.append(...Object.values(figures), table.element);
+  const charts = {
+    score: scoreChart(figures.score, reach),
+    theta: thetaChart(figures.theta, reach, range),
+    estimates: estimatesChart(figures.estimates, reach),
+    mode: modeChart(figures.mode, reach),
   };
   return {
     update(iterations) {
-      const index = iterations.map((it) => it.index);
-      const scores = iterations.map((it) => (it.discarded ? null : it.score));
-      charts.score.setData([index, scores, movingAverage(scores)]);
-      charts.theta.setData([
-        index,
-        iterations.map((it) => it.theta),
-        iterations.map((it) => it.theta_hat),
-        iterations.map((it) => band(it, +1)),
-        iterations.map((it) => band(it, -1)),
-      ]);
-      charts.estimates.setData([
-        index,
-        iterations.map((it) => it.gradient),
-        iterations.map((it) => it.curvature),
-      ]);
-      charts.mode.setData([
-        index,
-        iterations.map((it) => (it.mode ? MODES.indexOf(it.mode) : null)),
-      ]);
+      const data = chartData(iterations);
+      for (const [name, chart] of Object.entries(charts)) chart.setData(data[name]);
       table.update(iterations);
     },
     destroy() {
