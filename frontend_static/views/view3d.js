@@ -25,24 +25,23 @@ function fitFrame(body) {
   body.style.height = scaled && !full ? `${frame.offsetHeight * scale}px` : "";
 }
 
-export function view3dPanel(sessionId) {
-  const body = h(
-    "div",
-    { class: "view3d-body" },
-    h("p", { class: "muted" }, "Opening the 3D view…"),
-  );
-  const problem = h("p", { class: "action-error", role: "alert", hidden: true });
-  const fullScreen = h(
-    "button",
-    { type: "button", class: "button secondary small", disabled: true },
-    "Full screen",
-  );
-  const replay = h(
-    "button",
-    { type: "button", class: "button secondary small" },
-    "Replay every reach (new tab)",
-  );
-  const panel = h(
+/** The panel, built once: its buttons, the frame's place (`body`) and the problem line. */
+function panelElements(sessionId) {
+  const parts = {
+    body: h("div", { class: "view3d-body" }, h("p", { class: "muted" }, "Opening the 3D view…")),
+    problem: h("p", { class: "action-error", role: "alert", hidden: true }),
+    fullScreen: h(
+      "button",
+      { type: "button", class: "button secondary small", disabled: true },
+      "Full screen",
+    ),
+    replay: h(
+      "button",
+      { type: "button", class: "button secondary small" },
+      "Replay every reach (new tab)",
+    ),
+  };
+  parts.panel = h(
     "section",
     {
       class: "panel view3d",
@@ -53,7 +52,7 @@ export function view3dPanel(sessionId) {
       "div",
       { class: "panel-head" },
       h("h2", { id: `view3d-title-${sessionId}` }, "3D view"),
-      h("div", { class: "actions" }, fullScreen, replay),
+      h("div", { class: "actions" }, parts.fullScreen, parts.replay),
     ),
     h(
       "p",
@@ -61,64 +60,80 @@ export function view3dPanel(sessionId) {
       "The patient seen from the side: red start target, blue end target (the ring is the 5 cm " +
         "finish zone), the hand’s path of the latest reach in orange. Drag to turn the view.",
     ),
-    body,
-    problem,
+    parts.body,
+    parts.problem,
   );
+  return parts;
+}
 
-  fullScreen.addEventListener("click", () => body.requestFullscreen?.());
+/** The replay in a new tab, from a signed link (a tab cannot send our token). */
+async function openReplay(sessionId, { replay, problem }) {
+  problem.hidden = true;
+  replay.disabled = true;
+  try {
+    const link = await api.replayLink(sessionId);
+    window.open(link.url, "_blank", "noopener");
+  } catch (error) {
+    if (error.status === 401) return;
+    problem.textContent = `The replay could not be opened. ${describe(error, { thing: "session" })}`;
+    problem.hidden = false;
+  } finally {
+    replay.disabled = false;
+  }
+}
+
+function unavailable(body, error) {
+  if (error?.status === 401) return;
+  replace(
+    body,
+    h(
+      "p",
+      { class: "view3d-unavailable", role: "status" },
+      "3D view unavailable",
+      h("span", { class: "hint" }, describe(error, { thing: "session" })),
+    ),
+  );
+}
+
+/** The viewer in its frame, opened again with a new key a minute before the key expires. */
+async function openViewer(sessionId, parts) {
+  let answer;
+  try {
+    answer = await api.getView(sessionId);
+  } catch (error) {
+    unavailable(parts.body, error);
+    return;
+  }
+  replace(
+    parts.body,
+    h("iframe", {
+      src: viewerAddress(answer),
+      title: "3D view of the patient’s arm, the targets and the latest reach",
+      class: "view3d-frame",
+      allow: "fullscreen",
+    }),
+  );
+  fitFrame(parts.body);
+  parts.fullScreen.disabled = false;
+  window.setTimeout(
+    () => {
+      if (parts.panel.isConnected) openViewer(sessionId, parts);
+    },
+    Math.max(answer.expires_in - 60, 30) * 1000,
+  );
+}
+
+export function view3dPanel(sessionId) {
+  const parts = panelElements(sessionId);
+  const { body } = parts;
+  parts.fullScreen.addEventListener("click", () => body.requestFullscreen?.());
+  parts.replay.addEventListener("click", () => openReplay(sessionId, parts));
   const resized = new ResizeObserver(() =>
     body.isConnected ? fitFrame(body) : resized.disconnect(),
   );
   resized.observe(body);
-  replay.addEventListener("click", async () => {
-    problem.hidden = true;
-    replay.disabled = true;
-    try {
-      const link = await api.replayLink(sessionId);
-      window.open(link.url, "_blank", "noopener");
-    } catch (error) {
-      if (error.status === 401) return;
-      problem.textContent = `The replay could not be opened. ${describe(error, { thing: "session" })}`;
-      problem.hidden = false;
-    } finally {
-      replay.disabled = false;
-    }
-  });
-
-  const open = () =>
-    api
-      .getView(sessionId)
-      .then((answer) => {
-        replace(
-          body,
-          h("iframe", {
-            src: viewerAddress(answer),
-            title: "3D view of the patient’s arm, the targets and the latest reach",
-            class: "view3d-frame",
-            allow: "fullscreen",
-          }),
-        );
-        fitFrame(body);
-        fullScreen.disabled = false;
-        window.setTimeout(() => {
-          if (panel.isConnected) open();
-        }, Math.max(answer.expires_in - 60, 30) * 1000);
-      })
-      .catch(unavailable);
-  const unavailable = (error) => {
-    if (error?.status === 401) return;
-    replace(
-      body,
-      h(
-        "p",
-        { class: "view3d-unavailable", role: "status" },
-        "3D view unavailable",
-        h("span", { class: "hint" }, describe(error, { thing: "session" })),
-      ),
-    );
-  };
-  open();
-  return panel;
+  openViewer(sessionId, parts);
+  return parts.panel;
 }
 
 /** The viser page of a view, on the host this dashboard was loaded from. */
