@@ -45,15 +45,16 @@ longer on the flatter side), and bounded exactly when λ̄0 is more than t stand
 below 0 (`Optimum.curvature_z` < −t); otherwise θ* is reported without an interval, as
 undetermined. t is on the fits' evidence-weighted degrees of freedom (`_Fit.dof`).
 
-*The shape check.* A real map is a bathtub, flat-bottomed and asymmetric, whose best-fitting
-parabola has its vertex pulled toward the shallower wall. So the same averaged fit is
-refitted near θ* (each reach weighted by a Gaussian kernel of sd `SHAPE_BANDWIDTH` in θ
-around θ*, cut to the θ applied; the fits keep their weights w_k), and its vertex θ*_loc
-compared with θ*. On a true parabola the two differ by noise only, Var(θ*_loc − θ*) ≈
-Var(θ*_loc) − Var(θ*) (the global fit being the efficient one: Hausman 1978), so the squared
-bias is estimated as b² = max((θ*_loc − θ*)² − (SE_loc² − SE²), 0), and each side of the
-interval is widened to √(side² + (t b)²). A map whose local refit shows no maximum gives no
-interval (undetermined: the data near θ* cannot say whether the parabola holds there).
+*The shape checks.* A real map is a bathtub, flat-bottomed and asymmetric, whose
+best-fitting parabola has its vertex pulled toward the shallower wall. Two checks estimate
+that pull: the same fits refitted near θ* (each reach weighted by a Gaussian kernel of sd
+`SHAPE_BANDWIDTH` in θ around θ*, cut to the θ applied), and the same fits with a cubic
+term (an asymmetric map; its maximum nearest θ*), both keeping the weights w_k. On a true
+parabola either vertex θ*_c differs from θ* by noise only, Var(θ*_c − θ*) ≈ Var(θ*_c) −
+Var(θ*) (the parabola's fit being the efficient one: Hausman 1978), so each squared bias is
+estimated as b_c² = max((θ*_c − θ*)² − (SE_c² − SE²), 0); b is the larger of the two, and
+each side of the interval is widened to √(side² + (t b)²). A map where a check finds no
+maximum gives no interval (undetermined: the data cannot say whether the parabola holds).
 
 =====================  ============  =================================================
 symbol                 unit          meaning
@@ -63,16 +64,17 @@ J                      score         that reach's score
 λ = (λ0, λ1, λ2)       score/θ², …   map coefficients
 σ̂                      score         residual standard deviation of the map drawn
 θ*                     —             the optimum, the best synergy the data show
-b                      —             the shape check's bias estimate
+b                      —             the shape checks' bias estimate
 =====================  ============  =================================================
 
 What it assumes and where it breaks: one optimum, the lag 0 or 1 reach (a slower adaptation
 is part of the noise: its residuals are correlated, which the sandwich does not see), the
 learning roughly exponential within the first few τ reaches, and a session whose θ reached
 around θ* (the kernel sees about ±0.3 of it). A session that only walked up one wall
-extrapolates; the report says so. On a strongly asymmetric bathtub the refit near θ* is
-pulled the same way as the parabola, only less, so b understates the bias: on the realistic
-family the interval covers θ* in about 70–83 % of sessions, not 95 %. Failed reaches are
+extrapolates; the report says so. On a strongly asymmetric bathtub both checks are pulled
+the same way as the parabola, only less, so b can understate the bias: on the realistic
+family the interval covers θ* in 76–96 % of the sessions given one, not always 95 %, and
+says "undetermined" in 9–56 % of them. Failed reaches are
 left out before the pairs are made, so a lag of 1 pairs a score with the θ of the scored
 reach before it. An optimum needs `MIN_OPTIMUM_REACHES`. Closed form: a report prints the
 same numbers twice.
@@ -186,9 +188,9 @@ def _design(theta: np.ndarray | float) -> np.ndarray:
 @dataclasses.dataclass(frozen=True)
 class _Fit:
     lam: np.ndarray
-    """The learnt map's three coefficients."""
+    """The learnt map's coefficients (λ0, λ1, λ2; a cubic's c3, c2, c1, c0)."""
     covariance: np.ndarray
-    """Their 3×3 robust covariance."""
+    """Their robust covariance."""
     bic: float
     lag: int
     """Relative degree: the score shows θ_{i−lag}."""
@@ -215,10 +217,16 @@ class _Fit:
 
 
 def _robust_fit(
-    x: np.ndarray, y: np.ndarray, lag: int, learning: bool, weight: np.ndarray | None = None
+    x: np.ndarray,
+    y: np.ndarray,
+    lag: int,
+    learning: bool,
+    weight: np.ndarray | None = None,
+    keep: int = 3,
 ) -> _Fit | None:
-    """(Weighted) least squares with the HC2 sandwich; None when the design is rank-deficient
-    or has fewer reaches than twice its coefficients (a fit of few residuals wins any BIC)."""
+    """(Weighted) least squares with the HC2 sandwich, its first `keep` coefficients; None when
+    the design is rank-deficient or has fewer reaches than twice its coefficients (a fit of
+    few residuals wins any BIC)."""
     m, p = x.shape
     w = np.ones(m) if weight is None else weight
     xw = x * w[:, None]
@@ -234,7 +242,8 @@ def _robust_fit(
     # residuals at rounding error are no evidence: two exact fits tie
     rss = max(float(residual @ residual), m * (_ROUNDING * np.ptp(y)) ** 2, np.finfo(float).tiny)
     bic = m * np.log(rss / m) + p * np.log(m)
-    return _Fit(beta[:3], covariance[:3, :3], float(bic), lag, learning, x, inverse, leverage)
+    head = slice(0, keep)
+    return _Fit(beta[head], covariance[head, head], float(bic), lag, learning, x, inverse, leverage)
 
 
 def _designs(theta: np.ndarray) -> list[tuple[int, bool, np.ndarray]]:
@@ -285,10 +294,10 @@ def _evidence_weights(fits: list[_Fit]) -> np.ndarray:
     return weights / weights.sum()
 
 
-def _shape_bias(
-    theta: np.ndarray, y: np.ndarray, fits: list[_Fit], weights: np.ndarray, star: float, se: float
-) -> float | None:
-    """b: the move of θ* when the fits are refitted near it, less its noise (module doc)."""
+def _local_vertex(
+    theta: np.ndarray, y: np.ndarray, fits: list[_Fit], weights: np.ndarray, star: float
+) -> tuple[float, float] | None:
+    """θ* and its SE of the fits refitted near θ* (kernel-weighted): the flat-bottom check."""
     centre = float(np.clip(star, theta.min(), theta.max()))
     local = []
     for f in fits:
@@ -297,11 +306,48 @@ def _shape_bias(
         local.append(_robust_fit(f.design, y, f.lag, f.learning, kernel))
     if any(f is None for f in local):
         return None
-    vertex = _vertex(*_average(local, weights))
-    if vertex is None:
+    return _vertex(*_average(local, weights))
+
+
+def _cubic_vertex(
+    theta: np.ndarray, y: np.ndarray, fits: list[_Fit], weights: np.ndarray, star: float
+) -> tuple[float, float] | None:
+    """The maximum nearest θ* of the fits with a cubic term, and its SE: the asymmetry check.
+
+    In x = θ − θ*, u = c3 x³ + c2 x² + c1 x + c0; its maximum solves u′ = 3c3 x² + 2c2 x + c1
+    = 0 with u″ = 6c3 x + 2c2 < 0; by the implicit function ∂x/∂c = −(3x², 2x, 1, 0) / u″.
+    """
+    cubic = []
+    for f in fits:
+        x = theta[1 - f.lag : len(theta) - f.lag] - star
+        columns = np.column_stack([x**3, x**2, x, np.ones_like(x), f.design[:, 3:]])
+        cubic.append(_robust_fit(columns, y, f.lag, f.learning, keep=4))
+    if any(f is None for f in cubic):
         return None
-    move, local_se = vertex[0] - star, vertex[1]
-    return float(np.sqrt(max(move * move - max(local_se**2 - se**2, 0.0), 0.0)))
+    c, covariance = _average(cubic, weights)
+    c3, c2, c1, _ = c
+    roots = np.roots([3 * c3, 2 * c2, c1])
+    peaks = [r.real for r in roots if abs(r.imag) < 1e-12 and 6 * c3 * r.real + 2 * c2 < 0]
+    if not peaks:
+        return None
+    x = min(peaks, key=abs)
+    gradient = -np.array([3 * x * x, 2 * x, 1.0, 0.0]) / (6 * c3 * x + 2 * c2)
+    return star + float(x), float(np.sqrt(gradient @ covariance @ gradient))
+
+
+def _shape_bias(
+    theta: np.ndarray, y: np.ndarray, fits: list[_Fit], weights: np.ndarray, star: float, se: float
+) -> float | None:
+    """b: the larger move of θ* under the two shape checks, less its noise (module doc);
+    None where either shows no maximum."""
+    bias = []
+    for check in (_local_vertex, _cubic_vertex):
+        vertex = check(theta, y, fits, weights, star)
+        if vertex is None:
+            return None
+        move, check_se = vertex[0] - star, vertex[1]
+        bias.append(math.sqrt(max(move * move - max(check_se**2 - se**2, 0.0), 0.0)))
+    return max(bias)
 
 
 def _optimum(theta: np.ndarray, score: np.ndarray, confidence: float) -> Optimum | None:

@@ -137,8 +137,8 @@ def coverage(theta: np.ndarray, score: np.ndarray, star: np.ndarray) -> tuple[fl
 
 @pytest.mark.parametrize("name", ["bayes-quadratic", "bayes-local"])
 def test_the_interval_covers_the_optimum_of_simulated_sessions_at_its_level(name):
-    # 100 sessions of subject A (lag 1, the paper's noise): measured 94 % (bayes-quadratic) and
-    # 97 % (bayes-local), median widths 0.141 and 0.130; over 500 sessions 92.8 % and 94.0 %.
+    # 100 sessions of subject A (lag 1, the paper's noise): measured 95 % (bayes-quadratic) and
+    # 98 % (bayes-local), median widths 0.150 and 0.151; over 500 sessions 93.8 % and 95.2 %.
     # The fit against the same reach's θ with the textbook interval covered 78 % and 88 %.
     traj = sessions(GreyBoxPatient([A] * 100, seed=11), name, 150)
     covered, width = coverage(traj.theta, traj.score, np.full(100, A.theta_star))
@@ -147,11 +147,12 @@ def test_the_interval_covers_the_optimum_of_simulated_sessions_at_its_level(name
 
 def test_the_interval_of_realistic_sessions_is_widened_by_their_shape_and_learning():
     # 40 realistic people (bathtub maps, noise that grows with the cost, learning; tuning
-    # population) with bayes-local: measured 62 % covered (of all 40; the textbook interval:
-    # 10 % on the held-out population), median width 0.129 — below 95 %: the refit near θ*
-    # shares the parabola's pull toward the shallower wall (docs/measurements.md)
+    # population) with bayes-local: measured 77.5 % covered (of all 40, an undetermined
+    # interval counted as a miss; the textbook interval: 10 % on the held-out population),
+    # median width 0.182. Below 95 %: both shape checks share some of the parabola's pull
+    # toward the shallower wall (docs/measurements.md)
     patient = SCENARIOS["realistic"].patient(TUNING, people=40, seeds=1)
     star = patient.theta_star.copy()
     traj = sessions(patient, "bayes-local", 150, None, SCENARIOS["realistic"].theta_range)
     covered, width = coverage(traj.theta, traj.score, star)
-    assert covered >= 0.55 and width < 0.25
+    assert covered >= 0.7 and width < 0.3
