@@ -15,6 +15,7 @@ from starlette.types import Scope
 
 import storage
 from backend.api import docs, errors, headers
+from backend.api.handoff import Handoff
 from backend.api.routes import (
     admin,
     auth,
@@ -83,6 +84,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         )
         app.state.sign_in_counts = BoundedPool(2, 4 * settings.password_queue, "sign-in-count")
         app.state.revocations = Revocations(asyncio.get_running_loop())
+        app.state.reach_threads = Handoff(asyncio.get_running_loop())
         fanout = Fanout(cross_process=storage.notify.crosses_processes(engine))
         app.state.live = Live(app.state.open_db, fanout, Presence())
         app.state.dashboards = Dashboards(asyncio.get_running_loop())
@@ -125,6 +127,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         finally:
             await app.state.simulations.stop()
             app.state.live.stop()
+            app.state.reach_threads.stop()
             if listener is not None:
                 await asyncio.to_thread(listener.stop)
             scene_feed.close()

@@ -12,6 +12,7 @@ import asyncio
 import json
 import time
 from collections.abc import Callable
+from functools import partial
 from typing import Annotated
 
 from fastapi import (
@@ -190,6 +191,7 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
         return
     await run_in_threadpool(live.device_connected, session_id)
     refusals = RefusalBudget()
+    threads = websocket.app.state.reach_threads
     heard = first.state  # the session's state as the device last heard it
     try:
         with websocket.app.state.revocations.held(revocation.device(session_id)) as revoked:
@@ -200,7 +202,8 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
                     await websocket.close(CloseCode.not_signed_in, "a new device token was issued")
                     return
                 try:
-                    recorded = await run_in_threadpool(submit, ReachIn.model_validate_json(text))
+                    reach = ReachIn.model_validate_json(text)
+                    recorded = await threads.run(partial(submit, reach))
                 except (ValidationError, storage.StorageError) as error:
                     if isinstance(error, storage.WrongState):  # paused, or ended, meanwhile
                         heard = SessionState(error.state)
