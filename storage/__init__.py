@@ -3,9 +3,10 @@
 Every function takes a SQLAlchemy `Session` and adds or flushes; the use case that calls it
 commits once. The exception is `record_iteration` (and `record_iterations`, several at
 once), a whole use case by itself: it commits, because that commit is what acknowledges a
-reach. Refusals are the exceptions in `storage.errors`. Nothing here imports the
-personalizer or the web layer: personalizer and task states are JSON that storage keeps
-without reading.
+reach. It and `read_session`, a reach's statements, also take a pooled connection of their
+own (`connect`: a `Raw`, no Session). Refusals are the exceptions in `storage.errors`.
+Nothing here imports the personalizer or the web layer: personalizer and task states are
+JSON that storage keeps without reading.
 """
 
 from storage import sign_in_limits
@@ -22,6 +23,7 @@ from storage.clinicians import (
 )
 from storage.clinics import create_clinic, first_clinic, get_clinic
 from storage.db import DEFAULT_DATABASE_URL, LOCK_TIMEOUT_S, make_engine, make_sessionmaker
+from storage.dbapi import Raw, connect
 from storage.errors import (
     AlreadyDecided,
     AlreadyExists,
@@ -155,6 +157,7 @@ __all__ = [
     "PauseReason",
     "PersonalizedSynergy",
     "ProsthesisConfiguration",
+    "Raw",
     "Recording",
     "Role",
     "SessionNote",
@@ -180,6 +183,7 @@ __all__ = [
     "audit_log",
     "authenticate",
     "claim_simulations",
+    "connect",
     "count_clinicians",
     "count_scored",
     "create_clinic",

@@ -3,11 +3,15 @@
 A reach runs three statements: the session's read, its conditional UPDATE and the iteration's
 INSERT. Through SQLAlchemy each costs more CPU (the compiled-cache lookup, parameter and result
 processing) than SQLite's durable commit of all three, so these are written here once per
-dialect as SQL text and run on the raw cursor of the Session's own connection, inside its
+dialect as SQL text and run on the raw cursor of the caller's connection, inside its
 transaction; the values SQLAlchemy would convert (JSON, times, enums) are converted here, to
 exactly what it stores and returns. A driver's error is raised as SQLAlchemy's own
 (`sqlalchemy.exc.OperationalError`, `IntegrityError`, ...), as every other statement's is.
 Everything else goes through the ORM or Core.
+
+That connection is a Session's, or for a reach one of the engine's pooled connections checked
+out alone (`connect`, a `Raw`): a Session's set-up, commit and close cost more CPU than the
+three statements do, a pooled connection's a fifth of that. The functions here take either.
 """
 
 import json
@@ -18,10 +22,13 @@ from datetime import UTC, datetime
 from typing import Any
 
 import msgspec
+from sqlalchemy import Engine
+from sqlalchemy.engine import Dialect
 from sqlalchemy.exc import DBAPIError
 from sqlalchemy.orm import Session
 
 _ENCODER = msgspec.json.Encoder()
+_DECODER = msgspec.json.Decoder()
 _NAME = re.compile(r":(\w+)")
 
 
@@ -32,17 +39,61 @@ def sql(text: str, dialect: str) -> str:
     return text
 
 
+class Raw:
+    """One of an engine's pooled DB-API connections, checked out (`connect`)."""
+
+    __slots__ = ("connection", "dialect")
+
+    def __init__(self, connection: Any, dialect: Dialect) -> None:
+        self.connection = connection
+        self.dialect = dialect
+
+    def commit(self) -> None:
+        with translated(self.dialect):
+            self.connection.commit()
+
+    def rollback(self) -> None:
+        with translated(self.dialect):
+            self.connection.rollback()
+
+
 @contextmanager
-def cursor(db: Session) -> Iterator[Any]:
-    """A cursor of `db`'s connection, in its transaction; driver errors as SQLAlchemy's."""
-    connection = db.connection()
-    raw = connection.connection.dbapi_connection.cursor()
+def connect(engine: Engine) -> Iterator[Raw]:
+    """A pooled connection of `engine` for a few raw statements; back to the pool after (what
+    was not committed is rolled back)."""
+    with translated(engine.dialect):
+        connection = engine.raw_connection()
     try:
-        yield raw
-    except connection.dialect.loaded_dbapi.Error as error:
-        raise DBAPIError.instance(
-            None, None, error, connection.dialect.loaded_dbapi.Error
-        ) from error
+        yield Raw(connection, engine.dialect)
+    finally:
+        connection.close()
+
+
+@contextmanager
+def translated(dialect: Dialect) -> Iterator[None]:
+    """The driver's errors raised as SQLAlchemy's (`OperationalError`, `IntegrityError`, ...)."""
+    try:
+        yield
+    except dialect.loaded_dbapi.Error as error:
+        raise DBAPIError.instance(None, None, error, dialect.loaded_dbapi.Error) from error
+
+
+def dialect_name(db: Session | Raw) -> str:
+    return db.dialect.name if isinstance(db, Raw) else db.get_bind().dialect.name
+
+
+@contextmanager
+def cursor(db: Session | Raw) -> Iterator[Any]:
+    """A cursor of `db`'s connection, in its transaction; driver errors as SQLAlchemy's."""
+    if isinstance(db, Raw):
+        connection, dialect = db.connection, db.dialect
+    else:
+        bound = db.connection()
+        connection, dialect = bound.connection.dbapi_connection, bound.dialect
+    raw = connection.cursor()
+    try:
+        with translated(dialect):
+            yield raw
     finally:
         raw.close()
 
@@ -75,5 +126,12 @@ def time_value(value: datetime | str | None) -> datetime | None:
 
 
 def json_value(value: Any) -> Any:
-    """A stored JSON value read back (SQLite's text, decoded; psycopg decodes its own)."""
-    return json.loads(value) if isinstance(value, str) else value
+    """A stored JSON value read back (SQLite's text, decoded; psycopg decodes its own).
+    msgspec decodes a session's settings at a fifth of `json`'s cost, to the same values; what
+    it will not take (a number beyond a float, a lone surrogate) `json` decodes."""
+    if not isinstance(value, str):
+        return value
+    try:
+        return _DECODER.decode(value)
+    except msgspec.DecodeError:
+        return json.loads(value)

@@ -17,7 +17,7 @@ from storage.errors import (
     StorageError,
     WrongState,
 )
-from storage.models import FittingSession, Iteration, SessionState
+from storage.models import Iteration, SessionState
 from storage.types import utcnow
 
 _FLOATS = (
@@ -83,12 +83,13 @@ class Recording:
         object.__setattr__(self, "trajectory", packed)
 
 
-def record_iteration(db: Session, recording: Recording) -> None:
+def record_iteration(db: Session | dbapi.Raw, recording: Recording) -> None:
     """Store one reach and move the session on to the next, in one transaction, and commit.
 
     Unlike the other storage functions it commits (as `record_iterations` does): the commit
     *is* the acknowledgement (only after it may θ go back to the task), and a refused write
-    must leave nothing behind. Call it with nothing else pending in `db`.
+    must leave nothing behind. Call it with nothing else pending in `db` (a Session, or a
+    pooled connection of its own, `dbapi.connect`).
 
     The session row moves on through an UPDATE conditioned on `state = running AND
     next_iteration = index`: of two writers of the same index, the second waits for the
@@ -103,7 +104,9 @@ def record_iteration(db: Session, recording: Recording) -> None:
         raise refusal
 
 
-def record_iterations(db: Session, recordings: Sequence[Recording]) -> list[Exception | None]:
+def record_iterations(
+    db: Session | dbapi.Raw, recordings: Sequence[Recording]
+) -> list[Exception | None]:
     """Store several reaches (of different sessions) in one transaction and one commit: a
     group commit, so reaches that queue for SQLite's single writer share one fsync.
 
@@ -112,11 +115,11 @@ def record_iterations(db: Session, recordings: Sequence[Recording]) -> list[Exce
     conditional UPDATE matched no row). Storage trouble (a locked database, a full disk)
     rolls back all of them and is raised.
     """
-    if db.new or db.dirty or db.deleted:
+    if isinstance(db, Session) and (db.new or db.dirty or db.deleted):
         raise ValueError("record_iterations commits: call it with nothing else pending")
     refusals: list[Exception | None] = [_not_finite(r) for r in recordings]
     refused_indices: list[int] = []
-    dialect = db.get_bind().dialect.name
+    dialect = dbapi.dialect_name(db)
     move_on, insert = _STATEMENTS[dialect]
     try:
         with dbapi.cursor(db) as cursor:
@@ -139,8 +142,8 @@ def record_iterations(db: Session, recordings: Sequence[Recording]) -> list[Exce
                     refused_indices.append(at)
                     continue
                 cursor.execute(insert, _values(recording, dialect))
-                if recording.announce is not None:
-                    notify.announce(db, recording.announce)
+                if recording.announce is not None and dialect == "postgresql":
+                    cursor.execute(notify.RAW_NOTIFY, {"payload": recording.announce})
         db.commit()
     except IntegrityError:
         db.rollback()
@@ -149,7 +152,7 @@ def record_iterations(db: Session, recordings: Sequence[Recording]) -> list[Exce
         if len(recordings) > 1:
             return [_alone(db, r) for r in recordings]
         session_id, index = recordings[0].iteration["session_id"], recordings[0].iteration["index"]
-        if get_iteration(db, session_id, index) is None:
+        if not _stored(db, session_id, index):
             raise
         return [DuplicateIteration(session_id, index)]
     except BaseException:
@@ -183,7 +186,7 @@ def _not_finite(recording: Recording) -> ValueError | None:
     return None
 
 
-def _alone(db: Session, recording: Recording) -> Exception | None:
+def _alone(db: Session | dbapi.Raw, recording: Recording) -> Exception | None:
     try:
         record_iteration(db, recording)
     except (StorageError, ValueError) as refusal:
@@ -191,17 +194,33 @@ def _alone(db: Session, recording: Recording) -> Exception | None:
     return None
 
 
-def _refusal(db: Session, session_id: int, index: int) -> StorageError:
-    session = db.get(FittingSession, session_id, populate_existing=True)
-    if session is None:
+_READ_PLACE = "SELECT state, next_iteration FROM fitting_sessions WHERE id = :session_id"
+_READ_STORED = 'SELECT 1 FROM iterations WHERE session_id = :session_id AND "index" = :index'
+_READS = {d: (dbapi.sql(_READ_PLACE, d), dbapi.sql(_READ_STORED, d)) for d in _STATEMENTS}
+
+
+def _refusal(db: Session | dbapi.Raw, session_id: int, index: int) -> StorageError:
+    with dbapi.cursor(db) as cursor:
+        cursor.execute(_READS[dbapi.dialect_name(db)][0], {"session_id": session_id})
+        place = cursor.fetchone()
+    if place is None:
         return NotFound("session", session_id)
+    state, next_iteration = SessionState(place[0]), place[1]
     # A resent reach is a duplicate even after the session ended: the caller can still answer
     # it with what was stored.
-    if index < session.next_iteration:
+    if index < next_iteration:
         return DuplicateIteration(session_id, index)
-    if session.state != SessionState.running:
-        return WrongState(session_id, session.state, "record an iteration")
-    return IterationOutOfOrder(session_id, index, session.next_iteration)
+    if state != SessionState.running:
+        return WrongState(session_id, state, "record an iteration")
+    return IterationOutOfOrder(session_id, index, next_iteration)
+
+
+def _stored(db: Session | dbapi.Raw, session_id: int, index: int) -> bool:
+    with dbapi.cursor(db) as cursor:
+        cursor.execute(
+            _READS[dbapi.dialect_name(db)][1], {"session_id": session_id, "index": index}
+        )
+        return cursor.fetchone() is not None
 
 
 def get_iteration(db: Session, session_id: int, index: int) -> Iteration | None:

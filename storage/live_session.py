@@ -102,10 +102,10 @@ _CONVERT: dict[str, Callable[[Any], Any]] = {
 _CONVERTERS = [_CONVERT.get(c) for c in _COLUMNS]
 
 
-def read_session(db: Session, session_id: int) -> LiveSession:
+def read_session(db: Session | dbapi.Raw, session_id: int) -> LiveSession:
     """The session `session_id` as the live path sees it (one raw statement,
     `storage.dbapi`); raises NotFound."""
-    dialect = db.get_bind().dialect.name
+    dialect = dbapi.dialect_name(db)
     with dbapi.cursor(db) as cursor:
         cursor.execute(_READS[dialect], {"session_id": session_id})
         row = cursor.fetchone()

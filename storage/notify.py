@@ -14,6 +14,8 @@ from collections.abc import Callable
 from sqlalchemy import Connection, Engine, text
 from sqlalchemy.orm import Session
 
+from storage import dbapi
+
 log = logging.getLogger(__name__)
 
 CHANNEL = "synergyfit_events"
@@ -21,6 +23,8 @@ MAX_PAYLOAD_BYTES = 7999
 """PostgreSQL refuses a payload of 8000 bytes or more (and with it the whole transaction)."""
 
 _NOTIFY = text(f"SELECT pg_notify('{CHANNEL}', :payload)")
+RAW_NOTIFY = dbapi.sql(f"SELECT pg_notify('{CHANNEL}', :payload)", "postgresql")
+"""`announce` as a raw statement (`storage.dbapi`), for a ``payload`` parameter (PostgreSQL)."""
 
 
 def crosses_processes(engine: Engine) -> bool:

@@ -54,13 +54,16 @@ class Handoff:
 
     def _work(self) -> None:
         while (handed := self._jobs.get()) is not None:
-            done, job = handed
-            try:
-                result = job()
-            except BaseException as error:  # raised again in the caller
-                self._reply(done, None, error)
-            else:
-                self._reply(done, result, None)
+            self._run(*handed)
+            del handed  # an idle thread keeps nothing of its last reach
+
+    def _run(self, done: asyncio.Future[Any], job: Callable[[], Any]) -> None:
+        try:
+            result = job()
+        except BaseException as error:  # raised again in the caller
+            self._reply(done, None, error)
+        else:
+            self._reply(done, result, None)
 
     def _reply(self, done: asyncio.Future[Any], result: Any, error: BaseException | None) -> None:
         with contextlib.suppress(RuntimeError):  # the loop closed meanwhile: nobody waits

@@ -67,7 +67,7 @@ class WriteGate:
         with self._queue_lock:
             return len(self._queue)
 
-    def record(self, db: Session, recording: storage.Recording) -> None:
+    def record(self, db: Session | storage.Raw, recording: storage.Recording) -> None:
         """`storage.record_iteration`, committed with whatever else is queued (SQLite).
         Returns once the reach is durable; raises its refusal (or the storage trouble)."""
         if not self._group:

@@ -72,9 +72,10 @@ class Live:
         presence: Presence,
     ) -> None:
         self._open_db = open_db
+        self._engine = open_db.kw["bind"]
         self.fanout = fanout
         self.presence = presence
-        self.gate = WriteGate(sqlite=open_db.kw["bind"].dialect.name == "sqlite")
+        self.gate = WriteGate(sqlite=self._engine.dialect.name == "sqlite")
         self.warm = Warm()
         fanout.subscribe(self)
         self._silence: dict[int, threading.Timer] = {}  # REST devices, until they fall silent
@@ -94,61 +95,81 @@ class Live:
         Raises `storage.WrongState` unless running (a simulated session included),
         `storage.IterationOutOfOrder` for a future index, `storage.NotFound`.
         """
-        with self.gate.session(session_id), self._open_db() as db:
-            try:
-                session = storage.read_session(db, session_id)
-            except storage.NotFound:
-                if authorize is not None:
-                    authorize(None)  # a caller is refused alike, whether or not it exists
-                raise
+        with self.gate.session(session_id):
+            with storage.connect(self._engine) as raw:
+                done = self._record(raw, session_id, reach, authorize)
+            if isinstance(done, Recorded):
+                return done
+            outcome, event = done
+            with self._open_db() as db:
+                changed = self._follow(db, outcome)
+                if changed is None:
+                    return Recorded(outcome.answer, (event,))
+                return Recorded(step.answer(changed), (event, self._announced(db, changed)))
+
+    def _record(
+        self,
+        raw: storage.Raw,
+        session_id: int,
+        reach: ReachIn | None,
+        authorize: Callable[[LiveSession | None], None] | None,
+    ) -> Recorded | tuple[step.Outcome, Event]:
+        """`record` up to the commit, on a pooled connection of its own (no ORM Session): what
+        it comes to, or the stored outcome whose end, pause or confidence is still to see."""
+        try:
+            session = storage.read_session(raw, session_id)
+        except storage.NotFound:
             if authorize is not None:
-                authorize(session)
-            person = None
-            if reach is None:
-                if session.state != SessionState.running:
-                    raise storage.WrongState(session_id, session.state, "take a simulated reach")
-                person = self.warm.task(session)
-                reach = task_sources.simulated_reach(person, session.theta, session.next_iteration)
-            if reach.iteration < session.next_iteration:
-                return Recorded(stored_answer(db, session, reach.iteration))
-            p = self.warm.personalizer(session)
-            outcome = step.step_reach(session, p, reach)
-            event = events.iteration_event(
-                IterationOut.from_row(SimpleNamespace(**outcome.row)),
-                SessionOut.from_row(
-                    outcome.session,
-                    accepted_theta=None,
-                    device_connected=session_id in self.presence,
+                authorize(None)  # a caller is refused alike, whether or not it exists
+            raise
+        if authorize is not None:
+            authorize(session)
+        person = None
+        if reach is None:
+            if session.state != SessionState.running:
+                raise storage.WrongState(session_id, session.state, "take a simulated reach")
+            person = self.warm.task(session)
+            reach = task_sources.simulated_reach(person, session.theta, session.next_iteration)
+        if reach.iteration < session.next_iteration:
+            return self._stored_answer(session, reach.iteration)
+        p = self.warm.personalizer(session)
+        outcome = step.step_reach(session, p, reach)
+        event = events.iteration_event(
+            IterationOut.from_row(SimpleNamespace(**outcome.row)),
+            SessionOut.from_row(
+                outcome.session,
+                accepted_theta=None,
+                device_connected=session_id in self.presence,
+            ),
+            events.scene_reach(outcome.row, session.speed),
+        )
+        task_state = None if person is None else step.encode(person.state)
+        try:
+            self.gate.record(
+                raw,
+                storage.Recording(
+                    outcome.row,
+                    next_theta=outcome.session.theta,
+                    personalizer_state=outcome.personalizer_state,
+                    task_state=task_state,
+                    announce=(events.announcement(event) if self.fanout.cross_process else None),
                 ),
-                events.scene_reach(outcome.row, session.speed),
             )
-            task_state = None if person is None else step.encode(person.state)
-            try:
-                self.gate.record(
-                    db,
-                    storage.Recording(
-                        outcome.row,
-                        next_theta=outcome.session.theta,
-                        personalizer_state=outcome.personalizer_state,
-                        task_state=task_state,
-                        announce=(
-                            events.announcement(event) if self.fanout.cross_process else None
-                        ),
-                    ),
-                )
-            except storage.DuplicateIteration:  # another writer got there first: as it did
-                again = storage.read_session(db, session_id)
-                return Recorded(stored_answer(db, again, reach.iteration))
-            self.warm.keep(
-                session_id,
-                outcome.personalizer_state,
-                p,
-                None if person is None else (task_state, person),
-            )
-            changed = self._follow(db, outcome)
-            if changed is None:
-                return Recorded(outcome.answer, (event,))
-            return Recorded(step.answer(changed), (event, self._announced(db, changed)))
+        except storage.DuplicateIteration:  # another writer got there first: as it did
+            return self._stored_answer(storage.read_session(raw, session_id), reach.iteration)
+        self.warm.keep(
+            session_id,
+            outcome.personalizer_state,
+            p,
+            None if person is None else (task_state, person),
+        )
+        if outcome.ending is None and not outcome.may_be_confident:
+            return Recorded(outcome.answer, (event,))
+        return outcome, event
+
+    def _stored_answer(self, session: LiveSession, index: int) -> Recorded:
+        with self._open_db() as db:
+            return Recorded(stored_answer(db, session, index))
 
     def _follow(self, db: Session, outcome: step.Outcome) -> FittingSession | None:
         """End or pause the session as the reach just stored says; the changed session
