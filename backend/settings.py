@@ -39,8 +39,9 @@ class Settings(BaseSettings):
     token_minutes: int = 8 * 60
     """How long a clinician's sign-in lasts (a clinic day)."""
     sign_in_attempts: int = 5
-    """Sign-in attempts per email and client (or per email and known browser) within
-    `sign_in_window_s` before a 429; a success clears them."""
+    """Failed sign-in attempts per email and client (or per account, from the browsers that
+    signed it in before) within `sign_in_window_s` before a 429; a success does not clear
+    them (`backend.api.security.SignInLimit`)."""
     sign_in_address_attempts: int = 50
     """Sign-in attempts per client address, every email together, from browsers that have
     not signed the account in before, within `sign_in_window_s` before a 429."""

@@ -3,9 +3,8 @@ and remembering the browsers that signed a clinician in before.
 
 An attempt is counted when it starts, before the slow password check, in one statement that
 adds it to its key's window or starts a new window (`count_attempt`): fifty concurrent
-guesses, across any number of processes, are fifty counts. A success clears its account's
-key and takes its own count back from its address's (`uncount`): what stays counted are
-failures.
+guesses, across any number of processes, are fifty counts. A success takes its own count
+back (`uncount`): what stays counted are failures, until their window ends.
 """
 
 import hashlib
@@ -56,11 +55,6 @@ def count_attempt(db: Session, key: str, attempts: int, window_s: float) -> floa
     ).returning(SignInCount.window_started_s, SignInCount.attempts)
     started, counted = db.execute(statement).one()
     return 0.0 if counted <= attempts else max(started + window_s - now, 0.001)
-
-
-def clear(db: Session, key: str) -> None:
-    """Forget `key`'s attempts (it signed in)."""
-    db.execute(delete(SignInCount).where(SignInCount.key == digest(key)))
 
 
 def uncount(db: Session, key: str) -> None:

@@ -89,15 +89,21 @@ def _clinician_id(sub: object, code: str) -> int:
 
 @dataclasses.dataclass(frozen=True)
 class SignInLimit:
-    """At most `attempts` sign-in attempts per email and client address (or per email and
-    known device) in `window_s` seconds, and at most `address_attempts` per client address
-    for every email together; a success clears its account's count and takes its own attempt
-    back from its address's (failures are what stays counted). Counted in the database
+    """At most `attempts` sign-in attempts per email and client address (or per account, from
+    the browsers that signed it in before) in `window_s` seconds, and at most
+    `address_attempts` per client address for every email together. Counted in the database
     (`storage.sign_in_limits`), so every server process counts the same attempts.
+
+    A success takes back its own attempt and nothing more: failures stay counted for their
+    window. One email may be the account of several clinics, and a failure cannot say whose
+    password it guessed: were a success to clear the count, one clinic's clinician (or admin,
+    who sets that account's password) could sign in between guesses at another clinic's
+    account of the same email, for ever.
 
     A browser that signed this clinician in before (its device cookie, `DEVICE_COOKIE`) is
     counted on its own: strangers' guesses, even from the same address, never lock it out;
-    its own wrong guesses do.
+    its own wrong guesses do (the account's browsers together, so making browsers known buys
+    no fresh attempts).
     """
 
     attempts: int
@@ -109,7 +115,7 @@ class SignInLimit:
         email = email.strip().lower()
         known = storage.sign_in_limits.known_device_of(db, device) if device else None
         if known is not None and storage.get_clinician(db, known).email == email:
-            return [(f"device|{email}|{device}", self.attempts)]
+            return [(f"known-browsers|{known}", self.attempts)]
         # the address first: once it is refused, a flood's attempts are refused without a write
         return [(f"address|{client}", self.address_attempts), (f"{email}|{client}", self.attempts)]
 
@@ -126,13 +132,9 @@ class SignInLimit:
         return 0.0
 
     def succeeded(self, db: Session, keys: list[tuple[str, int]]) -> None:
-        """The account's key starts again; the address's keeps its failures (another
-        account's success there does not wipe strangers' guesses)."""
+        """Take the successful attempt back from every key; their failures stay counted."""
         for key, _ in keys:
-            if key.startswith("address|"):
-                storage.sign_in_limits.uncount(db, key)
-            else:
-                storage.sign_in_limits.clear(db, key)
+            storage.sign_in_limits.uncount(db, key)
         storage.sign_in_limits.forget_ended_windows(db, self.window_s)
         db.commit()
 

@@ -213,3 +213,35 @@ def test_an_email_of_another_clinic_is_a_fresh_email_to_this_one(any_database, m
         assert client.get("/api/auth/me", headers=in_south["token"]).status_code == 401
         client.patch(f"/api/clinicians/{north_ada['id']}", json={"active": True}, headers=north)
         assert me(shared, reset["password"])["id"] == north_ada["id"]
+
+
+def test_signing_in_to_ones_own_account_buys_no_guesses_at_another_clinics(
+    client, settings, monkeypatch
+):
+    """The admin who sets this clinic's account's password can sign in to it whenever they
+    like: between guesses at the password of another clinic's account with the same email,
+    that buys no fresh attempts, from a known browser or a stranger's."""
+    add_clinic(settings, monkeypatch, "South clinic", SOUTH_ADMIN)
+    shared = "ada@example.org"
+    for admin, password in (
+        (sign_in(client, SOUTH_ADMIN, SOUTH_PASSWORD), "south's secret"),
+        (sign_in(client), "north's password"),
+    ):
+        body = {"email": shared, "display_name": "Dr Ada", "password": password}
+        assert client.post("/api/clinicians", json=body, headers=admin).status_code == 201
+    own = {"username": shared, "password": "north's password"}
+    for browser in ("known", "stranger"):
+        client.cookies.clear()
+        assert client.post("/api/auth/token", data=own).status_code == 200
+        answers = []
+        for guess in range(settings.sign_in_attempts + 1):
+            if browser == "stranger":
+                client.cookies.clear()
+            form = {"username": shared, "password": f"guess {browser} {guess}"}
+            answers.append(client.post("/api/auth/token", data=form).status_code)
+            assert client.post("/api/auth/token", data=own).status_code == (
+                200 if guess < settings.sign_in_attempts - 1 else 429
+            )
+        assert answers == [401] * settings.sign_in_attempts + [429]
+        south = {"username": shared, "password": "south's secret"}
+        assert client.post("/api/auth/token", data=south).status_code == 429
