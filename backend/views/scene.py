@@ -27,7 +27,7 @@ import re
 import threading
 import time
 from typing import Any
-from urllib.parse import urlsplit
+from urllib.parse import unquote, urlsplit
 
 import numpy as np
 import viser
@@ -210,6 +210,21 @@ def answer_with_headers(headers: dict[str, str]) -> None:
     viser_infra.Response = response
 
 
+NAME_MAX = 255
+"""The longest file name (bytes) the file system takes: viser looks an HTTP request's path up
+as a file, and a longer segment raised (ENAMETOOLONG) through its lookup: a 500."""
+
+
+def unquoted_path(path: str) -> str:
+    """viser's own URL-decoding of a request's path (`urllib.parse.unquote`, by name in its
+    server module; tests/backend/test_scene.py pins this), with each segment too long to be a
+    file name made one that is no file, so viser answers its 404."""
+    return "/".join(
+        "~" if len(part.encode(errors="surrogatepass")) > NAME_MAX else part
+        for part in unquote(path).split("/")
+    )
+
+
 class SceneView:
     """The viser server and the scenes of everyone watching a session."""
 
@@ -224,6 +239,7 @@ class SceneView:
         self._key = key
         self._open_db = open_db
         answer_with_headers(viewer_headers(api_port))
+        viser_infra._url_unquote = unquoted_path
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.port = self.server.get_port()  # viser moves to the next free port silently
         self._scenes: dict[int, dict[int, tuple[viser.ClientHandle, ArmScene]]] = {}

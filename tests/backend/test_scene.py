@@ -152,8 +152,15 @@ def test_the_view_address_is_the_configured_host_never_the_requests(client, auth
 
 def test_the_viewer_port_answers_with_security_headers(client):
     port = client.app.state.scene.port
-    for path in ("/", "/no-such-file"):
+    for path, status in [
+        ("/", 200),
+        ("/no-such-file", 404),
+        (f"/session/{'9' * 5000}/key", 404),  # no file has a name this long: not a 500
+        (f"/{'%41' * 300}", 404),
+        ("/a%00b", 404),
+    ]:
         answer = httpx.get(f"http://127.0.0.1:{port}{path}", timeout=15)
+        assert answer.status_code == status, path[:40]
         policy = answer.headers["content-security-policy"]
         assert "frame-ancestors http://*:8000 https://*:8000" in policy
         assert "object-src 'none'" in policy and "base-uri 'none'" in policy
