@@ -28,10 +28,15 @@ function shown(value) {
   return Number.isInteger(value) ? String(value) : String(Number(value.toPrecision(6)));
 }
 
+/** A setting that is not a single number (a list, a switch) as it reads, fixed at its default. */
+function fixedValue(value) {
+  if (Array.isArray(value)) return value.join(", ");
+  if (typeof value === "boolean") return value ? "on" : "off";
+  return typeof value === "number" || value === null ? shown(value) : String(value);
+}
+
 function fixedSetting(name, label, setting) {
-  const value = Array.isArray(setting.default)
-    ? setting.default.join(", ")
-    : shown(setting.default);
+  const value = fixedValue(setting.default);
   return h(
     "div",
     { class: "field fixed", dataset: { field: name } },
