@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from argon2 import PasswordHasher, extract_parameters
 from argon2.exceptions import InvalidHashError
 from sqlalchemy import func, select
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from storage.errors import AlreadyExists, NotFound
@@ -93,7 +94,11 @@ def create_clinician(
         clinic_id=clinic_id,
     )
     db.add(clinician)
-    db.flush()
+    try:
+        db.flush()
+    except IntegrityError:  # made in this clinic by another request between the check and now
+        db.rollback()
+        raise AlreadyExists(f"a clinician with the email {email!r} exists") from None
     return clinician
 
 

@@ -1,6 +1,9 @@
 """Clinics keep patients apart, on SQLite and PostgreSQL; migrated data joins a default clinic;
 an email has an account in each clinic that makes one, and each signs in."""
 
+import threading
+import time
+
 import argon2
 import pytest
 from argon2 import PasswordHasher
@@ -188,3 +191,31 @@ def test_the_migration_keeps_every_account_and_lets_other_clinics_share_an_email
         assert storage.authenticate(db, "ada@example.org", "north pass") == [ada]
     with pytest.raises(RuntimeError, match="accounts in several clinics"):
         downgrade(engine, "0015_packed_trajectories")
+
+
+def test_two_requests_making_one_email_in_one_clinic_make_one_account(engine, clinic, quick_hashes):
+    """The second, checked before the first was committed, is refused by the database's
+    unique (clinic, email) and told so: `AlreadyExists`, never an integrity error."""
+    sessions = storage.make_sessionmaker(engine)
+    with sessions() as first, sessions() as second:
+        storage.create_clinician(first, "ada@example.org", "one pass", "Ada", clinic_id=clinic.id)
+        outcome: list[object] = []
+
+        def make_it_too() -> None:
+            try:
+                storage.create_clinician(
+                    second, "ada@example.org", "two pass", "Ada", clinic_id=clinic.id
+                )
+                second.commit()
+                outcome.append("made")
+            except Exception as error:  # which one is what the test asks
+                outcome.append(error)
+
+        # the second has checked (nothing yet) and waits on the first's write
+        second.scalar(select(storage.Clinician.id).where(storage.Clinician.clinic_id == clinic.id))
+        racer = threading.Thread(target=make_it_too)
+        racer.start()
+        time.sleep(0.5)
+        first.commit()
+        racer.join(timeout=30)
+    assert len(outcome) == 1 and isinstance(outcome[0], storage.AlreadyExists), outcome
