@@ -90,16 +90,21 @@ def _sampled(
     r = (s.theta_max - s.theta_min) / 2
     a1, a2, a0 = -2 * l21, -2 * l22, -2 * q0
     wide_r = 2 * r
-    argmax = []
+    argmax, inside = [], []
     for u, v in zip(z1, z2, strict=True):  # (the clips written out: this loop is the hot one)
         x = l11 * u + g0
         curvature = a1 * u + a2 * v + a0
         # q ≥ 0: the bound on g's side (a 0/0 on the lower one, where fmax puts a NaN)
-        x = x / curvature if curvature > 0 else (wide_r if x > 0 else -wide_r)
-        argmax.append(min(max(x, -wide_r), wide_r))
+        if curvature > 0:
+            x = x / curvature
+            x = wide_r if x > wide_r else (-wide_r if x < -wide_r else x)
+        else:
+            x = wide_r if x > 0 else -wide_r
+        argmax.append(x)
+        inside.append(r if x > r else (-r if x < -r else x))
     # exactly rounded sums: all samples on a bound give the bound itself, as numpy's do
     n = len(argmax)
-    x_hat = math.fsum([min(max(x, -r), r) for x in argmax]) / n
+    x_hat = math.fsum(inside) / n
     wide, square = math.fsum(argmax) / n, math.fsum(x * x for x in argmax) / n
     return x_hat, square - 2 * x_hat * wide + x_hat * x_hat
 
@@ -128,44 +133,46 @@ def _learn(
         level = max(cusum) / s.change_threshold
         size = s.drift + s.change_drift * max(2 * level - 1, 0.0)
     nu = s.outlier_dof
+    gaussian = math.isinf(nu)
     efficiency = batched._gaussian_efficiency(nu)
     early = max(0.0, 1 - reach / s.learning_reaches)
+    noisier = (1 + s.learning_weight * early * early) ** 2
+    prior_noise = s.sigma_weight * s.sigma_0**2
     prior_weights = _weights(st["log_evidence"])
     lagged, means, covs, errors, variances = [], [], [], [], []
     log_evidence, noise_sums, weight_sums = [], [], []
+    # one candidate at a time, the 4 × 4 arithmetic written out (the hot loop of a reach)
     for k, (pole, gamma) in enumerate(zip(s.lag_pole, s.lag_feedthrough, strict=True)):
         r_lin, r_sq = st["lagged"][k]
         slow_linear = pole * r_lin + (1 - pole) * x_old
         slow_square = pole * r_sq + (1 - pole) * (x_old * x_old)
         lagged.append([slow_linear, slow_square])
-        phi = (
-            1.0,
-            gamma * x + (1 - gamma) * slow_linear,
-            gamma * (x * x) + (1 - gamma) * slow_square,
-            novelty,
-        )
+        p1 = gamma * x + (1 - gamma) * slow_linear
+        p2 = gamma * (x * x) + (1 - gamma) * slow_square
+        p3 = novelty
         m = st["mean"][k]
-        c = [list(row) for row in st["cov"][k]]
+        (c00, c01, c02, c03), (c10, c11, c12, c13), (c20, c21, c22, c23), (c30, c31, c32, c33) = st[
+            "cov"
+        ][k]
         if not first:
             d0, d1 = _moved(s, m, size, mid)
-            c[0][0] = c[0][0] + d0 * d0
-            c[0][1] = c[1][0] = c[0][1] + d0 * d1
-            c[1][1] = c[1][1] + d1 * d1
+            c00 = c00 + d0 * d0
+            c01 = c10 = c01 + d0 * d1
+            c11 = c11 + d1 * d1
         sigma2 = (
-            (s.sigma_weight * s.sigma_0**2 + st["noise_sum"][k])
-            / (s.sigma_weight + st["weight_sum"][k])
-            / efficiency
+            (prior_noise + st["noise_sum"][k]) / (s.sigma_weight + st["weight_sum"][k]) / efficiency
         )
-        cov_phi = [
-            c[a][0] + c[a][1] * phi[1] + c[a][2] * phi[2] + c[a][3] * phi[3] for a in range(4)
-        ]
-        spread = cov_phi[0] + cov_phi[1] * phi[1] + cov_phi[2] * phi[2] + cov_phi[3] * phi[3]
-        error = y - (m[0] + m[1] * phi[1] + m[2] * phi[2] + m[3] * phi[3])
+        q0 = c00 + c01 * p1 + c02 * p2 + c03 * p3
+        q1 = c10 + c11 * p1 + c12 * p2 + c13 * p3
+        q2 = c20 + c21 * p1 + c22 * p2 + c23 * p3
+        q3 = c30 + c31 * p1 + c32 * p2 + c33 * p3
+        spread = q0 + q1 * p1 + q2 * p2 + q3 * p3
+        error = y - (m[0] + m[1] * p1 + m[2] * p2 + m[3] * p3)
         learnt = sigma2
-        sigma2 = sigma2 * (1 + s.learning_weight * early * early) ** 2
+        sigma2 = sigma2 * noisier
         variance = sigma2 + spread
         z2 = min(error * error / variance, batched._SCORE_LIMIT)
-        if math.isinf(nu):
+        if gaussian:
             weight, log_density = 1.0, -0.5 * math.log(variance) - 0.5 * z2
         else:
             weight = (nu + 1) / (nu + z2)
@@ -174,15 +181,18 @@ def _learn(
             st["log_evidence"][k] + log_density if not first else st["log_evidence"][k]
         )
         innovation = sigma2 / weight + spread
-        gain = [cp / innovation for cp in cov_phi]
-        means.append([m[a] + gain[a] * error for a in range(4)])
-        updated = [[0.0] * 4 for _ in range(4)]
-        for a in range(4):
-            for b in range(a, 4):
-                updated[a][b] = c[a][b] - cov_phi[a] * gain[b]
-                if b > a:
-                    updated[b][a] = updated[a][b]
-        covs.append(updated)
+        g0, g1, g2, g3 = q0 / innovation, q1 / innovation, q2 / innovation, q3 / innovation
+        means.append([m[0] + g0 * error, m[1] + g1 * error, m[2] + g2 * error, m[3] + g3 * error])
+        u01, u02, u03 = c01 - q0 * g1, c02 - q0 * g2, c03 - q0 * g3
+        u12, u13, u23 = c12 - q1 * g2, c13 - q1 * g3, c23 - q2 * g3
+        covs.append(
+            [
+                [c00 - q0 * g0, u01, u02, u03],
+                [u01, c11 - q1 * g1, u12, u13],
+                [u02, u12, c22 - q2 * g2, u23],
+                [u03, u13, u23, c33 - q3 * g3],
+            ]
+        )
         errors.append(error)
         variances.append(variance)
         noise_sums.append(st["noise_sum"][k] + weight * z2 * learnt)
