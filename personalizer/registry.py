@@ -98,9 +98,11 @@ PLAIN_WORDS: dict[str, tuple[str, str]] = {
 }
 """What the dashboard calls each personalizer, and what it does in one line, for a clinician."""
 
-DEFAULT = "bayes-quadratic"
-"""The product's default: on the held-out population at the subjects' own noise it ends 92 %
-of sessions within ±0.1 of θ* (grey-box: 14 %); README, "What the paper's claims came to"."""
+DEFAULT = "bayes-evidence"
+"""The product's default: on the held-out populations (150 reaches, each person's own noise) it
+ends 76.9 % of the realistic family's sessions within ±0.1 of θ* (``bayes-quadratic``: 39.3 %)
+and 91.5 % of the stationary ones, settling at reach 33 (91.3 %, 32); docs/measurements.md,
+"The realistic family"."""
 
 
 def create(

@@ -41,9 +41,10 @@ class Rule:
     """The thresholds of `converged` and of the stop.
 
     The defaults were chosen by `benchmark.verdict_tuning` on the tuning population
-    (`population(100, seed=1)` × 10 sessions, noise × 1 and × 0.5, the default personalizer):
-    of the 54 candidate rules, the one calling the most sessions converged whose precision,
-    less one standard error, is at least 95 % at both noise levels (README, "The verdict").
+    (`population(100, seed=1)` × 10 sessions, noise × 1 and × 0.5, with `bayes-quadratic`, the
+    default's still filter): of the 54 candidate rules, the one calling the most sessions
+    converged whose precision, less one standard error, is at least 95 % at both noise levels
+    (README, "The verdict").
     """
 
     window: int = 15

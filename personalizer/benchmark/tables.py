@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from personalizer import verdict
+from personalizer import registry, verdict
 from personalizer.benchmark.metrics import BAND, Summary
 from personalizer.benchmark.suite import ORACLE
 
@@ -129,7 +129,7 @@ def _scenario(row: Summary) -> str:
     return row.subject.split(" (")[0]
 
 
-def format_scenario_goals(rows: list[Summary], personalizer: str = "bayes-quadratic") -> str:
+def format_scenario_goals(rows: list[Summary], personalizer: str = registry.DEFAULT) -> str:
     """The scenario goals for `personalizer`, per scenario row at the subjects' own noise."""
     own = [r for r in rows if r.noise_scale == 1 and " (" in r.subject and "hard" not in r.subject]
     mine = {_scenario(r): r for r in own if r.personalizer == personalizer}

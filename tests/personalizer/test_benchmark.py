@@ -33,7 +33,7 @@ def test_scenarios_print_every_personalizer_with_coverage_verdicts_and_the_goals
         assert f"subject {scenario}" in text
     assert "cover±2sd" in text and "precision" in text and "within@stop" in text
     assert "== 40/150 reaches per session" in text
-    assert "scenario goals for bayes-quadratic" in text
+    assert f"scenario goals for {registry.DEFAULT}" in text
     table = text.split("subject jump")[1].split("subject")[0]
     assert {line.split()[0] for line in table.splitlines()[2:] if line} == {*TUNINGS, "oracle"}
     verdicts = text.split("verdicts (")[1].split("subject jump")[1].split("subject")[0]

@@ -98,9 +98,9 @@ def test_kinematic_patient_resumes_exactly():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the bayes-quadratic personalizer finds the kinematic optimum in 4 of these 6 "
-    "sessions (its model with a truncated response found 6 of 6); a known regression, kept red "
-    "until it is mended",
+    reason="the default personalizer finds the kinematic optimum in 4 of these 6 sessions, "
+    "as bayes-quadratic does (its model with a truncated response found 6 of 6); a known "
+    "regression, kept red until it is mended",
 )
 def test_the_default_personalizer_finds_the_kinematic_optimum(maps):
     from personalizer import create, run

@@ -1,7 +1,8 @@
 """Clinical limits and the personalizer API under any scores (hypothesis), for the model-based
 personalizers.
 
-For `BayesQuadraticPersonalizer` the limits hold by construction: θ in [0.8, 2.4],
+For `BayesQuadraticPersonalizer` and the default `BayesEvidencePersonalizer` (two of its
+filters, one policy) the limits hold by construction: θ in [0.8, 2.4],
 |θ_{i+1} − θ_i| ≤ 0.1 including the probe, and the probe |θ − C| ≤ a ≤ 0.05. Step-limited BO
 keeps the same step limit; free BO is allowed to jump (that is its point) but stays in range.
 """
@@ -20,6 +21,7 @@ from personalizer import (
     BayesQuadraticSettings,
     task,
 )
+from personalizer.bayes_evidence import BayesEvidencePersonalizer
 
 ROUNDING = 1e-12
 PERSONALIZERS = {
@@ -27,8 +29,9 @@ PERSONALIZERS = {
     "bayes-quadratic, gaussian": lambda: BayesQuadraticPersonalizer(outlier_dof=math.inf),
     "bo-limited": lambda: BayesOptPersonalizer(BayesOptSettings(max_step=0.1)),
     "bo": lambda: BayesOptPersonalizer(),
+    "bayes-evidence": lambda: BayesEvidencePersonalizer(),
 }
-LIMITED = ("bayes-quadratic", "bayes-quadratic, gaussian", "bo-limited")
+LIMITED = ("bayes-quadratic", "bayes-quadratic, gaussian", "bo-limited", "bayes-evidence")
 finite_scores = st.lists(
     st.floats(allow_nan=False, allow_infinity=False, width=64), min_size=1, max_size=40
 )
@@ -52,10 +55,13 @@ def test_theta_stays_in_range_and_moves_at_most_the_step_limit(name, scores):
         theta = new_theta
 
 
+@pytest.mark.parametrize("algorithm", [BayesQuadraticPersonalizer, BayesEvidencePersonalizer])
 @settings(max_examples=40, deadline=None)
 @given(scores=finite_scores, amplitude=st.floats(0.001, 0.05))
-def test_the_probe_never_exceeds_its_amplitude_and_the_uncertainty_is_reported(scores, amplitude):
-    p = BayesQuadraticPersonalizer(dither_amplitude=amplitude)
+def test_the_probe_never_exceeds_its_amplitude_and_the_uncertainty_is_reported(
+    algorithm, scores, amplitude
+):
+    p = algorithm(dither_amplitude=amplitude)
     for score in scores:
         with np.errstate(all="ignore"):
             p.update(score)
