@@ -274,7 +274,9 @@ def test_the_json_export_carries_trajectories_only_when_asked(client, auth, pati
         assert row["trajectory"].keys() == trajectory.keys()
         for name, values in trajectory.items():
             assert abs(np.asarray(row["trajectory"][name]) - np.asarray(values)).max() <= 5e-7
-    assert len(plain.content) * 10 < len(full.content)
+    # three reaches' trajectories outweigh the rest of the export several times (the rest
+    # holds the final personalizer state: the default's two filters, about 5 kB of its 9 kB)
+    assert len(plain.content) * 5 < len(full.content)
     with client.app.state.open_db() as db:
         stored = db.execute(sql("SELECT trajectory FROM iterations")).scalars().all()
     assert [bytes(b[:2]) for b in stored] == [trajectories.PACKED] * 3  # packed, not JSON
