@@ -276,8 +276,9 @@ async def checked_password(
 
 
 def _clinics_of(db: Session, accounts: list[Clinician]) -> list[dict[str, Any]]:
+    """The accounts' clinics, by name."""
     clinics = [storage.get_clinic(db, account.clinic_id) for account in accounts]
-    return [{"id": clinic.id, "name": clinic.name} for clinic in clinics]
+    return [{"id": c.id, "name": c.name} for c in sorted(clinics, key=lambda c: (c.name, c.id))]
 
 
 def _busy(error: Busy) -> ApiError:

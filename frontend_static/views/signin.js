@@ -52,8 +52,8 @@ export function render(view, _params, app) {
     } catch (error) {
       showFormError(form, describe(error));
       if (error.code === ErrorCode.clinic_needed) {
-        const options = error.body.clinics.map(({ id, name }) => [String(id), name]);
-        clinic.replaceChildren(...select(options, options[0][0]).children);
+        const options = error.body.clinics.map(({ id, name }) => h("option", { value: id }, name));
+        clinic.replaceChildren(...options); // the first is chosen until the clinician chooses
         clinicField.hidden = false;
         clinic.focus();
       } else {

@@ -99,6 +99,10 @@ def test_one_email_and_password_in_two_clinics_asks_for_the_clinic(page, server,
     expect(page.get_by_role("alert")).to_contain_text("more than one clinic")
     expect(clinic).to_be_visible()
     expect(clinic.locator("option")).to_have_count(2)
+    names = clinic.locator("option").all_inner_texts()
+    assert names == sorted(names) and "West clinic" in names
+    expect(clinic).to_have_value(clinic.locator("option").first.get_attribute("value"))
+    screenshot(page, "52-sign-in-which-clinic")
     clinic.select_option(label="West clinic")
     page.get_by_role("button", name="Sign in").click()
     expect(page.get_by_role("heading", name="Patients")).to_be_visible()
