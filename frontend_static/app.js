@@ -59,12 +59,14 @@ const app = {
   },
 };
 
-/** The signed-in clinician, and the clinic's time zone every time is shown in. */
+/** The signed-in clinician, their clinic (one email may have accounts in several), and the
+ * clinic's time zone every time is shown in. */
 async function whoAndWhere() {
   // one after the other: a refused sign-in is handled once, by the first
   app.clinician = await api.me();
   const clinic = await api.clinic();
   useClinicZone(clinic.timezone);
+  document.getElementById("clinic-name").textContent = clinic.name;
   document.getElementById("clinic-zone").textContent = `Times: ${clinic.timezone}`;
   showClinician();
 }

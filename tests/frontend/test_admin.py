@@ -106,6 +106,7 @@ def test_one_email_and_password_in_two_clinics_asks_for_the_clinic(page, server,
     clinic.select_option(label="West clinic")
     page.get_by_role("button", name="Sign in").click()
     expect(page.get_by_role("heading", name="Patients")).to_be_visible()
+    expect(page.locator("#clinic-name")).to_have_text("West clinic")  # where they work now
     me = page.evaluate(
         """async () => (await fetch("/api/auth/me", {headers: {Authorization:
         `Bearer ${sessionStorage.getItem("synergyfit.token")}`}})).json()"""
