@@ -161,6 +161,9 @@ def test_patient_pdf_lists_sessions_and_the_latest_summary(
     clinical, apart = words.split("Practice sessions (simulated, not the patient)")
     assert "12 scored, 3 repeated" in clinical and "0 so far" not in clinical
     assert f" {practice} " in apart and "0 so far" in apart
+    # task and method in words, not their codes (a cell's words wrap over its lines)
+    assert "simulated person;" in apart and "simulated," not in apart
+    assert "bayes-quadratic" not in apart and "connected," not in clinical
     pages, pngs = render_pages(response.content, tmp_path / "pages")
     assert len(pngs) == pages >= 1
 

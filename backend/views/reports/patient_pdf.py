@@ -9,7 +9,7 @@ from reportlab.platypus import CondPageBreak, Flowable
 from backend.views.reports import figures, layout
 from backend.views.reports.data import PatientReport
 from backend.views.reports.layout import TEXT_WIDTH, key_values, table, text
-from backend.views.reports.summary import facts, heading, reach_count, result
+from backend.views.reports.summary import facts, heading, reach_count, result, task_and_method
 from storage import FittingSession
 
 
@@ -72,7 +72,7 @@ def _sessions(report: PatientReport, sessions: Sequence[FittingSession]) -> Flow
                 str(s.id),
                 report.provenance.at(s.created_at, seconds=False),
                 report.clinicians[s.clinician_id].display_name,
-                f"{s.task_kind}, {s.tuning}",
+                task_and_method(s),
                 str(s.state),
                 reach_count(found) if found else f"{s.next_iteration - 1} so far",
                 f"{found['theta']:.3f}" if found else "—",

@@ -58,6 +58,21 @@ def task_description(session: FittingSession) -> str:
     return "connected device (VR application or prosthesis)"
 
 
+TASK_WORDS = {
+    TaskKind.simulated: "simulated person",
+    TaskKind.kinematic: "simulated arm",
+    TaskKind.connected: "connected device",
+    TaskKind.imported: "imported",
+}
+"""Each task in a few words, for a table's cell."""
+
+
+def task_and_method(session: FittingSession) -> str:
+    """ "simulated arm; Preference curve": the task and the method in words, for a table."""
+    method = registry.PLAIN_WORDS.get(session.tuning, (session.tuning,))[0]
+    return f"{TASK_WORDS.get(session.task_kind, session.task_kind)}; {method}"
+
+
 def safe_range(session: FittingSession) -> str:
     return (
         f"θ from {session.theta_min:g} to {session.theta_max:g}, "
