@@ -97,7 +97,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             api_port=settings.port,
         )
         app.state.revocations.on_revoke(app.state.scene.revoked)
-        scene_feed = ThreadSubscriber("3d-scene", app.state.scene.recorded, keep_up=True)
+        scene_feed = ThreadSubscriber(
+            "3d-scene", app.state.scene.recorded, keep_up=True, wants=app.state.scene.wants
+        )
         fanout.subscribe(scene_feed)
         listener = None
         if fanout.cross_process:  # every process's events, this one's too, in commit order

@@ -7,6 +7,7 @@ is not text, and PostgreSQL refuses to store one); only free text keeps tabs and
 """
 
 import unicodedata
+from collections.abc import Mapping
 from datetime import UTC, datetime
 from typing import Annotated, Any, Literal, Self
 
@@ -418,25 +419,34 @@ class SessionOut(Out):
     ) -> Self:
         """The API's view of a session row; `accepted_theta` is the θ accepted from it;
         `decision`: its `signatures` and `revoked_at`, where it has any."""
-        columns = {c: getattr(session, c) for c in cls.model_fields if hasattr(session, c)}
-        result = session.result
         return cls.model_validate(
-            {
-                **columns,
-                "task": session.task_kind,
-                "personalizer": session.tuning,
-                "iterations": session.planned_iterations,
-                "iteration": session.next_iteration,
-                "personalized_theta": accepted_theta,
-                "limits_that_bind": registry.limits_that_bind(
-                    session.tuning,
-                    task.SafeRange(session.theta_min, session.theta_max, session.max_step),
-                ),
-                "converged": None if result is None else result["verdict"] == "converged",
-                "device_connected": device_connected,
-                **decision,
-            }
+            cls.fields_of(session, accepted_theta=accepted_theta, device_connected=device_connected)
+            | decision
         )
+
+    @classmethod
+    def fields_of(
+        cls, session: Any, *, accepted_theta: float | None, device_connected: bool
+    ) -> dict[str, Any]:
+        """`from_row`'s fields, unvalidated, every one in order, a decided session's
+        `signatures` and `revoked_at` left at their defaults: what the live path encodes
+        itself for a reach's event (`backend.live.events`), from columns storage checked."""
+        result = session.result
+        return {
+            name: getattr(session, name, field.default) for name, field in cls.model_fields.items()
+        } | {
+            "task": session.task_kind,
+            "personalizer": session.tuning,
+            "iterations": session.planned_iterations,
+            "iteration": session.next_iteration,
+            "personalized_theta": accepted_theta,
+            "limits_that_bind": registry.limits_that_bind(
+                session.tuning,
+                task.SafeRange(session.theta_min, session.theta_max, session.max_step),
+            ),
+            "converged": None if result is None else result["verdict"] == "converged",
+            "device_connected": device_connected,
+        }
 
 
 class IterationOut(Out):
@@ -466,6 +476,15 @@ class IterationOut(Out):
         columns = {c: getattr(row, c) for c in cls.model_fields if hasattr(row, c)}
         reason = discard_reason(row.end_error_cm, row.reach_time_s) if row.discarded else None
         return cls.model_validate({**columns, "discard_reason": reason})
+
+    @classmethod
+    def fields_of(cls, row: Mapping[str, Any]) -> dict[str, Any]:
+        """`from_row`'s fields, unvalidated, in order, of a row as the live path stores it (its
+        columns' values): what it encodes itself for a reach's event."""
+        fields = {name: row.get(name) for name in cls.model_fields}
+        if row["discarded"]:
+            fields["discard_reason"] = discard_reason(row["end_error_cm"], row["reach_time_s"])
+        return fields
 
 
 def discard_reason(end_error_cm: float | None, reach_time_s: float | None) -> str:

@@ -11,16 +11,20 @@ session, and none misses an event.
 import asyncio
 import json
 from collections import defaultdict
+from collections.abc import Mapping
 from typing import Any
+
+import msgspec
 
 from backend.live.fanout import Event
 from backend.schemas import IterationOut, SessionOut
-from storage import ENDED_STATES, notify
+from storage import ENDED_STATES, LiveSession, notify
 
 QUEUE_LIMIT = 1000
+_ENCODER = msgspec.json.Encoder()
 
 
-def scene_reach(row: dict[str, Any], speed: float | None) -> dict[str, Any]:
+def scene_reach(row: Mapping[str, Any], speed: float | None) -> dict[str, Any]:
     """What the 3D scene shows of a reach: the reach itself, its trajectory, and how fast to
     play it (the session's speed)."""
     return {
@@ -34,16 +38,21 @@ def scene_reach(row: dict[str, Any], speed: float | None) -> dict[str, Any]:
     }
 
 
-def iteration_event(
-    iteration: IterationOut, session: SessionOut, scene: dict[str, Any] | None = None
-) -> Event:
-    """``{"type": "iteration", "iteration", "session"}`` for a just-recorded reach, with what
-    the 3D scene shows of it beside (not in the dashboards' text)."""
-    text = (
-        f'{{"type":"iteration","iteration":{iteration.model_dump_json()},'
-        f'"session":{session.model_dump_json()}}}'
-    )
-    return Event(session.id, text, iteration.index, scene=scene)
+def iteration_event(row: Mapping[str, Any], session: LiveSession, device_connected: bool) -> Event:
+    """``{"type": "iteration", "iteration", "session"}`` for a just-recorded reach (its row,
+    and the session after it), with what the 3D scene shows of it beside (not in the
+    dashboards' text). The fields are the API's (`IterationOut`, `SessionOut`), encoded here
+    in one pass without validating again what storage already checked."""
+    text = _ENCODER.encode(
+        {
+            "type": "iteration",
+            "iteration": IterationOut.fields_of(row),
+            "session": SessionOut.fields_of(
+                session, accepted_theta=None, device_connected=device_connected
+            ),
+        }
+    ).decode()
+    return Event(session.id, text, row["index"], scene=scene_reach(row, session.speed))
 
 
 def session_event(session: SessionOut) -> Event:

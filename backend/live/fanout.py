@@ -85,7 +85,9 @@ class ThreadSubscriber:
     `keep_up=False` (the default): when its queue is full it refuses the offer and is
     dropped, and its thread ends after what it already holds. `keep_up=True`, for a view
     that only ever shows the latest (the 3D scene): it forgets its backlog instead and goes
-    on from the newest event.
+    on from the newest event. `wants`, asked in the publisher's thread, passes over an event
+    the handler would do nothing with (a reach of a session nobody views) without handing it
+    to the thread at all.
     """
 
     def __init__(
@@ -95,8 +97,10 @@ class ThreadSubscriber:
         limit: int = 1000,
         *,
         keep_up: bool = False,
+        wants: Callable[[Event], bool] | None = None,
     ) -> None:
         self.name = name
+        self._wants = wants
         self.dropped = False
         self.skipped = 0
         """Events forgotten to keep up (`keep_up` only)."""
@@ -112,6 +116,8 @@ class ThreadSubscriber:
     def offer(self, event: Event) -> bool:
         if self.dropped:
             return False
+        if self._wants is not None and not self._wants(event):
+            return True
         try:
             self._queue.put_nowait(event)
             return True

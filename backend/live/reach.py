@@ -29,7 +29,6 @@ dropped (`offer`: the live path subscribes to its own events).
 import dataclasses
 import threading
 from collections.abc import Callable
-from types import SimpleNamespace
 
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -39,7 +38,7 @@ from backend.live.fanout import Event, Fanout
 from backend.live.gate import WriteGate
 from backend.live.presence import Presence
 from backend.live.warm import Warm
-from backend.schemas import IterationOut, ReachAnswer, ReachIn, SessionOut, SignatureOut
+from backend.schemas import ReachAnswer, ReachIn, SessionOut, SignatureOut
 from personalizer import task, verdict
 from storage import EndReason, FittingSession, LiveSession, SessionState
 
@@ -135,13 +134,7 @@ class Live:
         p = self.warm.personalizer(session)
         outcome = step.step_reach(session, p, reach)
         event = events.iteration_event(
-            IterationOut.from_row(SimpleNamespace(**outcome.row)),
-            SessionOut.from_row(
-                outcome.session,
-                accepted_theta=None,
-                device_connected=session_id in self.presence,
-            ),
-            events.scene_reach(outcome.row, session.speed),
+            outcome.row, outcome.session, device_connected=session_id in self.presence
         )
         task_state = None if person is None else step.encode(person.state)
         try:

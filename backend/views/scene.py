@@ -374,13 +374,18 @@ class SceneView:
             with self._lock:
                 self._generation.pop(event.session_id, None)
             return
-        if event.scene is None or not self.watchers(event.session_id):
+        if not self.wants(event):
             return
         reach = event.scene
         duration = reach["reach_time_s"] or 1.0
         if reach["speed"]:
             duration = min(duration, 0.8 / reach["speed"])
         self.reach(event.session_id, reach, duration)
+
+    def wants(self, event: Event) -> bool:
+        """Whether `recorded` does anything with `event`: a session's end, or a reach of a
+        session someone views (asked before the event is handed to the scene's thread)."""
+        return event.ended or (event.scene is not None and self.watchers(event.session_id) > 0)
 
     def kept(self) -> int:
         """Sessions this view keeps something of (viewers or a reach playing)."""

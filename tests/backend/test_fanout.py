@@ -82,6 +82,25 @@ def test_a_view_that_keeps_up_forgets_its_backlog_and_goes_on_from_the_newest():
     feed.close()
 
 
+def test_a_subscriber_that_does_not_want_an_event_is_not_handed_it():
+    fanout = Fanout()
+    scene = Recorder()
+    scene.until = lambda event: event.ended
+    feed = ThreadSubscriber("scene", scene, limit=2, wants=lambda e: e.session_id == 2 or e.ended)
+    fanout.subscribe(feed)
+    for index in range(1, 10):  # session 1's reaches would overflow a queue of 2 were they sent
+        fanout.publish(Event(1, "{}", index))
+    fanout.publish(Event(2, "{}", 1))
+    fanout.publish(Event(1, "{}", ended=True))
+    assert scene.done.wait(5)
+    assert [(e.session_id, e.index, e.ended) for e in scene.events] == [
+        (2, 1, False),
+        (1, None, True),
+    ]
+    assert feed.skipped == 0 and not feed.dropped
+    feed.close()
+
+
 def test_answers_do_not_wait_for_subscribers_and_events_follow_the_commit_in_order(
     client, auth, patient, tmp_path
 ):
@@ -125,6 +144,35 @@ def test_answers_do_not_wait_for_subscribers_and_events_follow_the_commit_in_ord
     assert max(round_trips) < HOLD_S / 2  # no answer waited for the stuck subscriber
     slow.hold.clear()
     fanout.unsubscribe(watching)
+
+
+def test_a_reach_event_says_of_the_reach_and_the_session_what_the_api_says(client, auth, patient):
+    session_id, device = connected_session(client, auth, patient, iterations=REACHES)
+    got = Recorder()
+    got.until = lambda e: e.index == 3
+    feed = ThreadSubscriber("events", got, wants=lambda e: e.index is not None)
+    client.app.state.live.fanout.subscribe(feed)
+    trajectory = {"t": [0.0, 0.5], "hand": [[0.1, 0.2, 0.3], [0.2, 0.3, 0.4]]}
+    reaches = [
+        {"iteration": 1, "score": 120.5, "trajectory": trajectory},
+        {"iteration": 2, "end_error_cm": 4.2, "reach_time_s": 3.5},  # failed: repeated
+        {"iteration": 3, "end_error_cm": 0.7, "reach_time_s": 1.25},
+    ]
+    with client.websocket_connect(f"/api/sessions/{session_id}/task", headers=device) as ws:
+        ws.receive_json()
+        for reach in reaches:
+            ws.send_text(json.dumps(reach))
+            assert ws.receive_json()["type"] == "next"
+        assert got.done.wait(10)
+        session = client.get(f"/api/sessions/{session_id}", headers=auth).json()
+        rows = client.get(f"/api/sessions/{session_id}/iterations", headers=auth).json()
+    client.app.state.live.fanout.unsubscribe(feed)
+    feed.close()
+    told = [json.loads(e.text) for e in got.events]
+    assert [t["iteration"] for t in told] == rows
+    assert rows[1]["discard_reason"] and rows[0]["discard_reason"] is None
+    assert told[-1]["session"] == session  # after the last reach, as the API says it
+    assert json.loads(json.dumps(got.events[0].scene["trajectory"])) == trajectory
 
 
 def test_an_event_too_long_to_announce_makes_its_watchers_catch_up_from_storage():
