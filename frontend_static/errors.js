@@ -153,6 +153,16 @@ function limit(item, key) {
   return String(item.msg ?? "").match(/-?\d+(\.\d+)?/)?.[0] ?? "the limit";
 }
 
+/** A length refused: of a list ("Tuple should have at least 3 items") or of a checked text,
+ * such as a name, which pydantic calls a "Value" and counts in items. */
+function lengthMessage(item) {
+  const msg = String(item.msg ?? "Wrong number of values.");
+  const text = msg.match(/^Value should have at (least|most) (\d+) items?/);
+  if (!text) return sentence(msg.replace(/^Tuple/, "This"));
+  if (text[1] === "least") return text[2] === "1" ? "Required." : `At least ${text[2]} characters.`;
+  return `At most ${text[2]} characters.`;
+}
+
 /** The message for one pydantic error item, in plain words. `patterns` explains regexes. */
 export function fieldMessage(item, patterns = {}) {
   switch (item.type) {
@@ -189,7 +199,7 @@ export function fieldMessage(item, patterns = {}) {
         : sentence(item.msg ?? "Not one of the choices.");
     case "too_short":
     case "too_long":
-      return sentence(String(item.msg ?? "Wrong number of values.").replace(/^Tuple/, "This"));
+      return lengthMessage(item);
     case "extra_forbidden":
       return "This server does not know this setting.";
     case "value_error":

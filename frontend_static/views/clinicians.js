@@ -115,7 +115,7 @@ function clinicianRow(page, c) {
     h(
       "td",
       {},
-      self ? h("span", { class: "hint" }, "Not your own account") : accessButton(page, c),
+      self ? h("span", { class: "hint" }, "You cannot deactivate yourself") : accessButton(page, c),
     ),
     h("td", { class: "nowrap" }, passwordControls(page, c)),
   );

@@ -24,6 +24,9 @@ def test_an_admin_adds_deactivates_and_resets_a_clinician(page, server, watch):
     expect(page.locator("#clinic-zone")).to_have_text(f"Times: {CLINIC_ZONE}")
     page.get_by_role("link", name="Clinicians").click()
     expect(page.get_by_role("heading", name="Clinicians")).to_be_visible()
+    watch.allow_http_errors.append((422, r"/api/clinicians$"))
+    page.get_by_role("button", name="Add clinician").click()  # each empty field says so
+    expect(page.locator("[data-field='display_name'] .field-error")).to_have_text("Required.")
     page.get_by_label("Name").fill("Dr Ada Grey")
     page.get_by_label("Email").fill("ada@clinic.example")
     page.get_by_label("First password").fill("first password 1")
@@ -42,7 +45,7 @@ def test_an_admin_adds_deactivates_and_resets_a_clinician(page, server, watch):
     row.get_by_role("button", name="Set").click()
     expect(page.locator("p.count")).to_contain_text("A new password is set for Dr Ada Grey")
     assert signs_in(server, "ada@clinic.example", "second password 2")
-    expect(page.locator("tr", has_text="(you)")).to_contain_text("Not your own account")
+    expect(page.locator("tr", has_text="(you)")).to_contain_text("You cannot deactivate yourself")
     screenshot(page, "50-clinicians")
 
     page.get_by_role("link", name="Audit log").click()
