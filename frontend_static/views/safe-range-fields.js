@@ -40,18 +40,18 @@ function rangeElement(limits, { low, high, step }, caution) {
       { class: "range-fields" },
       field({ name: "theta_min", label: "Lowest θ", control: low }),
       field({ name: "theta_max", label: "Highest θ", control: high }),
+      h(
+        "p",
+        { class: "hint range-hint" },
+        `Usually ${limits.theta_min} to ${limits.theta_max}; never beyond ` +
+          `${limits.hard_theta_min} to ${limits.hard_theta_max}.`,
+      ),
       field({
         name: "max_step",
         label: "Largest change a reach",
         control: step,
         hint: `Usually ${limits.max_step}; at most ${limits.hard_max_step}.`,
       }),
-    ),
-    h(
-      "p",
-      { class: "hint" },
-      `Usually ${limits.theta_min} to ${limits.theta_max}; never beyond ` +
-        `${limits.hard_theta_min} to ${limits.hard_theta_max}.`,
     ),
     caution,
   );

@@ -27,6 +27,9 @@ def test_the_new_session_form_sets_the_sessions_range_and_step(page, server, wat
     expect(step).to_have_attribute("max", f"{limits['hard_max_step']:g}")
     caution = page.locator(".safe-range .caution")
     expect(caution).to_be_hidden()
+    usual = page.get_by_text(f"Usually {limits['theta_min']:g} to {limits['theta_max']:g};")
+    below, above = high.bounding_box(), step.bounding_box()  # the range's words, by its θ
+    assert below["y"] + below["height"] < usual.bounding_box()["y"] < above["y"]
 
     high.fill("3.5")
     page.get_by_role("button", name="Create session").click()

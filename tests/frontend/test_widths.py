@@ -92,3 +92,21 @@ def test_no_page_is_wider_than_a_phone_or_a_tablet(page, server, record, viewpor
         seen[name] = overflow(page)
     too_wide = {n: m for n, m in seen.items() if m["scrollWidth"] > m["innerWidth"]}
     assert too_wide == {}, too_wide
+
+
+def test_the_method_card_holds_each_of_its_words_on_a_phone(page, server, record):
+    """The live page's "The method is" card at 390 px: the longest word it shows fits its
+    card (each word a mode of the method, as the live page writes it there)."""
+    _, _, simulated = record
+    page.set_viewport_size({"width": 390, "height": 844})
+    sign_in(page, server)
+    expect(page.get_by_role("heading", name="Patients")).to_be_visible()
+    page.goto(f"{server.url}/#/sessions/{simulated['id']}")
+    mode = page.locator(".big-number.mode")
+    expect(mode).not_to_have_text("—")
+    words = page.evaluate("async () => Object.values((await import('/format.js')).MODE_WORDS)")
+    assert "Exploring" in words
+    for word in words:
+        mode.evaluate("(element, word) => { element.textContent = word; }", word)
+        wide = mode.evaluate("element => element.scrollWidth - element.clientWidth")
+        assert wide <= 0, f"{word!r} is {wide} px wider than its card"
