@@ -8,8 +8,10 @@ import * as api from "../api.js";
 import { AuditAction } from "../constants.js";
 import { h, heading, replace, table } from "../dom.js";
 import { describe } from "../errors.js";
-import { dateTime } from "../format.js";
+import { dateTime, PAUSE_WORDS } from "../format.js";
 import { field, input, select } from "../forms.js";
+import { VERDICT_NAMES } from "./decision.js";
+import { END_WORDS } from "./session-outcome.js";
 
 /** Every action the service writes (`AuditAction`), in a clinician's words. */
 const ACTIONS = {
@@ -44,8 +46,23 @@ const ACTIONS = {
   [AuditAction.restore_session]: "Restored a session",
 };
 
-/** An entry's detail as readable fields ("theta 1.750 · verdict not-converged"), numbers
- * at θ's precision. */
+/** How an entry's detail reads: [its label, the words of its coded values]; a switch that
+ * is on reads as its label alone, one that is off not at all. Other fields read by name. */
+const DETAIL_WORDS = {
+  theta: ["θ"],
+  recommended: ["recommended θ"],
+  verdict: ["verdict", VERDICT_NAMES],
+  end_reason: ["ended:", END_WORDS],
+  reason: ["why:", PAUSE_WORDS],
+  override: ["an override"],
+  format: ["as", { pdf: "PDF", csv: "CSV", json: "JSON", fhir: "FHIR", "replay.html": "replay" }],
+  of: ["of the"],
+  trajectories: ["with the arm's trajectories"],
+  first: ["the first admin"],
+};
+
+/** An entry's detail as readable fields ("θ 1.750 · verdict not converged"), numbers at
+ * θ's precision. */
 function detailWords(detail) {
   if (!detail) return "";
   const value = (v) =>
@@ -55,7 +72,12 @@ function detailWords(detail) {
         ? v.join(", ")
         : String(v);
   return Object.entries(detail)
-    .map(([key, v]) => `${key.replaceAll("_", " ")} ${v === null ? "—" : value(v)}`)
+    .filter(([, v]) => v !== false)
+    .map(([key, v]) => {
+      const [label, words = {}] = DETAIL_WORDS[key] ?? [key.replaceAll("_", " ")];
+      if (v === true) return label;
+      return `${label} ${v === null ? "—" : (words[v] ?? value(v))}`;
+    })
     .join(" · ");
 }
 

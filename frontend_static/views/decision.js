@@ -9,7 +9,8 @@ import { describe } from "../errors.js";
 import { dateTime, theta } from "../format.js";
 import { signDialog } from "./sign-dialog.js";
 
-const VERDICT_NAMES = {
+/** A verdict, in words. */
+export const VERDICT_NAMES = {
   [Verdict.converged]: "converged",
   [Verdict.not_converged]: "not converged",
   [Verdict.not_found]: "not found",

@@ -34,7 +34,8 @@ export const VERDICT = {
   ],
 };
 
-const END_WORDS = {
+/** Why a session ended, in words. */
+export const END_WORDS = {
   [EndReason.planned]: "the planned reaches were done",
   [EndReason.confident]: "the result was confident, so it stopped early",
   [EndReason.stopped]: "a clinician stopped it",

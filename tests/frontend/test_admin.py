@@ -9,7 +9,7 @@ from playwright.sync_api import expect
 
 from backend.local.localserver import Clinic, synergyfit_command
 from tests.browser import screenshot, sign_in
-from tests.helpers import CLINIC_ZONE
+from tests.helpers import ADMIN_PASSWORD, CLINIC_ZONE, finished_connected
 
 
 def signs_in(server, email: str, password: str) -> bool:
@@ -116,3 +116,28 @@ def test_one_email_and_password_in_two_clinics_asks_for_the_clinic(page, server,
     )
     assert (me["email"], me["display_name"]) == (cy["email"], "Dr Cy")
     assert me["clinic_id"] == west.call("GET", "/api/auth/me")["clinic_id"]
+
+
+def test_the_audit_log_says_each_entrys_detail_in_words(page, server, watch):
+    """An entry's detail reads as words: why a session ended, its verdict, an override, what
+    was exported; not the codes the service stores ("end reason planned", "not-converged")."""
+    api = server.api()
+    patient = api.post("/api/patients", json={"code": "P-AUDIT-WORDS"}).json()
+    session = finished_connected(api, {}, patient, reaches=8)
+    signed = {"password": ADMIN_PASSWORD, "override_reason": "a short session"}
+    api.post(f"/api/sessions/{session['id']}/accept", json=signed).raise_for_status()
+    api.get(f"/api/sessions/{session['id']}/report.pdf").raise_for_status()
+    sign_in(page, server)
+    expect(page.get_by_role("heading", name="Patients")).to_be_visible()
+    page.goto(f"{server.url}/#/audit")
+    page.get_by_label("Patient").select_option(label="P-AUDIT-WORDS")
+    rows = page.locator("table.audit tbody tr")
+    finished = rows.filter(has_text="A session finished")
+    expect(finished).to_contain_text("ended: the planned reaches were done")
+    expect(finished).to_contain_text("verdict not converged")
+    accepted = rows.filter(has_text="Accepted a result")
+    expect(accepted).to_contain_text("recommended θ")
+    expect(accepted).to_contain_text("an override")
+    expect(rows.filter(has_text="Exported or printed")).to_contain_text("as PDF · of the session")
+    for code in ("end reason", "not-converged", "override true", "format pdf"):
+        expect(page.locator("table.audit")).not_to_contain_text(code)
