@@ -84,7 +84,7 @@ function progressWords(state) {
   return {
     scored,
     text: repeated
-      ? `Scored reach ${scored} of ${session.iterations} · reach ${iterations.length} with ${repeated} repeated`
+      ? `Reach ${scored} of ${session.iterations} · ${repeated} repeated`
       : `Reach ${scored} of ${session.iterations}`,
     note: notes.filter(Boolean).join(" "),
   };
