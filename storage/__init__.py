@@ -20,6 +20,8 @@ from storage.clinicians import (
     get_clinician_by_email,
     list_clinicians,
     set_password,
+    sign_in_email,
+    sign_in_forms,
 )
 from storage.clinics import create_clinic, first_clinic, get_clinic
 from storage.db import DEFAULT_DATABASE_URL, LOCK_TIMEOUT_S, make_engine, make_sessionmaker
@@ -231,7 +233,9 @@ __all__ = [
     "resume_session",
     "revoke_acceptance",
     "set_password",
+    "sign_in_email",
     "sign_in_ended",
+    "sign_in_forms",
     "sign_in_limits",
     "sign_out",
     "signatures_of",

@@ -26,7 +26,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from storage.errors import AlreadyExists, NotFound
-from storage.identities import skeleton
+from storage.identities import normal_email, skeleton
 from storage.models import Clinician, Role
 
 _hasher = PasswordHasher()  # argon2-cffi's defaults: RFC 9106's low-memory argon2id profile
@@ -34,6 +34,22 @@ _hasher = PasswordHasher()  # argon2-cffi's defaults: RFC 9106's low-memory argo
 
 def _normalise(email: str) -> str:
     return email.strip().lower()
+
+
+def sign_in_email(email: str) -> str:
+    """An address as typed at sign-in in the form accounts keep (`identities.normal_email`:
+    "Straße@Klinik.example" is "strasse@klinik.example"); text that is no address, lower-cased.
+    One form for every way of typing one address, so the sign-in limit counts them as one."""
+    try:
+        return normal_email(email)
+    except ValueError:
+        return _normalise(email)
+
+
+def sign_in_forms(email: str) -> set[str]:
+    """The stored emails an address typed at sign-in may be: its normal form, and lower-cased
+    as typed (the form of an account made by the command line, which keeps it so)."""
+    return {sign_in_email(email), _normalise(email)}
 
 
 def _salt(encoded: str) -> bytes | None:
@@ -134,16 +150,17 @@ def count_clinicians(db: Session) -> int:
 def authenticate(
     db: Session, email: str, password: str, *, clinic_id: int | None = None
 ) -> list[Clinician]:
-    """The active accounts with this email (in clinic `clinic_id`, when given) whose password
-    this is: none, one, or several when one person chose the same password in several clinics.
+    """The active accounts with this email (`sign_in_forms`; in clinic `clinic_id`, when
+    given) whose password this is: none, one, or several when one person chose the same
+    password in several clinics.
 
     One hash for every account sharing a salt and parameters (all of an email's, but for an
     account not signed in since the parameters were raised, or made by two clinics at the same
     moment); one for an unknown email. A matched account's hash is remade, by the caller's
     commit (with its sign-in audit entry), with today's parameters and the email's salt.
     """
-    email = _normalise(email)
-    query = select(Clinician).where(Clinician.email == email).order_by(Clinician.id)
+    query = select(Clinician).where(Clinician.email.in_(sign_in_forms(email)))
+    query = query.order_by(Clinician.id)
     if clinic_id is not None:
         query = query.where(Clinician.clinic_id == clinic_id)
     accounts = db.scalars(query).all()
@@ -159,8 +176,8 @@ def authenticate(
     if all(mine is None for mine in hashed.values()):
         _hasher.hash(password)  # an unknown email costs a hash too
     matched = [account for account in matched if account.active]
-    salt = _email_salt(db, email) if matched else None
     for account in matched:
+        salt = _email_salt(db, account.email)
         stale = _hasher.check_needs_rehash(account.password_hash)
         if stale or _salt(account.password_hash) != salt:
             account.password_hash = _hasher.hash(password, salt=salt)

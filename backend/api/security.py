@@ -112,12 +112,13 @@ class SignInLimit:
 
     def keys(self, db: Session, email: str, client: str, device: str) -> list[tuple[str, int]]:
         """The keys an attempt is counted against, each with its limit."""
-        email = email.strip().lower()
         known = storage.sign_in_limits.known_device_of(db, device) if device else None
-        if known is not None and storage.get_clinician(db, known).email == email:
+        forms = storage.sign_in_forms(email)
+        if known is not None and storage.get_clinician(db, known).email in forms:
             return [(f"known-browsers|{known}", self.attempts)]
         # the address first: once it is refused, a flood's attempts are refused without a write
-        return [(f"address|{client}", self.address_attempts), (f"{email}|{client}", self.attempts)]
+        account = f"{storage.sign_in_email(email)}|{client}"
+        return [(f"address|{client}", self.address_attempts), (account, self.attempts)]
 
     def attempt(self, db: Session, keys: list[tuple[str, int]]) -> float:
         """Count an attempt against every key and return 0, or the seconds until the first

@@ -48,3 +48,21 @@ def test_patient_codes_are_one_whatever_their_case(client, auth):
     assert client.post("/api/patients", json={"code": "LA-144147"}, headers=auth).status_code == 201
     again = client.post("/api/patients", json={"code": "la-144147"}, headers=auth)
     assert again.status_code == 409 and again.json()["code"] == "already-exists"
+
+
+def test_an_address_signs_in_as_typed_whatever_its_normal_form(client, auth, settings):
+    """ "Straße@Klinik.example" is kept as "strasse@klinik.example"; its clinician signs in
+    typing either, and the sign-in limit counts both ways of typing it as one address."""
+    made = client.post("/api/clinicians", json=clinician("Straße@Klinik.example"), headers=auth)
+    assert made.status_code == 201 and made.json()["email"] == "strasse@klinik.example"
+    password = clinician("")["password"]
+    for typed in ("Straße@Klinik.example", "strasse@klinik.example", "STRASSE@klinik.example"):
+        form = {"username": typed, "password": password}
+        assert client.post("/api/auth/token", data=form).status_code == 200, typed
+    client.cookies.clear()  # a stranger's browser
+    typings = ["Straße@Klinik.example", "strasse@klinik.example"] * settings.sign_in_attempts
+    answers = [
+        client.post("/api/auth/token", data={"username": typed, "password": "wrong one"})
+        for typed in typings[: settings.sign_in_attempts + 1]
+    ]
+    assert [a.status_code for a in answers] == [401] * settings.sign_in_attempts + [429]
