@@ -12,6 +12,7 @@ import sys
 import storage
 from backend.contracts import AuditAction
 from backend.settings import Settings
+from storage import identities
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,6 +30,11 @@ def add_clinic(args: argparse.Namespace) -> int:
     if len(password) < 10:
         print("synergyfit clinic: set $SYNERGYFIT_ADMIN_PASSWORD (10+ characters)", file=sys.stderr)
         return 2
+    try:
+        email = identities.normal_email(args.admin_email)
+    except ValueError as error:  # the dashboard's form refuses the same addresses
+        print(f"synergyfit clinic: --admin-email: {error}", file=sys.stderr)
+        return 2
     settings = Settings(**({"database_url": args.database_url} if args.database_url else {}))
     engine = storage.make_engine(settings.database_url)
     try:
@@ -37,7 +43,7 @@ def add_clinic(args: argparse.Namespace) -> int:
             clinic = storage.create_clinic(db, args.name)
             admin = storage.create_clinician(
                 db,
-                args.admin_email,
+                email,
                 password,
                 args.admin_name,
                 storage.Role.admin,

@@ -8,6 +8,7 @@ import pytest
 from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
+import storage
 from backend import clinic
 from backend.app import create_app
 from backend.contracts import CloseCode
@@ -245,3 +246,26 @@ def test_signing_in_to_ones_own_account_buys_no_guesses_at_another_clinics(
         assert answers == [401] * settings.sign_in_attempts + [429]
         south = {"username": shared, "password": "south's secret"}
         assert client.post("/api/auth/token", data=south).status_code == 429
+
+
+def test_a_clinic_is_not_added_with_an_admin_email_the_dashboard_refuses(settings, monkeypatch):
+    """The command checks the first admin's email as the dashboard's form does: a
+    mixed-script look-alike is refused and nothing is made; an address is kept normalised."""
+    before = rows(settings.database_url)
+    parser = argparse.ArgumentParser()
+    clinic.add_arguments(parser)
+    monkeypatch.setenv("SYNERGYFIT_ADMIN_PASSWORD", SOUTH_PASSWORD)
+    for email, answer in (("\u0430dmin@south.example", 2), ("Admin@South.Example", 0)):
+        add = ["add", "South", "--admin-email", email, "--database-url", settings.database_url]
+        args = parser.parse_args(add)
+        assert args.handler(args) == answer
+        if answer:
+            assert rows(settings.database_url) == before
+    engine = storage.make_engine(settings.database_url)
+    try:
+        with storage.make_sessionmaker(engine)() as db:
+            south = storage.get_clinic(db, 2)
+            admin = storage.get_clinician_by_email(db, "admin@south.example", clinic_id=south.id)
+            assert (south.name, admin.role) == ("South", storage.Role.admin)
+    finally:
+        engine.dispose()
