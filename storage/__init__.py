@@ -46,6 +46,7 @@ from storage.errors import (
     WrongState,
 )
 from storage.iterations import (
+    Ending,
     Recording,
     count_scored,
     get_iteration,
@@ -53,6 +54,7 @@ from storage.iterations import (
     list_iterations,
     record_iteration,
     record_iterations,
+    scored_columns,
 )
 from storage.live_session import LiveSession, read_session
 from storage.migrate import upgrade
@@ -145,6 +147,7 @@ __all__ = [
     "Clinician",
     "DuplicateIteration",
     "EndReason",
+    "Ending",
     "FittingSession",
     "Iteration",
     "IterationOutOfOrder",
@@ -232,6 +235,7 @@ __all__ = [
     "restore_session",
     "resume_session",
     "revoke_acceptance",
+    "scored_columns",
     "set_password",
     "sign_in_email",
     "sign_in_ended",

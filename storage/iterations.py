@@ -17,7 +17,7 @@ from storage.errors import (
     StorageError,
     WrongState,
 )
-from storage.models import Iteration, SessionState
+from storage.models import EndReason, Iteration, SessionState
 from storage.types import utcnow
 
 _FLOATS = (
@@ -41,8 +41,9 @@ def _as_json(name: str, dialect: str) -> str:
     return f"CAST(:{name} AS JSON)" if dialect == "postgresql" else f":{name}"
 
 
-def _statements(dialect: str) -> tuple[str, str]:
-    """The conditional UPDATE of the session and the INSERT of the iteration (`dbapi`)."""
+def _statements(dialect: str) -> tuple[str, str, str, str]:
+    """The conditional UPDATE of the session and the INSERT of the iteration (`dbapi`); the
+    session's end and its audit entry, for a reach that ends it."""
     move_on = f"""
 UPDATE fitting_sessions SET next_iteration = next_iteration + 1, theta = :next_theta,
   theta_hat = :next_theta_hat, personalizer_state = {_as_json("state", dialect)},
@@ -51,10 +52,31 @@ WHERE id = :session_id AND state = 'running' AND next_iteration = :index"""
     values = ", ".join(_as_json(c, dialect) if c in _JSON else f":{c}" for c in _COLUMNS)
     columns = ", ".join(f'"{c}"' for c in _COLUMNS)
     insert = f"INSERT INTO iterations ({columns}) VALUES ({values})"
-    return dbapi.sql(move_on, dialect), dbapi.sql(insert, dialect)
+    end = f"""
+UPDATE fitting_sessions SET state = :state, end_reason = :end_reason,
+  result = {_as_json("result", dialect)}, held_theta = NULL, ended_at = :at
+WHERE id = :session_id"""
+    audit = f"""
+INSERT INTO audit_log (at, clinician_id, action, patient_id, session_id, detail)
+VALUES (:at, NULL, :action, :patient_id, :session_id, {_as_json("detail", dialect)})"""
+    return tuple(dbapi.sql(statement, dialect) for statement in (move_on, insert, end, audit))
 
 
 _STATEMENTS = {dialect: _statements(dialect) for dialect in ("sqlite", "postgresql")}
+
+
+@dataclasses.dataclass(frozen=True)
+class Ending:
+    """The end a reach brings to its session, stored in the reach's own transaction: the
+    session's new state, why, its result and the audit entry that says so (JSON text, encoded
+    by the caller)."""
+
+    state: SessionState
+    end_reason: EndReason
+    result: str
+    patient_id: int
+    action: str
+    detail: str
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,6 +94,8 @@ class Recording:
     personalizer_state: str
     task_state: str | None = None
     announce: str | None = None
+    ending: Ending | None = None
+    """The session ends with this reach (`Ending`), in the same transaction."""
     trajectory: bytes | None = dataclasses.field(init=False)
     """The iteration's trajectory packed (`storage.trajectories`), when the recording is made:
     in the caller's thread, not in the writer's turn."""
@@ -120,7 +144,7 @@ def record_iterations(
     refusals: list[Exception | None] = [_not_finite(r) for r in recordings]
     refused_indices: list[int] = []
     dialect = dbapi.dialect_name(db)
-    move_on, insert = _STATEMENTS[dialect]
+    move_on, insert, end, audit = _STATEMENTS[dialect]
     try:
         with dbapi.cursor(db) as cursor:
             for at, recording in enumerate(recordings):
@@ -142,6 +166,29 @@ def record_iterations(
                     refused_indices.append(at)
                     continue
                 cursor.execute(insert, _values(recording, dialect))
+                if (ending := recording.ending) is not None:
+                    at = dbapi.time_param(utcnow(), dialect)
+                    session_id = iteration["session_id"]
+                    cursor.execute(
+                        end,
+                        {
+                            "session_id": session_id,
+                            "state": ending.state.value,
+                            "end_reason": ending.end_reason.value,
+                            "result": ending.result,
+                            "at": at,
+                        },
+                    )
+                    cursor.execute(
+                        audit,
+                        {
+                            "at": at,
+                            "action": ending.action,
+                            "patient_id": ending.patient_id,
+                            "session_id": session_id,
+                            "detail": ending.detail,
+                        },
+                    )
                 if recording.announce is not None and dialect == "postgresql":
                     cursor.execute(notify.RAW_NOTIFY, {"payload": recording.announce})
         db.commit()
@@ -221,6 +268,22 @@ def _stored(db: Session | dbapi.Raw, session_id: int, index: int) -> bool:
             _READS[dbapi.dialect_name(db)][1], {"session_id": session_id, "index": index}
         )
         return cursor.fetchone() is not None
+
+
+_SCORED = """
+SELECT theta_hat, uncertainty, theta, score FROM iterations
+WHERE session_id = :session_id AND NOT discarded ORDER BY "index"
+"""
+_SCORED_READS = {dialect: dbapi.sql(_SCORED, dialect) for dialect in _STATEMENTS}
+
+
+def scored_columns(db: Session | dbapi.Raw, session_id: int) -> list[list[Any]]:
+    """[θ̂, its sd, the applied θ, the score] over the session's scored reaches in order (one
+    raw statement: a reach that ends its session reads them before its commit)."""
+    with dbapi.cursor(db) as cursor:
+        cursor.execute(_SCORED_READS[dbapi.dialect_name(db)], {"session_id": session_id})
+        rows = cursor.fetchall()
+    return [list(column) for column in zip(*rows, strict=True)] if rows else [[], [], [], []]
 
 
 def get_iteration(db: Session, session_id: int, index: int) -> Iteration | None:

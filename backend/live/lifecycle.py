@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-from collections.abc import Callable
+import json
 from contextlib import AbstractContextManager
 from typing import TYPE_CHECKING, Any
 
@@ -37,7 +37,7 @@ import storage
 from backend.contracts import AuditAction
 from backend.live import task_sources
 from backend.live.errors import InvalidDecision, InvalidRange, InvalidSettings, NeedsOverride
-from backend.live.results import session_result
+from backend.live.results import result_of, session_result
 from backend.live.warm import resumed
 from backend.schemas import (
     AcceptIn,
@@ -351,6 +351,10 @@ def new_session(
     )
 
 
+FINISHING = (EndReason.planned, EndReason.confident)
+"""The reasons a session ends finished; it ends stopped for the others."""
+
+
 def end(
     db: Session,
     session: LiveSession | FittingSession,
@@ -363,27 +367,48 @@ def end(
     clinician, too many failed reaches). Raises `storage.WrongState` if it already ended.
     The result's reads come before the writer's turn."""
     result = session_result(db, session)
-    change: Callable[..., FittingSession] = (
-        storage.finish_session
-        if reason in (EndReason.planned, EndReason.confident)
-        else storage.stop_session
-    )
+    finishes = reason in FINISHING
+    change = storage.finish_session if finishes else storage.stop_session
     with writer:
         ended = change(db, session.id, end_reason=reason, result=result)
         storage.audit(
             db,
-            AuditAction.finish if ended.state == SessionState.finished else AuditAction.stop,
+            AuditAction.finish if finishes else AuditAction.stop,
             clinician_id,
             patient_id=session.patient_id,
             session_id=session.id,
-            detail={
-                "end_reason": str(reason),
-                "theta": result["theta"],
-                "verdict": result["verdict"],
-            },
+            detail=_end_detail(reason, result),
         )
         db.commit()
     return ended
+
+
+def _end_detail(reason: EndReason, result: dict[str, Any]) -> dict[str, Any]:
+    return {"end_reason": str(reason), "theta": result["theta"], "verdict": result["verdict"]}
+
+
+def ending_with(
+    session: LiveSession, reason: EndReason, row: dict[str, Any], scored: list[list[Any]]
+) -> storage.Ending:
+    """`end` of `session` after the reach `row`, to be stored with the reach in its own
+    transaction (`storage.Recording.ending`), from `scored`, the reaches stored before it
+    (`storage.scored_columns`): the same result, state and audit entry, no commit of its own."""
+    if not row["discarded"]:
+        scored = [[*column, row[name]] for column, name in zip(scored, _SCORED, strict=True)]
+    result = result_of(session, scored, session.next_iteration - 1)
+    finishes = reason in FINISHING
+    return storage.Ending(
+        SessionState.finished if finishes else SessionState.stopped,
+        reason,
+        json.dumps(result, allow_nan=False),  # as the engine's serialiser writes it
+        session.patient_id,
+        AuditAction.finish if finishes else AuditAction.stop,
+        json.dumps(_end_detail(reason, result), allow_nan=False),
+    )
+
+
+_SCORED = ("theta_hat", "uncertainty", "theta", "score")
+"""The row's columns in `storage.scored_columns`' order."""
 
 
 def end_after_reach(

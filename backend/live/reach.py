@@ -6,8 +6,9 @@
       ├─ warm: its personalizer (and simulated task) as that row says, kept from the last reach
       ├─ step.step_reach ──────────────── pure: row to store, next session, answer, end/pause
       ├─ events built once ────────────── the dashboards' JSON and the scene's part beside it
-      ├─ gate.record ──────────────────── group commit (SQLite), the reach's announcement in it
-      ├─ lifecycle.end / pause ────────── when the step says so (its own commit)
+      ├─ gate.record ──────────────────── group commit (SQLite), the reach's announcement in it,
+      │                                   and the session's end when the reach ends it
+      ├─ lifecycle pause / confident end ─ when the step says so (its own commit)
       ▼
     the answer: the device's WebSocket or REST reply, or the simulation's next reach
       ▼
@@ -44,6 +45,11 @@ from storage import EndReason, FittingSession, LiveSession, SessionState
 
 WAITING_STATES = (SessionState.created, SessionState.paused)
 """A connected session's device waits in these, asking again every second or two."""
+ENDS_WITH_ITS_REACH = (EndReason.planned, EndReason.too_many_failed_reaches)
+"""A reach that ends its session for these stores the end in its own transaction (one
+commit, shared with the reaches queued beside it, where an end of its own took the writer's
+turn for another); a pause, or an end once the verdict over the stored reaches is confident,
+follows the reach's commit."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,6 +143,10 @@ class Live:
             outcome.row, outcome.session, device_connected=session_id in self.presence
         )
         task_state = None if person is None else step.encode(person.state)
+        ending = None
+        if outcome.ending in ENDS_WITH_ITS_REACH:
+            scored = storage.scored_columns(raw, session_id)
+            ending = lifecycle.ending_with(outcome.session, outcome.ending, outcome.row, scored)
         try:
             self.gate.record(
                 raw,
@@ -146,6 +156,7 @@ class Live:
                     personalizer_state=outcome.personalizer_state,
                     task_state=task_state,
                     announce=(events.announcement(event) if self.fanout.cross_process else None),
+                    ending=ending,
                 ),
             )
         except storage.DuplicateIteration:  # another writer got there first: as it did
@@ -168,6 +179,8 @@ class Live:
         """End or pause the session as the reach just stored says; the changed session
         (committed), or None."""
         session, writer = outcome.session, self.gate.writer
+        if outcome.ending in ENDS_WITH_ITS_REACH:  # committed with the reach
+            return storage.get_session(db, session.id)
         if outcome.ending == step.PAUSE:
             return lifecycle.pause_for_failures(db, session, writer)
         if outcome.ending is not None:

@@ -8,11 +8,10 @@ same way while it is open (reports).
 import dataclasses
 from typing import Any
 
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+import storage
 from personalizer import verdict
-from storage import Iteration
 
 
 def probe_amplitude(session: Any) -> float:
@@ -24,12 +23,7 @@ def probe_amplitude(session: Any) -> float:
 def scored_rows(db: Session, session_id: int) -> list[list[Any]]:
     """[θ̂, its sd, the applied θ, the score] over the scored reaches in order: what a verdict
     reads (only those columns, not the stored states and trajectories)."""
-    rows = db.execute(
-        select(Iteration.theta_hat, Iteration.uncertainty, Iteration.theta, Iteration.score)
-        .where(Iteration.session_id == session_id, Iteration.discarded.is_(False))
-        .order_by(Iteration.index)
-    ).all()
-    return [list(column) for column in zip(*rows, strict=True)] if rows else [[], [], [], []]
+    return storage.scored_columns(db, session_id)
 
 
 def session_result(db: Session, session: Any) -> dict[str, Any]:

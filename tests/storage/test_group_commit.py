@@ -1,6 +1,7 @@
 """Group commit: reaches of several sessions stored in one transaction, each
 refused or stored on its own; on SQLite the write gate commits the queued reaches together."""
 
+import dataclasses
 import json
 import math
 import threading
@@ -104,3 +105,37 @@ def test_reaches_queued_for_the_writer_share_one_commit(engine, db, running, rea
     assert sorted(done) == sorted(sessions) and len(seen) == 1
     db.expunge_all()
     assert all([i.index for i in storage.list_iterations(db, s)] == [1] for s in sessions)
+
+
+def test_a_reach_that_ends_its_session_stores_the_end_in_its_own_transaction_or_nothing(
+    engine, db, running, reach
+):
+    a, b = running(2)
+    patient = {s: storage.get_session(db, s).patient_id for s in (a, b)}
+
+    def ending(session_id: int) -> storage.Ending:
+        result = {"theta": 1.2, "verdict": "converged"}
+        return storage.Ending(
+            storage.SessionState.finished,
+            storage.EndReason.planned,
+            json.dumps(result),
+            patient[session_id],
+            "finish",
+            json.dumps({"end_reason": "planned", **result}),
+        )
+
+    last = [
+        dataclasses.replace(recording(reach(a, 1)), ending=ending(a)),
+        dataclasses.replace(recording(reach(b, 2)), ending=ending(b)),  # b expects 1: refused
+    ]
+    seen = commits(engine)
+    refusals = storage.record_iterations(db, last)
+    assert len(seen) == 1 and refusals[0] is None and isinstance(refusals[1], IterationOutOfOrder)
+    db.expunge_all()
+    ended, untouched = storage.get_session(db, a), storage.get_session(db, b)
+    assert (ended.state, ended.end_reason, ended.next_iteration) == ("finished", "planned", 2)
+    assert ended.result == {"theta": 1.2, "verdict": "converged"} and ended.ended_at is not None
+    assert (untouched.state, untouched.result, untouched.ended_at) == ("running", None, None)
+    entries = [(e.action, e.session_id, e.detail) for e in storage.audit_log(db)]
+    assert ("finish", a, {"end_reason": "planned", "theta": 1.2, "verdict": "converged"}) in entries
+    assert [e for e in entries if e[0] == "finish" and e[1] == b] == []
