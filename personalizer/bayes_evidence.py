@@ -241,18 +241,27 @@ def _with_shown(settings, still, learner, low, high) -> BayesEvidenceState:
     )
 
 
-def step(
-    settings: BayesEvidenceSettings, state: BayesEvidenceState, scores: np.ndarray
-) -> tuple[BayesEvidenceState, base.StepOutput]:
-    """One reach's update for every subject; `scores` (n,) were measured at `state.theta`."""
+def learned(settings: BayesEvidenceSettings, state: BayesEvidenceState, scores: np.ndarray):
+    """The model part of `step`: the two filters told the reach (each with its step's
+    output) and the learner's share p."""
     base.check_scores(scores)
     still, learner = _filters(state)
     still, out = bq.step(settings, still, scores)
     learner, learnt = bq.step(learner_settings(settings), learner, scores)
     share = learner_share(settings, still.log_evidence, learner.log_evidence)
-    theta_hat, sd = mixture(
-        share, (still.theta_hat, still.uncertainty), (learner.theta_hat, learner.uncertainty)
-    )
+    return still, out, learner, learnt, share
+
+
+def finished(
+    settings: BayesEvidenceSettings,
+    state: BayesEvidenceState,
+    learnt: tuple,
+    learner_estimate: tuple[np.ndarray, np.ndarray],
+) -> tuple[BayesEvidenceState, base.StepOutput]:
+    """The rest of `step`, from what `learned` gives and the learner side's (θ̂, sd) (its
+    filter's own in `step`): the mixture, the policy, the estimate shown."""
+    still, out, learner, learner_out, share = learnt
+    theta_hat, sd = mixture(share, (still.theta_hat, still.uncertainty), learner_estimate)
     # the policy follows the mixture; what is shown is never a θ the patient did not try
     target, centre, next_theta, mode = bq.move(settings, state, theta_hat, sd)
     low = np.minimum(state.tried_low, state.theta)
@@ -272,7 +281,7 @@ def step(
     )
 
     def mixed(name: str) -> np.ndarray:
-        return (1 - share) * getattr(out, name) + share * getattr(learnt, name)
+        return (1 - share) * getattr(out, name) + share * getattr(learner_out, name)
 
     output = base.StepOutput(
         theta=next_theta,
@@ -284,6 +293,15 @@ def step(
         uncertainty=shown_sd,
     )
     return new_state, output
+
+
+def step(
+    settings: BayesEvidenceSettings, state: BayesEvidenceState, scores: np.ndarray
+) -> tuple[BayesEvidenceState, base.StepOutput]:
+    """One reach's update for every subject; `scores` (n,) were measured at `state.theta`."""
+    parts = learned(settings, state, scores)
+    learner = parts[2]
+    return finished(settings, state, parts, (learner.theta_hat, learner.uncertainty))
 
 
 class BayesEvidencePersonalizer(bq.BayesQuadraticPersonalizer):

@@ -10,8 +10,13 @@ is taken by the batched step (`bayes_quadratic_scalar.ScalarBayesQuadratic.updat
 import math
 from typing import Any
 
+import numpy as np
+
 from personalizer import base
 from personalizer import bayes_evidence as evidence
+from personalizer import bayes_evidence_local as evidence_local
+from personalizer import bayes_local as local
+from personalizer import bayes_quadratic as batched
 from personalizer import bayes_quadratic_scalar as scalar
 
 _SHARED = evidence._SHARED
@@ -45,18 +50,26 @@ def _tried(s: evidence.BayesEvidenceSettings, theta_hat: float, sd: float, low: 
     return shown, min(math.sqrt(sd * sd + cut * cut), 1.6)
 
 
-def step(s: evidence.BayesEvidenceSettings, st: dict[str, Any], score: float):
-    """`evidence.step` for one subject: (the state after the reach, `base.StepResult`)."""
+def learned(s: evidence.BayesEvidenceSettings, st: dict[str, Any], score: float):
+    """`evidence.learned` for one subject: each filter's (model, θ̂, sd, output parts), p."""
     shared = {name: st[name] for name in _SHARED}
     still = shared | {name: st[name] for name in _OWN}
     still |= {"theta_hat": st["still_hat"], "uncertainty": st["still_sd"]}
     learner = shared | {name: st[f"learner_{name}"] for name in _OWN}
-    still, still_hat, still_sd, parts = scalar.learn(s, still, score)
-    learner, learner_hat, learner_sd, learnt = scalar.learn(
-        evidence.learner_settings(s), learner, score
-    )
-    share = _share(s, still["log_evidence"], learner["log_evidence"])
-    theta_hat, sd = _mixture(share, (still_hat, still_sd), (learner_hat, learner_sd))
+    still = scalar.learn(s, still, score)
+    learner = scalar.learn(evidence.learner_settings(s), learner, score)
+    return still, learner, _share(s, still[0]["log_evidence"], learner[0]["log_evidence"])
+
+
+def finished(
+    s: evidence.BayesEvidenceSettings,
+    st: dict[str, Any],
+    learnt: tuple,
+    learner_estimate: tuple[float, float],
+):
+    """`evidence.finished` for one subject: (the state after the reach, `base.StepResult`)."""
+    (still, still_hat, still_sd, parts), (learner, learner_hat, learner_sd, lparts), share = learnt
+    theta_hat, sd = _mixture(share, (still_hat, still_sd), learner_estimate)
     target, centre, next_theta, mode = scalar.move(s, st, theta_hat, sd)
     low, high = min(st["tried_low"], st["theta"]), max(st["tried_high"], st["theta"])
     shown, shown_sd = _tried(s, theta_hat, sd, low, high)
@@ -77,7 +90,7 @@ def step(s: evidence.BayesEvidenceSettings, st: dict[str, Any], score: float):
         "tried_low": low,
         "tried_high": high,
     }
-    mixed = ((1 - share) * a + share * b for a, b in zip(parts, learnt, strict=True))
+    mixed = ((1 - share) * a + share * b for a, b in zip(parts, lparts, strict=True))
     filtered, gradient, curvature = mixed
     result = base.StepResult(
         theta=next_theta,
@@ -91,9 +104,49 @@ def step(s: evidence.BayesEvidenceSettings, st: dict[str, Any], score: float):
     return after, result
 
 
+def step(s: evidence.BayesEvidenceSettings, st: dict[str, Any], score: float):
+    """`evidence.step` for one subject: (the state after the reach, `base.StepResult`)."""
+    learnt = learned(s, st, score)
+    _, learner_hat, learner_sd, _ = learnt[1]
+    return finished(s, st, learnt, (learner_hat, learner_sd))
+
+
 class ScalarBayesEvidence(scalar.ScalarBayesQuadratic):
     """`BayesEvidencePersonalizer`'s API for one session, on the scalar update."""
 
     kind = evidence.BayesEvidencePersonalizer.kind
     batched = evidence.BayesEvidencePersonalizer
     step = staticmethod(step)
+
+
+def local_step(s: evidence_local.BayesEvidenceLocalSettings, st: dict[str, Any], score: float):
+    """`evidence_local.step` for one subject: the filters in plain floats, the refit the
+    batched solve for this one session (the same array arithmetic as a batch's row)."""
+    learnt = learned(s, st, score)
+    (still, *_), (_, learner_hat, learner_sd, _), share = learnt
+    cap = local.MAX_REACHES_KEPT
+    thetas, kept = [*st["thetas"], st["theta"]][-cap:], [*st["scores"], score][-cap:]
+    hat, sd, found = st["local_hat"], st["local_sd"], st["local_found"]
+    wanted = share >= s.local_share and learner_sd < s.refine_below
+    if evidence_local.refits(s, st["iteration"]):
+        hat, sd, found = 0.0, 0.0, 0.0
+        if wanted:
+            centre = min(max(st["theta_hat"], min(thetas)), max(thetas))
+            y = batched._standardised(np.array([kept]), still["score_ref"], still["unit"])
+            fit, fit_sd = local.refined(
+                s, np.array([centre]), np.array([thetas]), y, np.array([learner_hat])
+            )
+            if math.isfinite(fit[0]) and math.isfinite(fit_sd[0]):
+                hat, sd, found = float(fit[0]), float(fit_sd[0]), 1.0
+    use = wanted and found > 0
+    after, result = finished(s, st, learnt, (hat, sd) if use else (learner_hat, learner_sd))
+    after |= {"thetas": thetas, "scores": kept, "local_hat": hat, "local_sd": sd}
+    return after | {"local_found": found}, result
+
+
+class ScalarBayesEvidenceLocal(scalar.ScalarBayesQuadratic):
+    """`BayesEvidenceLocalPersonalizer`'s API for one session, on the scalar update."""
+
+    kind = evidence_local.BayesEvidenceLocalPersonalizer.kind
+    batched = evidence_local.BayesEvidenceLocalPersonalizer
+    step = staticmethod(local_step)

@@ -48,14 +48,16 @@ is left to the filter, which it still runs). It learns nothing before the filter
 sure: while the filter's sd is above ``refine_below`` (for a learning patient, most of the
 first 60 reaches) the estimate is the filter's, so a short session gains little. The stored
 state keeps every reach's θ and score (up to `MAX_REACHES_KEPT`); each update runs the
-filter's batched step for one session and eight small weighted fits over the reaches kept,
-1.7–2.5 ms of CPU on the shared machine (`bayes-learning`'s scalar update: 0.1–0.2 ms).
+filter's batched step for one session and the eight weighted fits over the reaches kept (one
+batched solve, `local_estimates`: 0.1–0.2 ms of it), about 1.5 ms of CPU on the shared
+machine (`bayes-learning`'s scalar update: 0.1–0.2 ms).
 
 The settings were chosen on the tuning populations only (population seed 1, 30 people × 3
 sessions, the realistic family and the stationary scenario).
 """
 
 import dataclasses
+import functools
 from typing import Any, ClassVar
 
 import numpy as np
@@ -65,13 +67,13 @@ from personalizer import bayes_quadratic as bq
 
 MAX_REACHES_KEPT = 400
 """Reaches whose θ and score the state keeps (the oldest are dropped beyond)."""
-_RIDGE = 1e-6
+_RIDGE_MATRIX = 1e-6 * np.eye(6)
 """Added to the fits' normal matrices, in units of S²: defined when θ barely moved."""
 
 
 @dataclasses.dataclass(frozen=True)
-class BayesLocalSettings(bq.BayesQuadraticSettings):
-    """Tuning of `BayesLocalPersonalizer`: `bayes_quadratic`'s, and the local fit's."""
+class LocalFitSettings:
+    """The local fit's settings (mixed into a personalizer's)."""
 
     bandwidth: float = 0.15
     """h, θ units: the kernel's sd around the centre."""
@@ -89,6 +91,8 @@ class BayesLocalSettings(bq.BayesQuadraticSettings):
     """Share of the squared move at twice the kernel's width counted in the variance."""
     gap_weight: float = 1.0
     """Share of the squared move from the filter's estimate counted in the variance."""
+    sandwich_scale: float = 1.0
+    """Factor on the sandwich sd before the moves are added."""
 
     BOUNDS: ClassVar[base.Bounds] = {
         "bandwidth": (0.01, 10.0),
@@ -99,7 +103,13 @@ class BayesLocalSettings(bq.BayesQuadraticSettings):
         "sure_local": (0.0, 100.0),
         "bias_weight": (0.0, 100.0),
         "gap_weight": (0.0, 100.0),
+        "sandwich_scale": (0.0, 100.0),
     }
+
+
+@dataclasses.dataclass(frozen=True)
+class BayesLocalSettings(bq.BayesQuadraticSettings, LocalFitSettings):
+    """Tuning of `BayesLocalPersonalizer`: `bayes_quadratic`'s, and the local fit's."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -148,59 +158,121 @@ def with_prior(
     return _with_filter(model, state.thetas, state.scores)
 
 
-def _gram(weights: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """Σ_i w_i φ_i φ_iᵀ per session, (n, P, P)."""
-    return np.matmul(phi.transpose(0, 2, 1) * weights[:, None, :], phi)
+def _by_width(a: np.ndarray, count: int) -> np.ndarray:
+    """(…, D, F) → (…, B, 4): each width's four fits, d-major."""
+    lead = a.shape[:-2]
+    return a.reshape(*lead, 2, count, 2).swapaxes(-3, -2).reshape(*lead, count, 4)
+
+
+@functools.lru_cache(maxsize=64)
+def _fixed(decay_reaches: float, learning_weight: float, bandwidths: tuple[float, ...], m: int):
+    """What the fits of `local_estimates` share whatever the reaches: per fit F (each width,
+    without then with the learning terms) −1/2h², 1/v_i, its number of coefficients and the
+    mask of its regressors and of their products; the decay e_i over the m reaches."""
+    h = np.repeat(np.asarray(bandwidths, dtype=float), 2)[:, None]  # (F = B·L, 1)
+    decay = np.exp(-np.arange(m) / decay_reaches)
+    learns = np.tile([False, True], len(bandwidths))
+    precision = np.where(learns[:, None], (1 + learning_weight * decay) ** -2.0, 1.0)  # (F, m)
+    p = np.where(learns, 6.0, 3.0)
+    mask = np.where(learns[:, None], 1.0, np.array([1.0, 1, 1, 0, 0, 0]))  # (F, 6)
+    outer = (mask[:, :, None] * mask[:, None, :]).reshape(-1, 36)
+    fixed = (-0.5 / h**2, h[:, 0], decay, precision, p, mask, outer)
+    for a in fixed:
+        a.flags.writeable = False
+    return fixed
+
+
+def local_estimates(
+    settings: LocalFitSettings,
+    centre: np.ndarray,
+    thetas: np.ndarray,
+    y: np.ndarray,
+    bandwidths: tuple[float, ...],
+) -> tuple[np.ndarray, np.ndarray]:
+    """θ̂ and its sd, (n, B), from the best of the four local fits (module doc) at each
+    kernel width in `bandwidths`; NaN where none shows a sure maximum near the centre.
+
+    All 4 B fits are one batched solve: each sum over the reaches (the normal matrix, the
+    right-hand side, the sandwich's middle) is one matrix product of the fits' weights with
+    the reaches' regressor products φ_a φ_b, and a fit without learning terms has those rows
+    and columns masked to zero (its normal matrix block-diagonal, the ridge alone in the
+    zero block, so it is the three-coefficient fit). numpy's per-call cost is paid once, not
+    4 B times: about 0.1–0.2 ms of CPU for one session of 150 reaches."""
+    n, m = thetas.shape
+    count = len(bandwidths)
+    spread_of, h, decay, precision, p, mask, outer = _fixed(
+        settings.local_decay, settings.local_learning_weight, bandwidths, m
+    )
+    phi = np.empty((n, 2, m, 6))  # (n, D, m, 6): lag 0 and 1
+    phi[..., 0] = 1.0
+    phi[:, 0, :, 1] = thetas
+    phi[:, 1, :1, 1] = thetas[:, :1]
+    phi[:, 1, 1:, 1] = thetas[:, :-1]
+    phi[..., 1] -= centre[:, None, None]
+    phi[..., 2] = phi[..., 1] * phi[..., 1]
+    phi[..., 3:] = phi[..., :3] * decay[:, None]
+    pairs = (phi[..., :, None] * phi[..., None, :]).reshape(n, 2, m, 36)
+    kernel = np.exp(phi[:, :, None, :, 2] * spread_of)  # (n, D, F, m)
+    w = kernel * precision
+    gram = (np.matmul(w, pairs) * outer).reshape(n, 2, -1, 6, 6) + _RIDGE_MATRIX
+    inverse = np.linalg.inv(gram)  # (n, D, F, 6, 6)
+    rhs = np.matmul(w * y[:, None, None, :], phi) * mask  # (n, D, F, 6)
+    beta = np.matmul(inverse, rhs[..., None])[..., 0]
+    residual = y[:, None, None, :] - np.matmul(beta, np.swapaxes(phi, -1, -2))  # (n, D, F, m)
+    total = np.maximum(np.sum(kernel, axis=-1), 1.0)  # (n, D, F)
+    sigma2 = np.sum(w * residual * residual, axis=-1) / np.maximum(total - p, 1.0)
+    spread = sigma2[..., None] / precision
+    fit = -0.5 * np.sum(kernel * (np.log(spread) + residual * residual / spread), axis=-1)
+    fit = fit - 0.5 * p * np.log(total)
+    # the sandwich, Σ (w r)² φ φᵀ between the inverses, for (g, q) alone
+    middle = (np.matmul((w * residual) ** 2, pairs) * outer).reshape(gram.shape)
+    rows = inverse[..., 1:3, :]
+    covariance = rows @ middle @ np.swapaxes(rows, -1, -2)
+    covariance = covariance * (m / np.maximum(m - p, 1.0))[:, None, None]
+    g, q = beta[..., 1], beta[..., 2]
+    vgg, vgq, vqq = covariance[..., 0, 0], covariance[..., 0, 1], covariance[..., 1, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = g / q
+        var = 0.25 * (vgg - 2 * ratio * vgq + ratio * ratio * vqq) / (q * q)
+    sure = (q < 0) & (q * q > settings.sure_local**2 * vqq) & (np.abs(ratio) < 4 * h)
+    # per width, the best sure fit, the first of equals (d = 0, 1; without, with learning)
+    fits = _by_width(np.stack([np.where(sure, fit, -np.inf), ratio, var]), count)
+    best = np.argmax(fits[0], axis=-1)[None, ..., None]
+    fit, move, var = np.take_along_axis(fits, best, -1)[..., 0]
+    found = fit > -np.inf
+    theta_hat = np.where(found, centre[:, None] - 0.5 * move, np.nan)
+    return theta_hat, np.where(found, np.sqrt(np.maximum(var, 0.0)), np.nan)
 
 
 def local_estimate(
-    settings: BayesLocalSettings,
+    settings: LocalFitSettings,
     centre: np.ndarray,
     thetas: np.ndarray,
     y: np.ndarray,
     bandwidth: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """θ̂ and its sd from the best of the four local fits (module doc); NaN where none shows
-    a sure maximum near the centre."""
-    n, m = thetas.shape
-    decay = np.exp(-np.arange(m) / settings.local_decay)[None, :]
-    best = np.full(n, -np.inf)
-    theta_hat, variance = np.full(n, np.nan), np.full(n, np.nan)
-    for degree in (0, 1):
-        shown = thetas if degree == 0 else np.concatenate([thetas[:, :1], thetas[:, :-1]], 1)
-        x = shown - centre[:, None]
-        kernel = np.exp(-0.5 * (x / bandwidth) ** 2)
-        total = np.maximum(np.sum(kernel, axis=1), 1.0)
-        for learning in (False, True):
-            columns = [np.ones_like(x), x, x * x]
-            noise = np.ones_like(x)
-            if learning:
-                columns += [decay * columns[0], decay * x, decay * x * x]
-                noise = noise * (1 + settings.local_learning_weight * decay) ** 2
-            phi = np.stack(columns, axis=-1)
-            p = phi.shape[-1]
-            w = kernel / noise
-            inverse = np.linalg.inv(_gram(w, phi) + _RIDGE * np.eye(p))
-            beta = np.matmul(inverse, np.matmul(phi.transpose(0, 2, 1), (w * y)[..., None]))
-            residual = y - np.matmul(phi, beta)[..., 0]
-            sigma2 = np.sum(w * residual * residual, axis=1) / np.maximum(total - p, 1.0)
-            spread = sigma2[:, None] * noise
-            fit = -0.5 * np.sum(kernel * (np.log(spread) + residual * residual / spread), axis=1)
-            fit -= 0.5 * p * np.log(total)
-            # the sandwich: Σ (w r)² φ φᵀ between the inverses
-            covariance = inverse @ _gram((w * residual) ** 2, phi) @ inverse * (m / max(m - p, 1))
-            g, q = beta[:, 1, 0], beta[:, 2, 0]
-            vgg, vgq, vqq = covariance[:, 1, 1], covariance[:, 1, 2], covariance[:, 2, 2]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = g / q
-                var = 0.25 * (vgg - 2 * ratio * vgq + ratio * ratio * vqq) / (q * q)
-            sure = (q < 0) & (q * q > settings.sure_local**2 * vqq)
-            sure &= np.abs(ratio) < 4 * bandwidth
-            better = sure & (fit > best)
-            best = np.where(better, fit, best)
-            theta_hat = np.where(better, centre - 0.5 * ratio, theta_hat)
-            variance = np.where(better, var, variance)
-    return theta_hat, np.sqrt(np.maximum(variance, 0.0))
+    """`local_estimates` at one kernel width, (n,) each."""
+    theta_hat, sd = local_estimates(settings, centre, thetas, y, (bandwidth,))
+    return theta_hat[:, 0], sd[:, 0]
+
+
+def refined(
+    settings: LocalFitSettings,
+    centre: np.ndarray,
+    thetas: np.ndarray,
+    y: np.ndarray,
+    filter_hat: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The local θ̂ and its sd, the two squared moves counted in it (module doc,
+    "Uncertainty"): NaN where no fit shows a sure maximum near the centre."""
+    h = settings.bandwidth
+    theta_hat, sd = local_estimates(settings, centre, thetas, y, (h, 2 * h))
+    local, wide = theta_hat[:, 0], theta_hat[:, 1]
+    moves = (
+        settings.bias_weight * np.where(np.isfinite(wide), local - wide, 0.0) ** 2
+        + settings.gap_weight * (local - filter_hat) ** 2
+    )
+    return local, np.sqrt((settings.sandwich_scale * sd[:, 0]) ** 2 + moves)
 
 
 def step(
@@ -218,15 +290,10 @@ def step(
     if state.iteration >= max(settings.refine_from, settings.unit_reaches + 1):
         centre = np.clip(state.theta_hat, lo, hi)
         y = bq._standardised(kept, model.score_ref[:, None], model.unit[:, None])
-        local, local_sd = local_estimate(settings, centre, thetas, y, settings.bandwidth)
-        wide, _ = local_estimate(settings, centre, thetas, y, 2 * settings.bandwidth)
-        moves = (
-            settings.bias_weight * np.nan_to_num(local - wide) ** 2
-            + settings.gap_weight * (local - model.theta_hat) ** 2
-        )
+        local, local_sd = refined(settings, centre, thetas, y, model.theta_hat)
         use = np.isfinite(local) & (model.uncertainty < settings.refine_below)
         theta_hat = np.where(use, local, theta_hat)
-        sd = np.where(use, np.sqrt(local_sd**2 + moves), sd)
+        sd = np.where(use, local_sd, sd)
     # the policy follows the estimate; what is shown is never a θ the patient did not try:
     # cut to the θ tried, the cut counted in the sd
     target, centre, next_theta, mode = bq.move(settings, state, theta_hat, np.minimum(sd, 1.6))

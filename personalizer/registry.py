@@ -5,6 +5,10 @@ from typing import Any
 
 from personalizer import base, task
 from personalizer.bayes_evidence import BayesEvidencePersonalizer, BayesEvidenceSettings
+from personalizer.bayes_evidence_local import (
+    BayesEvidenceLocalPersonalizer,
+    BayesEvidenceLocalSettings,
+)
 from personalizer.bayes_local import BayesLocalPersonalizer, BayesLocalSettings
 from personalizer.bayes_quadratic import BayesQuadraticPersonalizer, BayesQuadraticSettings
 from personalizer.bayesopt import BayesOptPersonalizer, BayesOptSettings
@@ -29,6 +33,7 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
         BayesLocalSettings(learning_weight=10.0, sigma_weight=0.5),
     ),
     "bayes-evidence": (BayesEvidencePersonalizer, BayesEvidenceSettings()),
+    "bayes-evidence-local": (BayesEvidenceLocalPersonalizer, BayesEvidenceLocalSettings()),
 }
 """Each named personalizer: its algorithm and settings. `DEFAULT` is the product's.
 
@@ -41,6 +46,9 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
 - ``bayes-evidence``: ``bayes-quadratic`` and ``bayes-learning`` side by side on the same
   reaches, weighed by their evidence (how well each predicted the session's scores), so a
   patient who learns gets the second and one who does not the first (`bayes_evidence`);
+- ``bayes-evidence-local``: ``bayes-evidence`` whose learner side, once the evidence gives
+  it the patient and its filter is fairly sure, is ``bayes-local``'s refit near θ̂
+  (`bayes_evidence_local`);
 - ``grey-box``: the paper's grey-box extremum seeker, product tuning; ``paper``: as printed;
 - ``paper-as-run``: the extremum seeker the paper's authors ran in their study (`paper_as_run`);
 - ``black-box``: the earlier black-box extremum seeker the paper compares against;
@@ -67,6 +75,11 @@ PLAIN_WORDS: dict[str, tuple[str, str]] = {
         "Preference curve, learning or not",
         "The preference curve for a patient learning the task or not, whichever the scores "
         "show; moves at most 0.1 a reach.",
+    ),
+    "bayes-evidence-local": (
+        "Preference curve, learning or not, local",
+        "The preference curve for a patient learning the task or not; for a learner its best "
+        "θ read from the reaches near it; moves at most 0.1 a reach.",
     ),
     "grey-box": (
         "Paper's method, tuned",

@@ -1,11 +1,14 @@
 """CPU of one personalizer update on the live path, tunings side by side in one run.
 
     python scripts/measure_update_cpu.py bayes-evidence,bayes-quadratic [--people 10]
+        [--scenario realistic]
 
-Each tuning runs the same sessions (the stationary tuning population, 150 reaches): every
+Each tuning runs the same sessions (a scenario's tuning population, `stationary` unless
+told, 150 reaches): every
 reach resumes the session from its stored state through `one_session.resumed`, as the live
 path does, and `time.process_time()` is read around `update()` alone. The tunings take turns
-reach by reach, so a busy machine slows them alike. Prints the mean CPU per update.
+reach by reach, so a busy machine slows them alike. Prints the mean CPU per update, and the
+slowest tenth's mean (an algorithm that does more on some reaches than on others).
 """
 
 import argparse
@@ -20,15 +23,16 @@ def main() -> None:
     parser.add_argument("tunings", help="comma list of tunings")
     parser.add_argument("--people", type=int, default=10)
     parser.add_argument("--reaches", type=int, default=150)
+    parser.add_argument("--scenario", default="stationary", choices=sorted(scenarios.SCENARIOS))
     args = parser.parse_args()
     names = args.tunings.split(",")
-    scenario = scenarios.SCENARIOS["stationary"]
+    scenario = scenarios.SCENARIOS[args.scenario]
     patients = {n: scenario.patient(scenarios.TUNING, people=args.people, seeds=1) for n in names}
     stored = {}
     for name in names:
         fresh = registry.create(name)
         stored[name] = [(fresh.state["settings"], fresh.changing_state)] * args.people
-    spent = dict.fromkeys(names, 0.0)
+    spent: dict[str, list[float]] = {name: [] for name in names}
     for _ in range(args.reaches):
         for name in names:
             sessions = [resumed(name, *kept) for kept in stored[name]]
@@ -36,10 +40,15 @@ def main() -> None:
             for j, p in enumerate(sessions):
                 start = time.process_time()
                 p.update(float(scores[j]))
-                spent[name] += time.process_time() - start
+                spent[name].append(time.process_time() - start)
                 stored[name][j] = (stored[name][j][0], p.changing_state)
     for name in names:
-        print(f"{name}: {spent[name] / (args.people * args.reaches) * 1e3:.3f} ms of CPU an update")
+        times = sorted(spent[name])
+        slowest = times[-max(len(times) // 10, 1) :]
+        print(
+            f"{name}: {sum(times) / len(times) * 1e3:.3f} ms of CPU an update "
+            f"(the slowest tenth {sum(slowest) / len(slowest) * 1e3:.3f} ms)"
+        )
 
 
 if __name__ == "__main__":

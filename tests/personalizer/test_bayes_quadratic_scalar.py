@@ -9,7 +9,8 @@ from numpy.testing import assert_allclose
 
 from personalizer import SUBJECTS, GreyBoxPatient, Prior, population
 from personalizer.bayes_evidence import BayesEvidencePersonalizer
-from personalizer.bayes_evidence_scalar import ScalarBayesEvidence
+from personalizer.bayes_evidence_local import BayesEvidenceLocalPersonalizer
+from personalizer.bayes_evidence_scalar import ScalarBayesEvidence, ScalarBayesEvidenceLocal
 from personalizer.bayes_quadratic import BayesQuadraticPersonalizer
 from personalizer.bayes_quadratic_scalar import ScalarBayesQuadratic
 from personalizer.one_session import resumed
@@ -18,6 +19,7 @@ from personalizer.scenarios import SCENARIOS, TUNING
 PAIRS = [
     (BayesQuadraticPersonalizer, ScalarBayesQuadratic),
     (BayesEvidencePersonalizer, ScalarBayesEvidence),
+    (BayesEvidenceLocalPersonalizer, ScalarBayesEvidenceLocal),
 ]
 """Each batched algorithm and its scalar update."""
 
@@ -101,11 +103,25 @@ class _OneOf:
         return self.patient.reach(theta)[self.seed]
 
 
+@pytest.mark.parametrize("pair", PAIRS[1:])
 @pytest.mark.parametrize("name", ["realistic", "realistic-lag", "stationary"])
 @pytest.mark.parametrize("seed", [0, 3])
-def test_the_evidence_scalar_update_agrees_as_the_filters_trade_places(name, seed):
+def test_the_evidence_scalar_update_agrees_as_the_filters_trade_places(pair, name, seed):
     # a learning patient hands the estimate to the learner filter, a stationary one keeps it
-    session(PAIRS[1], seed, {}, prior=None, reaches=150, person=_OneOf(name, seed))
+    session(pair, seed, {}, prior=None, reaches=150, person=_OneOf(name, seed))
+
+
+@pytest.mark.parametrize("settings", [{}, {"refit_every": 3, "bandwidth": 0.1}])
+def test_the_local_refit_runs_and_agrees_on_a_learner(settings):
+    # realistic sessions of the tuning population: the refit stands for the learner filter
+    for seed in (1, 2):
+        session(PAIRS[2], seed, settings, prior=None, reaches=150, person=_OneOf("realistic", seed))
+        p, person = BayesEvidenceLocalPersonalizer(**settings), _OneOf("realistic", seed)
+        found = 0.0
+        for _ in range(150):
+            p.update(person.reach(p.theta))
+            found += p.changing_state["local_found"]
+        assert found >= 30, seed
 
 
 @pytest.mark.parametrize("pair", PAIRS)
@@ -119,7 +135,12 @@ def test_absurd_scores_take_the_batched_step_and_still_agree(pair):
 
 
 @pytest.mark.parametrize(
-    ("tuning", "pair"), [("bayes-quadratic", PAIRS[0]), ("bayes-evidence", PAIRS[1])]
+    ("tuning", "pair"),
+    [
+        ("bayes-quadratic", PAIRS[0]),
+        ("bayes-evidence", PAIRS[1]),
+        ("bayes-evidence-local", PAIRS[2]),
+    ],
 )
 def test_the_live_path_resumes_on_the_scalar_update(tuning, pair):
     batched = pair[0]()

@@ -22,6 +22,7 @@ from personalizer import (
     task,
 )
 from personalizer.bayes_evidence import BayesEvidencePersonalizer
+from personalizer.bayes_evidence_local import BayesEvidenceLocalPersonalizer
 
 ROUNDING = 1e-12
 PERSONALIZERS = {
@@ -30,8 +31,15 @@ PERSONALIZERS = {
     "bo-limited": lambda: BayesOptPersonalizer(BayesOptSettings(max_step=0.1)),
     "bo": lambda: BayesOptPersonalizer(),
     "bayes-evidence": lambda: BayesEvidencePersonalizer(),
+    "bayes-evidence-local": lambda: BayesEvidenceLocalPersonalizer(refine_from=2, local_share=0.0),
 }
-LIMITED = ("bayes-quadratic", "bayes-quadratic, gaussian", "bo-limited", "bayes-evidence")
+LIMITED = (
+    "bayes-quadratic",
+    "bayes-quadratic, gaussian",
+    "bo-limited",
+    "bayes-evidence",
+    "bayes-evidence-local",
+)
 finite_scores = st.lists(
     st.floats(allow_nan=False, allow_infinity=False, width=64), min_size=1, max_size=40
 )

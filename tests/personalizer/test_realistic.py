@@ -125,6 +125,8 @@ def test_the_lag_variant_scores_the_previous_reach_and_the_warm_variant_has_move
         ("bayes-local", "bayes-learning", 3, 0.05),
         # 30 people × 2 sessions: 46.7 % against 85 %
         ("bayes-evidence", "bayes-quadratic", 2, 0.25),
+        # 30 people × 2 sessions: 85 % against 95 %
+        ("bayes-evidence-local", "bayes-evidence", 2, 0.08),
     ],
 )
 def test_each_learning_personalizer_finds_more_realistic_optima(better, worse, seeds, margin):
@@ -150,7 +152,7 @@ def test_benchmark_realistic_prints_the_family_for_every_registered_personalizer
         }
 
 
-@pytest.mark.parametrize("name", ["bayes-local", "bayes-evidence"])
+@pytest.mark.parametrize("name", ["bayes-local", "bayes-evidence", "bayes-evidence-local"])
 def test_the_estimate_shown_is_never_a_theta_the_patient_did_not_try(name):
     traj = sessions(patients(people=10, seeds=2), name, 150, None, (0.8, 2.6))
     probe = TUNINGS[name][1].dither_amplitude
@@ -171,7 +173,8 @@ def test_the_local_estimate_is_exact_on_a_quadratic_and_absent_without_a_maximum
 
 
 @pytest.mark.parametrize(
-    "name", ["bayes-quadratic", "bayes-learning", "bayes-local", "bayes-evidence"]
+    "name",
+    ["bayes-quadratic", "bayes-learning", "bayes-local", "bayes-evidence", "bayes-evidence-local"],
 )
 def test_a_session_of_pure_noise_never_ends_converged(name):
     # 100 + N(0, 40²) whatever θ, 30 reaches, θ held at 2.0 on reaches 6-20: no optimum at all
@@ -200,7 +203,9 @@ class _InOtherUnits:
         return self.a * self.patient.reach(theta) + self.b
 
 
-@pytest.mark.parametrize("name", ["bayes-learning", "bayes-local", "bayes-evidence"])
+@pytest.mark.parametrize(
+    "name", ["bayes-learning", "bayes-local", "bayes-evidence", "bayes-evidence-local"]
+)
 def test_the_learning_personalizers_are_the_same_on_scores_in_other_units(name):
     reference = sessions(patients(people=10, seeds=2), name, 150)
     for a, b in ((0.1, 0.0), (10.0, 0.0), (1.0, 500.0)):
