@@ -8,7 +8,7 @@ import pytest
 from playwright.sync_api import expect
 
 from tests.browser import screenshot, sign_in
-from tests.helpers import ADMIN_PASSWORD, finished_connected
+from tests.helpers import ADMIN_PASSWORD, finished_connected, poll_until
 
 WIDTHS = [
     pytest.param({"width": 390, "height": 844}, id="390"),
@@ -110,3 +110,37 @@ def test_the_method_card_holds_each_of_its_words_on_a_phone(page, server, record
         mode.evaluate("(element, word) => { element.textContent = word; }", word)
         wide = mode.evaluate("element => element.scrollWidth - element.clientWidth")
         assert wide <= 0, f"{word!r} is {wide} px wider than its card"
+
+
+def test_a_long_legend_entry_wraps_as_one_text_on_a_phone(page, server, record):
+    """The comparison's legend at 390 px: a session's long name wraps as text, its marker
+    before its first word and its value after its last, not each on a line of its own."""
+    patient, connected, simulated = record
+    page.set_viewport_size({"width": 390, "height": 844})
+    sign_in(page, server)
+    expect(page.get_by_role("heading", name="Patients")).to_be_visible()
+    page.goto(
+        f"{server.url}/#/patients/{patient['id']}/compare/{connected['id']},{simulated['id']}"
+    )
+    entries = page.locator(".u-legend tr.u-series", has_text="Session")
+    expect(entries.first).to_be_visible()
+    page.wait_for_load_state("networkidle", timeout=30_000)
+
+    def laid_out() -> list[dict]:
+        return entries.evaluate_all(
+            """rows => rows.map((row) => {
+                const box = (selector) => row.querySelector(selector).getBoundingClientRect();
+                const lines = row.querySelector(".u-label").getClientRects();
+                return {marker: box(".u-marker").top, first: lines[0].top,
+                        last: lines[lines.length - 1].top, value: box(".u-value").top,
+                        lines: lines.length};
+            })"""
+        )
+
+    def as_text(boxes: list[dict]) -> bool:  # the marker on the name's first line, the value
+        return all(  # on its last
+            abs(b["marker"] - b["first"]) < 12 and abs(b["value"] - b["last"]) < 12 for b in boxes
+        )
+
+    boxes = poll_until(lambda: as_text(seen := laid_out()) and seen, 10, "the legend as text")
+    assert any(b["lines"] > 1 for b in boxes), boxes  # a name long enough to wrap
