@@ -48,7 +48,7 @@ function patientRow(p) {
       h("a", { href: `#/patients/${p.id}` }, p.code),
       p.archived_at ? [" ", h("span", { class: "archived-chip" }, "Archived")] : null,
     ),
-    h("td", {}, p.display_name ?? ""),
+    h("td", {}, p.display_name ?? "—"),
     h("td", {}, SIDE_WORDS[p.side] ?? "—"),
     liveCell(p.live_session),
     h("td", {}, p.last_session_at ? dateTime(p.last_session_at) : "No session yet"),

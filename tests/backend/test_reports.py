@@ -118,6 +118,7 @@ def test_session_pdf_states_the_result_awaiting_a_decision_then_accepted(
     theta = finished["result"]["theta"]
     assert f"Recommended θ = {theta:.3f}: awaiting a clinician's decision" in words
     assert "60 scored" in words and "Personalized θ =" not in words
+    assert "simulated person (study participant A, seed 1" in flat(words)  # as the dashboard
     assert "the planned reaches were done" in words
     assert "What to do" in words  # advice while it awaits the decision
     client.post(f"/api/sessions/{finished['id']}/notes", json={"text": "Good day."}, headers=auth)

@@ -128,6 +128,7 @@ def test_the_patient_list_shows_a_running_session_and_keeps_it_up_to_date(page, 
         device.reach()
     sign_in(page, server)
     row = page.locator(f"table.patients tr[data-patient='{patient}']")
+    expect(row.locator("td").first).to_have_text("—")  # no name recorded, as the side says
     live = row.locator("a.live-session")
     expect(live).to_have_text(f"Session {session_id} running, reach 2 of 150")
     expect(live).to_have_attribute("href", f"#/sessions/{session_id}")

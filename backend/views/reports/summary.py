@@ -46,8 +46,8 @@ def task_description(session: FittingSession) -> str:
     subject, seed = session.subject or {}, session.seed
     pace = f", {session.speed:g} reaches/s" if session.speed else ", real time"
     if session.task_kind == TaskKind.simulated:
-        name = f"subject {subject['name']}" if "name" in subject else "given parameters"
-        return f"simulated grey-box person ({name}, seed {seed}{pace})"
+        name = f"study participant {subject['name']}" if "name" in subject else "own model"
+        return f"simulated person ({name}, seed {seed}{pace})"
     if session.task_kind == TaskKind.kinematic:
         arm = subject.get("arm", {})
         upper, forearm = arm.get("upper_arm_m", 0), arm.get("forearm_m", 0)
