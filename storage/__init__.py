@@ -55,6 +55,7 @@ from storage.iterations import (
     record_iteration,
     record_iterations,
     scored_columns,
+    theta_of,
 )
 from storage.live_session import LiveSession, read_session
 from storage.migrate import upgrade
@@ -247,6 +248,7 @@ __all__ = [
     "start_session",
     "stop_session",
     "superseded_by",
+    "theta_of",
     "token_hash_matches",
     "upgrade",
 ]

@@ -286,6 +286,21 @@ def scored_columns(db: Session | dbapi.Raw, session_id: int) -> list[list[Any]]:
     return [list(column) for column in zip(*rows, strict=True)] if rows else [[], [], [], []]
 
 
+_THETA = 'SELECT theta FROM iterations WHERE session_id = :session_id AND "index" = :index'
+_THETA_READS = {dialect: dbapi.sql(_THETA, dialect) for dialect in _STATEMENTS}
+
+
+def theta_of(db: Session | dbapi.Raw, session_id: int, index: int) -> float | None:
+    """The θ reach `index` was made at (None: not stored), in one raw statement: a repeated
+    reach is answered on the connection it was read on."""
+    with dbapi.cursor(db) as cursor:
+        cursor.execute(
+            _THETA_READS[dbapi.dialect_name(db)], {"session_id": session_id, "index": index}
+        )
+        row = cursor.fetchone()
+    return None if row is None else row[0]
+
+
 def get_iteration(db: Session, session_id: int, index: int) -> Iteration | None:
     return db.scalars(
         select(Iteration).where(Iteration.session_id == session_id, Iteration.index == index)

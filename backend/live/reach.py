@@ -61,10 +61,10 @@ class Recorded:
     """Empty for a repeat of a stored reach: nothing new happened."""
 
 
-def stored_answer(db: Session, session: LiveSession, index: int) -> ReachAnswer:
+def stored_answer(db: storage.Raw, session: LiveSession, index: int) -> ReachAnswer:
     """The answer that acknowledged reach `index` when it was recorded."""
-    following = storage.get_iteration(db, session.id, index + 1)
-    theta = following.theta if following is not None else session.theta
+    following = storage.theta_of(db, session.id, index + 1)
+    theta = following if following is not None else session.theta
     theta = task.SafeRange.of(session).clamp(theta)
     return ReachAnswer(iteration=index + 1, theta=theta, state=session.state)
 
@@ -136,7 +136,7 @@ class Live:
             person = self.warm.task(session)
             reach = task_sources.simulated_reach(person, session.theta, session.next_iteration)
         if reach.iteration < session.next_iteration:
-            return self._stored_answer(session, reach.iteration)
+            return Recorded(stored_answer(raw, session, reach.iteration))
         p = self.warm.personalizer(session)
         outcome = step.step_reach(session, p, reach)
         event = events.iteration_event(
@@ -160,7 +160,8 @@ class Live:
                 ),
             )
         except storage.DuplicateIteration:  # another writer got there first: as it did
-            return self._stored_answer(storage.read_session(raw, session_id), reach.iteration)
+            again = storage.read_session(raw, session_id)
+            return Recorded(stored_answer(raw, again, reach.iteration))
         self.warm.keep(
             session_id,
             outcome.personalizer_state,
@@ -170,10 +171,6 @@ class Live:
         if outcome.ending is None and not outcome.may_be_confident:
             return Recorded(outcome.answer, (event,))
         return outcome, event
-
-    def _stored_answer(self, session: LiveSession, index: int) -> Recorded:
-        with self._open_db() as db:
-            return Recorded(stored_answer(db, session, index))
 
     def _follow(self, db: Session, outcome: step.Outcome) -> FittingSession | None:
         """End or pause the session as the reach just stored says; the changed session

@@ -107,6 +107,8 @@ def test_connected_reaches_are_exactly_once(client, auth, patient):
         url, json={"iteration": 2, "end_error_cm": 1.5, "reach_time_s": 1.2}, headers=device
     )
     assert second.json()["iteration"] == 3
+    late = client.post(url, json={"iteration": 1, "score": 55.0}, headers=device)
+    assert late.json() == first.json()  # as it was told, once reach 2 was made at that θ
     rows = client.get(f"/api/sessions/{session_id}/iterations", headers=auth).json()
     assert [(r["index"], r["score"]) for r in rows] == [
         (1, 120.0),
