@@ -14,8 +14,8 @@ or without learning terms, by BIC; the same equations as `bayes_local`, its modu
 fitted to every reach kept, its sd with four times the squared moves at twice the kernel's
 width and from the learner filter's own θ̂ counted in. The still side, the evidence, the
 filters' own θ̂ and sd (their change detectors read them) are `bayes_evidence`'s: a patient
-who does not learn (p small) never sees the local fit, so the stationary suite is
-`bayes_evidence`'s to within a session or two.
+who does not learn (p small) seldom sees the local fit, so on the stationary suite it is
+`bayes_evidence` to within 0.5 points (held out).
 
 Unlike `bayes_local`, the refit does not wait for the learner filter to be sure (its sd
 below 0.3): by the time the evidence has handed a learner to that filter (reach 30–40) the
@@ -33,7 +33,10 @@ its 8 fits, both widths, in a few dozen array calls, 0.1–0.2 ms of CPU for one
 150 reaches), made every ``refit_every`` (4) reaches (every 2, 3, 5 or 6: within 3 points
 of it on the tuning population); in between, the last refit's θ̂ and sd stand
 (``local_hat``, ``local_sd``; ``local_found`` 0 where it found no sure maximum). The live
-path's scalar update (`bayes_evidence_scalar`) calls the same solve for its one session.
+path's scalar update (`bayes_evidence_scalar`) calls the same solve for its one session: an
+update costs 0.24–0.39 ms of CPU on `realistic` patients (``bayes-evidence`` 0.16–0.25 ms
+in the same runs; the refitting reaches 0.7–1.1 ms) and 0.17–0.25 ms on `stationary` ones
+(`scripts/measure_update_cpu.py`, on the shared machine at load 7–9).
 
 **What it assumes, and where it breaks.** What `bayes_evidence` and `bayes_local` assume
 (one smooth optimum near the estimate, learning that decays roughly exponentially, a lag

@@ -49,7 +49,7 @@ sure: while the filter's sd is above ``refine_below`` (for a learning patient, m
 first 60 reaches) the estimate is the filter's, so a short session gains little. The stored
 state keeps every reach's θ and score (up to `MAX_REACHES_KEPT`); each update runs the
 filter's batched step for one session and the eight weighted fits over the reaches kept (one
-batched solve, `local_estimates`: 0.1–0.2 ms of it), about 1.5 ms of CPU on the shared
+batched solve, `local_estimates`: 0.1–0.2 ms of it), 1.0–1.3 ms of CPU on the shared
 machine (`bayes-learning`'s scalar update: 0.1–0.2 ms).
 
 The settings were chosen on the tuning populations only (population seed 1, 30 people × 3

@@ -78,8 +78,8 @@ PLAIN_WORDS: dict[str, tuple[str, str]] = {
     ),
     "bayes-evidence-local": (
         "Preference curve, learning or not, local",
-        "The preference curve for a patient learning the task or not; for a learner its best "
-        "θ read from the reaches near it; moves at most 0.1 a reach.",
+        "The preference curve, learning or not; a learner's best θ read from the reaches "
+        "near it; moves at most 0.1 a reach.",
     ),
     "grey-box": (
         "Paper's method, tuned",
@@ -111,11 +111,12 @@ PLAIN_WORDS: dict[str, tuple[str, str]] = {
 }
 """What the dashboard calls each personalizer, and what it does in one line, for a clinician."""
 
-DEFAULT = "bayes-evidence"
+DEFAULT = "bayes-evidence-local"
 """The product's default: on the held-out populations (150 reaches, each person's own noise) it
-ends 76.9 % of the realistic family's sessions within ±0.1 of θ* (``bayes-quadratic``: 39.3 %)
-and 91.5 % of the stationary ones, settling at reach 33 (91.3 %, 32); docs/measurements.md,
-"The realistic family"."""
+ends 94.7 % of the `realistic` sessions within ±0.1 of θ* (``bayes-evidence``: 76.9 %) and
+91.4 % of the stationary ones, settling at reach 33 (91.5 %, 33); docs/measurements.md,
+"The realistic family". A tuning of its own, not a change to ``bayes-evidence``: its state
+keeps the session's reaches, which a stored ``bayes-evidence`` session has not."""
 
 
 def create(

@@ -1,8 +1,9 @@
 """Clinical limits and the personalizer API under any scores (hypothesis), for the model-based
 personalizers.
 
-For `BayesQuadraticPersonalizer` and the default `BayesEvidencePersonalizer` (two of its
-filters, one policy) the limits hold by construction: θ in [0.8, 2.4],
+For `BayesQuadraticPersonalizer`, `BayesEvidencePersonalizer` (two of its
+filters, one policy) and the default `BayesEvidenceLocalPersonalizer` (the same, its learner
+side refitted locally) the limits hold by construction: θ in [0.8, 2.4],
 |θ_{i+1} − θ_i| ≤ 0.1 including the probe, and the probe |θ − C| ≤ a ≤ 0.05. Step-limited BO
 keeps the same step limit; free BO is allowed to jump (that is its point) but stays in range.
 """

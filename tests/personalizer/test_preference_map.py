@@ -92,9 +92,10 @@ def adaptation_bias(iterations: int) -> float:
 
 
 @pytest.mark.xfail(
-    registry.DEFAULT in ("bayes-quadratic", "bayes-evidence"),
+    registry.DEFAULT in ("bayes-quadratic", "bayes-evidence", "bayes-evidence-local"),
     strict=True,
-    reason="the seed-3 session of bayes-quadratic (and of bayes-evidence, the same θ here) is "
+    reason="the seed-3 session of bayes-quadratic (and of bayes-evidence and "
+    "bayes-evidence-local, the same θ here) is "
     "one the calibrated interval misses (1.697-1.790 against θ* 1.673, its θ* 2.2 sds of such "
     "sessions off); it covers θ* in 39 of seeds 0-39; bayes-local's and bayes-learning's "
     "seed 3 is covered (1.640-1.808)",
