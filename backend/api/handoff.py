@@ -15,6 +15,7 @@ import asyncio
 import contextlib
 import queue
 import threading
+import time
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -45,12 +46,14 @@ class Handoff:
                 await done  # the reach runs to its end before the task ends
             raise
 
-    def stop(self) -> None:
-        """End the threads once the jobs handed over are done (at shutdown)."""
+    def stop(self, timeout_s: float = 10.0) -> None:
+        """End the threads once the jobs handed over are done (at shutdown), waiting at most
+        `timeout_s` for all of them together (they are daemons: one stuck ends with us)."""
         for _ in self._threads:
             self._jobs.put(None)
+        deadline = time.monotonic() + timeout_s
         for thread in self._threads:
-            thread.join(timeout=10)
+            thread.join(timeout=max(0.0, deadline - time.monotonic()))
 
     def _work(self) -> None:
         while (handed := self._jobs.get()) is not None:
