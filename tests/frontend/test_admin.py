@@ -22,6 +22,8 @@ def signs_in(server, email: str, password: str) -> bool:
 def test_an_admin_adds_deactivates_and_resets_a_clinician(page, server, watch):
     sign_in(page, server)
     expect(page.locator("#clinic-zone")).to_have_text(f"Times: {CLINIC_ZONE}")
+    brand, out = (page.locator(s).bounding_box() for s in (".brand", "#sign-out"))
+    assert abs(brand["y"] + brand["height"] / 2 - out["y"] - out["height"] / 2) < 8  # one row
     page.get_by_role("link", name="Clinicians").click()
     expect(page.get_by_role("heading", name="Clinicians")).to_be_visible()
     watch.allow_http_errors.append((422, r"/api/clinicians$"))
