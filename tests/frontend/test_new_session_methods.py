@@ -1,6 +1,6 @@
 """The new-session form's method list: every method the server offers shows its own
 description and its own settings when chosen, whatever their kind (a number, a list, a
-switch), with no error in the browser."""
+switch), with no error in the browser; the recommended method's settings are named in words."""
 
 from playwright.sync_api import expect
 
@@ -28,3 +28,17 @@ def test_every_method_shows_its_own_settings(page, server, watch):
             if isinstance(setting["default"], bool):  # a switch reads as one, fixed
                 shown = page.locator(f"[data-field='personalizer_settings.{setting['name']}']")
                 expect(shown.locator(".static")).to_have_text("on" if setting["default"] else "off")
+
+
+def test_the_recommended_methods_settings_are_named_in_words(page, server, watch):
+    api = server.api()
+    patient = api.post("/api/patients", json={"code": "P-METHOD-WORDS"}).json()
+    method = next(m for m in api.get("/api/personalizers").json() if m["default"])
+    sign_in(page, server)
+    page.goto(f"{server.url}/#/patients/{patient['id']}/sessions/new")
+    page.get_by_text("Advanced: the method and its settings").click()
+    expect(page.get_by_label("Method", exact=True)).to_have_value(method["name"])
+    for setting in method["settings"]:
+        shown = page.locator(f"[data-field='personalizer_settings.{setting['name']}']")
+        label = shown.locator("label, .label").first.inner_text()
+        assert label.strip().lower() != setting["name"].replace("_", " "), label  # not its code
