@@ -47,6 +47,18 @@ const LABELS = {
   learner_weight: "Learner's first reaches' extra noise w",
   learner_sigma_weight: "Learner's noise prior weight n_0 (reaches)",
   learner_prior: "Prior odds against the learner b (nats)",
+  // its local refit's (personalizer/bayes_local.py, bayes_evidence_local.py)
+  bandwidth: "Local kernel width h (θ)",
+  local_decay: "Local learning decay τ (reaches)",
+  local_learning_weight: "Local first reaches' extra noise w",
+  refine_from: "Local estimate from reach",
+  refine_below: "Local estimate below the sd (θ)",
+  sure_local: "Local curvature sureness (sds)",
+  bias_weight: "Local bias weight",
+  gap_weight: "Local gap weight",
+  local_share: "Learner's share for the local refit p",
+  refit_every: "Reaches between refits",
+  sandwich_scale: "Local sd scale (sandwich)",
 };
 
 /** A default as shown (six significant digits); left as shown, it is not sent. */
