@@ -130,6 +130,8 @@ def test_session_pdf_states_the_result_awaiting_a_decision_then_accepted(
     signed = f"“accepted θ = {theta:.3f} as the patient's personalized θ”"
     assert "confirmed with their password" in words and signed in flat(words)
     assert "Fitted preference map" in words and "delta method" in words
+    # the map's θ* is a second reading, and the appendix says so beside the first page's θ
+    assert f"The result on the first page (θ {theta:.3f}) is the method's own" in flat(words)
     pages, pngs = render_pages(response.content, tmp_path / "pages")
     assert pages >= 3 and len(pngs) == pages
 

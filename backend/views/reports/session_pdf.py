@@ -49,6 +49,10 @@ def _settings(report: SessionReport) -> Flowable:
 def _map_notes(report: SessionReport) -> list[str]:
     fitted = report.preference_map
     notes = [
+        f"The result on the first page (θ {report.result['theta']:.3f}) is the method's own "
+        "estimate, made reach by reach. This map is a second reading of the same scores, made "
+        "afterwards without the method's model, so its θ* and interval may differ; where they "
+        "differ much, the scores leave θ* uncertain.",
         f"Least-squares fit of u(θ) = λ·[θ², θ, 1] to the {fitted.reaches} scored reaches, each "
         "score paired with the θ applied on its reach (coefficients ± one standard error). The "
         f"band is the {fitted.confidence:.0%} confidence band of the mean map from the parameter "
