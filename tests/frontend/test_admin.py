@@ -135,6 +135,7 @@ def test_the_audit_log_says_each_entrys_detail_in_words(page, server, watch):
     page.get_by_label("Patient").select_option(label="P-AUDIT-WORDS")
     rows = page.locator("table.audit tbody tr")
     finished = rows.filter(has_text="A session finished")
+    expect(finished).to_have_count(1)  # the filtered answer is shown, not every patient's
     expect(finished).to_contain_text("ended: the planned reaches were done")
     expect(finished).to_contain_text("verdict not converged")
     accepted = rows.filter(has_text="Accepted a result")
