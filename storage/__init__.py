@@ -24,8 +24,14 @@ from storage.clinicians import (
     sign_in_forms,
 )
 from storage.clinics import create_clinic, first_clinic, get_clinic
-from storage.db import DEFAULT_DATABASE_URL, LOCK_TIMEOUT_S, make_engine, make_sessionmaker
-from storage.dbapi import Raw, connect
+from storage.db import (
+    DEFAULT_DATABASE_URL,
+    LOCK_TIMEOUT_S,
+    make_engine,
+    make_sessionmaker,
+    stored_json,
+)
+from storage.dbapi import Raw, checked_out, connect
 from storage.errors import (
     AlreadyDecided,
     AlreadyExists,
@@ -188,6 +194,7 @@ __all__ = [
     "audit",
     "audit_log",
     "authenticate",
+    "checked_out",
     "claim_simulations",
     "connect",
     "count_clinicians",
@@ -247,6 +254,7 @@ __all__ = [
     "signed_out",
     "start_session",
     "stop_session",
+    "stored_json",
     "superseded_by",
     "theta_of",
     "token_hash_matches",

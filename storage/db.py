@@ -31,6 +31,9 @@ from sqlalchemy.orm import Session, sessionmaker
 
 DEFAULT_DATABASE_URL = "sqlite:///./data/synergyfit.db"
 LOCK_TIMEOUT_S = 10.0
+stored_json = partial(json.dumps, allow_nan=False)
+"""A JSON column's value as the engine stores it: NaN is not JSON, refused at write time rather
+than stored as a row PostgreSQL rejects and SQLite keeps as text no strict reader can parse."""
 POOL_SIZE = 20
 """Connections a process keeps open: as many as its requests use at once under load (the
 server's worker threads), so that a busy server reuses them. With SQLAlchemy's default of 5,
@@ -56,9 +59,7 @@ def make_engine(
     if not in_memory:  # an in-memory SQLite is one connection, not a pool
         kwargs.setdefault("pool_size", POOL_SIZE)
         kwargs.setdefault("max_overflow", POOL_SIZE)
-    # NaN is not JSON: refuse it at write time rather than store a row PostgreSQL rejects and
-    # SQLite keeps as text that no strict reader can parse.
-    engine = create_engine(url, json_serializer=partial(json.dumps, allow_nan=False), **kwargs)
+    engine = create_engine(url, json_serializer=stored_json, **kwargs)
     if url.get_backend_name() == "sqlite":
         event.listen(engine, "connect", partial(_configure_sqlite, round(lock_timeout_s * 1000)))
     return engine

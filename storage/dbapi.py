@@ -56,17 +56,26 @@ class Raw:
         with translated(self.dialect):
             self.connection.rollback()
 
+    def close(self) -> None:
+        """Back to the pool (what was not committed is rolled back)."""
+        self.connection.close()
+
+
+def checked_out(engine: Engine) -> Raw:
+    """A pooled connection of `engine`, out of the pool until its `close`."""
+    with translated(engine.dialect):
+        return Raw(engine.raw_connection(), engine.dialect)
+
 
 @contextmanager
 def connect(engine: Engine) -> Iterator[Raw]:
     """A pooled connection of `engine` for a few raw statements; back to the pool after (what
     was not committed is rolled back)."""
-    with translated(engine.dialect):
-        connection = engine.raw_connection()
+    raw = checked_out(engine)
     try:
-        yield Raw(connection, engine.dialect)
+        yield raw
     finally:
-        connection.close()
+        raw.close()
 
 
 @contextmanager

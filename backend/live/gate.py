@@ -12,12 +12,18 @@ no more reaches a second than the disk does fsyncs. A reach queues its write, th
 the writer's turn; whoever gets the turn writes every queued reach in one transaction
 (`storage.record_iterations`), so the reaches that queued during the previous fsync share
 the next one. Each reach is still answered only after the commit that stored it.
-Other databases need no turn: PostgreSQL commits concurrent transactions side by side.
+The writer writes on a connection of the gate's own, kept open (`own_connection`): a reach
+gives its pooled connection back before it waits for the writer's turn, so the reaches that
+wait hold no connection (at 100 devices they had emptied the pool, and the connections
+beyond it were opened and closed again reach after reach), and the writer's page cache is
+changed only by its own commits, not made cold by every other connection's.
+Other databases need no turn: PostgreSQL commits concurrent transactions side by side, each
+on the caller's connection.
 """
 
 import contextlib
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager
 
 from sqlalchemy.orm import Session
@@ -35,12 +41,19 @@ class _Queued:
 
 
 class WriteGate:
-    def __init__(self, sqlite: bool) -> None:
+    def __init__(
+        self, sqlite: bool, own_connection: Callable[[], storage.Raw] | None = None
+    ) -> None:
+        """`own_connection` (SQLite): opens the connection the writer writes on, once, when
+        first needed; without it the writer writes on the connection of the reach that has
+        the turn."""
         self.writer: AbstractContextManager[object] = (
             threading.Lock() if sqlite else contextlib.nullcontext()
         )
         """Held while writing (SQLite); nothing elsewhere."""
         self._group = sqlite
+        self._open_own = own_connection if sqlite else None
+        self._own: storage.Raw | None = None
         self._queue: list[_Queued] = []
         self._queue_lock = threading.Lock()
         self._turns: dict[int, threading.Lock] = {}
@@ -67,9 +80,15 @@ class WriteGate:
         with self._queue_lock:
             return len(self._queue)
 
-    def record(self, db: Session | storage.Raw, recording: storage.Recording) -> None:
+    @property
+    def writes_on_its_own(self) -> bool:
+        """The writer writes on the gate's own connection: `record` needs none of the caller."""
+        return self._open_own is not None
+
+    def record(self, db: Session | storage.Raw | None, recording: storage.Recording) -> None:
         """`storage.record_iteration`, committed with whatever else is queued (SQLite).
-        Returns once the reach is durable; raises its refusal (or the storage trouble)."""
+        Returns once the reach is durable; raises its refusal (or the storage trouble).
+        `db` is the caller's connection, None when the gate `writes_on_its_own`."""
         if not self._group:
             storage.record_iteration(db, recording)
             return
@@ -82,10 +101,28 @@ class WriteGate:
                     batch, self._queue = self._queue, []
                 refusals: Sequence[BaseException | None]
                 try:
-                    refusals = storage.record_iterations(db, [q.recording for q in batch])
+                    refusals = storage.record_iterations(
+                        self._writing_on(db), [q.recording for q in batch]
+                    )
                 except Exception as trouble:
                     refusals = [trouble] * len(batch)
                 for q, refusal in zip(batch, refusals, strict=True):
                     q.refusal, q.done = refusal, True
         if queued.refusal is not None:
             raise queued.refusal
+
+    def _writing_on(self, db: Session | storage.Raw | None) -> Session | storage.Raw:
+        """The connection the writer writes on (in the writer's turn)."""
+        if self._open_own is None:
+            assert db is not None
+            return db
+        if self._own is None:
+            self._own = self._open_own()
+        return self._own
+
+    def close(self) -> None:
+        """Give the writer's own connection back (at shutdown)."""
+        with self.writer:
+            if self._own is not None:
+                self._own.close()
+                self._own = None

@@ -87,7 +87,7 @@ class Lifecycle:
         self, db: Session, patient: Patient, clinician_id: int, body: SessionIn
     ) -> SessionOut:
         """A new session in state `created` (see `new_session`)."""
-        session = new_session(db, patient, clinician_id, body)
+        session, p = created_session(db, patient, clinician_id, body)
         storage.audit(
             db,
             AuditAction.create_session,
@@ -96,6 +96,7 @@ class Lifecycle:
             session_id=session.id,
         )
         db.commit()
+        self._live.warm.created(session, p)
         return self._live.session_out(db, session)
 
     def start(self, db: Session, session: FittingSession, clinician_id: int) -> SessionOut:
@@ -302,6 +303,13 @@ def new_session(
     """A new session in state `created`, with its personalizer and task at their start: at the
     patient's accepted θ with it as the prior (both taken into the session's range), unless
     told where to start."""
+    return created_session(db, patient, clinician_id, body)[0]
+
+
+def created_session(
+    db: Session, patient: Patient, clinician_id: int, body: SessionIn
+) -> tuple[FittingSession, base.Personalizer]:
+    """`new_session`, and the personalizer it was created with."""
     safe = safe_range_of(body)
     if body.start_theta is not None:
         check_inside(safe, body.start_theta, "start_theta")
@@ -329,7 +337,7 @@ def new_session(
         subject = task_sources.subject_parameters(body.subject)
     elif body.task == TaskKind.kinematic:
         subject = {"arm": dataclasses.asdict(task_sources.patient_arm(patient))}
-    return storage.create_session(
+    session = storage.create_session(
         db,
         patient.id,
         clinician_id,
@@ -349,6 +357,7 @@ def new_session(
         stop_when_confident=body.stop_when_confident,
         prior_session_id=prior_session_id,
     )
+    return session, p
 
 
 FINISHING = (EndReason.planned, EndReason.confident)

@@ -6,8 +6,9 @@
       ├─ warm: its personalizer (and simulated task) as that row says, kept from the last reach
       ├─ step.step_reach ──────────────── pure: row to store, next session, answer, end/pause
       ├─ events built once ────────────── the dashboards' JSON and the scene's part beside it
-      ├─ gate.record ──────────────────── group commit (SQLite), the reach's announcement in it,
-      │                                   and the session's end when the reach ends it
+      ├─ gate.record ──────────────────── group commit (SQLite: on the writer's own connection,
+      │                                   the reach's given back), the reach's announcement in
+      │                                   it, and the session's end when the reach ends it
       ├─ lifecycle pause / confident end ─ when the step says so (its own commit)
       ▼
     the answer: the device's WebSocket or REST reply, or the simulation's next reach
@@ -27,9 +28,11 @@ order they were committed. When a session ends, everything this process kept for
 dropped (`offer`: the live path subscribes to its own events).
 """
 
+import contextlib
 import dataclasses
 import threading
 from collections.abc import Callable
+from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -61,6 +64,17 @@ class Recorded:
     """Empty for a repeat of a stored reach: nothing new happened."""
 
 
+@dataclasses.dataclass(frozen=True, slots=True)
+class _Stepped:
+    """A reach stepped, not yet stored: what it comes to, its event, its write, and what is
+    kept warm once it is stored (the personalizer's state text and object, the task's)."""
+
+    outcome: step.Outcome
+    event: Event
+    recording: storage.Recording
+    kept: tuple[str, Any, tuple[str, Any] | None]
+
+
 def stored_answer(db: storage.Raw, session: LiveSession, index: int) -> ReachAnswer:
     """The answer that acknowledged reach `index` when it was recorded."""
     following = storage.theta_of(db, session.id, index + 1)
@@ -80,7 +94,10 @@ class Live:
         self._engine = open_db.kw["bind"]
         self.fanout = fanout
         self.presence = presence
-        self.gate = WriteGate(sqlite=self._engine.dialect.name == "sqlite")
+        self.gate = WriteGate(
+            sqlite=self._engine.dialect.name == "sqlite",
+            own_connection=lambda: storage.checked_out(self._engine),
+        )
         self.warm = Warm()
         fanout.subscribe(self)
         self._silence: dict[int, threading.Timer] = {}  # REST devices, until they fall silent
@@ -102,7 +119,13 @@ class Live:
         """
         with self.gate.session(session_id):
             with storage.connect(self._engine) as raw:
-                done = self._record(raw, session_id, reach, authorize)
+                stepped = self._step(raw, session_id, reach, authorize)
+                if isinstance(stepped, Recorded):
+                    return stepped
+                if not self.gate.writes_on_its_own:  # written on this connection
+                    done = self._store(raw, stepped)
+            if self.gate.writes_on_its_own:  # the connection is back before the writer's turn
+                done = self._store(None, stepped)
             if isinstance(done, Recorded):
                 return done
             outcome, event = done
@@ -112,15 +135,15 @@ class Live:
                     return Recorded(outcome.answer, (event,))
                 return Recorded(step.answer(changed), (event, self._announced(db, changed)))
 
-    def _record(
+    def _step(
         self,
         raw: storage.Raw,
         session_id: int,
         reach: ReachIn | None,
         authorize: Callable[[LiveSession | None], None] | None,
-    ) -> Recorded | tuple[step.Outcome, Event]:
-        """`record` up to the commit, on a pooled connection of its own (no ORM Session): what
-        it comes to, or the stored outcome whose end, pause or confidence is still to see."""
+    ) -> Recorded | _Stepped:
+        """`record` up to the write, on a pooled connection of its own (no ORM Session): the
+        stored answer of a repeated reach, or the reach stepped, ready to store."""
         try:
             session = storage.read_session(raw, session_id)
         except storage.NotFound:
@@ -147,30 +170,34 @@ class Live:
         if outcome.ending in ENDS_WITH_ITS_REACH:
             scored = storage.scored_columns(raw, session_id)
             ending = lifecycle.ending_with(outcome.session, outcome.ending, outcome.row, scored)
-        try:
-            self.gate.record(
-                raw,
-                storage.Recording(
-                    outcome.row,
-                    next_theta=outcome.session.theta,
-                    personalizer_state=outcome.personalizer_state,
-                    task_state=task_state,
-                    announce=(events.announcement(event) if self.fanout.cross_process else None),
-                    ending=ending,
-                ),
-            )
-        except storage.DuplicateIteration:  # another writer got there first: as it did
-            again = storage.read_session(raw, session_id)
-            return Recorded(stored_answer(raw, again, reach.iteration))
-        self.warm.keep(
-            session_id,
-            outcome.personalizer_state,
-            p,
-            None if person is None else (task_state, person),
+        recording = storage.Recording(
+            outcome.row,
+            next_theta=outcome.session.theta,
+            personalizer_state=outcome.personalizer_state,
+            task_state=task_state,
+            announce=(events.announcement(event) if self.fanout.cross_process else None),
+            ending=ending,
         )
+        kept = (outcome.personalizer_state, p, None if person is None else (task_state, person))
+        return _Stepped(outcome, event, recording, kept)
+
+    def _store(
+        self, raw: storage.Raw | None, stepped: _Stepped
+    ) -> Recorded | tuple[step.Outcome, Event]:
+        """Write the reach through the gate (on `raw`, or the gate's own connection): what it
+        comes to, or the stored outcome whose end, pause or confidence is still to see."""
+        outcome = stepped.outcome
+        try:
+            self.gate.record(raw, stepped.recording)
+        except storage.DuplicateIteration:  # another writer got there first: as it did
+            with contextlib.ExitStack() as stack:
+                raw = raw or stack.enter_context(storage.connect(self._engine))
+                again = storage.read_session(raw, outcome.session.id)
+                return Recorded(stored_answer(raw, again, outcome.row["index"]))
+        self.warm.keep(outcome.session.id, *stepped.kept)
         if outcome.ending is None and not outcome.may_be_confident:
-            return Recorded(outcome.answer, (event,))
-        return outcome, event
+            return Recorded(outcome.answer, (stepped.event,))
+        return outcome, stepped.event
 
     def _follow(self, db: Session, outcome: step.Outcome) -> FittingSession | None:
         """End or pause the session as the reach just stored says; the changed session
@@ -271,11 +298,13 @@ class Live:
             self.changed(db, storage.get_session(db, session_id))
 
     def stop(self) -> None:
-        """Stop watching REST devices fall silent (at shutdown)."""
+        """Stop watching REST devices fall silent, and give the writer's connection back (at
+        shutdown)."""
         with self._silence_lock:
             self._stopped = True
             for timer in self._silence.values():
                 timer.cancel()
+        self.gate.close()
 
     def fail(self, session_id: int, failure: str) -> None:
         """A simulated session whose task broke: failed, and said so (blocking)."""

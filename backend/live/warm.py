@@ -5,8 +5,10 @@ session, its task (the simulated person).
 The stored states stay the truth: an entry is used only while the session row still holds
 exactly the state text it was built from or wrote, so a reach recorded by another process,
 a restart or any other change of a state is simply a miss, and the object is rebuilt from
-the row. An entry is taken out for the length of a reach (an update that is then refused
-is never kept), and dropped when its session ends (`drop`).
+the row. A session created in this process starts warm (`created`): its first reach does not
+rebuild the personalizer it was just created with. An entry is taken out for the length of a
+reach (an update that is then refused is never kept), and dropped when its session ends
+(`drop`).
 """
 
 import json
@@ -15,6 +17,7 @@ from collections import OrderedDict
 from typing import Any
 
 import personalizer
+import storage
 from backend.live import task_sources
 from personalizer import base, one_session, task
 from storage import FittingSession, LiveSession, TaskKind
@@ -59,6 +62,16 @@ class Warm:
         return task_sources.simulated_task(
             TaskKind(session.task_kind), json.loads(session.task_state)
         )
+
+    def created(self, session: FittingSession, p: base.Personalizer) -> None:
+        """A session just created with personalizer `p`: kept on its scalar update, on the
+        state as the row holds it, under the text the row holds (an algorithm without a
+        scalar update is built at the first reach, as it would be anyway)."""
+        scalar = one_session.SCALAR.get(p.kind)
+        if scalar is None:
+            return
+        text = storage.stored_json(session.personalizer_state)
+        self.keep(session.id, text, scalar(p.settings, json.loads(text)))
 
     def keep(
         self,
