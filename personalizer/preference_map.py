@@ -17,7 +17,18 @@ interval too narrow (measured in docs/measurements.md, "The report map's interva
 1. *The lag.* A patient's score may show the θ of the same reach (relative degree 0, as
    most real sessions do) or of the reach before (1, the paper's grey-box patient, whose
    map fitted against the same reach's θ is biased toward where θ came from). Both are
-   fitted, to the same reaches 2..n, the score against θ_{i−d}.
+   fitted, to the same reaches 2..n, the score against θ_{i−d}. And the adaptation may
+   show only part of the map at once: subject A's score shows 84 % of it at the reach
+   before and the rest over the reaches before that (its Φ, Γ), and a fit against θ_{i−1}
+   alone puts the vertex of A's noise-free session 0.017 low. Each lag is also fitted
+   through the responses (γ, p) of `RESPONSES`, a share γ of the map at θ_{i−d} and the
+   rest through a first-order lag of pole p::
+
+       x̃_i = γ x(θ_{i−d}) + (1 − γ) r_i,   r_i = p r_{i−1} + (1 − p) x(θ_{i−d−1})
+
+   (x = [θ², θ, 1], r before the first reach at θ₀'s: a patient arrives practised), each
+   with the same three map coefficients, so that the evidence, not the count of
+   coefficients, chooses between them (A's noise-free session: 0.0003 low).
 2. *Learning.* A patient who is still learning the task scores worse on the first reaches
    whatever θ; while θ walks from θ₀ toward θ* that reads as a slope in θ. Each lag is
    fitted with and without learning terms e_i·[θ², θ, 1], e_i = exp(−(i − 1)/τ), τ =
@@ -32,9 +43,10 @@ interval too narrow (measured in docs/measurements.md, "The report map's interva
    session of 150 reaches, where a few reaches far from θ* carry the curvature, against
    n − 3 for a textbook fit (whose t would make the interval too short there).
 
-The four fits k are averaged by their evidence, w_k ∝ exp(−BIC_k/2), BIC_k = m ln(RSS_k/m)
-+ p_k ln m, with the unconditional covariance of the averaged coefficients (Buckland,
-Burnham & Augustin 1997), which adds the fits' disagreement to their own uncertainty::
+The eight fits k (two lags, two responses, with and without learning terms) are averaged
+by their evidence, w_k ∝ exp(−BIC_k/2), BIC_k = m ln(RSS_k/m) + p_k ln m, with the
+unconditional covariance of the averaged coefficients (Buckland, Burnham & Augustin 1997),
+which adds the fits' disagreement to their own uncertainty::
 
     λ̄ = Σ w_k λ_k,   Σ̄ = Σ w_k (Σ_k + (λ_k − λ̄)(λ_k − λ̄)ᵀ),   θ* = −λ̄1 / (2 λ̄0)
 
@@ -67,17 +79,21 @@ J                      score         that reach's score
 b                      —             the shape checks' bias estimate
 =====================  ============  =================================================
 
-What it assumes and where it breaks: one optimum, the lag 0 or 1 reach (a slower adaptation
-is part of the noise: its residuals are correlated, which the sandwich does not see), the
-learning roughly exponential within the first few τ reaches, and a session whose θ reached
-around θ* (the kernel sees about ±0.3 of it). A session that only walked up one wall
-extrapolates; the report says so. On a strongly asymmetric bathtub both checks are pulled
-the same way as the parabola, only less, so b can understate the bias: on the realistic
-family the interval covers θ* in 76–96 % of the sessions given one, not always 95 %, and
-says "undetermined" in 9–56 % of them. Failed reaches are
-left out before the pairs are made, so a lag of 1 pairs a score with the θ of the scored
-reach before it. An optimum needs `MIN_OPTIMUM_REACHES`. Closed form: a report prints the
-same numbers twice.
+What it assumes and where it breaks: one optimum, the lag 0 or 1 reach and one of the
+responses (an adaptation slower still is part of the noise: its residuals are correlated,
+which the sandwich does not see), the learning roughly exponential within the first few τ
+reaches, and a session whose θ reached around θ* (the kernel sees about ±0.3 of it). A
+closed-loop session is not a fixed design: its θ follow its own past scores, so a session
+whose early noise favoured one side goes on to sample that side, and least squares keeps
+some of that luck (on subject A's sessions of the default θ* is a mean 0.008 high, 0.3 of
+its sd, where the same θ paths scored without noise give it to 0.0001). A session that
+only walked up one wall extrapolates; the report says so. On a strongly asymmetric bathtub
+both checks are pulled the same way as the parabola, only less, so b can understate the
+bias: on the realistic family the interval covers θ* in 81–89 % of the default's sessions
+given one, not 95 %, and says "undetermined" in 12–21 % of them. Failed reaches are left
+out before the pairs are made, so a lag of 1 pairs a score with the θ of the scored reach
+before it. An optimum needs `MIN_OPTIMUM_REACHES`. Closed form: a report prints the same
+numbers twice.
 """
 
 import dataclasses
@@ -85,13 +101,16 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import stats
+from scipy import signal, stats
 
 MIN_REACHES = 4
 """Fewest scored reaches with a fit: three coefficients, and one residual for σ̂."""
 MIN_OPTIMUM_REACHES = 7
 """Fewest scored reaches with an optimum: the refits use reaches 2..n, at least two a
 coefficient (the learning terms' fits enter from 13)."""
+RESPONSES = ((1.0, 0.0), (0.8, 0.5))
+"""(γ, p) of the adaptation responses fitted: all of the map at the lag, or 0.8 of it and the
+rest through a first-order lag of pole 0.5."""
 LEARNING_DECAY = 8.0
 """τ, reaches: the decay of the learning terms."""
 SHAPE_BANDWIDTH = 0.15
@@ -194,6 +213,8 @@ class _Fit:
     bic: float
     lag: int
     """Relative degree: the score shows θ_{i−lag}."""
+    response: tuple[float, float]
+    """(γ, p): the share of the map the score shows at θ_{i−lag}, the pole of the rest."""
     learning: bool
     design: np.ndarray
     inverse_gram: np.ndarray
@@ -220,6 +241,7 @@ def _robust_fit(
     x: np.ndarray,
     y: np.ndarray,
     lag: int,
+    response: tuple[float, float],
     learning: bool,
     weight: np.ndarray | None = None,
     keep: int = 3,
@@ -243,17 +265,42 @@ def _robust_fit(
     rss = max(float(residual @ residual), m * (_ROUNDING * np.ptp(y)) ** 2, np.finfo(float).tiny)
     bic = m * np.log(rss / m) + p * np.log(m)
     head = slice(0, keep)
-    return _Fit(beta[head], covariance[head, head], float(bic), lag, learning, x, inverse, leverage)
+    return _Fit(
+        beta[head],
+        covariance[head, head],
+        float(bic),
+        lag,
+        response,
+        learning,
+        x,
+        inverse,
+        leverage,
+    )
 
 
-def _designs(theta: np.ndarray) -> list[tuple[int, bool, np.ndarray]]:
-    """(lag, learning, design) of the four fits, on reaches 2..n."""
+def _seen(values: np.ndarray, lag: int, response: tuple[float, float]) -> np.ndarray:
+    """What reaches 2..n show of per-reach `values` (columns): a share γ of those of reach
+    i − lag, the rest through a first-order lag of pole p of those of reach i − lag − 1 and
+    before (the reaches before the first at the first's values: a patient arrives practised)."""
+    share, pole = response
+    shown = values[1 - lag : len(values) - lag]
+    if share == 1.0:
+        return shown
+    before = np.concatenate([values[:lag], values[: len(values) - 1 - lag]])
+    rest, _ = signal.lfilter([1 - pole], [1, -pole], before, axis=0, zi=pole * values[:1])
+    return share * shown + (1 - share) * rest
+
+
+def _designs(theta: np.ndarray) -> list[tuple[int, tuple[float, float], bool, np.ndarray]]:
+    """(lag, response, learning, design) of the fits, on reaches 2..n."""
     n = len(theta)
     decay = np.exp(-np.arange(1, n) / LEARNING_DECAY)[:, None]
     out = []
     for lag in (0, 1):
-        x = _design(theta[1 - lag : n - lag])
-        out += [(lag, False, x), (lag, True, np.column_stack([x, decay * x]))]
+        for response in RESPONSES:
+            x = _seen(_design(theta), lag, response)
+            out.append((lag, response, False, x))
+            out.append((lag, response, True, np.column_stack([x, decay * x])))
     return out
 
 
@@ -303,7 +350,7 @@ def _local_vertex(
     for f in fits:
         shown = theta[1 - f.lag : len(theta) - f.lag]
         kernel = np.exp(-0.5 * ((shown - centre) / SHAPE_BANDWIDTH) ** 2)
-        local.append(_robust_fit(f.design, y, f.lag, f.learning, kernel))
+        local.append(_robust_fit(f.design, y, f.lag, f.response, f.learning, kernel))
     if any(f is None for f in local):
         return None
     return _vertex(*_average(local, weights))
@@ -319,9 +366,10 @@ def _cubic_vertex(
     """
     cubic = []
     for f in fits:
-        x = theta[1 - f.lag : len(theta) - f.lag] - star
-        columns = np.column_stack([x**3, x**2, x, np.ones_like(x), f.design[:, 3:]])
-        cubic.append(_robust_fit(columns, y, f.lag, f.learning, keep=4))
+        x = theta - star
+        powers = _seen(np.column_stack([x**3, x**2, x, np.ones_like(x)]), f.lag, f.response)
+        columns = np.column_stack([powers, f.design[:, 3:]])
+        cubic.append(_robust_fit(columns, y, f.lag, f.response, f.learning, keep=4))
     if any(f is None for f in cubic):
         return None
     c, covariance = _average(cubic, weights)
@@ -352,7 +400,7 @@ def _shape_bias(
 
 def _optimum(theta: np.ndarray, score: np.ndarray, confidence: float) -> Optimum | None:
     y = score[1:]
-    candidates = (_robust_fit(x, y, lag, learning) for lag, learning, x in _designs(theta))
+    candidates = (_robust_fit(x, y, *rest) for *rest, x in _designs(theta))
     fits = [f for f in candidates if f is not None]
     if not fits:
         return None

@@ -95,10 +95,10 @@ def adaptation_bias(iterations: int) -> float:
     registry.DEFAULT in ("bayes-quadratic", "bayes-evidence", "bayes-evidence-local"),
     strict=True,
     reason="the seed-3 session of bayes-quadratic (and of bayes-evidence and "
-    "bayes-evidence-local, the same θ here) is "
-    "one the calibrated interval misses (1.697-1.790 against θ* 1.673, its θ* 2.2 sds of such "
-    "sessions off); it covers θ* in 39 of seeds 0-39; bayes-local's and bayes-learning's "
-    "seed 3 is covered (1.640-1.808)",
+    "bayes-evidence-local, the same θ here) is one the interval misses (1.689-1.789 against "
+    "θ* 1.673): scored without noise its own θ path gives θ* to 0.0001, and with fresh noise "
+    "on that path θ̂ has an sd of 0.026, so its θ̂ 1.740 is its own noise, 2.5 sds of it; "
+    "the interval covers θ* in 39 of seeds 0-39 (95 % of 400 batched sessions)",
 )
 def test_recovers_the_optimum_of_a_simulated_session_within_its_noise():
     # Subject A at the paper's noise (σ = 16.8), the paper's 150 reaches. Seed 3 is a session
@@ -138,9 +138,9 @@ def coverage(theta: np.ndarray, score: np.ndarray, star: np.ndarray) -> tuple[fl
 
 @pytest.mark.parametrize("name", ["bayes-quadratic", "bayes-local"])
 def test_the_interval_covers_the_optimum_of_simulated_sessions_at_its_level(name):
-    # 100 sessions of subject A (lag 1, the paper's noise): measured 95 % (bayes-quadratic) and
-    # 98 % (bayes-local), median widths 0.150 and 0.151; over 500 sessions 93.8 % and 95.2 %.
-    # The fit against the same reach's θ with the textbook interval covered 78 % and 88 %.
+    # 100 sessions of subject A (lag 1, the paper's noise): measured 97 % (bayes-quadratic) and
+    # 98 % (bayes-local), median widths 0.152 and 0.147. The fit against the same reach's θ
+    # with the textbook interval covered 78 % and 88 %.
     traj = sessions(GreyBoxPatient([A] * 100, seed=11), name, 150)
     covered, width = coverage(traj.theta, traj.score, np.full(100, A.theta_star))
     assert covered >= 0.9 and width < 0.2  # covering by being wide is no cover
@@ -148,9 +148,9 @@ def test_the_interval_covers_the_optimum_of_simulated_sessions_at_its_level(name
 
 def test_the_interval_of_realistic_sessions_is_widened_by_their_shape_and_learning():
     # 40 realistic people (bathtub maps, noise that grows with the cost, learning; tuning
-    # population) with bayes-local: measured 77.5 % covered (of all 40, an undetermined
+    # population) with bayes-local: measured 72.5 % covered (of all 40, an undetermined
     # interval counted as a miss; the textbook interval: 10 % on the held-out population),
-    # median width 0.182. Below 95 %: both shape checks share some of the parabola's pull
+    # median width 0.168. Below 95 %: both shape checks share some of the parabola's pull
     # toward the shallower wall (docs/measurements.md)
     patient = SCENARIOS["realistic"].patient(TUNING, people=40, seeds=1)
     star = patient.theta_star.copy()
