@@ -1,11 +1,11 @@
 """Live events for dashboards: every committed iteration and state change, per session.
 
-An event's JSON is built once (`iteration_event`, `session_event`), before the transaction
-that commits the change; `Dashboards` is the fan-out's subscriber that hands it to each
-dashboard watching that session. Handing over never waits for a watcher: each watcher has a
-bounded queue, and one that falls `QUEUE_LIMIT` events behind is dropped (its stream closes);
-it reconnects with ``since`` and catches up from storage. So a slow watcher cannot slow a
-session, and none misses an event.
+An event's JSON is encoded once (`iteration_event`, `session_event`): a reach's when it is
+first read (nobody reads a reach nobody watches), a session change's when it is made;
+`Dashboards` is the fan-out's subscriber that hands it to each dashboard watching that session.
+Handing over never waits for a watcher: each watcher has a bounded queue, and one that falls
+`QUEUE_LIMIT` events behind is dropped (its stream closes); it reconnects with ``since`` and
+catches up from storage. So a slow watcher cannot slow a session, and none misses an event.
 """
 
 import asyncio
@@ -41,18 +41,20 @@ def scene_reach(row: Mapping[str, Any], speed: float | None) -> dict[str, Any]:
 def iteration_event(row: Mapping[str, Any], session: LiveSession, device_connected: bool) -> Event:
     """``{"type": "iteration", "iteration", "session"}`` for a just-recorded reach (its row,
     and the session after it), with what the 3D scene shows of it beside (not in the
-    dashboards' text). The fields are the API's (`IterationOut`, `SessionOut`), encoded here
-    in one pass without validating again what storage already checked."""
-    text = _ENCODER.encode(
-        {
+    dashboards' text). The fields are the API's (`IterationOut`, `SessionOut`), encoded in
+    one pass without validating again what storage already checked, when first read."""
+
+    def encoded() -> str:
+        fields = {
             "type": "iteration",
             "iteration": IterationOut.fields_of(row),
             "session": SessionOut.fields_of(
                 session, accepted_theta=None, device_connected=device_connected
             ),
         }
-    ).decode()
-    return Event(session.id, text, row["index"], scene=scene_reach(row, session.speed))
+        return _ENCODER.encode(fields).decode()
+
+    return Event(session.id, encoded, row["index"], scene=scene_reach(row, session.speed))
 
 
 def session_event(session: SessionOut) -> Event:

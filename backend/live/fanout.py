@@ -1,11 +1,12 @@
-"""Fan-out: a committed change, already serialised, handed to every subscriber.
+"""Fan-out: a committed change, as one value, handed to every subscriber.
 
-A recorded reach is a value (`Event`): its JSON is built once, inside the transaction that
-stores the reach, and never again. After the commit, and outside every lock, `Fanout.publish`
-offers it to each subscriber: the dashboards' event streams (`backend.live.events`), the 3D
-scene, whoever else listens. Offering never waits: each subscriber has its own bounded
-queue, and one whose queue is full is dropped (it says so by refusing the offer), so a slow
-subscriber costs the device and the other subscribers nothing.
+A recorded reach is a value (`Event`): its JSON is encoded once, the first time it is read (a
+dashboard of this process watches the session, or another process is told inside the reach's
+transaction), and never again; a reach nobody watches is never encoded. After the commit, and
+outside every lock, `Fanout.publish` offers it to each subscriber: the dashboards' event
+streams (`backend.live.events`), the 3D scene, whoever else listens. Offering never waits: each
+subscriber has its own bounded queue, and one whose queue is full is dropped (it says so by
+refusing the offer), so a slow subscriber costs the device and the other subscribers nothing.
 
 Across processes (PostgreSQL), the events come from `storage.notify` instead, in commit
 order; see `Fanout.committed`.
@@ -16,6 +17,7 @@ import queue
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, Protocol
 
 log = logging.getLogger(__name__)
@@ -24,8 +26,8 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class Event:
     session_id: int
-    text: str
-    """The JSON a dashboard is sent, encoded once."""
+    encoded: str | Callable[[], str]
+    """The JSON a dashboard is sent (`text`), or what encodes it when it is first read."""
     index: int | None = None
     """The iteration it reports; None for a change of the session alone."""
     missed: bool = False
@@ -36,6 +38,12 @@ class Event:
     subscribers reads the row again."""
     ended: bool = False
     """The session has ended: whoever keeps something per session may drop it."""
+
+    @cached_property
+    def text(self) -> str:
+        """The JSON a dashboard is sent, encoded once (any thread: two threads reading it
+        first at once may both encode it, to the same text)."""
+        return self.encoded if isinstance(self.encoded, str) else self.encoded()
 
 
 class Subscriber(Protocol):

@@ -10,6 +10,7 @@ from collections.abc import Callable
 import storage
 from backend.live.events import Dashboards, Watcher, announcement, parse_event
 from backend.live.fanout import Event, Fanout, ThreadSubscriber
+from backend.schemas import ReachIn
 from tests.helpers import connected_session
 
 REACHES = 12
@@ -173,6 +174,16 @@ def test_a_reach_event_says_of_the_reach_and_the_session_what_the_api_says(clien
     assert rows[1]["discard_reason"] and rows[0]["discard_reason"] is None
     assert told[-1]["session"] == session  # after the last reach, as the API says it
     assert json.loads(json.dumps(got.events[0].scene["trajectory"])) == trajectory
+
+
+def test_a_reach_nobody_watches_is_published_without_being_encoded(client, auth, patient):
+    session_id, _ = connected_session(client, auth, patient, iterations=REACHES)
+    live = client.app.state.live
+    recorded = live.record(session_id, ReachIn(iteration=1, score=101.0))
+    live.publish(recorded)  # to every subscriber: the dashboards, the 3D scene, the live path
+    (event,) = recorded.events
+    assert "text" not in vars(event)  # nobody read it, so it was never encoded
+    assert json.loads(event.text)["iteration"]["index"] == 1  # read, it is encoded then
 
 
 def test_an_event_too_long_to_announce_makes_its_watchers_catch_up_from_storage():
