@@ -149,6 +149,15 @@ def evidence(
     on_edge = (theta <= theta_min + edge) | (theta >= theta_max - edge)
     untried = (theta < lowest - edge) | (theta > highest + edge)
     not_concave = _convexity_z(applied, scores) > Z_95
+    found_nothing = on_edge | untried | not_concave
+    spread, verdict = _verdicts(theta, sd, found_nothing, rule)
+    return Evidence(theta, sd, lowest, highest, on_edge, untried, not_concave, spread, verdict)
+
+
+def _verdicts(
+    theta: np.ndarray, sd: np.ndarray, found_nothing: np.ndarray, rule: Rule
+) -> tuple[np.ndarray, np.ndarray]:
+    """The spread over the rule's window and the verdict codes, after each reach."""
     spread = np.full(theta.shape, np.nan)
     w = rule.window
     if len(theta) >= w:
@@ -157,8 +166,15 @@ def evidence(
             window.max(axis=-1) - theta[w - 1 :], theta[w - 1 :] - window.min(axis=-1)
         )
     confident = (spread <= rule.settle_tolerance) & (Z_95 * sd <= rule.confident_half_width)
-    verdict = np.where(on_edge | untried | not_concave, 2, np.where(confident, 1, 0))
-    return Evidence(theta, sd, lowest, highest, on_edge, untried, not_concave, spread, verdict)
+    return spread, np.where(found_nothing, 2, np.where(confident, 1, 0))
+
+
+def under(e: Evidence, rule: Rule) -> Evidence:
+    """The same evidence read by another rule (its window and thresholds): what the tuning
+    scores many rules with, the rules' common inputs computed once."""
+    found_nothing = e.on_edge | e.untried | e.not_concave
+    spread, verdict = _verdicts(e.theta, e.sd, found_nothing, rule)
+    return dataclasses.replace(e, spread=spread, verdict=verdict)
 
 
 @dataclasses.dataclass(frozen=True)

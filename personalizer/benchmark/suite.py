@@ -152,9 +152,12 @@ def scenario_groups(
     seeds: int = 10,
     seed: int = 0,
 ) -> list[Group]:
-    """The chosen scenarios (None: all of them; a family's name: its scenarios) as groups."""
+    """The chosen scenarios (None: all of them; a family's name: its scenarios) as groups,
+    each once."""
     chosen = list(SCENARIOS) if chosen is None else chosen
-    chosen = [scenario for name in chosen for scenario in FAMILIES.get(name, [name])]
+    chosen = list(
+        dict.fromkeys(scenario for name in chosen for scenario in FAMILIES.get(name, [name]))
+    )
     for name in chosen:
         if name not in SCENARIOS:
             raise ValueError(f"unknown scenario {name!r}; use {list(SCENARIOS)}")
@@ -169,13 +172,19 @@ def hard_ratio(subject: Subject) -> float:
     return subject.sigma / abs(subject.lam[0])
 
 
-def group_rows(group: Group, name: str, noise_scale: float) -> list[Summary]:
-    """The group's row for personalizer `name`, and its hard part's when it has one."""
+def group_sessions(group: Group, name: str, noise_scale: float) -> tuple[Any, Trajectory]:
+    """The group's patients at `noise_scale` and their sessions with personalizer `name`, in
+    the group's range, warm-started from the patients' accepted θ where the group is warm."""
     patients = group.patients(noise_scale)
     priors = None
     if group.warm:
         priors = [base.Prior(float(t), WARM_PRIOR_SD) for t in patients.accepted]
-    traj = sessions(patients, name, group.iterations, priors, group.theta_range)
+    return patients, sessions(patients, name, group.iterations, priors, group.theta_range)
+
+
+def group_rows(group: Group, name: str, noise_scale: float) -> list[Summary]:
+    """The group's row for personalizer `name`, and its hard part's when it has one."""
+    patients, traj = group_sessions(group, name, noise_scale)
     probe = probe_amplitude(name)
     rows = [summarise(group.label, name, traj, noise_scale, probe, group.theta_range)]
     if group.hard_ratio is not None:

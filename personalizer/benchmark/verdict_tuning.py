@@ -1,11 +1,15 @@
 """Choosing the verdict's thresholds (`verdict.Rule`) by their precision on tuning sessions.
 
-The sessions of each group (and noise scale) are run once; every candidate rule is then
-evaluated on them. A rule is admissible when in every group at least `PRECISION` of the
-sessions it calls `converged` end within ±0.1 of θ* (the clinical bar), by a margin of one
-standard error of that share (so that it holds on other populations, not only on these; a
-group where it calls none does not count against it); among the admissible rules the one that
-calls the most sessions converged, pooled over the groups, wins.
+The sessions of each group (and noise scale) are run once, as the suite runs them (the
+group's range, warm-started where the group is); the rules' common evidence is computed
+once per group and every candidate rule then reads it (`verdict.under`). Per group a rule
+has a **precision** (of the sessions it calls `converged`, the share that end within ±0.1 of
+θ*, the clinical bar) and a **recall** (of the sessions that end within ±0.1, the share it
+calls `converged`). It *holds* a group when its precision less one standard error of that
+share is at least `PRECISION` (so that it holds on other populations, not only on these), or
+when it calls none there. Rules are ranked by the number of groups they fail, then by the
+share of sessions they call converged, pooled over the groups: the first holds everywhere
+if any rule of the grid does.
 Use it on tuning populations only (`synergyfit benchmark --tune-verdict --scenario-seed 1`).
 """
 
@@ -17,7 +21,7 @@ import numpy as np
 
 from personalizer import registry, verdict
 from personalizer.benchmark.metrics import BAND
-from personalizer.benchmark.suite import Group, probe_amplitude, sessions
+from personalizer.benchmark.suite import Group, group_sessions, probe_amplitude
 
 PRECISION = 0.95
 GRID = tuple(
@@ -29,21 +33,69 @@ GRID = tuple(
 
 
 @dataclasses.dataclass(frozen=True)
+class GroupScore:
+    """One rule on one group's sessions (final verdicts)."""
+
+    group: str
+    sessions: int
+    within: float
+    """Share of the sessions ending within ±0.1 of θ*, whatever the verdict."""
+    converged: float
+    """Share of the sessions called converged."""
+    precision: float | None
+    """Of those, the share within ±0.1 (None: none called)."""
+    recall: float | None
+    """Of the sessions within ±0.1, the share called converged (None: none within)."""
+    margin: float | None
+    """Precision less one standard error (None: none called)."""
+
+    @property
+    def holds(self) -> bool:
+        return self.margin is None or self.margin >= PRECISION
+
+
+@dataclasses.dataclass(frozen=True)
 class Candidate:
     rule: verdict.Rule
+    groups: tuple[GroupScore, ...]
     converged: float
     """Pooled share of sessions whose final verdict is converged."""
     precision: float | None
     """Pooled precision (None: converged in none)."""
-    worst_precision: float | None
-    """The lowest precision over the groups (None: converged in none)."""
-    worst_group: str | None
-    worst_margin: float | None
-    """The lowest precision minus its standard error over the groups."""
+    recall: float | None
+    """Pooled share of the sessions within ±0.1 that are called converged."""
+
+    @property
+    def failing(self) -> list[str]:
+        """The groups where the rule does not hold the bar."""
+        return [g.group for g in self.groups if not g.holds]
 
     @property
     def admissible(self) -> bool:
-        return self.worst_margin is None or self.worst_margin >= PRECISION
+        return not self.failing
+
+    @property
+    def worst(self) -> GroupScore | None:
+        """The group of lowest precision (None: converged in none)."""
+        scored = [g for g in self.groups if g.precision is not None]
+        return min(scored, key=lambda g: g.precision) if scored else None
+
+
+def _score(label: str, converged: np.ndarray, within: np.ndarray) -> GroupScore:
+    called = int(converged.sum())
+    precision = float(np.mean(within[converged])) if called else None
+    margin = None
+    if precision is not None:
+        margin = precision - np.sqrt(precision * (1 - precision) / called)
+    return GroupScore(
+        label,
+        len(within),
+        float(np.mean(within)),
+        float(np.mean(converged)),
+        precision,
+        float(np.mean(converged[within])) if within.any() else None,
+        margin,
+    )
 
 
 def tune(
@@ -52,59 +104,74 @@ def tune(
     personalizer: str = registry.DEFAULT,
     rules: Sequence[verdict.Rule] = GRID,
 ) -> list[Candidate]:
-    """Every rule scored on the groups' sessions, the best admissible first."""
+    """Every rule scored on the groups' sessions, best first (module doc)."""
     runs = []
-    for group, noise in itertools.product(groups, noise_scales):
-        traj = sessions(group.patients(noise), personalizer, group.iterations)
-        within = np.abs(traj.theta_hat[-1] - traj.theta_star[-1]) <= BAND
-        runs.append((f"{group.label} × {noise}", traj, within))
     probe = probe_amplitude(personalizer)
+    for group, noise in itertools.product(groups, noise_scales):
+        _, traj = group_sessions(group, personalizer, noise)
+        within = np.abs(traj.theta_hat[-1] - traj.theta_star[-1]) <= BAND
+        lo, hi = group.theta_range
+        e = verdict.evidence(
+            traj.theta_hat,
+            traj.uncertainty,
+            traj.theta,
+            traj.score,
+            probe_amplitude=probe,
+            theta_min=lo,
+            theta_max=hi,
+        )
+        runs.append((f"{group.label} × {noise}", e, within))
     candidates = []
     for rule in rules:
-        called, right, precisions, margins = [], [], {}, {}
-        for label, traj, within in runs:
-            e = verdict.evidence(
-                traj.theta_hat,
-                traj.uncertainty,
-                traj.theta,
-                traj.score,
-                probe_amplitude=probe,
-                rule=rule,
-            )
-            converged = e.verdict[-1] == 1
+        scores, called, right = [], [], []
+        for label, e, within in runs:
+            converged = verdict.under(e, rule).verdict[-1] == 1
+            scores.append(_score(label, converged, within))
             called.append(converged)
-            right.append(within[converged])
-            if converged.any():
-                p = float(np.mean(within[converged]))
-                precisions[label] = p
-                margins[label] = p - np.sqrt(p * (1 - p) / converged.sum())
-        worst = min(precisions, key=precisions.get) if precisions else None
-        pooled = np.concatenate(right)
+            right.append(within)
+        pooled = _score("pooled", np.concatenate(called), np.concatenate(right))
         candidates.append(
-            Candidate(
-                rule,
-                float(np.mean(np.concatenate(called))),
-                float(np.mean(pooled)) if len(pooled) else None,
-                precisions[worst] if worst else None,
-                worst,
-                min(margins.values()) if margins else None,
-            )
+            Candidate(rule, tuple(scores), pooled.converged, pooled.precision, pooled.recall)
         )
-    return sorted(candidates, key=lambda c: (not c.admissible, -c.converged))
+    return sorted(candidates, key=lambda c: (len(c.failing), -c.converged))
+
+
+def _share(value: float | None) -> str:
+    return "—" if value is None else f"{value:.1%}"
+
+
+def format_groups(candidate: Candidate, title: str) -> str:
+    """One rule's figures, group by group."""
+    lines = [
+        f"\n{title}: {candidate.rule}",
+        f"{'sessions':>8} {'within':>7} {'converged':>9} {'precision':>9} {'recall':>7} "
+        f"{'holds':>5}  group",
+    ]
+    for g in candidate.groups:
+        lines.append(
+            f"{g.sessions:>8} {g.within:>7.1%} {g.converged:>9.1%} {_share(g.precision):>9} "
+            f"{_share(g.recall):>7} {'yes' if g.holds else 'no':>5}  {g.group}"
+        )
+    return "\n".join(lines)
 
 
 def format_candidates(candidates: list[Candidate], top: int = 15) -> str:
     lines = [
-        f"\nverdict thresholds on these sessions (admissible: precision − 1 SE ≥ {PRECISION:.0%} "
-        "in every group; best first)",
+        f"\nverdict thresholds on these sessions (a rule holds a group when its precision − 1 SE "
+        f"≥ {PRECISION:.0%} there; fewest groups failed first, then most converged)",
         f"{'window':>6} {'settle±':>7} {'95%±':>5} {'converged':>9} {'precision':>9} "
-        f"{'worst':>7}  group",
+        f"{'recall':>7} {'worst':>7} {'fails':>5}  worst group",
     ]
     for c in candidates[:top]:
-        pooled = "—" if c.precision is None else f"{c.precision:.1%}"
-        worst = "—" if c.worst_precision is None else f"{c.worst_precision:.1%}"
+        worst = c.worst
         lines.append(
             f"{c.rule.window:>6} {c.rule.settle_tolerance:>7} {c.rule.confident_half_width:>5} "
-            f"{c.converged:>9.1%} {pooled:>9} {worst:>7}  {c.worst_group or ''}"
+            f"{c.converged:>9.1%} {_share(c.precision):>9} {_share(c.recall):>7} "
+            f"{_share(worst and worst.precision):>7} {len(c.failing):>5}  "
+            f"{worst.group if worst else ''}"
         )
+    lines.append(format_groups(candidates[0], "the first rule"))
+    product = next((c for c in candidates if c.rule == verdict.DEFAULT), None)
+    if product is not None and product is not candidates[0]:
+        lines.append(format_groups(product, "the product's rule (verdict.DEFAULT)"))
     return "\n".join(lines)

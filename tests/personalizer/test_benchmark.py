@@ -1,7 +1,10 @@
 import json
 
 from backend.cli import main
-from personalizer import TUNINGS, registry
+from personalizer import TUNINGS, registry, verdict
+from personalizer.benchmark.suite import run_suite, scenario_group, scenario_groups
+from personalizer.benchmark.verdict_tuning import tune
+from personalizer.scenarios import SCENARIOS, TUNING
 
 
 def test_benchmark_json_has_a_row_per_subject_and_personalizer(capsys):
@@ -80,3 +83,30 @@ def test_tune_verdict_scores_the_candidate_thresholds(capsys):
     assert main([*args, "--population", "3", "--population-seeds", "2"]) == 0
     text = capsys.readouterr().out
     assert "verdict thresholds on these sessions" in text and "worst" in text
+    assert "precision  recall holds  group" in text and "stationary (tuning 3×2" in text
+
+
+def test_the_tuning_reads_the_sessions_the_suite_reports():
+    # a warm-started group in its own range (0.8-2.6): the tuning's figures for the product's
+    # rule are the suite's row, so thresholds are chosen on the sessions the benchmark reports
+    group = scenario_group("realistic-warm", TUNING, people=20, seeds=2)
+    (row,) = run_suite([group], [registry.DEFAULT])
+    product = next(c for c in tune([group]) if c.rule == verdict.DEFAULT)
+    (score,) = product.groups
+    assert row.converged > 0 and score.sessions == row.runs == 40
+    assert (score.within, score.converged, score.precision) == (
+        row.within,
+        row.converged,
+        row.precision,
+    )
+
+
+def test_every_scenario_is_one_group_once():
+    labels = [g.label.split(" (")[0] for g in scenario_groups(None)]
+    assert labels == list(SCENARIOS)
+    assert [g.label.split(" (")[0] for g in scenario_groups(["realistic", "realistic-lag"])] == [
+        "realistic",
+        "realistic-60",
+        "realistic-lag",
+        "realistic-warm",
+    ]

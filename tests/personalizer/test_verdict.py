@@ -103,6 +103,21 @@ def test_the_batch_rules_agree_with_one_session_at_a_time():
     assert len(set(e.verdict[-1])) == 3  # the rules were each exercised
 
 
+def test_evidence_read_under_another_rule_is_that_rules_own():
+    rng = np.random.default_rng(8)
+    theta_hat = 1.6 + np.cumsum(rng.normal(0, 0.01, (60, 40)), axis=0)
+    sd = rng.uniform(0.01, 0.1, (60, 40))
+    applied = np.clip(theta_hat + rng.normal(0, 0.05, (60, 40)), 0.8, 2.4)
+    scores = 150 - 80 * (applied - 1.6) ** 2 + rng.normal(0, 5, (60, 40))
+    e = verdict.evidence(theta_hat, sd, applied, scores, probe_amplitude=PROBE)
+    for rule in (verdict.Rule(25, 0.03, 0.08), verdict.Rule(40, 0.08, 0.2)):
+        own = verdict.evidence(theta_hat, sd, applied, scores, probe_amplitude=PROBE, rule=rule)
+        read = verdict.under(e, rule)
+        assert_array_equal(read.spread, own.spread)
+        assert_array_equal(read.verdict, own.verdict)
+        assert not np.array_equal(read.verdict, e.verdict)  # the rule changed something
+
+
 def test_stop_now_after_confirm_converged_verdicts_in_a_row():
     hats, sds = [1.6] * 40, [0.04] * 40
     applied = [1.5, 1.6, 1.7, 1.65] * 10
