@@ -24,6 +24,8 @@ from personalizer.benchmark.metrics import BAND
 from personalizer.benchmark.suite import Group, group_sessions, probe_amplitude
 
 PRECISION = 0.95
+MOVE_REACHES = 60
+"""Reaches over which a session's move of θ̂ is read beside its verdict (`GroupScore`)."""
 GRID = tuple(
     verdict.Rule(window, tolerance, half_width)
     for window, tolerance, half_width in itertools.product(
@@ -48,6 +50,11 @@ class GroupScore:
     """Of the sessions within ±0.1, the share called converged (None: none within)."""
     margin: float | None
     """Precision less one standard error (None: none called)."""
+    sd: tuple[float | None, float | None] = (None, None)
+    """Median final sd of θ̂ of the right and of the wrong converged sessions (None: none)."""
+    moved: tuple[float | None, float | None] = (None, None)
+    """Median |θ̂ move| over the last `MOVE_REACHES` of the right and of the wrong converged
+    sessions: whether the wrong calls are any less settled than the right ones."""
 
     @property
     def holds(self) -> bool:
@@ -81,12 +88,23 @@ class Candidate:
         return min(scored, key=lambda g: g.precision) if scored else None
 
 
-def _score(label: str, converged: np.ndarray, within: np.ndarray) -> GroupScore:
+def _median(values: np.ndarray) -> float | None:
+    return float(np.median(values)) if len(values) else None
+
+
+def _score(
+    label: str,
+    converged: np.ndarray,
+    within: np.ndarray,
+    sd: np.ndarray | None = None,
+    moved: np.ndarray | None = None,
+) -> GroupScore:
     called = int(converged.sum())
     precision = float(np.mean(within[converged])) if called else None
     margin = None
     if precision is not None:
         margin = precision - np.sqrt(precision * (1 - precision) / called)
+    right, wrong = converged & within, converged & ~within
     return GroupScore(
         label,
         len(within),
@@ -95,6 +113,8 @@ def _score(label: str, converged: np.ndarray, within: np.ndarray) -> GroupScore:
         precision,
         float(np.mean(converged[within])) if within.any() else None,
         margin,
+        (None, None) if sd is None else (_median(sd[right]), _median(sd[wrong])),
+        (None, None) if moved is None else (_median(moved[right]), _median(moved[wrong])),
     )
 
 
@@ -120,13 +140,14 @@ def tune(
             theta_min=lo,
             theta_max=hi,
         )
-        runs.append((f"{group.label} × {noise}", e, within))
+        moved = np.abs(traj.theta_hat[-1] - traj.theta_hat[-min(MOVE_REACHES, len(e.theta))])
+        runs.append((f"{group.label} × {noise}", e, within, moved))
     candidates = []
     for rule in rules:
         scores, called, right = [], [], []
-        for label, e, within in runs:
+        for label, e, within, moved in runs:
             converged = verdict.under(e, rule).verdict[-1] == 1
-            scores.append(_score(label, converged, within))
+            scores.append(_score(label, converged, within, e.sd[-1], moved))
             called.append(converged)
             right.append(within)
         pooled = _score("pooled", np.concatenate(called), np.concatenate(right))
@@ -140,17 +161,23 @@ def _share(value: float | None) -> str:
     return "—" if value is None else f"{value:.1%}"
 
 
+def _pair(values: tuple[float | None, float | None]) -> str:
+    return "/".join("—" if v is None else f"{v:.3f}" for v in values)
+
+
 def format_groups(candidate: Candidate, title: str) -> str:
-    """One rule's figures, group by group."""
+    """One rule's figures, group by group, with the sd and the move of θ̂ over the last
+    `MOVE_REACHES` reaches of its right and its wrong converged sessions (medians)."""
     lines = [
         f"\n{title}: {candidate.rule}",
         f"{'sessions':>8} {'within':>7} {'converged':>9} {'precision':>9} {'recall':>7} "
-        f"{'holds':>5}  group",
+        f"{'holds':>5} {'sd right/wrong':>14} {'moved right/wrong':>17}  group",
     ]
     for g in candidate.groups:
         lines.append(
             f"{g.sessions:>8} {g.within:>7.1%} {g.converged:>9.1%} {_share(g.precision):>9} "
-            f"{_share(g.recall):>7} {'yes' if g.holds else 'no':>5}  {g.group}"
+            f"{_share(g.recall):>7} {'yes' if g.holds else 'no':>5} {_pair(g.sd):>14} "
+            f"{_pair(g.moved):>17}  {g.group}"
         )
     return "\n".join(lines)
 
