@@ -1,12 +1,13 @@
 """The live path's statements on the DB-API connection itself.
 
-A reach runs three statements: the session's read, its conditional UPDATE and the iteration's
-INSERT. Through SQLAlchemy each costs more CPU (the compiled-cache lookup, parameter and result
-processing) than SQLite's durable commit of all three, so these are written here once per
-dialect as SQL text and run on the raw cursor of the caller's connection, inside its
-transaction; the values SQLAlchemy would convert (JSON, times, enums) are converted here, to
-exactly what it stores and returns. A driver's error is raised as SQLAlchemy's own
-(`sqlalchemy.exc.OperationalError`, `IntegrityError`, ...), as every other statement's is.
+A reach runs the session's read, its conditional UPDATE and the iteration's INSERT (on
+PostgreSQL the two writes are one statement, `storage.iterations`). Through SQLAlchemy each
+costs more CPU (the compiled-cache lookup, parameter and result processing) than SQLite's
+durable commit of all three, so these are written here once per dialect as SQL text and run
+on the raw cursor of the caller's connection, inside its transaction; the values SQLAlchemy
+would convert (JSON, times, enums) are converted here, to exactly what it stores and returns.
+A driver's error is raised as SQLAlchemy's own (`sqlalchemy.exc.OperationalError`,
+`IntegrityError`, ...), as every other statement's is.
 Everything else goes through the ORM or Core.
 
 That connection is a Session's, or for a reach one of the engine's pooled connections checked
@@ -57,14 +58,35 @@ class Raw:
             self.connection.rollback()
 
     def close(self) -> None:
-        """Back to the pool (what was not committed is rolled back)."""
+        """Back to the pool (what was not committed is rolled back), as the pool's others are:
+        out of autocommit."""
+        if self.dialect.name == "postgresql":
+            try:
+                self.connection.rollback()  # nothing, unless a `begin` was left open
+                self.connection.driver_connection.autocommit = False
+            except self.dialect.loaded_dbapi.Error:
+                self.connection.invalidate()  # broken: it is not put back in the pool
         self.connection.close()
 
 
 def checked_out(engine: Engine) -> Raw:
-    """A pooled connection of `engine`, out of the pool until its `close`."""
+    """A pooled connection of `engine`, out of the pool until its `close`.
+
+    On PostgreSQL it is in autocommit while checked out: each statement is its own
+    transaction, so a reach's read and its write (one statement, `storage.iterations`) are one
+    round trip each, where BEGIN and COMMIT would be two more; what needs several statements
+    together opens a transaction with `begin`."""
     with translated(engine.dialect):
-        return Raw(engine.raw_connection(), engine.dialect)
+        connection = engine.raw_connection()
+    raw = Raw(connection, engine.dialect)
+    if engine.dialect.name == "postgresql":
+        try:
+            with translated(engine.dialect):
+                connection.driver_connection.autocommit = True
+        except BaseException:
+            connection.close()
+            raise
+    return raw
 
 
 @contextmanager
@@ -76,6 +98,13 @@ def connect(engine: Engine) -> Iterator[Raw]:
         yield raw
     finally:
         raw.close()
+
+
+def begin(db: Session | Raw, cursor: Any) -> None:
+    """The statements that follow on `cursor` commit together: a transaction, where `db` is a
+    connection in autocommit (`connect` on PostgreSQL); a Session's always is one."""
+    if isinstance(db, Raw) and db.dialect.name == "postgresql":
+        cursor.execute("BEGIN")
 
 
 @contextmanager

@@ -6,6 +6,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 from sqlalchemy import func, select
+from sqlalchemy.dialects import postgresql
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, undefer
 
@@ -41,17 +42,29 @@ def _as_json(name: str, dialect: str) -> str:
     return f"CAST(:{name} AS JSON)" if dialect == "postgresql" else f":{name}"
 
 
-def _statements(dialect: str) -> tuple[str, str, str, str]:
-    """The conditional UPDATE of the session and the INSERT of the iteration (`dbapi`); the
-    session's end and its audit entry, for a reach that ends it."""
-    move_on = f"""
+_MOVE_ON = """
 UPDATE fitting_sessions SET next_iteration = next_iteration + 1, theta = :next_theta,
-  theta_hat = :next_theta_hat, personalizer_state = {_as_json("state", dialect)},
-  task_state = {_as_json("task_state", dialect)}
+  theta_hat = :next_theta_hat, personalizer_state = {state}, task_state = {task_state}
 WHERE id = :session_id AND state = 'running' AND next_iteration = :index"""
-    values = ", ".join(_as_json(c, dialect) if c in _JSON else f":{c}" for c in _COLUMNS)
+
+
+def _typed(column: str) -> str:
+    """A parameter cast to its column's type (PostgreSQL: an INSERT ... SELECT does not
+    give its parameters their columns' types); a length is left to the column to check."""
+    kind = Iteration.__table__.c[column].type.compile(dialect=postgresql.dialect())
+    return f"CAST(:{column} AS {kind.partition('(')[0]})"
+
+
+def _statements(dialect: str) -> dict[str, str]:
+    """The reach's write (`dbapi`): on SQLite the conditional UPDATE of the session and the
+    INSERT of the iteration; on PostgreSQL both in one statement (``store``, and
+    ``store_announced`` with the reach's announcement), one round trip that stores the row only
+    if the UPDATE matched, and needs no transaction of its own. Then the session's end and its
+    audit entry, for a reach that ends it."""
+    move_on = _MOVE_ON.format(
+        state=_as_json("state", dialect), task_state=_as_json("task_state", dialect)
+    )
     columns = ", ".join(f'"{c}"' for c in _COLUMNS)
-    insert = f"INSERT INTO iterations ({columns}) VALUES ({values})"
     end = f"""
 UPDATE fitting_sessions SET state = :state, end_reason = :end_reason,
   result = {_as_json("result", dialect)}, held_theta = NULL, ended_at = :at
@@ -59,7 +72,19 @@ WHERE id = :session_id"""
     audit = f"""
 INSERT INTO audit_log (at, clinician_id, action, patient_id, session_id, detail)
 VALUES (:at, NULL, :action, :patient_id, :session_id, {_as_json("detail", dialect)})"""
-    return tuple(dbapi.sql(statement, dialect) for statement in (move_on, insert, end, audit))
+    statements = {"end": end, "audit": audit}
+    if dialect == "postgresql":
+        typed = ", ".join(_as_json(c, dialect) if c in _JSON else _typed(c) for c in _COLUMNS)
+        store = f"""
+WITH moved AS ({move_on} RETURNING id),
+stored AS (INSERT INTO iterations ({columns}) SELECT {typed} FROM moved RETURNING id)"""
+        statements["store"] = f"{store}\nSELECT id FROM stored"
+        statements["store_announced"] = f"{store}\nSELECT {notify.NOTIFY_CALL} FROM stored"
+    else:
+        values = ", ".join(f":{c}" for c in _COLUMNS)
+        statements["move_on"] = move_on
+        statements["insert"] = f"INSERT INTO iterations ({columns}) VALUES ({values})"
+    return {name: dbapi.sql(statement, dialect) for name, statement in statements.items()}
 
 
 _STATEMENTS = {dialect: _statements(dialect) for dialect in ("sqlite", "postgresql")}
@@ -144,53 +169,17 @@ def record_iterations(
     refusals: list[Exception | None] = [_not_finite(r) for r in recordings]
     refused_indices: list[int] = []
     dialect = dbapi.dialect_name(db)
-    move_on, insert, end, audit = _STATEMENTS[dialect]
     try:
         with dbapi.cursor(db) as cursor:
+            if len(recordings) > 1 or any(r.ending is not None for r in recordings):
+                dbapi.begin(db, cursor)  # more than one statement: they commit together
             for at, recording in enumerate(recordings):
                 if refusals[at] is not None:
                     continue
-                iteration = recording.iteration
-                cursor.execute(
-                    move_on,
-                    {
-                        "session_id": iteration["session_id"],
-                        "index": iteration["index"],
-                        "next_theta": recording.next_theta,
-                        "next_theta_hat": iteration["theta_hat"],
-                        "state": recording.personalizer_state,
-                        "task_state": recording.task_state,
-                    },
-                )
-                if cursor.rowcount != 1:
+                if not _store(cursor, recording, dialect):
                     refused_indices.append(at)
-                    continue
-                cursor.execute(insert, _values(recording, dialect))
-                if (ending := recording.ending) is not None:
-                    at = dbapi.time_param(utcnow(), dialect)
-                    session_id = iteration["session_id"]
-                    cursor.execute(
-                        end,
-                        {
-                            "session_id": session_id,
-                            "state": ending.state.value,
-                            "end_reason": ending.end_reason.value,
-                            "result": ending.result,
-                            "at": at,
-                        },
-                    )
-                    cursor.execute(
-                        audit,
-                        {
-                            "at": at,
-                            "action": ending.action,
-                            "patient_id": ending.patient_id,
-                            "session_id": session_id,
-                            "detail": ending.detail,
-                        },
-                    )
-                if recording.announce is not None and dialect == "postgresql":
-                    cursor.execute(notify.RAW_NOTIFY, {"payload": recording.announce})
+                elif recording.ending is not None:
+                    _end(cursor, recording.iteration["session_id"], recording.ending, dialect)
         db.commit()
     except IntegrityError:
         db.rollback()
@@ -209,6 +198,57 @@ def record_iterations(
         iteration = recordings[at].iteration
         refusals[at] = _refusal(db, iteration["session_id"], iteration["index"])
     return refusals
+
+
+def _store(cursor: Any, recording: Recording, dialect: str) -> bool:
+    """The reach's conditional UPDATE and its INSERT (and its announcement): whether the
+    session was where the reach says (else nothing is written)."""
+    statements, iteration = _STATEMENTS[dialect], recording.iteration
+    moved = {
+        "session_id": iteration["session_id"],
+        "index": iteration["index"],
+        "next_theta": recording.next_theta,
+        "next_theta_hat": iteration["theta_hat"],
+        "state": recording.personalizer_state,
+        "task_state": recording.task_state,
+    }
+    if dialect == "postgresql":
+        if recording.announce is None:
+            cursor.execute(statements["store"], moved | _values(recording, dialect))
+        else:
+            values = moved | _values(recording, dialect) | {"payload": recording.announce}
+            cursor.execute(statements["store_announced"], values)
+        return cursor.rowcount == 1
+    cursor.execute(statements["move_on"], moved)
+    if cursor.rowcount != 1:
+        return False
+    cursor.execute(statements["insert"], _values(recording, dialect))
+    return True
+
+
+def _end(cursor: Any, session_id: int, ending: Ending, dialect: str) -> None:
+    statements = _STATEMENTS[dialect]
+    at = dbapi.time_param(utcnow(), dialect)
+    cursor.execute(
+        statements["end"],
+        {
+            "session_id": session_id,
+            "state": ending.state.value,
+            "end_reason": ending.end_reason.value,
+            "result": ending.result,
+            "at": at,
+        },
+    )
+    cursor.execute(
+        statements["audit"],
+        {
+            "at": at,
+            "action": ending.action,
+            "patient_id": ending.patient_id,
+            "session_id": session_id,
+            "detail": ending.detail,
+        },
+    )
 
 
 def _values(recording: Recording, dialect: str) -> dict[str, Any]:

@@ -14,17 +14,16 @@ from collections.abc import Callable
 from sqlalchemy import Connection, Engine, text
 from sqlalchemy.orm import Session
 
-from storage import dbapi
-
 log = logging.getLogger(__name__)
 
 CHANNEL = "synergyfit_events"
 MAX_PAYLOAD_BYTES = 7999
 """PostgreSQL refuses a payload of 8000 bytes or more (and with it the whole transaction)."""
 
-_NOTIFY = text(f"SELECT pg_notify('{CHANNEL}', :payload)")
-RAW_NOTIFY = dbapi.sql(f"SELECT pg_notify('{CHANNEL}', :payload)", "postgresql")
-"""`announce` as a raw statement (`storage.dbapi`), for a ``payload`` parameter (PostgreSQL)."""
+NOTIFY_CALL = f"pg_notify('{CHANNEL}', :payload)"
+"""`announce` as SQL, for a ``payload`` parameter (PostgreSQL): a reach's own statement
+selects it (`storage.iterations`)."""
+_NOTIFY = text(f"SELECT {NOTIFY_CALL}")
 
 
 def crosses_processes(engine: Engine) -> bool:

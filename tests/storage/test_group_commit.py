@@ -8,7 +8,8 @@ import threading
 import time
 
 import pytest
-from sqlalchemy import event
+from sqlalchemy import event, select
+from sqlalchemy.exc import IntegrityError
 
 import storage
 from backend.live.gate import WriteGate
@@ -139,3 +140,59 @@ def test_a_reach_that_ends_its_session_stores_the_end_in_its_own_transaction_or_
     entries = [(e.action, e.session_id, e.detail) for e in storage.audit_log(db)]
     assert ("finish", a, {"end_reason": "planned", "theta": 1.2, "verdict": "converged"}) in entries
     assert [e for e in entries if e[0] == "finish" and e[1] == b] == []
+
+
+def test_on_a_pooled_connection_of_its_own_reaches_are_stored_and_refused_alike(
+    engine, db, running, reach
+):
+    (a,) = running(1)
+    with storage.connect(engine) as raw:
+        storage.record_iteration(raw, recording(reach(a, 1)))
+        with pytest.raises(DuplicateIteration):
+            storage.record_iteration(raw, recording(reach(a, 1)))
+        with pytest.raises(IterationOutOfOrder):
+            storage.record_iteration(raw, recording(reach(a, 3)))
+        storage.record_iteration(raw, recording(reach(a, 2)))
+    db.expunge_all()
+    assert [i.index for i in storage.list_iterations(db, a)] == [1, 2]
+    assert storage.get_session(db, a).next_iteration == 3
+
+
+def test_on_a_pooled_connection_a_reach_whose_end_cannot_be_stored_is_not_stored_either(
+    engine, db, running, reach
+):
+    (a,) = running(1)
+    unwritable = storage.Ending(
+        storage.SessionState.finished,
+        storage.EndReason.planned,
+        json.dumps({"theta": 1.2}),
+        storage.get_session(db, a).patient_id,
+        None,  # the audit entry's action is NOT NULL: its INSERT fails, after the reach's
+        json.dumps({"end_reason": "planned"}),
+    )
+    with storage.connect(engine) as raw:
+        with pytest.raises(IntegrityError):
+            storage.record_iteration(
+                raw, dataclasses.replace(recording(reach(a, 1)), ending=unwritable)
+            )
+        storage.record_iteration(raw, recording(reach(a, 1)))  # the connection still works
+    db.expunge_all()
+    assert [i.index for i in storage.list_iterations(db, a)] == [1]
+    assert storage.get_session(db, a).state == "running"
+
+
+def test_a_pooled_connection_goes_back_to_the_pool_as_the_others_are(database_url, running):
+    (a,) = running(1)
+    alone = storage.make_engine(database_url, pool_size=1, max_overflow=0)
+    try:
+        with storage.connect(alone) as raw:
+            storage.read_session(raw, a)
+        with storage.make_sessionmaker(alone)() as session:  # the same connection again
+            storage.create_clinic(session, "Rolled back")
+            session.flush()
+            session.rollback()  # undone: it is not left committing each statement
+        with storage.make_sessionmaker(alone)() as session:
+            named = select(storage.Clinic).where(storage.Clinic.name == "Rolled back")
+            assert session.scalars(named).all() == []
+    finally:
+        alone.dispose()
