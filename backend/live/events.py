@@ -9,7 +9,6 @@ catches up from storage. So a slow watcher cannot slow a session, and none misse
 """
 
 import asyncio
-import json
 from collections import defaultdict
 from collections.abc import Mapping
 from typing import Any
@@ -22,6 +21,7 @@ from storage import ENDED_STATES, LiveSession, notify
 
 QUEUE_LIMIT = 1000
 _ENCODER = msgspec.json.Encoder()
+_DECODER = msgspec.json.Decoder()
 
 
 def scene_reach(row: Mapping[str, Any], speed: float | None) -> dict[str, Any]:
@@ -67,30 +67,36 @@ def session_event(session: SessionOut) -> Event:
 
 
 def announcement(event: Event) -> str:
-    """What the other processes are told: the event with the scene's part when it fits in a
-    notification, else the event alone, else (too long) that one of the session's events
-    was missed."""
+    """What the other processes are told (`parse_event` reads it back): a line that says
+    whose event it is (session, iteration, ended or missed), the event's own text as the
+    dashboards get it, and the scene's part when it fits in a notification. So a listening
+    process builds the event without decoding, or encoding again, the dashboards' JSON, and
+    decodes only the scene's part. An event too long even without the scene's part is told
+    as missed: its watchers catch up from storage."""
+    head = f"{event.session_id} {'-' if event.index is None else event.index}"
+    told = f"{head} {'e' if event.ended else '-'}\n{event.text}"
     if event.scene is not None:
-        told = f'{event.text[:-1]},"scene":{json.dumps(event.scene, allow_nan=False)}}}'
-        if len(told.encode()) <= notify.MAX_PAYLOAD_BYTES:
-            return told
-    if len(event.text.encode()) <= notify.MAX_PAYLOAD_BYTES:
-        return event.text
-    return json.dumps({"type": "missed", "session": {"id": event.session_id}})
+        with_scene = f"{told}\n{_ENCODER.encode(event.scene).decode()}"
+        if len(with_scene.encode()) <= notify.MAX_PAYLOAD_BYTES:
+            return with_scene
+    if len(told.encode()) <= notify.MAX_PAYLOAD_BYTES:
+        return told
+    return f"{event.session_id} - m\n{{}}"
 
 
-def parse_event(text: str) -> Event:
-    """An event from what a process announced."""
-    body = json.loads(text)
-    session = body["session"]
-    if body["type"] == "missed":
-        return Event(session["id"], text, missed=True)
-    if body["type"] == "session":
-        return Event(session["id"], text, ended=session.get("state") in ENDED_STATES)
-    scene = body.pop("scene", None)
-    if scene is not None:
-        text = json.dumps(body, separators=(",", ":"))
-    return Event(session["id"], text, body["iteration"]["index"], scene=scene)
+def parse_event(told: str) -> Event:
+    """The event a process announced (`announcement`)."""
+    head, _, rest = told.partition("\n")
+    session_id, index, flag = head.split(" ")
+    text, _, scene = rest.partition("\n")  # the dashboards' JSON holds no line break
+    return Event(
+        int(session_id),
+        text,
+        None if index == "-" else int(index),
+        missed=flag == "m",
+        scene=_DECODER.decode(scene) if scene else None,
+        ended=flag == "e",
+    )
 
 
 class Watcher:

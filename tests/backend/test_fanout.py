@@ -2,6 +2,7 @@
 the commit, in order; a subscriber that falls behind is dropped, never waited for."""
 
 import asyncio
+import dataclasses
 import json
 import threading
 import time
@@ -186,12 +187,27 @@ def test_a_reach_nobody_watches_is_published_without_being_encoded(client, auth,
     assert json.loads(event.text)["iteration"]["index"] == 1  # read, it is encoded then
 
 
+def test_an_announced_event_is_the_same_event_in_the_other_process():
+    trajectory = {"t": [0.0, 0.5], "hand": [[0.1, 0.2, 0.3], [0.2, 0.3, 0.4]]}
+    reach = Event(
+        4,
+        '{"type":"iteration","iteration":{"index":7}}',
+        7,
+        scene={"index": 7, "trajectory": trajectory},
+    )
+    ended = Event(4, '{"type":"session","session":{"id":4,"state":"finished"}}', ended=True)
+    for event in (reach, ended):
+        assert parse_event(announcement(event)) == event
+    big = dataclasses.replace(reach, scene={"trajectory": {"t": [0.125] * 2000}})
+    assert parse_event(announcement(big)) == dataclasses.replace(big, scene=None)  # too long
+
+
 def test_an_event_too_long_to_announce_makes_its_watchers_catch_up_from_storage():
     long = Event(3, json.dumps({"type": "session", "session": {"id": 3, "note": "x" * 9000}}))
     told = parse_event(announcement(long))
     assert told.session_id == 3 and told.missed and len(announcement(long)) < 100
     short = Event(3, json.dumps({"type": "session", "session": {"id": 3}}))
-    assert announcement(short) == short.text and not parse_event(short.text).missed
+    assert parse_event(announcement(short)) == short
 
     async def watch_it() -> Watcher:
         dashboards = Dashboards(asyncio.get_running_loop())
