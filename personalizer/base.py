@@ -395,7 +395,10 @@ class Personalizer:
         settings = cls.settings_type(
             **{k: tuple(v) if isinstance(v, list) else v for k, v in state["settings"].items()}
         )
-        p = cls(settings)
+        # Not through __init__: its settings checked again and a first state made, only to
+        # be replaced (a third of a resumed reach's CPU for the Bayesian personalizers).
+        p = cls.__new__(cls)
+        p.settings, p.last = settings, None
         values = {f.name: state[f.name] for f in dataclasses.fields(cls.state_type)}
         p._state = cls.state_type(
             **{k: v if isinstance(v, int) else np.array([v]) for k, v in values.items()}
