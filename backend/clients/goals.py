@@ -10,14 +10,25 @@ machine's own: the load average is printed before and after.
 import argparse
 import os
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from backend.clients import floor
+
+if TYPE_CHECKING:
+    from backend.clients.loadtest import Figures
 
 CPU_LOAD = {"sessions": 10, "reaches": 100}
 TAIL_LOAD = {"sessions": 100, "reaches": 20, "pace": 1.0, "watch": 10}
 THROUGHPUT_LOAD = {"sessions": 100, "reaches": 20}
 PROCESSES_LOAD = {"sessions": 20, "reaches": 50, "database": "postgresql"}
 """Run on 1, 2 and, where the machine has the cores, 4 processes."""
+
+
+def processes_bound(one: "Figures", processes: int, cores: int) -> float:
+    """The most `processes` server processes can do, as a multiple of what `one` did: each
+    process adds at most its own reaches, and every reach costs the CPU it cost in `one`
+    (the servers', PostgreSQL's and the load client's), of which `cores` give no more."""
+    return min(float(processes), cores / one.cores_busy)
 
 
 def _load_average() -> str:
@@ -73,9 +84,19 @@ def run(args: argparse.Namespace, load: Callable[[argparse.Namespace], object]) 
         goal = f"PostgreSQL, {n} processes ≥ {want}× one"
         if n not in scaled:
             rows.append((goal, False, f"not measured: this machine has {os.cpu_count()} cores"))
-        elif scaled[1] and scaled[n]:
-            one, many = scaled[1].reaches_per_s, scaled[n].reaches_per_s
-            rows.append((goal, many / one >= want, f"{many / one:.2f}×: {one:.0f} → {many:.0f}/s"))
+        elif (one := scaled[1]) and (many := scaled[n]):
+            ratio = many.reaches_per_s / one.reaches_per_s
+            rows.append(
+                (
+                    goal,
+                    ratio >= want,
+                    f"{ratio:.2f}×: {one.reaches_per_s:.0f} → {many.reaches_per_s:.0f}/s;"
+                    f" floor: at most {processes_bound(one, n, os.cpu_count() or 1):.2f}×"
+                    f" ({one.all_cpu_ms:.2f} ms of CPU a reach in all, servers, PostgreSQL and"
+                    f" client: one process kept {one.cores_busy:.2f} cores busy,"
+                    f" {one.cores_idle:.2f} idle)",
+                )
+            )
     print(f"\nload average {_load_average()}")
     width = max(len(goal) for goal, _, _ in rows)
     for goal, met, figure in rows:

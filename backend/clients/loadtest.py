@@ -12,13 +12,16 @@ its device's (so with N > 1 every event it gets crossed processes), and checks t
 every iteration once, in order; and a 3D viewer on each of them (a viser client on the
 session's scene, as the dashboard embeds it), checked to be sent its scene.
 
-Prints reaches per second, the round trip (reach sent → next θ received) at p50 and p99, and
-the servers' CPU time per reach (all server processes together, the database not included;
-with ``--sign-in-flood N``: while N anonymous clients keep signing in with wrong passwords,
-each for an email of its own so the limiter lets every one reach the password hash, the
-worst case for the live path); then reads the database directly: every session must hold
-iterations 1..R exactly once, every acknowledged one among them, and be finished. Loopback
-only, bounded by `--timeout`; the servers are stopped at the end whatever happens.
+Prints reaches per second, the round trip (reach sent → next θ received) at p50 and p99, the
+servers' CPU time per reach (all server processes together, the database not included), and
+the CPU time per reach of everything the run kept busy: the servers, PostgreSQL's server and
+backends, and this load client; what the machine's cores allow at that cost bounds what more
+server processes can do (`goals`). With ``--sign-in-flood N``, all this while N anonymous
+clients keep signing in with wrong passwords, each for an email of its own so the limiter
+lets every one reach the password hash, the worst case for the live path. Then it reads the
+database directly: every session must hold iterations 1..R exactly once, every acknowledged
+one among them, and be finished. Loopback only, bounded by `--timeout`; the servers are
+stopped at the end whatever happens.
 """
 
 import argparse
@@ -26,6 +29,7 @@ import asyncio
 import contextlib
 import dataclasses
 import multiprocessing
+import os
 import sys
 import tempfile
 import time
@@ -42,7 +46,7 @@ from sqlalchemy import bindparam, text
 import storage
 from backend.clients import floor, goals, soak
 from backend.clients.device import ReferenceDevice, task_url
-from backend.clients.proc import cpu_seconds
+from backend.clients.proc import cpu_seconds, idle_cpu_seconds, tree_cpu_seconds
 from backend.clients.watchers import Dashboard, Viewer, view_address
 from backend.local.localserver import Clinic, LocalServer
 from personalizer import SUBJECTS, GreyBoxPatient
@@ -190,6 +194,37 @@ def view_socket(clinic: Clinic, session_id: int) -> str:
 
 
 @dataclass(frozen=True)
+class Spent:
+    """CPU seconds a run cost, by whom."""
+
+    servers: float
+    database: float
+    """PostgreSQL's server and backends (0 on SQLite: inside the servers)."""
+    client: float
+    """This process: the devices, the dashboards and viewers."""
+    idle: float
+    """The machine's cores idle meanwhile (all together): what more processes could have had."""
+
+
+class CPU:
+    """Counts the CPU time spent from now on by the servers, PostgreSQL and this process."""
+
+    def __init__(self, servers: list[int], postgres: int | None) -> None:
+        self._servers, self._postgres = servers, postgres
+        self._before = self._now()
+
+    def _now(self) -> Spent:
+        database = 0.0 if self._postgres is None else tree_cpu_seconds(self._postgres)
+        servers = sum(map(cpu_seconds, self._servers))
+        return Spent(servers, database, time.process_time(), idle_cpu_seconds())
+
+    def spent(self) -> Spent:
+        now, before = self._now(), self._before
+        differences = zip(dataclasses.astuple(now), dataclasses.astuple(before), strict=True)
+        return Spent(*(a - b for a, b in differences))
+
+
+@dataclass(frozen=True)
 class Figures:
     """One run's figures, as printed."""
 
@@ -199,11 +234,17 @@ class Figures:
     p99_ms: float
     cpu_ms: float
     """The servers' CPU per reach."""
+    all_cpu_ms: float
+    """Everything's CPU per reach: the servers', the database's and the load client's."""
+    cores_busy: float
+    """CPU seconds a second of everything together: the cores the run kept busy."""
+    cores_idle: float
+    """The machine's cores left idle meanwhile."""
     clean: bool
     """Nothing lost, duplicated or missing, every session finished, every watcher served."""
 
 
-def print_figures(devices: list[ReferenceDevice], wall_s: float, server_cpu_s: float) -> Figures:
+def print_figures(devices: list[ReferenceDevice], wall_s: float, spent: Spent) -> Figures:
     round_trips_ms = 1000 * np.array([r.round_trip_s for d in devices for r in d.acknowledged])
     reaches = len(round_trips_ms)
     p50, p99 = np.percentile(round_trips_ms, [50, 99])
@@ -211,23 +252,43 @@ def print_figures(devices: list[ReferenceDevice], wall_s: float, server_cpu_s: f
         f"{reaches} reaches in {wall_s:.1f} s: {reaches / wall_s:.0f} reaches/s;"
         f" round trip p50 {p50:.1f} ms, p99 {p99:.1f} ms, max {round_trips_ms.max():.0f} ms"
     )
-    cpu_ms = 1000 * server_cpu_s / reaches
+    cpu_ms = 1000 * spent.servers / reaches
     print(f"server CPU {cpu_ms:.2f} ms per reach: at most {1000 / cpu_ms:.0f} reaches/s per core")
-    return Figures(reaches, reaches / wall_s, float(p50), float(p99), cpu_ms, clean=False)
+    total_s = spent.servers + spent.database + spent.client
+    all_ms = 1000 * total_s / reaches
+    database = f", PostgreSQL {1000 * spent.database / reaches:.2f} ms" if spent.database else ""
+    print(
+        f"all CPU {all_ms:.2f} ms per reach (servers {cpu_ms:.2f} ms{database},"
+        f" load client {1000 * spent.client / reaches:.2f} ms): {total_s / wall_s:.2f} cores"
+        f" busy, {spent.idle / wall_s:.2f} idle; {os.cpu_count()} cores allow at most"
+        f" {1000 * (os.cpu_count() or 1) / all_ms:.0f} reaches/s"
+    )
+    return Figures(
+        reaches,
+        reaches / wall_s,
+        float(p50),
+        float(p99),
+        cpu_ms,
+        all_ms,
+        total_s / wall_s,
+        spent.idle / wall_s,
+        clean=False,
+    )
 
 
 @contextlib.contextmanager
-def database(kind: str, root: Path) -> Iterator[str | None]:
-    """None for a SQLite file per server folder; else a fresh throw-away PostgreSQL's URL."""
+def database(kind: str) -> Iterator[tuple[str | None, int | None]]:
+    """(None, None) for a SQLite file per server folder; else a fresh throw-away PostgreSQL's
+    URL and its server's process id (its backends are that process's children)."""
     if kind == "sqlite":
-        yield None
+        yield None, None
         return
     from backend.local.localpostgres import PostgresServer
 
     server = PostgresServer()
     try:
         server.start()
-        yield server.create_database()
+        yield server.create_database(), server.pid
     finally:
         server.stop()
 
@@ -249,7 +310,7 @@ def run(args: argparse.Namespace) -> Figures | None:
     kind = "postgresql" if args.processes > 1 else args.database
     with (
         tempfile.TemporaryDirectory(prefix="synergyfit-loadtest-") as folder,
-        database(kind, Path(folder)) as url,
+        database(kind) as (url, postgres),
     ):
         root = Path(folder)
         servers = [
@@ -283,19 +344,18 @@ def run(args: argparse.Namespace) -> Figures | None:
                 f" {len(dashboards)} dashboards and 3D viewers watching)",
                 flush=True,
             )
-            pids = [s.process.pid for s in servers]
-            cpu_before = sum(map(cpu_seconds, pids))
+            cpu = CPU([s.process.pid for s in servers], postgres)
             devices, wall_s = asyncio.run(
                 run_flooded([s.url for s in servers], sessions, args, dashboards, viewers)
             )
-            server_cpu_s = sum(map(cpu_seconds, pids)) - cpu_before
+            spent = cpu.spent()
         except TimeoutError:
             print(f"loadtest: not done after {args.timeout:.0f} s", file=sys.stderr)
             return None
         finally:
             for server in servers:
                 server.stop()
-        measured = print_figures(devices, wall_s, server_cpu_s)
+        measured = print_figures(devices, wall_s, spent)
         acknowledged = {
             session_id: [r.iteration for r in d.acknowledged]
             for d, (session_id, _) in zip(devices, sessions, strict=True)

@@ -64,6 +64,11 @@ class PostgresServer:
         self._run(self.bindir / "pg_ctl", "-D", self.data, "-l", log, "-o", options, "-w", "start")
         self.admin = create_engine(self.url("postgres"), isolation_level="AUTOCOMMIT")
 
+    @property
+    def pid(self) -> int:
+        """The postmaster's process id: the server's backends are its children."""
+        return int((self.data / "postmaster.pid").read_text().split()[0])
+
     def url(self, database: str) -> str:
         return f"postgresql+psycopg://postgres@127.0.0.1:{self.port}/{database}"
 

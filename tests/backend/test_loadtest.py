@@ -1,9 +1,18 @@
 """`synergyfit loadtest` end to end, small: devices, dashboards and 3D viewers on a
-real server, every row checked; its exit status says whether everything was clean."""
+real server, every row checked; its exit status says whether everything was clean. And the
+CPU it counts: a server's with its children's, and the bound that puts on more processes."""
 
+import os
 import re
 import subprocess
+import sys
+import time
 
+import pytest
+
+from backend.clients.goals import processes_bound
+from backend.clients.loadtest import Figures
+from backend.clients.proc import cpu_seconds, tree_cpu_seconds
 from backend.local.localserver import synergyfit_command
 
 
@@ -20,3 +29,25 @@ def test_a_small_loadtest_with_dashboards_and_3d_viewers_is_clean():
     assert "dashboards: 2 of 2 saw every iteration once, in order" in done.stdout
     viewers = re.search(r"3D viewers: (\d) of 2 were sent their scene: (\d+) messages", done.stdout)
     assert viewers and viewers[1] == "2" and int(viewers[2]) >= 2 * 8, done.stdout
+
+
+def test_a_servers_cpu_counts_its_children_those_ended_included():
+    burn = "import time\nend = time.process_time() + 0.3\nwhile time.process_time() < end: pass"
+    before = tree_cpu_seconds(os.getpid())
+    subprocess.run([sys.executable, "-c", burn], check=True, timeout=60)  # ended, and reaped
+    ended = tree_cpu_seconds(os.getpid()) - before
+    child = subprocess.Popen([sys.executable, "-c", f"{burn}\ntime.sleep(60)"])
+    try:
+        while cpu_seconds(child.pid) < 0.3:
+            time.sleep(0.05)
+        running = tree_cpu_seconds(os.getpid()) - before - ended
+    finally:
+        child.kill()
+        child.wait()
+    assert ended >= 0.25 and running >= 0.25
+
+
+def test_more_processes_are_bounded_by_the_cpu_of_everything_a_reach_costs():
+    one = Figures(1000, 250.0, 20.0, 50.0, 3.0, 6.0, cores_busy=1.5, cores_idle=0.5, clean=True)
+    assert processes_bound(one, 2, cores=2) == pytest.approx(2 / 1.5)
+    assert processes_bound(one, 2, cores=16) == 2.0  # then each process is the bound
