@@ -83,17 +83,18 @@ What it assumes and where it breaks: one optimum, the lag 0 or 1 reach and one o
 responses (an adaptation slower still is part of the noise: its residuals are correlated,
 which the sandwich does not see), the learning roughly exponential within the first few τ
 reaches, and a session whose θ reached around θ* (the kernel sees about ±0.3 of it). A
-closed-loop session is not a fixed design: its θ follow its own past scores, so a session
-whose early noise favoured one side goes on to sample that side, and least squares keeps
-some of that luck (on subject A's sessions of the default θ* is a mean 0.008 high, 0.3 of
-its sd, where the same θ paths scored without noise give it to 0.0001). A session that
-only walked up one wall extrapolates; the report says so. On a strongly asymmetric bathtub
-both checks are pulled the same way as the parabola, only less, so b can understate the
-bias: on the realistic family the interval covers θ* in 81–89 % of the default's sessions
-given one, not 95 %, and says "undetermined" in 12–21 % of them. Failed reaches are left
-out before the pairs are made, so a lag of 1 pairs a score with the θ of the scored reach
-before it. An optimum needs `MIN_OPTIMUM_REACHES`. Closed form: a report prints the same
-numbers twice.
+closed-loop session is not a fixed design (its θ follow its own past scores), but on subject
+A's sessions of the default the right fit (lag 1, through the response) is unbiased all the
+same (a mean 0.0008 low over 200 sessions; on the same θ paths scored without noise,
+0.0001): what the average keeps is the weight the noise gives the fits at lag 0, whose
+vertex (without learning terms) lies 0.025–0.036 high there (θ* a mean 0.008 high, 0.3 of
+its sd). A session that only walked up one wall extrapolates; the report says so. On a
+strongly asymmetric bathtub both checks are pulled the same way as the parabola, only less,
+so b can understate the bias: on the realistic family the interval covers θ* in 81–89 % of
+the default's sessions given one, not 95 %, and says "undetermined" in 12–21 % of them.
+Failed reaches are left out before the pairs are made, so a lag of 1 pairs a score with the
+θ of the scored reach before it. An optimum needs `MIN_OPTIMUM_REACHES`. Closed form: a
+report prints the same numbers twice.
 """
 
 import dataclasses
