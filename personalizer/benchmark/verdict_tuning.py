@@ -7,9 +7,13 @@ has a **precision** (of the sessions it calls `converged`, the share that end wi
 θ*, the clinical bar) and a **recall** (of the sessions that end within ±0.1, the share it
 calls `converged`). It *holds* a group when its precision less one standard error of that
 share is at least `PRECISION` (so that it holds on other populations, not only on these), or
-when it calls none there. Rules are ranked by the number of groups they fail, then by the
-share of sessions they call converged, pooled over the groups: the first holds everywhere
-if any rule of the grid does.
+when it calls none there. A rule is *useful* when it calls converged at least `MIN_RECALL`
+of the sessions that end within ±0.1, pooled over the groups: the stop when confident and the
+warm start act on `converged`, and a verdict that almost never says it gives them nothing
+(measured on the tuning scenarios, the rules that hold more groups than the useful ones buy
+it by calling 3–11 % of the right sessions converged). Rules are ranked useful first, then
+by the number of groups they fail, then by the share of sessions they call converged: the
+first holds everywhere if any useful rule of the grid does.
 Use it on tuning populations only (`synergyfit benchmark --tune-verdict --scenario-seed 1`).
 """
 
@@ -24,6 +28,8 @@ from personalizer.benchmark.metrics import BAND
 from personalizer.benchmark.suite import Group, group_sessions, probe_amplitude
 
 PRECISION = 0.95
+MIN_RECALL = 0.25
+"""Pooled share of the right sessions a useful rule calls converged."""
 MOVE_REACHES = 60
 """Reaches over which a session's move of θ̂ is read beside its verdict (`GroupScore`)."""
 GRID = tuple(
@@ -80,6 +86,10 @@ class Candidate:
     @property
     def admissible(self) -> bool:
         return not self.failing
+
+    @property
+    def useful(self) -> bool:
+        return self.recall is not None and self.recall >= MIN_RECALL
 
     @property
     def worst(self) -> GroupScore | None:
@@ -154,7 +164,7 @@ def tune(
         candidates.append(
             Candidate(rule, tuple(scores), pooled.converged, pooled.precision, pooled.recall)
         )
-    return sorted(candidates, key=lambda c: (len(c.failing), -c.converged))
+    return sorted(candidates, key=lambda c: (not c.useful, len(c.failing), -c.converged))
 
 
 def _share(value: float | None) -> str:
@@ -185,7 +195,8 @@ def format_groups(candidate: Candidate, title: str) -> str:
 def format_candidates(candidates: list[Candidate], top: int = 15) -> str:
     lines = [
         f"\nverdict thresholds on these sessions (a rule holds a group when its precision − 1 SE "
-        f"≥ {PRECISION:.0%} there; fewest groups failed first, then most converged)",
+        f"≥ {PRECISION:.0%} there; useful rules, calling ≥ {MIN_RECALL:.0%} of the right "
+        "sessions converged, first; then fewest groups failed, then most converged)",
         f"{'window':>6} {'settle±':>7} {'95%±':>5} {'converged':>9} {'precision':>9} "
         f"{'recall':>7} {'worst':>7} {'fails':>5}  worst group",
     ]
