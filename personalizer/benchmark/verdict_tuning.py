@@ -10,10 +10,12 @@ share is at least `PRECISION` (so that it holds on other populations, not only o
 when it calls none there. A rule is *useful* when it calls converged at least `MIN_RECALL`
 of the sessions that end within ±0.1, pooled over the groups: the stop when confident and the
 warm start act on `converged`, and a verdict that almost never says it gives them nothing
-(measured on the tuning scenarios, the rules that hold more groups than the useful ones buy
-it by calling 3–11 % of the right sessions converged). Rules are ranked useful first, then
-by the number of groups they fail, then by the share of sessions they call converged: the
-first holds everywhere if any useful rule of the grid does.
+(on the tuning scenarios, the rules that hold more groups than the useful ones buy it by
+calling 4–13 % of the right sessions converged). Rules are ranked useful first, then by their
+**shortfall**, the sum over the groups of how far their precision less one SE falls below
+`PRECISION` (a count of the groups failed would turn on a point either side of the bar in
+a group where the rule calls a handful), then by the share of sessions they call converged:
+the first holds everywhere if any useful rule of the grid does.
 Use it on tuning populations only (`synergyfit benchmark --tune-verdict --scenario-seed 1`).
 """
 
@@ -61,6 +63,11 @@ class GroupScore:
     moved: tuple[float | None, float | None] = (None, None)
     """Median |θ̂ move| over the last `MOVE_REACHES` of the right and of the wrong converged
     sessions: whether the wrong calls are any less settled than the right ones."""
+    stop_reach: float | None = None
+    """Median reach at which a session that stops when confident ends (`verdict.stopped`;
+    the planned count when it never is)."""
+    within_at_stop: float | None = None
+    """Share of the sessions within ±0.1 of θ* at that reach."""
 
     @property
     def holds(self) -> bool:
@@ -86,6 +93,11 @@ class Candidate:
     @property
     def admissible(self) -> bool:
         return not self.failing
+
+    @property
+    def shortfall(self) -> float:
+        """Σ over the groups of max(0, `PRECISION` − precision less one SE)."""
+        return sum(max(0.0, PRECISION - g.margin) for g in self.groups if g.margin is not None)
 
     @property
     def useful(self) -> bool:
@@ -128,6 +140,17 @@ def _score(
     )
 
 
+def _stop(score: GroupScore, verdicts: np.ndarray, error: np.ndarray, rule: verdict.Rule):
+    """`score` with where the sessions stop when confident under `rule`, and how many are
+    then within ±0.1 of θ*."""
+    stops = verdict.stopped(verdicts, rule)
+    stop = np.where(stops.any(axis=0), np.argmax(stops, axis=0), len(stops) - 1)
+    at_stop = error[stop, np.arange(error.shape[1])] <= BAND
+    return dataclasses.replace(
+        score, stop_reach=float(np.median(stop + 1)), within_at_stop=float(np.mean(at_stop))
+    )
+
+
 def tune(
     groups: Sequence[Group],
     noise_scales: Sequence[float] = (1.0,),
@@ -139,7 +162,8 @@ def tune(
     probe = probe_amplitude(personalizer)
     for group, noise in itertools.product(groups, noise_scales):
         _, traj = group_sessions(group, personalizer, noise)
-        within = np.abs(traj.theta_hat[-1] - traj.theta_star[-1]) <= BAND
+        error = np.abs(traj.theta_hat - traj.theta_star)
+        within = error[-1] <= BAND
         lo, hi = group.theta_range
         e = verdict.evidence(
             traj.theta_hat,
@@ -151,20 +175,22 @@ def tune(
             theta_max=hi,
         )
         moved = np.abs(traj.theta_hat[-1] - traj.theta_hat[-min(MOVE_REACHES, len(e.theta))])
-        runs.append((f"{group.label} × {noise}", e, within, moved))
+        runs.append((f"{group.label} × {noise}", e, error, moved))
     candidates = []
     for rule in rules:
         scores, called, right = [], [], []
-        for label, e, within, moved in runs:
-            converged = verdict.under(e, rule).verdict[-1] == 1
-            scores.append(_score(label, converged, within, e.sd[-1], moved))
+        for label, e, error, moved in runs:
+            verdicts = verdict.under(e, rule).verdict
+            converged, within = verdicts[-1] == 1, error[-1] <= BAND
+            score = _score(label, converged, within, e.sd[-1], moved)
+            scores.append(_stop(score, verdicts, error, rule))
             called.append(converged)
             right.append(within)
         pooled = _score("pooled", np.concatenate(called), np.concatenate(right))
         candidates.append(
             Candidate(rule, tuple(scores), pooled.converged, pooled.precision, pooled.recall)
         )
-    return sorted(candidates, key=lambda c: (not c.useful, len(c.failing), -c.converged))
+    return sorted(candidates, key=lambda c: (not c.useful, c.shortfall, -c.converged))
 
 
 def _share(value: float | None) -> str:
@@ -176,18 +202,21 @@ def _pair(values: tuple[float | None, float | None]) -> str:
 
 
 def format_groups(candidate: Candidate, title: str) -> str:
-    """One rule's figures, group by group, with the sd and the move of θ̂ over the last
-    `MOVE_REACHES` reaches of its right and its wrong converged sessions (medians)."""
+    """One rule's figures, group by group: with the sd and the move of θ̂ over the last
+    `MOVE_REACHES` reaches of its right and its wrong converged sessions (medians), and where
+    the sessions stop when confident (median reach, the share within ±0.1 there)."""
     lines = [
         f"\n{title}: {candidate.rule}",
         f"{'sessions':>8} {'within':>7} {'converged':>9} {'precision':>9} {'recall':>7} "
-        f"{'holds':>5} {'sd right/wrong':>14} {'moved right/wrong':>17}  group",
+        f"{'holds':>5} {'sd right/wrong':>14} {'moved right/wrong':>17} {'stop@':>5} "
+        f"{'within@stop':>11}  group",
     ]
     for g in candidate.groups:
         lines.append(
             f"{g.sessions:>8} {g.within:>7.1%} {g.converged:>9.1%} {_share(g.precision):>9} "
             f"{_share(g.recall):>7} {'yes' if g.holds else 'no':>5} {_pair(g.sd):>14} "
-            f"{_pair(g.moved):>17}  {g.group}"
+            f"{_pair(g.moved):>17} {g.stop_reach:>5.0f} {_share(g.within_at_stop):>11}  "
+            f"{g.group}"
         )
     return "\n".join(lines)
 
@@ -196,16 +225,17 @@ def format_candidates(candidates: list[Candidate], top: int = 15) -> str:
     lines = [
         f"\nverdict thresholds on these sessions (a rule holds a group when its precision − 1 SE "
         f"≥ {PRECISION:.0%} there; useful rules, calling ≥ {MIN_RECALL:.0%} of the right "
-        "sessions converged, first; then fewest groups failed, then most converged)",
+        "sessions converged, first; then the least shortfall below it, summed over the groups; "
+        "then most converged)",
         f"{'window':>6} {'settle±':>7} {'95%±':>5} {'converged':>9} {'precision':>9} "
-        f"{'recall':>7} {'worst':>7} {'fails':>5}  worst group",
+        f"{'recall':>7} {'worst':>7} {'fails':>5} {'short':>5}  worst group",
     ]
     for c in candidates[:top]:
         worst = c.worst
         lines.append(
             f"{c.rule.window:>6} {c.rule.settle_tolerance:>7} {c.rule.confident_half_width:>5} "
             f"{c.converged:>9.1%} {_share(c.precision):>9} {_share(c.recall):>7} "
-            f"{_share(worst and worst.precision):>7} {len(c.failing):>5}  "
+            f"{_share(worst and worst.precision):>7} {len(c.failing):>5} {c.shortfall:>5.2f}  "
             f"{worst.group if worst else ''}"
         )
     lines.append(format_groups(candidates[0], "the first rule"))

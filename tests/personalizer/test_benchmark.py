@@ -83,7 +83,8 @@ def test_tune_verdict_scores_the_candidate_thresholds(capsys):
     assert main([*args, "--population", "3", "--population-seeds", "2"]) == 0
     text = capsys.readouterr().out
     assert "verdict thresholds on these sessions" in text and "worst" in text
-    assert "precision  recall holds" in text and "sd right/wrong" in text and "stationary (tuning 3×2" in text
+    assert "precision  recall holds" in text and "within@stop" in text
+    assert "stationary (tuning 3×2" in text
 
 
 def test_the_tuning_reads_the_sessions_the_suite_reports():
@@ -99,6 +100,7 @@ def test_the_tuning_reads_the_sessions_the_suite_reports():
         row.converged,
         row.precision,
     )
+    assert (score.stop_reach, score.within_at_stop) == (row.stop_reach, row.within_at_stop)
 
 
 def test_every_scenario_is_one_group_once():
