@@ -4,10 +4,14 @@ Audited like the other exports ("export", format "fhir"), in the one commit that
 request, after the bundle is built. Only sessions with a real patient (connected or
 imported) are clinical records: a simulated one is left out of the patient's bundle, and its
 own bundle is refused (409 `practice-session`).
+
+The FHIR views are imported by the first export, as the report views are (`routes.reports`):
+fhir.resources' models take about half a second of CPU to build.
 """
 
+from typing import TYPE_CHECKING
+
 from fastapi import APIRouter, Response, status
-from fhir.resources.R4B.bundle import Bundle
 
 import storage
 from backend.api.deps import ClinicianDep, DbDep, FittingSessionDep, PatientDep, SettingsDep
@@ -15,14 +19,18 @@ from backend.api.errors import ApiError
 from backend.api.responses import RECORD, SIGNED_IN, errors
 from backend.api.routes.reports import document, provenance
 from backend.contracts import AuditAction, ErrorCode
-from backend.views.fhir import bundle, record
+
+if TYPE_CHECKING:
+    from fhir.resources.R4B.bundle import Bundle
 
 router = APIRouter(prefix="/api", tags=["FHIR"], responses=SIGNED_IN | RECORD)
-FHIR = {200: {"content": {bundle.MEDIA_TYPE: {}}}}
+MEDIA_TYPE = "application/fhir+json"
+"""What a FHIR export is served as (FHIR's own JSON media type)."""
+FHIR = {200: {"content": {MEDIA_TYPE: {}}}}
 
 
 def _answer(
-    db: DbDep, clinician: ClinicianDep, exported: Bundle, patient_id: int, session_id: int | None
+    db: DbDep, clinician: ClinicianDep, exported: "Bundle", patient_id: int, session_id: int | None
 ) -> Response:
     of = "patient" if session_id is None else "session"
     storage.audit(
@@ -35,7 +43,7 @@ def _answer(
     )
     db.commit()
     filename = f"synergyfit-{of}-{session_id or patient_id}.fhir.json"
-    return document(exported.model_dump_json(), bundle.MEDIA_TYPE, filename)
+    return document(exported.model_dump_json(), MEDIA_TYPE, filename)
 
 
 @router.get("/patients/{patient_id}/fhir", response_class=Response, responses=FHIR)
@@ -44,6 +52,8 @@ def patient_fhir(
 ) -> Response:
     """Patient, prosthesis, every session with the patient (Procedure; simulated practice
     sessions left out), its scores, accepted θ and report."""
+    from backend.views.fhir import bundle, record
+
     found = record.patient_record(db, patient, provenance(db, settings, clinician))
     exported = bundle.patient_bundle(found, settings.fhir_patient_system)
     return _answer(db, clinician, exported, patient.id, None)
@@ -62,6 +72,8 @@ def session_fhir(
             f"session {session.id} is a simulated practice session, not the patient's "
             "clinical record: it has no FHIR export",
         )
+    from backend.views.fhir import bundle, record
+
     found = record.session_record(db, session.id, provenance(db, settings, clinician))
     exported = bundle.session_bundle(found, settings.fhir_patient_system)
     return _answer(db, clinician, exported, found.report.patient.id, session.id)

@@ -4,9 +4,14 @@ Each request is audited ("export", with the format and what was exported) in the
 that ends it, after the document is built: a failed export leaves no entry. The JSON export
 is streamed (a long session's trajectories are tens of megabytes): it is audited once its
 session is read, before the first byte.
+
+The report views are imported by the first request that needs them: matplotlib, reportlab,
+pypdf and scipy.stats are about half of what a server imports, and every start would pay
+them before it answers (1.5 s of CPU), whether or not it ever makes a report.
 """
 
 from collections.abc import Iterator, Sequence
+from typing import TYPE_CHECKING
 
 from fastapi import APIRouter, Request, Response
 from fastapi.responses import StreamingResponse
@@ -17,8 +22,10 @@ from backend.api.deps import ClinicianDep, DbDep, FittingSessionDep, PatientDep,
 from backend.api.responses import RECORD, SIGNED_IN
 from backend.contracts import AuditAction
 from backend.settings import Settings
-from backend.views.reports import data, export, patient_pdf, session_pdf
 from storage import Clinician, FittingSession, Iteration
+
+if TYPE_CHECKING:
+    from backend.views.reports.data import Provenance, SessionReport
 
 router = APIRouter(prefix="/api", tags=["reports"], responses=SIGNED_IN | RECORD)
 
@@ -27,9 +34,11 @@ PAGE, PAGE_WITH_TRAJECTORIES = 200, 20
 """Iterations the JSON export reads at a time (a trajectory is up to 18,000 numbers)."""
 
 
-def provenance(db: Session, settings: Settings, clinician: Clinician) -> data.Provenance:
+def provenance(db: Session, settings: Settings, clinician: Clinician) -> "Provenance":
     """Who exported, from which clinic: the signed-in clinician's."""
-    return data.Provenance(
+    from backend.views.reports.data import Provenance
+
+    return Provenance(
         clinic=storage.get_clinic(db, clinician.clinic_id).name,
         generated_by=f"{clinician.display_name} ({clinician.email})",
         zone=settings.zone(),
@@ -44,6 +53,8 @@ def document(body: str | bytes, media_type: str, filename: str) -> Response:
 def _session_export(
     session: FittingSession, what: str, clinician: Clinician, db: DbDep, settings: SettingsDep
 ) -> Response:
+    from backend.views.reports import data, export, session_pdf
+
     session_id = session.id
     report = data.session_report(db, session_id, provenance(db, settings, clinician))
     render, media_type, suffix = {
@@ -56,7 +67,7 @@ def _session_export(
 
 
 def _audit_export(
-    db: Session, clinician: Clinician, report: data.SessionReport, detail: dict[str, object]
+    db: Session, clinician: Clinician, report: "SessionReport", detail: dict[str, object]
 ) -> None:
     storage.audit(
         db,
@@ -97,6 +108,8 @@ def session_json(
     """The session (all settings, seed, subject) and every iteration: enough to re-run it;
     each iteration's trajectory too with `trajectories=true`. Streamed, a page of iterations
     at a time (audited before the first byte)."""
+    from backend.views.reports import data, export
+
     report = data.session_report(
         db, session.id, provenance(db, settings, clinician), iterations=False
     )
@@ -141,6 +154,8 @@ def patient_report(
     patient: PatientDep, clinician: ClinicianDep, db: DbDep, settings: SettingsDep
 ) -> Response:
     """The patient's sessions, personalized θ over time, and the latest session's summary."""
+    from backend.views.reports import data, patient_pdf
+
     body = patient_pdf.render(data.patient_report(db, patient, provenance(db, settings, clinician)))
     storage.audit(
         db,

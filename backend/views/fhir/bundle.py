@@ -17,8 +17,6 @@ from storage import Patient
 
 Reference = resources.Reference
 
-MEDIA_TYPE = "application/fhir+json"
-
 
 class _Entries:
     def __init__(self, identifier_system: str) -> None:
