@@ -13,6 +13,7 @@ from backend.local.localserver import LocalServer
 from tests.helpers import ADMIN_EMAIL, ADMIN_PASSWORD, sqlite_copy
 
 ATTEMPTS = 5  # the default `sign_in_attempts`
+ADDRESS_ATTEMPTS = 8  # more than ATTEMPTS: an address's limit is not an account's
 
 
 def wrong_sign_ins(url: str, count: int, forwarded_for=lambda i: None) -> list[int]:
@@ -83,6 +84,13 @@ def test_a_forged_device_cookie_is_a_stranger(server):
     right = {"username": ADMIN_EMAIL, "password": ADMIN_PASSWORD}
     answer = httpx.post(f"{server.url}/api/auth/token", data=right, cookies=forged, timeout=60)
     assert answer.status_code == 429
+
+
+@pytest.fixture
+def settings(settings):
+    """The in-process app's settings with an address limit of 8 (50 by default): each attempt
+    is an argon2 hash, an unknown email's too, and 2 x 51 of them took half a minute."""
+    return settings.model_copy(update={"sign_in_address_attempts": ADDRESS_ATTEMPTS})
 
 
 def test_one_address_guessing_many_emails_is_throttled_too(client, settings):
