@@ -8,7 +8,7 @@ from numpy.testing import assert_allclose
 from scipy import stats
 
 from backend.cli import main
-from personalizer import TUNINGS, create, realistic, verdict
+from personalizer import TUNINGS, realistic, verdict
 from personalizer.base import Prior
 from personalizer.bayes_local import local_estimate
 from personalizer.benchmark.suite import run_suite, scenario_groups, sessions
@@ -177,18 +177,24 @@ def test_the_local_estimate_is_exact_on_a_quadratic_and_absent_without_a_maximum
     ["bayes-quadratic", "bayes-learning", "bayes-local", "bayes-evidence", "bayes-evidence-local"],
 )
 def test_a_session_of_pure_noise_never_ends_converged(name):
-    # 100 + N(0, 40²) whatever θ, 30 reaches, θ held at 2.0 on reaches 6-20: no optimum at all
-    for seed in range(100):
-        rng = np.random.default_rng(seed)
-        p = create(name)
-        rows = []
-        for reach in range(1, 31):
-            held = 6 <= reach <= 20
-            theta = 2.0 if held else p.theta
-            score = 100 + 40 * rng.standard_normal()
-            p.update(score, theta=theta if held else None)
-            rows.append((p.theta_hat, p.last.uncertainty, theta, score))
-        result = verdict.assess(*zip(*rows, strict=True), probe_amplitude=0.02)
+    # 100 + N(0, 40²) whatever θ, 30 reaches, θ held at 2.0 on reaches 6-20: no optimum at all.
+    # The 100 sessions (seed s: default_rng(s)'s draws) run as one batch of the batched step,
+    # which a personalizer per session reproduces bit for bit (test_vectorised), 50x faster.
+    algorithm, settings = TUNINGS[name]
+    scores = [100 + 40 * np.random.default_rng(seed).standard_normal(30) for seed in range(100)]
+    scores = np.array(scores).T  # (reach, session)
+    state = algorithm.initial_state(settings, 100)
+    rows = []
+    for reach, score in enumerate(scores, start=1):
+        if 6 <= reach <= 20:
+            theta = np.full(100, 2.0)
+            state = algorithm.measured_at(settings, state, theta)
+        else:
+            theta = algorithm.next_theta(settings, state)
+        state, out = algorithm.step(settings, state, score)
+        rows.append((out.theta_hat, out.uncertainty, theta, score))
+    for seed, session in enumerate(np.array(rows).transpose(2, 1, 0)):  # (what, reach)
+        result = verdict.assess(*session.tolist(), probe_amplitude=0.02)
         assert result.verdict != "converged", (seed, result)
 
 
