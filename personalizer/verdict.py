@@ -18,8 +18,11 @@ the session's own evidence allows:
 - **not-converged**: anything else (too few reaches, still moving, or still unsure).
 
 The thresholds are set by their precision (of the sessions called converged, the share that
-end within ±0.1 of θ*), measured by `synergyfit benchmark --tune-verdict` on the tuning
-populations (README, "The verdict").
+end within ±0.1 of θ*) and their recall (of the sessions that end there, the share called
+converged), measured by `synergyfit benchmark --tune-verdict` on the tuning seeds of the
+scenario suite (docs/verdict.md). The verdict trusts the personalizer's sd: where that sd is
+overconfident (an optimum that drifts or jumps, a lopsided map) its wrong calls are as sure
+and as settled as its right ones, and no threshold here tells them apart.
 
 The interval is θ̂ ± 1.96 sd (the posterior's sd as the personalizer reports it), cut to the
 safe range. The rules are evaluated for whole batches of sessions after every reach at once
@@ -40,11 +43,10 @@ from personalizer import task
 class Rule:
     """The thresholds of `converged` and of the stop.
 
-    The defaults were chosen by `benchmark.verdict_tuning` on the tuning population
-    (`population(100, seed=1)` × 10 sessions, noise × 1 and × 0.5, with `bayes-quadratic`, the
-    default's still filter): of the 54 candidate rules, the one calling the most sessions
-    converged whose precision, less one standard error, is at least 95 % at both noise levels
-    (README, "The verdict").
+    The defaults are scored by `benchmark.verdict_tuning` on the tuning seeds of the scenario
+    suite with the default personalizer (docs/verdict.md): no rule of its grid holds the
+    precision bar in every scenario, and these rank first among the rules that call at least
+    a quarter of the right sessions converged (tied with a settle tolerance of 0.03).
     """
 
     window: int = 15

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from personalizer import preference_map, verdict
+from personalizer import preference_map, registry, verdict
 from personalizer.benchmark import run_suite, scenario_group
 from personalizer.scenarios import HELD_OUT
 
@@ -134,9 +134,10 @@ def test_stop_now_after_confirm_converged_verdicts_in_a_row():
 
 def test_precision_of_converged_on_a_fixed_held_out_population():
     # The clinical bar: of the sessions whose verdict is converged, at least 95 % end within ±0.1.
-    # The README's held-out population (100 people × 10 sessions, noise seed 0), own noise.
+    # The held-out population (100 people × 10 sessions, noise seed 0), own noise, with the
+    # product's personalizer, whose sd the rule was tuned on.
     group = scenario_group("stationary", HELD_OUT, people=100, seeds=10, seed=0)
-    (row, _hard) = run_suite([group], ["bayes-quadratic"])
+    (row, _hard) = run_suite([group], [registry.DEFAULT])
     assert row.converged > 0.3  # the verdict is reached, not only never wrong
     assert row.precision >= 0.95
 
