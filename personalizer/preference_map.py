@@ -102,7 +102,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import signal, stats
+from scipy import stats
 
 MIN_REACHES = 4
 """Fewest scored reaches with a fit: three coefficients, and one residual for σ̂."""
@@ -288,7 +288,10 @@ def _seen(values: np.ndarray, lag: int, response: tuple[float, float]) -> np.nda
     if share == 1.0:
         return shown
     before = np.concatenate([values[:lag], values[: len(values) - 1 - lag]])
-    rest, _ = signal.lfilter([1 - pole], [1, -pole], before, axis=0, zi=pole * values[:1])
+    rest, previous = np.empty_like(shown), values[0]
+    for i, value in enumerate(before):
+        previous = pole * previous + (1 - pole) * value
+        rest[i] = previous
     return share * shown + (1 - share) * rest
 
 
