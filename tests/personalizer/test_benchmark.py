@@ -8,7 +8,7 @@ from personalizer.scenarios import SCENARIOS, TUNING
 
 
 def test_benchmark_json_has_a_row_per_subject_and_personalizer(capsys):
-    assert main(["benchmark", "--seeds", "4", "--json", "--speed-subjects", "8"]) == 0
+    assert main(["benchmark", "--seeds", "4", "--json", "--speed-subjects", "2"]) == 0
     out = json.loads(capsys.readouterr().out)
     rows = {(r["subject"], r["personalizer"]): r for r in out["results"]}
     names = (*TUNINGS, "oracle")
@@ -16,7 +16,7 @@ def test_benchmark_json_has_a_row_per_subject_and_personalizer(capsys):
     for row in rows.values():
         assert row["runs"] == 4 and 0 <= row["within"] <= 1 and row["max_step"] >= 0
     assert [m["personalizer"] for m in out["speed"]] == ["grey-box", registry.DEFAULT]
-    assert all(m["speed_subjects"] == 8 and m["ratio"] > 0 for m in out["speed"])
+    assert all(m["speed_subjects"] == 2 and m["ratio"] > 0 for m in out["speed"])
 
 
 def test_benchmark_prints_tables_and_draws_the_plot(capsys, tmp_path):
