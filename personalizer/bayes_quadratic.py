@@ -93,7 +93,7 @@ concave side. The session starts at θ_p (the first target is θ̂), explores as
 allows, and change detection finds a θ* that has moved.
 
 **Policy.** Every ``H`` reaches a target is drawn, Thompson-style:
-``T = θ̂ + clip(s_T·σ_θ̂·z_m, ±c_T)``, with z_m the m-th term of a golden-ratio
+``T = θ̂ + clip(s_T·max(σ_θ̂, f_T)·z_m, ±c_T)``, with z_m the m-th term of a golden-ratio
 (quasi-random, reproducible) normal sequence (z_0 = 0: the first target is θ̂ itself). The
 probe centre walks to it, then a small dither probes around the centre::
 
@@ -102,7 +102,37 @@ probe centre walks to it, then a small dither probes around the centre::
 
 so, by construction, θ stays in range, |θ_{i+1} − θ_i| ≤ Δθ_max and |θ − C| ≤ a (the probe).
 The spread of the targets shrinks with σ_θ̂: the session explores while the estimate is
-unsure, and settles when it is not.
+unsure, and settles when it is not. The floor f_T (``explore_floor``, 0 by default) keeps a
+settled session looking: its targets still spread by s_T·f_T around θ̂, and a map sampled
+only at its peak says almost nothing about where the peak is (below).
+
+**Moving optima: what the scores show, and where this breaks.** At the optimum the map is
+flat, so a θ* that moves by Δ while the session sits at the old one lowers the expected score
+by only |λ0|·Δ²: on the tuning population a median 0.58 noise sd for Δ = 0.3 and 0.06 for
+Δ = 0.1. The CUSUM above (k_c = 0.5) barely rises on such a shift, and any detector that
+rises faster re-opens stationary sessions for nothing. Measured on the tuning population
+(population seed 1, 30 people × 3 sessions, `bayes-evidence-local` with this filter on both
+sides; within ±0.1 at 150 reaches, its default first): re-opening the belief at the very
+reach of the jump (an oracle's detector) finds 92 % of the `jump` optima against 47 %, so the
+detection, not the search after it, is what is missing. A larger walk δ = 0.003 / 0.01 /
+0.02 finds `drift` 17 / 42 / 72 %, `jump` 47 / 69 / 81 %, `stationary` 92 / 93 / 87 % (settle
+31 / 34 / 120), but the walk keeps σ_θ̂ above 0.05, so the verdict is never `converged` on a
+stationary patient (43 / 0 / 0 % of sessions). A likelihood-ratio CUSUM for θ* moved by ±Δ
+(its level drop and slope term, Δ = 0.2–0.3) re-opened 19–43 % of stationary sessions at
+thresholds of 3–4 nats (within 83–91 %) and found 28 % of the jumps at 6 (δ = 0.01); probing either
+side of θ̂ once it rose did not find them sooner. A sixth candidate response with its own
+walk of 0.015–0.03, weighed by its evidence, found `drift` 33–39 %, `jump` 56–62 %, with
+`stationary` at 92–93 %, for a quarter more CPU a reach. A warm start's prior with τ = 0.15
+finds 84–88 % of the optima that moved by 0.3 since the accepted session, but its targets
+leave ±0.15 of the accepted θ in every session (the warm start's goal is to stay there when
+it was right). The floor f_T is what the default takes (`registry`): f_T = 0.055 with s_T =
+1.9, on the tuning population (100 people × 3 sessions) `jump` 40.3 % (37.7 % without),
+`drift` 19.7 % (17.0 %), `asymmetric` 48.0 % (42.0 %), the warm start after a move of 0.3
+48.3 % (40.0 %), `realistic-warm` 79.0 % (75.7 %), `stationary` 92.7 % in both, and θ kept
+within ±0.15 of a right accepted θ in 95.7 % of warm starts (98.7 %). So a θ* that moves
+within a session, or between sessions by more than the accepted sd, is found again only in a
+minority of sessions, and the sd is then too small (2-sd coverage 35–54 % on `drift` and
+`jump`): what it assumes is a θ* that stays put, or moves by less than about 0.1.
 
 =========================  ============  ==================================================
 symbol                     unit          setting / meaning
@@ -127,6 +157,7 @@ g_c                        θ units       ``change_gate``: the CUSUM runs while 
 Δ_c                        θ units       ``change_jump``: the move of θ* a detection opens
 τ                          θ units       ``prior_floor``: between-session move of θ*
 s_T, c_T, H                —, θ, reaches ``explore_scale``, ``explore_cap``, ``explore_hold``
+f_T                        θ units       ``explore_floor``: the least sd targets are drawn with
 S_q                        —             ``samples``: quasi-random posterior samples
 w, R                       —, reaches    ``learning_weight``, ``learning_reaches``
 =========================  ============  ==================================================
@@ -225,6 +256,8 @@ class BayesQuadraticSettings(base.Settings):
     """s_T: Thompson targets are drawn with s_T times the posterior sd of θ*."""
     explore_cap: float = 0.3
     """c_T, θ units: the largest distance of a target from θ̂."""
+    explore_floor: float = 0.0
+    """f_T, θ units: the least sd the targets are drawn with (a session keeps looking)."""
     explore_hold: int = 10
     """H, reaches: a target is kept this long (adaptation settles; the move costs less)."""
     samples: int = 32
@@ -258,6 +291,7 @@ class BayesQuadraticSettings(base.Settings):
         "prior_floor": (0.0, 2.5),
         "explore_scale": (0.0, 100.0),
         "explore_cap": (0.0, 2.5),
+        "explore_floor": (0.0, 2.5),
         "explore_hold": (1, 1000),
         "samples": (3, MAX_SAMPLES),
         "learning_weight": (0.0, 100.0),
@@ -728,7 +762,8 @@ def move(
     target = state.target
     draw = i - settings.init_iterations - 1
     if not holding and draw % settings.explore_hold == 0:
-        offset = settings.explore_scale * uncertainty * _quasi_normal(draw // settings.explore_hold)
+        spread = np.maximum(uncertainty, settings.explore_floor)
+        offset = settings.explore_scale * spread * _quasi_normal(draw // settings.explore_hold)
         cap = settings.explore_cap
         target = np.clip(theta_hat + np.clip(offset, -cap, cap), lo, hi)
     centre = state.centre

@@ -276,7 +276,8 @@ def move(s: BayesQuadraticSettings, st: dict[str, Any], theta_hat: float, uncert
     target = st["target"]
     draw = i - s.init_iterations - 1
     if not holding and draw % s.explore_hold == 0:
-        offset = s.explore_scale * uncertainty * _quasi_normal(draw // s.explore_hold)
+        spread = max(uncertainty, s.explore_floor)
+        offset = s.explore_scale * spread * _quasi_normal(draw // s.explore_hold)
         target = _clip(theta_hat + _clip(offset, -s.explore_cap, s.explore_cap), lo, hi)
     centre = st["centre"]
     if not holding:

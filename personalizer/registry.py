@@ -33,7 +33,10 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
         BayesLocalSettings(learning_weight=10.0, sigma_weight=0.5),
     ),
     "bayes-evidence": (BayesEvidencePersonalizer, BayesEvidenceSettings()),
-    "bayes-evidence-local": (BayesEvidenceLocalPersonalizer, BayesEvidenceLocalSettings()),
+    "bayes-evidence-local": (
+        BayesEvidenceLocalPersonalizer,
+        BayesEvidenceLocalSettings(explore_floor=0.055, explore_scale=1.9),
+    ),
 }
 """Each named personalizer: its algorithm and settings. `DEFAULT` is the product's.
 
@@ -48,7 +51,8 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
   patient who learns gets the second and one who does not the first (`bayes_evidence`);
 - ``bayes-evidence-local``: ``bayes-evidence`` whose learner side, once the evidence gives
   it the patient and its filter is fairly sure, is ``bayes-local``'s refit near θ̂
-  (`bayes_evidence_local`);
+  (`bayes_evidence_local`), and whose targets keep spreading once it has settled (an
+  exploration floor f_T = 0.055 at s_T = 1.9: `bayes_quadratic`, "Moving optima");
 - ``grey-box``: the paper's grey-box extremum seeker, product tuning; ``paper``: as printed;
 - ``paper-as-run``: the extremum seeker the paper's authors ran in their study (`paper_as_run`);
 - ``black-box``: the earlier black-box extremum seeker the paper compares against;
@@ -114,9 +118,10 @@ PLAIN_WORDS: dict[str, tuple[str, str]] = {
 DEFAULT = "bayes-evidence-local"
 """The product's default: on the held-out populations (150 reaches, each person's own noise) it
 ends 94.7 % of the `realistic` sessions within ±0.1 of θ* (``bayes-evidence``: 76.9 %) and
-91.4 % of the stationary ones, settling at reach 33 (91.5 %, 33); docs/measurements.md,
-"The realistic family". A tuning of its own, not a change to ``bayes-evidence``: its state
-keeps the session's reaches, which a stored ``bayes-evidence`` session has not."""
+92.5 % of the stationary ones, settling at reach 33 (91.5 %, 33); docs/measurements.md,
+"The realistic family" and "The benchmark's scenario suite". A tuning of its own, not a
+change to ``bayes-evidence``: its state keeps the session's reaches, which a stored
+``bayes-evidence`` session has not."""
 
 
 def create(

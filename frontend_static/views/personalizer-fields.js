@@ -40,6 +40,7 @@ const LABELS = {
   prior_floor: "Move since the accepted session τ (θ)",
   explore_scale: "Exploration scale s_T",
   explore_cap: "Exploration cap c_T (θ)",
+  explore_floor: "Exploration floor f_T (θ)",
   explore_hold: "Exploration hold H (reaches)",
   samples: "Posterior samples S_q",
   learning_weight: "First reaches' extra noise w",

@@ -131,6 +131,19 @@ def test_a_jump_of_the_optimum_is_found_again_and_a_stationary_patient_does_not_
     assert settle_reach(plain) <= settle_reach(unguarded) + 6
 
 
+def test_an_exploration_floor_keeps_a_settled_session_looking():
+    floor = dataclasses.replace(DEFAULT, explore_floor=0.055, explore_scale=1.9)
+    looking, settled = sessions("stationary", floor), sessions("stationary")
+    # the θ applied over reaches 100–150 spans a measured 0.33 in the tenth of the sessions that
+    # look least, 0.22 without the floor (the targets' spread had shrunk with the sd)
+    assert np.percentile(np.ptp(looking.theta[100:], axis=0), 10) > 0.3
+    assert np.percentile(np.ptp(settled.theta[100:], axis=0), 10) < 0.25
+    # what that buys where the quadratic is wrong: measured 54.2 % against 49.2 % of the
+    # asymmetric maps' optima; stationary 91.7 % against 90.0 %
+    assert within(sessions("asymmetric", floor)) > within(sessions("asymmetric")) + 0.03
+    assert within(looking) >= within(settled)
+
+
 def test_a_slow_learner_is_followed_by_the_slow_candidates():
     for scenario, margin in (("slow-10", 0.1), ("slow-30", 0.2)):
         six, three = sessions(scenario), sessions(scenario, ISSUE_8_CANDIDATES)

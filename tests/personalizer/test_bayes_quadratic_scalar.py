@@ -27,7 +27,7 @@ SETTINGS = [
     {},
     {"outlier_dof": math.inf, "relative_degree": 0, "init_iterations": 3},
     {"relative_degree": 2, "unit_reaches": 6, "samples": 64, "change_threshold": 2.0},
-    {"dither_amplitude": 0.05, "explore_hold": 3, "optimizer_gain": 0.4},
+    {"dither_amplitude": 0.05, "explore_hold": 3, "optimizer_gain": 0.4, "explore_floor": 0.1},
     {"learning_weight": 10.0, "sigma_weight": 0.5, "learning_reaches": 40.0},
 ]
 
