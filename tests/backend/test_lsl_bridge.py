@@ -245,15 +245,16 @@ def test_a_bridged_session_loses_and_repeats_nothing_across_restarts(
     assert clinic.session(session_id)["state"] == "finished"
 
 
-def test_without_a_reach_stream_the_bridge_says_so_and_stops(lsl_config, live_server):
-    clinic = live_server.clinic()
+def test_without_a_reach_stream_the_bridge_says_so_and_stops(lsl_config, server):
+    # the run's shared server: the test only adds a patient and a session of its own
+    clinic = server.clinic()
     session_id, token = clinic.connected_session("LSL-002", 5)
     done = subprocess.run(
         [
             *synergyfit_command(),
             "lsl-bridge",
             "--url",
-            live_server.url,
+            server.url,
             "--session",
             str(session_id),
             "--stream",
