@@ -199,25 +199,30 @@ def test_a_session_of_pure_noise_never_ends_converged(name):
 
 
 class _InOtherUnits:
-    """Realistic patients whose scores are a·score + b."""
+    """Copies of the same realistic patients side by side in one batch, the k-th copy's
+    scores a_k·score + b_k."""
 
-    def __init__(self, patient, a: float, b: float) -> None:
-        self.patient, self.a, self.b = patient, a, b
-        self.subjects, self.theta_star = patient.subjects, patient.theta_star
+    def __init__(self, make, units) -> None:
+        self.copies, self.units = [make() for _ in units], units
+        self.subjects = [s for copy in self.copies for s in copy.subjects]
+        self.theta_star = np.concatenate([copy.theta_star for copy in self.copies])
 
     def reach(self, theta):
-        return self.a * self.patient.reach(theta) + self.b
+        parts = np.split(theta, len(self.copies))
+        scored = zip(self.copies, self.units, parts, strict=True)
+        return np.concatenate([a * copy.reach(t) + b for copy, (a, b), t in scored])
 
 
 @pytest.mark.parametrize(
     "name", ["bayes-learning", "bayes-local", "bayes-evidence", "bayes-evidence-local"]
 )
 def test_the_learning_personalizers_are_the_same_on_scores_in_other_units(name):
-    reference = sessions(patients(people=10, seeds=2), name, 150)
-    for a, b in ((0.1, 0.0), (10.0, 0.0), (1.0, 500.0)):
-        other = sessions(_InOtherUnits(patients(people=10, seeds=2), a, b), name, 150)
-        assert np.max(np.abs(other.theta - reference.theta)) <= 1e-9
-        assert np.max(np.abs(other.theta_hat - reference.theta_hat)) <= 1e-9
+    units = ((1.0, 0.0), (0.1, 0.0), (10.0, 0.0), (1.0, 500.0))  # the first: as they are
+    run = sessions(_InOtherUnits(lambda: patients(people=10, seeds=2), units), name, 150)
+    theta, theta_hat = (np.split(a, len(units), axis=1) for a in (run.theta, run.theta_hat))
+    for k in range(1, len(units)):
+        assert np.max(np.abs(theta[k] - theta[0])) <= 1e-9, units[k]
+        assert np.max(np.abs(theta_hat[k] - theta_hat[0])) <= 1e-9, units[k]
 
 
 def _final_share(scenario: str) -> np.ndarray:
