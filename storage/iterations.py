@@ -157,7 +157,8 @@ def record_iterations(
     db: Session | dbapi.Raw, recordings: Sequence[Recording]
 ) -> list[Exception | None]:
     """Store several reaches (of different sessions) in one transaction and one commit: a
-    group commit, so reaches that queue for SQLite's single writer share one fsync.
+    group commit, so reaches that queue for the writer's turn (`backend.live.gate`) share one
+    fsync. On PostgreSQL their writes go in one pipeline, one round trip for all.
 
     Each reach is refused or stored on its own, as `record_iteration` would: the answer is
     each one's refusal, None for a stored one. A refused reach writes nothing (its
@@ -173,10 +174,11 @@ def record_iterations(
         with dbapi.cursor(db) as cursor:
             if len(recordings) > 1 or any(r.ending is not None for r in recordings):
                 dbapi.begin(db, cursor)  # more than one statement: they commit together
-            for at, recording in enumerate(recordings):
-                if refusals[at] is not None:
-                    continue
-                if not _store(cursor, recording, dialect):
+            writing = [at for at, refusal in enumerate(refusals) if refusal is None]
+            stored = _store_all(cursor, [recordings[at] for at in writing], dialect)
+            for at, was_stored in zip(writing, stored, strict=True):
+                recording = recordings[at]
+                if not was_stored:
                     refused_indices.append(at)
                 elif recording.ending is not None:
                     _end(cursor, recording.iteration["session_id"], recording.ending, dialect)
@@ -200,11 +202,26 @@ def record_iterations(
     return refusals
 
 
-def _store(cursor: Any, recording: Recording, dialect: str) -> bool:
-    """The reach's conditional UPDATE and its INSERT (and its announcement): whether the
-    session was where the reach says (else nothing is written)."""
-    statements, iteration = _STATEMENTS[dialect], recording.iteration
-    moved = {
+def _store_all(cursor: Any, recordings: Sequence[Recording], dialect: str) -> list[bool]:
+    """Each reach's write (`_store`): whether each was stored. On PostgreSQL several reaches
+    announced alike go in one pipeline: one round trip for all of them, not one each."""
+    same = len({r.announce is None for r in recordings}) == 1
+    if dialect != "postgresql" or len(recordings) < 2 or not same:
+        return [_store(cursor, recording, dialect) for recording in recordings]
+    announced = recordings[0].announce is not None
+    statement = _STATEMENTS[dialect]["store_announced" if announced else "store"]
+    cursor.executemany(statement, [_parameters(r, dialect) for r in recordings], returning=True)
+    stored = []
+    while True:
+        stored.append(cursor.rowcount == 1)
+        if not cursor.nextset():
+            return stored
+
+
+def _moved(recording: Recording) -> dict[str, Any]:
+    """The values of the session's conditional UPDATE."""
+    iteration = recording.iteration
+    return {
         "session_id": iteration["session_id"],
         "index": iteration["index"],
         "next_theta": recording.next_theta,
@@ -212,14 +229,22 @@ def _store(cursor: Any, recording: Recording, dialect: str) -> bool:
         "state": recording.personalizer_state,
         "task_state": recording.task_state,
     }
+
+
+def _parameters(recording: Recording, dialect: str) -> dict[str, Any]:
+    """The values of PostgreSQL's one statement of a reach (`_store`)."""
+    return _moved(recording) | _values(recording, dialect) | {"payload": recording.announce}
+
+
+def _store(cursor: Any, recording: Recording, dialect: str) -> bool:
+    """The reach's conditional UPDATE and its INSERT (and its announcement): whether the
+    session was where the reach says (else nothing is written)."""
+    statements = _STATEMENTS[dialect]
     if dialect == "postgresql":
-        if recording.announce is None:
-            cursor.execute(statements["store"], moved | _values(recording, dialect))
-        else:
-            values = moved | _values(recording, dialect) | {"payload": recording.announce}
-            cursor.execute(statements["store_announced"], values)
+        name = "store" if recording.announce is None else "store_announced"
+        cursor.execute(statements[name], _parameters(recording, dialect))
         return cursor.rowcount == 1
-    cursor.execute(statements["move_on"], moved)
+    cursor.execute(statements["move_on"], _moved(recording))
     if cursor.rowcount != 1:
         return False
     cursor.execute(statements["insert"], _values(recording, dialect))

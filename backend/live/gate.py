@@ -1,5 +1,6 @@
-"""The write gate: one reach of a session at a time, and on SQLite one writer at a time, with
-the reaches that wait for the writer's turn committed together.
+"""The write gate: one reach of a session at a time, and one writer at a time on SQLite and
+where reaches are announced to other processes (PostgreSQL), with the reaches that wait for
+the writer's turn committed together.
 
 Within a process, the session's lock keeps its reaches in order (the conditional writes in
 `storage` keep them exactly once across processes too). SQLite has one writer at a time and
@@ -7,18 +8,21 @@ makes the others sleep and retry; taking turns here instead keeps the latency ta
 The writer's turn covers only the statements that write and the commit: reading the session,
 the personalizer's update and a finishing session's read of its reaches happen outside it.
 
-Group commit (SQLite): a durable commit is an fsync, and one writer at a time could commit
-no more reaches a second than the disk does fsyncs. A reach queues its write, then waits for
-the writer's turn; whoever gets the turn writes every queued reach in one transaction
+Group commit: a durable commit is an fsync, and one writer at a time could commit no more
+reaches a second than the disk does fsyncs. A reach queues its write, then waits for the
+writer's turn; whoever gets the turn writes every queued reach in one transaction
 (`storage.record_iterations`), so the reaches that queued during the previous fsync share
 the next one. Each reach is still answered only after the commit that stored it.
+PostgreSQL commits concurrent transactions side by side, but not those that notify: each
+holds the database's notification lock from its commit until its fsync is done, so that
+notifications arrive in commit order, and reaches announced inside their own transactions
+(`announcing`) committed one fsync at a time, across all the processes. Grouped, they share it.
 The writer writes on a connection of the gate's own, kept open (`own_connection`): a reach
 gives its pooled connection back before it waits for the writer's turn, so the reaches that
 wait hold no connection (at 100 devices they had emptied the pool, and the connections
 beyond it were opened and closed again reach after reach), and the writer's page cache is
-changed only by its own commits, not made cold by every other connection's.
-Other databases need no turn: PostgreSQL commits concurrent transactions side by side, each
-on the caller's connection.
+changed only by its own commits, not made cold by every other connection's. Without a turn
+(PostgreSQL, no announcement) each reach commits on the caller's connection.
 """
 
 import contextlib
@@ -42,17 +46,22 @@ class _Queued:
 
 class WriteGate:
     def __init__(
-        self, sqlite: bool, own_connection: Callable[[], storage.Raw] | None = None
+        self,
+        sqlite: bool,
+        own_connection: Callable[[], storage.Raw] | None = None,
+        *,
+        announcing: bool = False,
     ) -> None:
-        """`own_connection` (SQLite): opens the connection the writer writes on, once, when
-        first needed; without it the writer writes on the connection of the reach that has
-        the turn."""
+        """`announcing`: each reach's write notifies other processes (PostgreSQL). With it, or
+        on SQLite, writers take turns and group; `own_connection` opens the connection the
+        writer writes on, once, when first needed; without it the writer writes on the
+        connection of the reach that has the turn."""
+        self._group = sqlite or announcing
         self.writer: AbstractContextManager[object] = (
-            threading.Lock() if sqlite else contextlib.nullcontext()
+            threading.Lock() if self._group else contextlib.nullcontext()
         )
-        """Held while writing (SQLite); nothing elsewhere."""
-        self._group = sqlite
-        self._open_own = own_connection if sqlite else None
+        """Held while writing (when writers take turns); nothing elsewhere."""
+        self._open_own = own_connection if self._group else None
         self._own: storage.Raw | None = None
         self._queue: list[_Queued] = []
         self._queue_lock = threading.Lock()
@@ -86,7 +95,7 @@ class WriteGate:
         return self._open_own is not None
 
     def record(self, db: Session | storage.Raw | None, recording: storage.Recording) -> None:
-        """`storage.record_iteration`, committed with whatever else is queued (SQLite).
+        """`storage.record_iteration`, committed with whatever else is queued (in turns).
         Returns once the reach is durable; raises its refusal (or the storage trouble).
         `db` is the caller's connection, None when the gate `writes_on_its_own`."""
         if not self._group:
@@ -106,6 +115,7 @@ class WriteGate:
                     )
                 except Exception as trouble:
                     refusals = [trouble] * len(batch)
+                    self._close_own()  # the next turn writes on a new one
                 for q, refusal in zip(batch, refusals, strict=True):
                     q.refusal, q.done = refusal, True
         if queued.refusal is not None:
@@ -123,6 +133,9 @@ class WriteGate:
     def close(self) -> None:
         """Give the writer's own connection back (at shutdown)."""
         with self.writer:
-            if self._own is not None:
-                self._own.close()
-                self._own = None
+            self._close_own()
+
+    def _close_own(self) -> None:
+        if self._own is not None:
+            self._own.close()
+            self._own = None

@@ -97,6 +97,7 @@ class Live:
         self.gate = WriteGate(
             sqlite=self._engine.dialect.name == "sqlite",
             own_connection=lambda: storage.checked_out(self._engine),
+            announcing=fanout.cross_process,
         )
         self.warm = Warm()
         fanout.subscribe(self)

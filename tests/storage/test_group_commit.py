@@ -80,10 +80,11 @@ def test_a_batch_stores_each_good_reach_and_refuses_each_bad_one_alone(
     )
 
 
-@pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
 def test_reaches_queued_for_the_writer_share_one_commit(engine, db, running, reach):
+    """On SQLite, and on PostgreSQL where each reach is announced (its commit holds the
+    database's notification lock until its fsync is done)."""
     sessions = running(8)
-    gate = WriteGate(sqlite=True)
+    gate = WriteGate(sqlite=engine.dialect.name == "sqlite", announcing=True)
     make = storage.make_sessionmaker(engine)
     done: list[int] = []
 
