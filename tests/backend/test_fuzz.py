@@ -29,15 +29,32 @@ ENDS_SIGN_INS = ("/api/auth/sign-out", "/api/clinicians/{clinician_id}/password"
 fuzzed last, with a token of their own, so the other runs stay signed in."""
 
 
-def fuzz(url: str, cwd: Path, *options: str, phases: str, tested: int) -> tuple[int, str]:
-    """One schemathesis run (its cache in `cwd`, not the repository): the cases it made, and
-    what it printed."""
-    command = [str(SCHEMATHESIS), "run", f"{url}/openapi.json", *options, "--checks", CHECKS]
-    command += ["--phases", phases, "--max-examples", str(MAX_EXAMPLES), "--seed", "14"]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=300, cwd=cwd)
-    assert done.returncode == 0, done.stdout[-6000:] + done.stderr[-2000:]
-    assert f"Tested: {tested}" in done.stdout, done.stdout[-3000:]
-    return int(re.search(r"(\d+) generated", done.stdout)[1]), done.stdout
+class Fuzz:
+    """One schemathesis run, started at once (its cache in `cwd`, not the repository)."""
+
+    def __init__(self, url: str, cwd: Path, *options: str, phases: str, tested: int) -> None:
+        command = [str(SCHEMATHESIS), "run", f"{url}/openapi.json", *options, "--checks", CHECKS]
+        command += ["--phases", phases, "--max-examples", str(MAX_EXAMPLES), "--seed", "14"]
+        cwd.mkdir(exist_ok=True)
+        self.tested = tested
+        self.process = subprocess.Popen(
+            command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd
+        )
+
+    def result(self) -> tuple[int, str]:
+        """The cases it made, and what it printed, once it passed."""
+        try:
+            stdout, stderr = self.process.communicate(timeout=300)
+        finally:
+            self.stop()
+        assert self.process.returncode == 0, stdout[-6000:] + stderr[-2000:]
+        assert f"Tested: {self.tested}" in stdout, stdout[-3000:]
+        return int(re.search(r"(\d+) generated", stdout)[1]), stdout
+
+    def stop(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait()
 
 
 def test_schemathesis_finds_no_failure_anonymous_or_signed_in(live_server, tmp_path):
@@ -48,25 +65,32 @@ def test_schemathesis_finds_no_failure_anonymous_or_signed_in(live_server, tmp_p
     # the admin's sign-in limit.
     last = ["-H", f"Authorization: {live_server.clinic().http.headers['Authorization']}"]
     keep_signed_in = [option for path in ENDS_SIGN_INS for option in ("--exclude-path", path)]
-    anonymous, _ = fuzz(live_server.url, tmp_path, phases="examples,fuzzing", tested=OPERATIONS)
-    signed_in, printed = fuzz(
+    # The anonymous and the admin's runs side by side (neither needs the other's records).
+    anonymous_run = Fuzz(
+        live_server.url, tmp_path / "anonymous", phases="examples,fuzzing", tested=OPERATIONS
+    )
+    admin_run = Fuzz(
         live_server.url,
-        tmp_path,
+        tmp_path / "admin",
         *admin,
         *keep_signed_in,
         phases="examples,fuzzing,stateful",
         tested=OPERATIONS - len(ENDS_SIGN_INS),
     )
+    try:
+        (anonymous, _), (signed_in, printed) = anonymous_run.result(), admin_run.result()
+    finally:
+        admin_run.stop()
     links = int(re.search(r"API Links:\s+(\d+) covered", printed)[1])
     scenarios = int(re.search(r"Scenarios:\s+(\d+)", printed)[1])
-    ending, _ = fuzz(
+    ending, _ = Fuzz(
         live_server.url,
-        tmp_path,
+        tmp_path / "ending",
         *last,
         *[option for path in ENDS_SIGN_INS for option in ("--include-path", path)],
         phases="examples,fuzzing",
         tested=len(ENDS_SIGN_INS),
-    )
+    ).result()
     print(
         f"schemathesis: {anonymous} anonymous + {signed_in} admin cases (stateful: {scenarios}"
         f" scenarios over {links} links) + {ending} that end the sign-in"
