@@ -78,7 +78,8 @@ def run(args: argparse.Namespace, load: Callable[[argparse.Namespace], object]) 
                 f" floor: {1000 / base.commit_wall_ms:.0f} serial durable commits/s",
             )
         )
-    counts = (1, 2, 4) if (os.cpu_count() or 1) >= 4 else (1, 2)
+    cores = os.cpu_count() or 1
+    counts = (1, 2, 4) if cores >= 4 else (1, 2)
     scaled = {n: measured(PROCESSES_LOAD | {"processes": n}) for n in counts}
     for n, want in ((2, 1.7), (4, 3.0)):
         goal = f"PostgreSQL, {n} processes ≥ {want}× one"
@@ -91,10 +92,12 @@ def run(args: argparse.Namespace, load: Callable[[argparse.Namespace], object]) 
                     goal,
                     ratio >= want,
                     f"{ratio:.2f}×: {one.reaches_per_s:.0f} → {many.reaches_per_s:.0f}/s;"
-                    f" floor: at most {processes_bound(one, n, os.cpu_count() or 1):.2f}×"
+                    f" floor: at most {processes_bound(one, n, cores):.2f}×"
                     f" ({one.all_cpu_ms:.2f} ms of CPU a reach in all, servers, PostgreSQL and"
                     f" client: one process kept {one.cores_busy:.2f} cores busy,"
-                    f" {one.cores_idle:.2f} idle)",
+                    f" {one.cores_idle:.2f} idle); at the {many.all_cpu_ms:.2f} ms a reach of"
+                    f" {n} processes, at most"
+                    f" {1000 * cores / many.all_cpu_ms / one.reaches_per_s:.2f}×",
                 )
             )
     print(f"\nload average {_load_average()}")
