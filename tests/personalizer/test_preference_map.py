@@ -94,11 +94,11 @@ def adaptation_bias(iterations: int) -> float:
 @pytest.mark.xfail(
     registry.DEFAULT in ("bayes-quadratic", "bayes-evidence", "bayes-evidence-local"),
     strict=True,
-    reason="the seed-3 session of bayes-quadratic (and of bayes-evidence and "
-    "bayes-evidence-local, the same θ here) is one the interval misses (1.689-1.789 against "
-    "θ* 1.673): scored without noise its own θ path gives θ* to 0.0001, and with fresh noise "
-    "on that path θ̂ has an sd of 0.026, so its θ̂ 1.740 is its own noise, 2.5 sds of it; "
-    "the interval covers θ* in 39 of seeds 0-39 (95 % of 400 batched sessions)",
+    reason="the default's seed-3 session is one the interval misses (1.693-1.788 against "
+    "θ* 1.673): "
+    "scored without noise its own θ path gives θ* to 0.0001, and with fresh noise on that "
+    "path θ̂ has an sd of 0.026, so its θ̂ 1.740 is its own noise, 2.6 sds of it; the "
+    "interval covers θ* in 38 of seeds 0-39 (95 % of 400 batched sessions)",
 )
 def test_recovers_the_optimum_of_a_simulated_session_within_its_noise():
     # Subject A at the paper's noise (σ = 16.8), the paper's 150 reaches. Seed 3 is a session
