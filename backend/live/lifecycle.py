@@ -65,7 +65,7 @@ if TYPE_CHECKING:
     from backend.live.simulations import Simulations
 
 NO_TURN = contextlib.nullcontext()
-"""The writer's turn where nobody takes turns (PostgreSQL; tests)."""
+"""No writer's turn: for a change that takes none (a clinician's stop; tests)."""
 
 FAILED_IN_A_ROW = 10
 """Failed reaches in a row after which the session pauses for the clinician to check the task."""
