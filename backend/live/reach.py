@@ -6,9 +6,11 @@
       ├─ warm: its personalizer (and simulated task) as that row says, kept from the last reach
       ├─ step.step_reach ──────────────── pure: row to store, next session, answer, end/pause
       ├─ events built once ────────────── the dashboards' JSON and the scene's part beside it
-      ├─ gate.record ──────────────────── group commit (SQLite: on the writer's own connection,
-      │                                   the reach's given back), the reach's announcement in
-      │                                   it, and the session's end when the reach ends it
+      ├─ gate.record ──────────────────── group commit (on the writer's own connection, the
+      │                                   reach's given back; SQLite, and PostgreSQL whose
+      │                                   announced reaches commit one at a time otherwise), the
+      │                                   reach's announcement in it, and the session's end
+      │                                   when the reach ends it
       ├─ lifecycle pause / confident end ─ when the step says so (its own commit)
       ▼
     the answer: the device's WebSocket or REST reply, or the simulation's next reach
