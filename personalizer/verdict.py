@@ -46,7 +46,7 @@ class Rule:
     The defaults are scored by `benchmark.verdict_tuning` on the tuning seeds of the scenario
     suite with the default personalizer (docs/verdict.md): no rule of its grid holds the
     precision bar in every scenario, and these rank first among the rules that call at least
-    a quarter of the right sessions converged (tied with a settle tolerance of 0.03).
+    a quarter of the right sessions converged (within the ranking's noise of the first).
     """
 
     window: int = 15

@@ -10,8 +10,9 @@ share is at least `PRECISION` (so that it holds on other populations, not only o
 when it calls none there. A rule is *useful* when it calls converged at least `MIN_RECALL`
 of the sessions that end within ±0.1, pooled over the groups: the stop when confident and the
 warm start act on `converged`, and a verdict that almost never says it gives them nothing
-(on the tuning scenarios, the rules that hold more groups than the useful ones buy it by
-calling 4–13 % of the right sessions converged). Rules are ranked useful first, then by their
+(on the tuning scenarios the rules that hold more groups than the useful ones buy it with
+half-widths below 0.1, calling a small share of the right sessions). Rules are ranked useful
+first, then by their
 **shortfall**, the sum over the groups of how far their precision less one SE falls below
 `PRECISION` (a count of the groups failed would turn on a point either side of the bar in
 a group where the rule calls a handful), then by the share of sessions they call converged:
