@@ -64,6 +64,17 @@ def settle_reach(traj: Trajectory) -> np.ndarray:
     return np.where(final, last_outside + 1, np.inf)
 
 
+def stops(
+    verdicts: np.ndarray, error: np.ndarray, rule: verdict.Rule = verdict.DEFAULT
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per session, the row at which it ends when it stops once confident under `rule`
+    (`verdict.stopped`; the last row when it never is), and whether its |θ̂ − θ*| (`error`,
+    arrays (reaches, sessions)) is within ±`BAND` there."""
+    stopped = verdict.stopped(verdicts, rule)
+    stop = np.where(stopped.any(axis=0), np.argmax(stopped, axis=0), len(stopped) - 1)
+    return stop, error[stop, np.arange(error.shape[1])] <= BAND
+
+
 def summarise(
     subject: str,
     personalizer: str,
@@ -91,9 +102,7 @@ def summarise(
         theta_max=hi,
     )
     converged = e.verdict[-1] == 1
-    stops = verdict.stopped(e.verdict)
-    stop = np.where(stops.any(axis=0), np.argmax(stops, axis=0), len(stops) - 1)
-    at_stop = error[stop, np.arange(error.shape[1])] <= BAND
+    stop, at_stop = stops(e.verdict, error)
     return Summary(
         subject=subject,
         personalizer=personalizer,

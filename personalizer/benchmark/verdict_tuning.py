@@ -27,7 +27,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from personalizer import registry, verdict
-from personalizer.benchmark.metrics import BAND
+from personalizer.benchmark.metrics import BAND, stops
 from personalizer.benchmark.suite import Group, group_sessions, probe_amplitude
 
 PRECISION = 0.95
@@ -144,9 +144,7 @@ def _score(
 def _stop(score: GroupScore, verdicts: np.ndarray, error: np.ndarray, rule: verdict.Rule):
     """`score` with where the sessions stop when confident under `rule`, and how many are
     then within ±0.1 of θ*."""
-    stops = verdict.stopped(verdicts, rule)
-    stop = np.where(stops.any(axis=0), np.argmax(stops, axis=0), len(stops) - 1)
-    at_stop = error[stop, np.arange(error.shape[1])] <= BAND
+    stop, at_stop = stops(verdicts, error, rule)
     return dataclasses.replace(
         score, stop_reach=float(np.median(stop + 1)), within_at_stop=float(np.mean(at_stop))
     )
