@@ -206,7 +206,8 @@ def mixture(
     share: np.ndarray, still: tuple[np.ndarray, np.ndarray], learner: tuple[np.ndarray, np.ndarray]
 ) -> tuple[np.ndarray, np.ndarray]:
     """θ̂ and its sd, the two filters' (θ̂, sd) weighed by the learner's share p."""
-    theta_hat = (1 - share) * still[0] + share * learner[0]
+    # the still estimate moved by p of the gap: exactly it where the two agree (on a bound, say)
+    theta_hat = still[0] + share * (learner[0] - still[0])
     variance = (1 - share) * (still[1] ** 2 + (still[0] - theta_hat) ** 2)
     variance = variance + share * (learner[1] ** 2 + (learner[0] - theta_hat) ** 2)
     return theta_hat, np.minimum(np.sqrt(variance), 1.6)

@@ -125,10 +125,24 @@ def with_prior(
     return _with_local(evidence.with_prior(settings, state, prior), **kept)
 
 
+def refits_from(settings: BayesEvidenceLocalSettings) -> int:
+    """The first reach that refits (its ``refine_from``, once the unit S is known)."""
+    return max(settings.refine_from, settings.unit_reaches + 1)
+
+
 def refits(settings: BayesEvidenceLocalSettings, iteration: int) -> bool:
     """Whether reach `iteration` (the state's, before the step) refits."""
-    start = max(settings.refine_from, settings.unit_reaches + 1)
+    start = refits_from(settings)
     return iteration >= start and (iteration - start) % settings.refit_every == 0
+
+
+def kept_reaches(
+    state: BayesEvidenceLocalState, scores: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """θ and the scores of the reaches kept, this one's (`scores`, at `state.theta`) added."""
+    cap = local.MAX_REACHES_KEPT
+    thetas = np.concatenate([state.thetas, state.theta[:, None]], 1)[:, -cap:]
+    return thetas, np.concatenate([state.scores, scores[:, None]], 1)[:, -cap:]
 
 
 def step(
@@ -137,9 +151,7 @@ def step(
     """One reach's update for every subject; `scores` (n,) were measured at `state.theta`."""
     learnt = evidence.learned(settings, state, scores)
     still, _, learner, _, share = learnt
-    cap = local.MAX_REACHES_KEPT
-    thetas = np.concatenate([state.thetas, state.theta[:, None]], 1)[:, -cap:]
-    kept = np.concatenate([state.scores, scores[:, None]], 1)[:, -cap:]
+    thetas, kept = kept_reaches(state, scores)
     hat, sd, found = state.local_hat, state.local_sd, state.local_found
     wanted = (share >= settings.local_share) & (learner.uncertainty < settings.refine_below)
     if refits(settings, state.iteration):

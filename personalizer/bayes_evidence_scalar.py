@@ -15,6 +15,7 @@ import numpy as np
 from personalizer import base
 from personalizer import bayes_evidence as evidence
 from personalizer import bayes_evidence_local as evidence_local
+from personalizer import bayes_learning_fit as learning_fit
 from personalizer import bayes_local as local
 from personalizer import bayes_quadratic as batched
 from personalizer import bayes_quadratic_scalar as scalar
@@ -36,7 +37,7 @@ def _share(s: evidence.BayesEvidenceSettings, still: list[float], learner: list[
 
 def _mixture(share: float, still: tuple[float, float], learner: tuple[float, float]):
     """`evidence.mixture` for one subject."""
-    theta_hat = (1 - share) * still[0] + share * learner[0]
+    theta_hat = still[0] + share * (learner[0] - still[0])
     variance = (1 - share) * (still[1] ** 2 + (still[0] - theta_hat) ** 2)
     variance = variance + share * (learner[1] ** 2 + (learner[0] - theta_hat) ** 2)
     return theta_hat, min(math.sqrt(variance), 1.6)
@@ -119,13 +120,18 @@ class ScalarBayesEvidence(scalar.ScalarBayesQuadratic):
     step = staticmethod(step)
 
 
+def _kept_reaches(st: dict[str, Any], score: float) -> tuple[list[float], list[float]]:
+    """`evidence_local.kept_reaches` for one subject."""
+    cap = local.MAX_REACHES_KEPT
+    return [*st["thetas"], st["theta"]][-cap:], [*st["scores"], score][-cap:]
+
+
 def local_step(s: evidence_local.BayesEvidenceLocalSettings, st: dict[str, Any], score: float):
     """`evidence_local.step` for one subject: the filters in plain floats, the refit the
     batched solve for this one session (the same array arithmetic as a batch's row)."""
     learnt = learned(s, st, score)
     (still, *_), (_, learner_hat, learner_sd, _), share = learnt
-    cap = local.MAX_REACHES_KEPT
-    thetas, kept = [*st["thetas"], st["theta"]][-cap:], [*st["scores"], score][-cap:]
+    thetas, kept = _kept_reaches(st, score)
     hat, sd, found = st["local_hat"], st["local_sd"], st["local_found"]
     wanted = share >= s.local_share and learner_sd < s.refine_below
     if evidence_local.refits(s, st["iteration"]):
@@ -150,3 +156,35 @@ class ScalarBayesEvidenceLocal(scalar.ScalarBayesQuadratic):
     kind = evidence_local.BayesEvidenceLocalPersonalizer.kind
     batched = evidence_local.BayesEvidenceLocalPersonalizer
     step = staticmethod(local_step)
+
+
+def learning_step(s: learning_fit.BayesLearningFitSettings, st: dict[str, Any], score: float):
+    """`learning_fit.step` for one subject: the filters in plain floats, the refit the
+    batched fit for this one session (the same array arithmetic as a batch's row)."""
+    learnt = learned(s, st, score)
+    (still, *_), (_, learner_hat, learner_sd, _), filters = learnt
+    thetas, kept = _kept_reaches(st, score)
+    kept_fit = tuple(st[name] for name in ("local_hat", "local_sd", "local_found", "fit_odds"))
+    if evidence_local.refits(s, st["iteration"]):
+        kept_fit = (0.0, 0.0, 0.0, 0.0)
+        if learning_fit.wanted(s, st["iteration"], np.array([filters]))[0]:
+            fitted = learning_fit.refit(
+                s,
+                *(np.array([a]) for a in (st["theta_hat"], thetas, kept)),
+                *(np.array([still[name]]) for name in ("score_ref", "unit")),
+            )
+            kept_fit = tuple(float(a[0]) for a in fitted)
+    hat, sd, found, odds = kept_fit
+    p = float(learning_fit.share(s, st["iteration"], np.array([filters]), np.array([odds]))[0])
+    side = (hat, sd) if found > 0 else (learner_hat, learner_sd)
+    after, result = finished(s, st, (*learnt[:2], p), side)
+    after |= {"thetas": thetas, "scores": kept, "local_hat": hat, "local_sd": sd}
+    return after | {"local_found": found, "fit_odds": odds}, result
+
+
+class ScalarBayesLearningFit(scalar.ScalarBayesQuadratic):
+    """`BayesLearningFitPersonalizer`'s API for one session, on the scalar update."""
+
+    kind = learning_fit.BayesLearningFitPersonalizer.kind
+    batched = learning_fit.BayesLearningFitPersonalizer
+    step = staticmethod(learning_step)

@@ -8,11 +8,21 @@ state, so which one a reach used changes nothing but its cost.
 from typing import Any
 
 from personalizer import base, registry
-from personalizer.bayes_evidence_scalar import ScalarBayesEvidence, ScalarBayesEvidenceLocal
+from personalizer.bayes_evidence_scalar import (
+    ScalarBayesEvidence,
+    ScalarBayesEvidenceLocal,
+    ScalarBayesLearningFit,
+)
 from personalizer.bayes_quadratic_scalar import ScalarBayesQuadratic
 
 SCALAR: dict[str, Any] = {
-    one.kind: one for one in (ScalarBayesQuadratic, ScalarBayesEvidence, ScalarBayesEvidenceLocal)
+    one.kind: one
+    for one in (
+        ScalarBayesQuadratic,
+        ScalarBayesEvidence,
+        ScalarBayesEvidenceLocal,
+        ScalarBayesLearningFit,
+    )
 }
 """Algorithms (by kind) with a scalar update for one session."""
 

@@ -9,6 +9,10 @@ from personalizer.bayes_evidence_local import (
     BayesEvidenceLocalPersonalizer,
     BayesEvidenceLocalSettings,
 )
+from personalizer.bayes_learning_fit import (
+    BayesLearningFitPersonalizer,
+    BayesLearningFitSettings,
+)
 from personalizer.bayes_local import BayesLocalPersonalizer, BayesLocalSettings
 from personalizer.bayes_quadratic import BayesQuadraticPersonalizer, BayesQuadraticSettings
 from personalizer.bayesopt import BayesOptPersonalizer, BayesOptSettings
@@ -37,6 +41,10 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
         BayesEvidenceLocalPersonalizer,
         BayesEvidenceLocalSettings(explore_floor=0.055, explore_scale=1.9),
     ),
+    "bayes-learning-fit": (
+        BayesLearningFitPersonalizer,
+        BayesLearningFitSettings(explore_floor=0.055, explore_scale=1.9),
+    ),
 }
 """Each named personalizer: its algorithm and settings. `DEFAULT` is the product's.
 
@@ -53,6 +61,10 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
   it the patient and its filter is fairly sure, is ``bayes-local``'s refit near θ̂
   (`bayes_evidence_local`), and whose targets keep spreading once it has settled (an
   exploration floor f_T = 0.055 at s_T = 1.9: `bayes_quadratic`, "Moving optima");
+- ``bayes-learning-fit``: ``bayes-evidence`` whose learner side is a local quadratic fitted
+  as one map scaled by a learning factor that the session's scores estimate (a patient who
+  does not learn is factor 1), and whose own evidence may give it a learner from reach 10
+  (`bayes_learning_fit`, `learning_fit`); the same exploration floor;
 - ``grey-box``: the paper's grey-box extremum seeker, product tuning; ``paper``: as printed;
 - ``paper-as-run``: the extremum seeker the paper's authors ran in their study (`paper_as_run`);
 - ``black-box``: the earlier black-box extremum seeker the paper compares against;
@@ -85,6 +97,11 @@ PLAIN_WORDS: dict[str, tuple[str, str]] = {
         "The preference curve, learning or not; a learner's best θ read from the reaches "
         "near it; moves at most 0.1 a reach.",
     ),
+    "bayes-learning-fit": (
+        "Preference curve, learning fitted",
+        "The preference curve, learning or not; early reaches read as the same curve, "
+        "scaled; moves at most 0.1 a reach.",
+    ),
     "grey-box": (
         "Paper's method, tuned",
         "The published method: a small wiggle around θ shows which way the score improves; "
@@ -115,13 +132,13 @@ PLAIN_WORDS: dict[str, tuple[str, str]] = {
 }
 """What the dashboard calls each personalizer, and what it does in one line, for a clinician."""
 
-DEFAULT = "bayes-evidence-local"
+DEFAULT = "bayes-learning-fit"
 """The product's default: on the held-out populations (150 reaches, each person's own noise) it
-ends 94.7 % of the `realistic` sessions within ±0.1 of θ* (``bayes-evidence``: 76.9 %) and
-92.5 % of the stationary ones, settling at reach 33 (91.5 %, 33); docs/measurements.md,
-"The realistic family" and "The benchmark's scenario suite". A tuning of its own, not a
-change to ``bayes-evidence``: its state keeps the session's reaches, which a stored
-``bayes-evidence`` session has not."""
+ends 97.3 % of the `realistic` sessions within ±0.1 of θ* and 85.3 % at 60 reaches
+(``bayes-evidence-local``, the default before: 94.7 %, 57.0 %), settling at reach 41 (67),
+and 93.0 % of the stationary ones, settling at reach 33 (92.5 %, 33); docs/measurements.md,
+"The realistic family". A tuning of its own: its state keeps the fit's last estimate and
+evidence, which a stored ``bayes-evidence-local`` session has not."""
 
 
 def create(

@@ -60,6 +60,16 @@ const LABELS = {
   local_share: "Learner's share for the local refit p",
   refit_every: "Reaches between refits",
   sandwich_scale: "Local sd scale (sandwich)",
+  // the learning fit's (personalizer/learning_fit.py, bayes_learning_fit.py)
+  learning_bandwidth: "Learning fit kernel width h (θ)",
+  learning_factors: "Candidate learning factors λ",
+  learning_decays: "Candidate learning decays τ (reaches)",
+  noise_power: "Noise growth with the cost α",
+  learning_sure: "Learning fit curvature sureness (sds)",
+  fit_sd_scale: "Learning fit sd scale",
+  fit_prior: "Prior odds against learning in the fit b_f (nats)",
+  fit_evidence_until: "Fit's evidence used until reach",
+  refit_share: "Learner's share to refit after that p",
 };
 
 /** A default as shown (six significant digits); left as shown, it is not sent. */

@@ -10,7 +10,12 @@ from numpy.testing import assert_allclose
 from personalizer import SUBJECTS, GreyBoxPatient, Prior, population
 from personalizer.bayes_evidence import BayesEvidencePersonalizer
 from personalizer.bayes_evidence_local import BayesEvidenceLocalPersonalizer
-from personalizer.bayes_evidence_scalar import ScalarBayesEvidence, ScalarBayesEvidenceLocal
+from personalizer.bayes_evidence_scalar import (
+    ScalarBayesEvidence,
+    ScalarBayesEvidenceLocal,
+    ScalarBayesLearningFit,
+)
+from personalizer.bayes_learning_fit import BayesLearningFitPersonalizer
 from personalizer.bayes_quadratic import BayesQuadraticPersonalizer
 from personalizer.bayes_quadratic_scalar import ScalarBayesQuadratic
 from personalizer.one_session import resumed
@@ -20,6 +25,7 @@ PAIRS = [
     (BayesQuadraticPersonalizer, ScalarBayesQuadratic),
     (BayesEvidencePersonalizer, ScalarBayesEvidence),
     (BayesEvidenceLocalPersonalizer, ScalarBayesEvidenceLocal),
+    (BayesLearningFitPersonalizer, ScalarBayesLearningFit),
 ]
 """Each batched algorithm and its scalar update."""
 
@@ -111,12 +117,20 @@ def test_the_evidence_scalar_update_agrees_as_the_filters_trade_places(pair, nam
     session(pair, seed, {}, prior=None, reaches=150, person=_OneOf(name, seed))
 
 
-@pytest.mark.parametrize("settings", [{}, {"refit_every": 3, "bandwidth": 0.1}])
-def test_the_local_refit_runs_and_agrees_on_a_learner(settings):
+@pytest.mark.parametrize(
+    ("pair", "settings"),
+    [
+        (PAIRS[2], {}),
+        (PAIRS[2], {"refit_every": 3, "bandwidth": 0.1}),
+        (PAIRS[3], {}),
+        (PAIRS[3], {"refit_every": 3, "learning_bandwidth": 0.1}),
+    ],
+)
+def test_the_refit_runs_and_agrees_on_a_learner(pair, settings):
     # realistic sessions of the tuning population: the refit stands for the learner filter
     for seed in (1, 2):
-        session(PAIRS[2], seed, settings, prior=None, reaches=150, person=_OneOf("realistic", seed))
-        p, person = BayesEvidenceLocalPersonalizer(**settings), _OneOf("realistic", seed)
+        session(pair, seed, settings, prior=None, reaches=150, person=_OneOf("realistic", seed))
+        p, person = pair[0](**settings), _OneOf("realistic", seed)
         found = 0.0
         for _ in range(150):
             p.update(person.reach(p.theta))
@@ -140,6 +154,7 @@ def test_absurd_scores_take_the_batched_step_and_still_agree(pair):
         ("bayes-quadratic", PAIRS[0]),
         ("bayes-evidence", PAIRS[1]),
         ("bayes-evidence-local", PAIRS[2]),
+        ("bayes-learning-fit", PAIRS[3]),
     ],
 )
 def test_the_live_path_resumes_on_the_scalar_update(tuning, pair):

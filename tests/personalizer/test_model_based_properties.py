@@ -24,6 +24,7 @@ from personalizer import (
 )
 from personalizer.bayes_evidence import BayesEvidencePersonalizer
 from personalizer.bayes_evidence_local import BayesEvidenceLocalPersonalizer
+from personalizer.bayes_learning_fit import BayesLearningFitPersonalizer
 
 ROUNDING = 1e-12
 PERSONALIZERS = {
@@ -33,6 +34,7 @@ PERSONALIZERS = {
     "bo": lambda: BayesOptPersonalizer(),
     "bayes-evidence": lambda: BayesEvidencePersonalizer(),
     "bayes-evidence-local": lambda: BayesEvidenceLocalPersonalizer(refine_from=2, local_share=0.0),
+    "bayes-learning-fit": lambda: BayesLearningFitPersonalizer(refine_from=2, refit_every=1),
 }
 LIMITED = (
     "bayes-quadratic",
@@ -40,6 +42,7 @@ LIMITED = (
     "bo-limited",
     "bayes-evidence",
     "bayes-evidence-local",
+    "bayes-learning-fit",
 )
 finite_scores = st.lists(
     st.floats(allow_nan=False, allow_infinity=False, width=64), min_size=1, max_size=40

@@ -92,7 +92,8 @@ def adaptation_bias(iterations: int) -> float:
 
 
 @pytest.mark.xfail(
-    registry.DEFAULT in ("bayes-quadratic", "bayes-evidence", "bayes-evidence-local"),
+    registry.DEFAULT
+    in ("bayes-quadratic", "bayes-evidence", "bayes-evidence-local", "bayes-learning-fit"),
     strict=True,
     reason="the default's seed-3 session is one the interval misses (1.693-1.788 against "
     "θ* 1.673): "

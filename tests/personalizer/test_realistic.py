@@ -12,6 +12,7 @@ from personalizer import TUNINGS, realistic, verdict
 from personalizer.base import Prior
 from personalizer.bayes_local import local_estimate
 from personalizer.benchmark.suite import run_suite, scenario_groups, sessions
+from personalizer.learning_fit import LearningFitSettings, learning_estimates
 from personalizer.scenarios import FAMILIES, SCENARIOS, TUNING, WARM_PRIOR_SD
 from personalizer.simulate import Batched
 
@@ -152,13 +153,46 @@ def test_benchmark_realistic_prints_the_family_for_every_registered_personalizer
         }
 
 
-@pytest.mark.parametrize("name", ["bayes-local", "bayes-evidence", "bayes-evidence-local"])
+@pytest.mark.parametrize(
+    "name", ["bayes-local", "bayes-evidence", "bayes-evidence-local", "bayes-learning-fit"]
+)
 def test_the_estimate_shown_is_never_a_theta_the_patient_did_not_try(name):
     traj = sessions(patients(people=10, seeds=2), name, 150, None, (0.8, 2.6))
     probe = TUNINGS[name][1].dither_amplitude
     low = np.minimum.accumulate(traj.theta, axis=0) - probe
     high = np.maximum.accumulate(traj.theta, axis=0) + probe
     assert np.all((low - 1e-12 <= traj.theta_hat) & (traj.theta_hat <= high + 1e-12))
+
+
+def test_the_learning_fit_reads_a_learner_as_one_map_scaled_and_a_still_patient_as_one_map():
+    # noise-free: a concave map times a learning factor 1 + 7 e^(−i/8), plus an offset
+    theta = 1.7 + 0.25 * np.sin(np.arange(90) / 3.0)[None]
+    factor = 1 + 7 * np.exp(-np.arange(90) / 8.0)
+    learner = 500 - factor * (20 + 80 * (theta - 1.73) ** 2)
+    still = 500 - (20 + 80 * (theta - 1.73) ** 2)
+    settings = LearningFitSettings()
+    rng = np.random.default_rng(0)
+    for scores, learns in ((learner, True), (still, False)):
+        noisy = scores + 0.01 * rng.standard_normal(scores.shape)
+        hat, sd, odds = learning_estimates(settings, np.array([1.7]), theta, noisy)
+        assert abs(hat[0] - 1.73) < 2e-3 and sd[0] < 2e-3
+        assert (odds[0] > 10) if learns else (odds[0] < 0), odds
+    for scores in (80 * (theta - 1.73) ** 2, 30 * theta):  # convex; a slope without a peak
+        hat, sd, _ = learning_estimates(settings, np.array([1.7]), theta, scores)
+        assert np.isnan(hat[0]) and np.isnan(sd[0])
+
+
+def test_the_learning_fit_finds_more_optima_in_60_reaches_and_keeps_a_still_patient():
+    # the tuning population, 30 people × 2 sessions: 85 % against 66.7 %; stationary 96.7 % and
+    # settle 32 for both
+    chosen = ["realistic-60", "stationary"]
+    groups = scenario_groups(chosen, population_seed=TUNING, people=30, seeds=2)
+    rows = run_suite(groups, ["bayes-evidence-local", "bayes-learning-fit"])
+    by = {(r.subject.split()[0], r.personalizer): r for r in rows if "hard" not in r.subject}
+    old, new = by["realistic-60", "bayes-evidence-local"], by["realistic-60", "bayes-learning-fit"]
+    assert new.within >= old.within + 0.15, (old.within, new.within)
+    old, new = by["stationary", "bayes-evidence-local"], by["stationary", "bayes-learning-fit"]
+    assert new.within >= old.within - 0.02 and new.settle_iteration <= old.settle_iteration + 2
 
 
 def test_the_local_estimate_is_exact_on_a_quadratic_and_absent_without_a_maximum():
@@ -174,7 +208,14 @@ def test_the_local_estimate_is_exact_on_a_quadratic_and_absent_without_a_maximum
 
 @pytest.mark.parametrize(
     "name",
-    ["bayes-quadratic", "bayes-learning", "bayes-local", "bayes-evidence", "bayes-evidence-local"],
+    [
+        "bayes-quadratic",
+        "bayes-learning",
+        "bayes-local",
+        "bayes-evidence",
+        "bayes-evidence-local",
+        "bayes-learning-fit",
+    ],
 )
 def test_a_session_of_pure_noise_never_ends_converged(name):
     # 100 + N(0, 40²) whatever θ, 30 reaches, θ held at 2.0 on reaches 6-20: no optimum at all.
@@ -214,7 +255,14 @@ class _InOtherUnits:
 
 
 @pytest.mark.parametrize(
-    "name", ["bayes-learning", "bayes-local", "bayes-evidence", "bayes-evidence-local"]
+    "name",
+    [
+        "bayes-learning",
+        "bayes-local",
+        "bayes-evidence",
+        "bayes-evidence-local",
+        "bayes-learning-fit",
+    ],
 )
 def test_the_learning_personalizers_are_the_same_on_scores_in_other_units(name):
     units = ((1.0, 0.0), (0.1, 0.0), (10.0, 0.0), (1.0, 500.0))  # the first: as they are
@@ -225,14 +273,14 @@ def test_the_learning_personalizers_are_the_same_on_scores_in_other_units(name):
         assert np.max(np.abs(theta_hat[k] - theta_hat[0])) <= 1e-9, units[k]
 
 
-def _final_share(scenario: str) -> np.ndarray:
-    """The learner filter's share p at the end of 30 tuning sessions of `scenario`."""
+def _final_share(scenario: str, name: str = "bayes-evidence", reaches: int = 0) -> np.ndarray:
+    """The learner's share p after `reaches` (0: all) of 30 tuning sessions of `scenario`."""
     patient = SCENARIOS[scenario].patient(TUNING, people=30, seeds=1)
-    algorithm, settings = TUNINGS["bayes-evidence"]
+    algorithm, settings = TUNINGS[name]
     low, high = SCENARIOS[scenario].theta_range
     settings = dataclasses.replace(settings, theta_min=low, theta_max=high)
     loop = Batched(algorithm, settings, 30)
-    for _ in range(SCENARIOS[scenario].iterations):
+    for _ in range(reaches or SCENARIOS[scenario].iterations):
         loop.update(patient.reach(loop.theta))
     return loop.state.learner_share
 
@@ -242,6 +290,13 @@ def test_the_evidence_gives_a_learner_to_the_learner_filter_and_a_stationary_pat
     # in all 30 stationary ones
     assert np.mean(_final_share("realistic") > 0.5) >= 0.9
     assert np.mean(_final_share("stationary") < 0.5) >= 0.9
+
+
+def test_the_learning_fits_evidence_gives_a_learner_over_by_reach_30():
+    # tuning population, 30 people: p above 0.5 after 30 reaches in 27 of the 30 realistic
+    # sessions (the filters' evidence alone: by reach 40), in 1 of the 30 stationary ones
+    assert np.mean(_final_share("realistic", "bayes-learning-fit", 30) > 0.5) >= 0.8
+    assert np.mean(_final_share("stationary", "bayes-learning-fit", 30) > 0.5) <= 0.1
 
 
 def test_bayes_evidence_is_bayes_quadratic_on_a_patient_who_does_not_learn():
