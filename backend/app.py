@@ -73,6 +73,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI):
         engine = storage.make_engine(settings.database_url, settings.lock_timeout_s)
         await asyncio.to_thread(storage.upgrade, engine)
+        storage.use_password_profile(settings.password_hash_profile)
         app.state.open_db = storage.make_sessionmaker(engine)
         with app.state.open_db() as db:
             bootstrap_admin(db, settings)

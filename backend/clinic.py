@@ -36,6 +36,7 @@ def add_clinic(args: argparse.Namespace) -> int:
         print(f"synergyfit clinic: --admin-email: {error}", file=sys.stderr)
         return 2
     settings = Settings(**({"database_url": args.database_url} if args.database_url else {}))
+    storage.use_password_profile(settings.password_hash_profile)
     engine = storage.make_engine(settings.database_url)
     try:
         storage.upgrade(engine)

@@ -63,6 +63,10 @@ class Settings(BaseSettings):
     """Threads that hash passwords (argon2id: ~64 MiB and tens of ms of CPU each)."""
     password_queue: int = 16
     """Sign-ins that may wait for those threads; more at once get a 503 with Retry-After."""
+    password_hash_profile: str = storage.DEFAULT_PASSWORD_PROFILE
+    """The argon2id parameters new passwords are hashed with (`storage.PASSWORD_PROFILES`):
+    ``rfc9106-low-memory`` (64 MiB and ~0.2 s of CPU a sign-in), or ``test`` (64 KiB, one pass:
+    cheap, and no protection for a stolen hash), which only the test suite uses."""
     log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL"] = "INFO"
     """The service's log level (any case)."""
 
@@ -70,6 +74,13 @@ class Settings(BaseSettings):
     @classmethod
     def _upper(cls, level: object) -> object:
         return level.upper() if isinstance(level, str) else level
+
+    @field_validator("password_hash_profile")
+    @classmethod
+    def _known_profile(cls, name: str) -> str:
+        if name not in storage.PASSWORD_PROFILES:
+            raise ValueError(f"one of {', '.join(storage.PASSWORD_PROFILES)}")
+        return name
 
     @field_validator("public_host")
     @classmethod

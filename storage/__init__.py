@@ -13,6 +13,8 @@ from storage import sign_in_limits
 from storage.archive import archive_patient, archive_session, restore_patient, restore_session
 from storage.audit import audit, audit_log
 from storage.clinicians import (
+    DEFAULT_PASSWORD_PROFILE,
+    PASSWORD_PROFILES,
     authenticate,
     count_clinicians,
     create_clinician,
@@ -22,6 +24,7 @@ from storage.clinicians import (
     set_password,
     sign_in_email,
     sign_in_forms,
+    use_password_profile,
 )
 from storage.clinics import create_clinic, first_clinic, get_clinic
 from storage.db import (
@@ -139,10 +142,12 @@ from storage.sign_ins import end_sign_ins, sign_in_ended, sign_out, signed_out
 
 __all__ = [
     "DEFAULT_DATABASE_URL",
+    "DEFAULT_PASSWORD_PROFILE",
     "ENDED_STATES",
     "LIVE_STATES",
     "LOCK_TIMEOUT_S",
     "OPEN_STATES",
+    "PASSWORD_PROFILES",
     "REAL_PATIENT_TASKS",
     "AlreadyDecided",
     "AlreadyExists",
@@ -259,4 +264,5 @@ __all__ = [
     "theta_of",
     "token_hash_matches",
     "upgrade",
+    "use_password_profile",
 ]

@@ -11,15 +11,21 @@ salts would cost a hash per account, and the time a sign-in took would tell how 
 know the email. (Two accounts of one email with the same password have the same hash: a reader
 of the database learns that one person chose the same password twice, nothing more.)
 
+New hashes (and an unknown email's) are made with the parameters of one profile,
+`use_password_profile`, chosen at start-up from the service's settings: RFC 9106's low-memory
+argon2id profile unless a test run asks for the cheap one. A hash keeps its parameters, so an
+account is checked with the parameters it was made with, and remade with today's at sign-in.
+
 Like every function in `storage` except `record_iteration`, these add and flush but never
 commit: the use case that calls them commits once.
 """
 
 import base64
+import dataclasses
 import hmac
 from collections.abc import Sequence
 
-from argon2 import PasswordHasher, extract_parameters
+from argon2 import Parameters, PasswordHasher, extract_parameters, profiles
 from argon2.exceptions import InvalidHashError
 from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
@@ -29,7 +35,23 @@ from storage.errors import AlreadyExists, NotFound
 from storage.identities import normal_email, skeleton
 from storage.models import Clinician, Role
 
-_hasher = PasswordHasher()  # argon2-cffi's defaults: RFC 9106's low-memory argon2id profile
+PASSWORD_PROFILES: dict[str, Parameters] = {
+    "rfc9106-low-memory": profiles.RFC_9106_LOW_MEMORY,  # 64 MiB, 3 passes: ~0.2 s of CPU
+    "test": dataclasses.replace(
+        profiles.RFC_9106_LOW_MEMORY, time_cost=1, memory_cost=64, parallelism=1
+    ),  # 64 KiB, 1 pass: well under a millisecond, and no protection of a stolen hash
+}
+"""The argon2id parameters a service may hash new passwords with, by name."""
+DEFAULT_PASSWORD_PROFILE = "rfc9106-low-memory"
+
+_hasher = PasswordHasher.from_parameters(PASSWORD_PROFILES[DEFAULT_PASSWORD_PROFILE])
+
+
+def use_password_profile(name: str) -> None:
+    """Hash new passwords, and an unknown email's at sign-in, with `PASSWORD_PROFILES[name]`
+    in this process from now on (a start-up setting: `KeyError` for an unknown name)."""
+    global _hasher
+    _hasher = PasswordHasher.from_parameters(PASSWORD_PROFILES[name])
 
 
 def _normalise(email: str) -> str:

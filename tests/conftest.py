@@ -7,8 +7,14 @@ where migrating takes seconds. A test of the migrations themselves asks for an e
 
 PostgreSQL is started once for the run (`backend.local.localpostgres`); when it cannot start,
 its tests skip on a developer's machine and fail under CI=true (`helpers.missing`).
+
+Passwords are hashed with the cheap ``test`` profile everywhere in the run, in-process and in
+the `synergyfit serve` and command-line processes (which inherit the environment): the real
+one costs ~0.2 s of CPU a sign-in, and hundreds of tests sign in. The tests of the product's
+default profile, and of what a sign-in costs, choose their profile themselves.
 """
 
+import os
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -18,6 +24,9 @@ import storage
 from backend.local.localpostgres import PostgresServer
 from backend.local.localserver import LocalServer
 from tests.helpers import CLINIC_ZONE, SECRET_KEY, missing, sqlite_copy
+
+os.environ["SYNERGYFIT_PASSWORD_HASH_PROFILE"] = "test"
+storage.use_password_profile("test")
 
 
 @pytest.fixture(scope="session")

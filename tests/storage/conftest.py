@@ -46,10 +46,10 @@ def password_hash() -> str:
 
 @pytest.fixture
 def quick_hashes(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Cheap argon2 parameters: the real ones take about half a second per hash."""
-    monkeypatch.setattr(
-        storage.clinicians, "_hasher", PasswordHasher(time_cost=1, memory_cost=64, parallelism=1)
-    )
+    """The suite's cheap argon2 profile, whatever a test before this one put to use: the real
+    one takes about a quarter of a second per hash."""
+    monkeypatch.setattr(storage.clinicians, "_hasher", storage.clinicians._hasher)
+    storage.use_password_profile("test")
 
 
 @pytest.fixture
