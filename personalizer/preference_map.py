@@ -20,7 +20,7 @@ interval too narrow (measured in docs/measurements.md, "The report map's interva
    fitted, to the same reaches 2..n, the score against θ_{i−d}. And the adaptation may
    show only part of the map at once: subject A's score shows 84 % of it at the reach
    before and the rest over the reaches before that (its Φ, Γ), and a fit against θ_{i−1}
-   alone puts the vertex of A's noise-free session 0.004 low. Each lag is also fitted
+   alone puts the vertex of A's noise-free session 0.002 low. Each lag is also fitted
    through the responses (γ, p) of `RESPONSES`, a share γ of the map at θ_{i−d} and the
    rest through a first-order lag of pole p::
 
@@ -28,7 +28,7 @@ interval too narrow (measured in docs/measurements.md, "The report map's interva
 
    (x = [θ², θ, 1], r before the first reach at θ₀'s: a patient arrives practised), each
    with the same three map coefficients, so that the evidence, not the count of
-   coefficients, chooses between them (A's noise-free session: 0.0001 low).
+   coefficients, chooses between them (A's noise-free session: 0.00004 high).
 2. *Learning.* A patient who is still learning the task scores worse on the first reaches
    whatever θ; while θ walks from θ₀ toward θ* that reads as a slope in θ. Each lag is
    fitted with and without learning terms e_i·[θ², θ, 1], e_i = exp(−(i − 1)/τ), τ =
@@ -85,13 +85,13 @@ which the sandwich does not see), the learning roughly exponential within the fi
 reaches, and a session whose θ reached around θ* (the kernel sees about ±0.3 of it). A
 closed-loop session is not a fixed design (its θ follow its own past scores), but on subject
 A's sessions of the default the right fit (lag 1, through the response) is unbiased all the
-same (a mean 0.0001 high over 200 sessions; on the same θ paths scored without noise, 0.0001
+same (a mean 0.0003 high over 200 sessions; on the same θ paths scored without noise, 0.0001
 low): what the average keeps is the weight the noise gives the fits at lag 0, whose vertex
-(without learning terms) lies 0.022–0.032 high there (θ* a mean 0.007 high, 0.3 of its sd).
+(without learning terms) lies 0.021–0.032 high there (θ* a mean 0.007 high, 0.3 of its sd).
 A session that only walked up one wall extrapolates; the report says so. On a strongly
 asymmetric bathtub both checks are pulled the same way as the parabola, only less, so b can
-understate the bias: on the realistic family the interval covers θ* in 80–86 % of the
-default's sessions given one, not 95 %, and says "undetermined" in 11–17 % of them. Failed
+understate the bias: on the realistic family the interval covers θ* in 84–90 % of the
+default's sessions given one, not 95 %, and says "undetermined" in 21–36 % of them. Failed
 reaches are left out before the pairs are made, so a lag of 1 pairs a score with the θ of
 the scored reach before it. An optimum needs `MIN_OPTIMUM_REACHES`. Closed form: a report
 prints the same numbers twice.

@@ -99,7 +99,7 @@ def test_kinematic_patient_resumes_exactly():
 @pytest.mark.xfail(
     strict=True,
     reason="the default finds the kinematic optimum in 4 of these 6 sessions (21 of seeds "
-    "0-29, its θ̂ a median 0.04 above θ*); the same person kept adapted (θ_int = θ before "
+    "0-29, its θ̂ a median 0.03 above θ*); the same person kept adapted (θ_int = θ before "
     "each reach) gives 30 of 30: its cost of a change of θ (at θ*, 83 of 139 points when θ "
     "is 0.05 from θ_int, 20 at 0.02, the probe's own steps) makes a session's scores "
     "bimodal (about 35 or 130), and neither the model's novelty term nor the mismatch to "

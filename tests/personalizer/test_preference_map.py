@@ -95,10 +95,10 @@ def adaptation_bias(iterations: int) -> float:
     registry.DEFAULT
     in ("bayes-quadratic", "bayes-evidence", "bayes-evidence-local", "bayes-learning-fit"),
     strict=True,
-    reason="the default's seed-3 session is one the interval misses (1.693-1.788 against "
+    reason="the default's seed-3 session is one the interval misses (1.690-1.785 against "
     "θ* 1.673): "
     "scored without noise its own θ path gives θ* to 0.0001, and with fresh noise on that "
-    "path θ̂ has an sd of 0.026, so its θ̂ 1.740 is its own noise, 2.6 sds of it; the "
+    "path θ̂ has an sd of 0.024, so its θ̂ 1.737 is its own noise, 2.6 sds of it; the "
     "interval covers θ* in 38 of seeds 0-39 (95 % of 400 batched sessions)",
 )
 def test_recovers_the_optimum_of_a_simulated_session_within_its_noise():
