@@ -74,6 +74,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         engine = storage.make_engine(settings.database_url, settings.lock_timeout_s)
         await asyncio.to_thread(storage.upgrade, engine)
         storage.use_password_profile(settings.password_hash_profile)
+        if settings.password_hash_profile != storage.DEFAULT_PASSWORD_PROFILE:
+            log.warning(
+                "new passwords are hashed with the %r profile, which does not protect a stolen "
+                "hash; a clinic's service keeps the default, %r",
+                settings.password_hash_profile,
+                storage.DEFAULT_PASSWORD_PROFILE,
+            )
         app.state.open_db = storage.make_sessionmaker(engine)
         with app.state.open_db() as db:
             bootstrap_admin(db, settings)

@@ -60,3 +60,18 @@ def test_the_app_hashes_new_passwords_and_unknown_emails_with_its_settings_profi
     assert memory_costs[2:] == [low_memory, low_memory]
     hashes = [account.password_hash for account in storage.list_clinicians(db)]
     assert [extract_parameters(h) for h in hashes] == [profiles.RFC_9106_LOW_MEMORY] * 2
+
+
+def test_a_service_on_another_profile_says_so_when_it_starts(settings, caplog):
+    from fastapi.testclient import TestClient
+
+    from backend.app import create_app
+
+    cheap = settings.model_copy(update={"password_hash_profile": "test"})
+    with caplog.at_level("WARNING", logger="backend.app"), TestClient(create_app(cheap)):
+        pass
+    assert "hashed with the 'test' profile, which does not protect a stolen hash" in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="backend.app"), TestClient(create_app(settings)):
+        pass
+    assert "profile" not in caplog.text
