@@ -3,7 +3,10 @@
 Two floors, each measured as the live path's own work is:
 - a bare durable SQLite commit of what a reach writes (one UPDATE of a session row and one
   INSERT of an iteration row, WAL with ``synchronous=FULL``, as `storage.db` sets it), one
-  after the other: CPU and wall time per commit;
+  after the other: CPU and wall time per commit, and each commit's latency (p50, p99, max);
+  then the same commits paced at the paced goal's rate (100 devices × 1 reach a second, where
+  each reach commits alone), whose latency tail is the disk's fsync tail that the paced goal's
+  p99 cannot go under;
 - a bare FastAPI WebSocket echo under uvicorn with the server's own settings (its own
   process), 10 clients sending back to back as the load test's devices do: the server's CPU
   per message and the round trip's p50 and p99.
@@ -26,13 +29,33 @@ from websockets.asyncio.client import connect
 from backend.clients.proc import cpu_seconds
 from backend.local.localserver import free_port
 
-COMMITS = 1000
+COMMITS = 2000
+PACED_PER_S = 100
+"""The paced goal's rate (`goals.TAIL_LOAD`): 100 devices × 1 reach a second."""
 CLIENTS, MESSAGES = 10, 500
 REACH = '{"iteration": 7, "end_error_cm": 1.25, "reach_time_s": 1.1}'
 
 
-def sqlite_commit(folder: Path) -> tuple[float, float]:
-    """(CPU ms, wall ms) of one durable commit of a reach's two rows."""
+@dataclass(frozen=True)
+class Latency:
+    """The p50, p99 and max of a sample, in ms."""
+
+    p50_ms: float
+    p99_ms: float
+    max_ms: float
+
+    @classmethod
+    def of(cls, ms: list[float]) -> "Latency":
+        p50, p99 = np.percentile(ms, [50, 99])
+        return cls(float(p50), float(p99), max(ms))
+
+    def __str__(self) -> str:
+        return f"p50 {self.p50_ms:.2f} ms, p99 {self.p99_ms:.2f} ms, max {self.max_ms:.2f} ms"
+
+
+def sqlite_commits(folder: Path, commits: int, per_s: float = 0.0) -> tuple[float, list[float]]:
+    """CPU ms per commit, and each commit's wall ms, of `commits` durable commits of a reach's
+    two rows one at a time: back to back, or at `per_s` a second when given."""
     db = sqlite3.connect(folder / "floor.db")
     for pragma in ("journal_mode=WAL", "synchronous=FULL", "fullfsync=ON"):
         db.execute(f"PRAGMA {pragma}")
@@ -43,17 +66,21 @@ def sqlite_commit(folder: Path) -> tuple[float, float]:
     )
     db.execute("INSERT INTO s VALUES (1, 1, 1.0, ?)", ("x" * 3000,))
     db.commit()
-    cpu, wall = time.process_time(), time.perf_counter()
-    for n in range(1, COMMITS + 1):
+    walls, cpu, start = [], time.process_time(), time.perf_counter()
+    for n in range(1, commits + 1):
+        if per_s and (wait := start + (n - 1) / per_s - time.perf_counter()) > 0:
+            time.sleep(wait)
+        begun = time.perf_counter()
         db.execute(
             "UPDATE s SET n = ?, theta = ?, state = ? WHERE id = 1 AND n = ?",
             (n + 1, 1.1, "y" * 3000, n),
         )
         db.execute("INSERT INTO i (s, n, theta, score) VALUES (1, ?, 1.1, 120.5)", (n,))
         db.commit()
-    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+        walls.append(1000 * (time.perf_counter() - begun))
+    cpu = time.process_time() - cpu
     db.close()
-    return 1000 * cpu / COMMITS, 1000 * wall / COMMITS
+    return 1000 * cpu / commits, walls
 
 
 echo = FastAPI()
@@ -73,11 +100,11 @@ def _serve(port: int) -> None:
     uvicorn.run(echo, host="127.0.0.1", port=port, ws_ping_interval=10, log_level="warning")
 
 
-async def _clients(port: int) -> list[float]:
+async def _clients(port: int, messages: int) -> list[float]:
     async def client() -> list[float]:
         times = []
         async with connect(f"ws://127.0.0.1:{port}/echo", compression=None) as ws:
-            for _ in range(MESSAGES):
+            for _ in range(messages):
                 sent = time.perf_counter()
                 await ws.send(REACH)
                 await ws.recv()
@@ -87,7 +114,7 @@ async def _clients(port: int) -> list[float]:
     return [t for times in await asyncio.gather(*(client() for _ in range(CLIENTS))) for t in times]
 
 
-def websocket_echo() -> tuple[float, float, float]:
+def websocket_echo(messages: int = MESSAGES) -> tuple[float, float, float]:
     """(server CPU ms per message, round trip p50 ms, p99 ms) of the bare echo."""
     port = free_port()
     server = multiprocessing.get_context("spawn").Process(target=_serve, args=(port,), daemon=True)
@@ -100,7 +127,7 @@ def websocket_echo() -> tuple[float, float, float]:
             except OSError:
                 time.sleep(0.05)
         before = cpu_seconds(server.pid)
-        round_trips = asyncio.run(_clients(port))
+        round_trips = asyncio.run(_clients(port, messages))
         cpu_ms = 1000 * (cpu_seconds(server.pid) - before) / len(round_trips)
     finally:
         server.terminate()
@@ -119,23 +146,32 @@ async def _warm(port: int) -> None:
 class Floor:
     commit_cpu_ms: float
     commit_wall_ms: float
+    commit: Latency
+    """A durable commit's latency, back to back."""
+    paced_commit: Latency
+    """A durable commit's latency at `PACED_PER_S` a second: each alone, as in the paced goal."""
     echo_cpu_ms: float
     echo_p50_ms: float
     echo_p99_ms: float
 
 
-def run() -> Floor:
+def run(commits: int = COMMITS, messages: int = MESSAGES) -> Floor:
     """Both floors, measured and printed."""
     with tempfile.TemporaryDirectory(prefix="synergyfit-floor-") as folder:
-        cpu_ms, wall_ms = sqlite_commit(Path(folder))
+        cpu_ms, walls = sqlite_commits(Path(folder), commits)
+    with tempfile.TemporaryDirectory(prefix="synergyfit-floor-") as folder:
+        paced = Latency.of(sqlite_commits(Path(folder), commits, PACED_PER_S)[1])
+    wall_ms, commit = sum(walls) / len(walls), Latency.of(walls)
     print(
         f"floor: a durable SQLite commit of a reach's two rows: {cpu_ms:.3f} ms CPU,"
         f" {wall_ms:.2f} ms wall ({1000 / wall_ms:.0f} commits/s one after the other)"
     )
-    echo_cpu_ms, p50, p99 = websocket_echo()
+    print(f"floor: a durable commit's latency, {commits} back to back: {commit}")
+    print(f"floor: a durable commit's latency, {commits} at {PACED_PER_S} a second: {paced}")
+    echo_cpu_ms, p50, p99 = websocket_echo(messages)
     print(
         f"floor: a bare FastAPI WebSocket echo, {CLIENTS} clients back to back:"
         f" {echo_cpu_ms:.3f} ms server CPU per message, round trip p50 {p50:.2f} ms,"
         f" p99 {p99:.2f} ms"
     )
-    return Floor(cpu_ms, wall_ms, echo_cpu_ms, p50, p99)
+    return Floor(cpu_ms, wall_ms, commit, paced, echo_cpu_ms, p50, p99)

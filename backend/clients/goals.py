@@ -31,6 +31,15 @@ def processes_bound(one: "Figures", processes: int, cores: int) -> float:
     return min(float(processes), cores / one.cores_busy)
 
 
+def tail_floor(base: floor.Floor) -> str:
+    """The paced goal's floor: the echo's tail, and a durable commit's alone at its rate."""
+    return (
+        f"floor: the echo's p99 {base.echo_p99_ms:.1f} ms; a durable commit alone"
+        f" p99 {base.paced_commit.p99_ms:.1f} ms, max {base.paced_commit.max_ms:.1f} ms"
+        f" ({floor.PACED_PER_S} a second)"
+    )
+
+
 def _load_average() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
@@ -66,7 +75,7 @@ def run(args: argparse.Namespace, load: Callable[[argparse.Namespace], object]) 
             (
                 "p99 < 25 ms, 100 devices × 1 reach/s, 10 dashboards and 10 3D viewers",
                 tail.p99_ms < 25,
-                f"p99 {tail.p99_ms:.1f} ms; floor: the echo's p99 {base.echo_p99_ms:.1f} ms",
+                f"p99 {tail.p99_ms:.1f} ms; {tail_floor(base)}",
             )
         )
     if fast := measured(THROUGHPUT_LOAD):

@@ -1,6 +1,7 @@
 """`synergyfit loadtest` end to end, small: devices, dashboards and 3D viewers on a
 real server, every row checked; its exit status says whether everything was clean. And the
-CPU it counts: a server's with its children's, and the bound that puts on more processes."""
+CPU it counts: a server's with its children's, and the bound that puts on more processes. And
+the floor: a durable commit's latency tail printed beside the paced goal."""
 
 import os
 import re
@@ -10,7 +11,8 @@ import time
 
 import pytest
 
-from backend.clients.goals import processes_bound
+from backend.clients import floor
+from backend.clients.goals import processes_bound, tail_floor
 from backend.clients.loadtest import Figures
 from backend.clients.proc import cpu_seconds, tree_cpu_seconds
 from backend.local.localserver import synergyfit_command
@@ -51,3 +53,19 @@ def test_more_processes_are_bounded_by_the_cpu_of_everything_a_reach_costs():
     one = Figures(1000, 250.0, 20.0, 50.0, 3.0, 6.0, cores_busy=1.5, cores_idle=0.5, clean=True)
     assert processes_bound(one, 2, cores=2) == pytest.approx(2 / 1.5)
     assert processes_bound(one, 2, cores=16) == 2.0  # then each process is the bound
+
+
+def test_the_floor_prints_a_durable_commits_latency_tail_beside_the_paced_goal(capsys):
+    base = floor.run(commits=50, messages=5)
+    out = capsys.readouterr().out
+    assert "floor: a durable SQLite commit of a reach's two rows: " in out
+    assert "floor: a bare FastAPI WebSocket echo, 10 clients back to back: " in out
+    for how in ("50 back to back", f"50 at {floor.PACED_PER_S} a second"):
+        figures = r"p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms"
+        line = re.search(rf"floor: a durable commit's latency, {how}: {figures}", out)
+        assert line and 0 < float(line[1]) <= float(line[2]) <= float(line[3]), out
+    paced = base.paced_commit
+    assert 0 < paced.p50_ms <= paced.p99_ms <= paced.max_ms
+    goal = tail_floor(base)
+    assert f"the echo's p99 {base.echo_p99_ms:.1f} ms" in goal
+    assert f"a durable commit alone p99 {paced.p99_ms:.1f} ms, max {paced.max_ms:.1f} ms" in goal
