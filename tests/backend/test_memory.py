@@ -68,12 +68,16 @@ def test_nothing_of_an_ended_session_is_kept(client, auth):
 def test_memory_after_a_small_soak_does_not_grow_with_the_sessions(client, auth):
     for k in range(15):  # caches, pools and lazily built statements warm up
         one_life(client, auth, k)
+    # each snapshot once the last session's closing has run: before it, its warm state and
+    # last event are still held, as they should be, and would be counted as growth
+    assert not any(kept(client.app).values()), kept(client.app)
     gc.collect()
     tracemalloc.start()
     try:
         before = tracemalloc.take_snapshot()
         for k in range(15, 45):
             one_life(client, auth, k)
+        assert not any(kept(client.app).values()), kept(client.app)
         gc.collect()
         after = tracemalloc.take_snapshot()
     finally:
@@ -81,5 +85,4 @@ def test_memory_after_a_small_soak_does_not_grow_with_the_sessions(client, auth)
     ours = [tracemalloc.Filter(True, f"{ROOT / package}/*") for package in PACKAGES]
     growth = after.filter_traces(ours).compare_to(before.filter_traces(ours), "lineno")
     grown = sum(stat.size_diff for stat in growth)
-    assert not any(kept(client.app).values()), kept(client.app)
     assert grown < 30 * 512, f"{grown / 30:.0f} bytes more per session: {growth[:3]}"
