@@ -182,6 +182,20 @@ def _fixed(decay_reaches: float, learning_weight: float, bandwidths: tuple[float
     return fixed
 
 
+def sure_vertex(
+    g: np.ndarray, q: np.ndarray, covariance: np.ndarray, sure_sds: float, h: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Of local quadratics g·x + q·x² with (g, q)'s covariance: g/q (the vertex is at −g/2q),
+    the vertex's delta-method variance, and whether a fit is sure (concave by `sure_sds` sds,
+    its vertex within 4 kernel widths h)."""
+    vgg, vgq, vqq = covariance[..., 0, 0], covariance[..., 0, 1], covariance[..., 1, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = g / q
+        var = 0.25 * (vgg - 2 * ratio * vgq + ratio * ratio * vqq) / (q * q)
+    sure = (q < 0) & (q * q > sure_sds**2 * vqq) & (np.abs(ratio) < 4 * h)
+    return ratio, var, sure
+
+
 def local_estimates(
     settings: LocalFitSettings,
     centre: np.ndarray,
@@ -229,12 +243,7 @@ def local_estimates(
     rows = inverse[..., 1:3, :]
     covariance = rows @ middle @ np.swapaxes(rows, -1, -2)
     covariance = covariance * (m / np.maximum(m - p, 1.0))[:, None, None]
-    g, q = beta[..., 1], beta[..., 2]
-    vgg, vgq, vqq = covariance[..., 0, 0], covariance[..., 0, 1], covariance[..., 1, 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = g / q
-        var = 0.25 * (vgg - 2 * ratio * vgq + ratio * ratio * vqq) / (q * q)
-    sure = (q < 0) & (q * q > settings.sure_local**2 * vqq) & (np.abs(ratio) < 4 * h)
+    ratio, var, sure = sure_vertex(beta[..., 1], beta[..., 2], covariance, settings.sure_local, h)
     # per width, the best sure fit, the first of equals (d = 0, 1; without, with learning)
     fits = _by_width(np.stack([np.where(sure, fit, -np.inf), ratio, var]), count)
     best = np.argmax(fits[0], axis=-1)[None, ..., None]

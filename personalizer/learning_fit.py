@@ -30,6 +30,7 @@ from typing import ClassVar
 import numpy as np
 
 from personalizer import base
+from personalizer.bayes_local import sure_vertex
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,12 +150,9 @@ def learning_estimates(
     middle = _sums((w * residual) ** 2, families, powers[..., :5])[..., _FAMILY, _POWER] * outer
     rows = inverse[..., 2:, :]
     covariance = rows @ middle @ np.swapaxes(rows, -1, -2)
-    g, q = beta[..., 2], beta[..., 3]
-    vgg, vgq, vqq = covariance[..., 0, 0], covariance[..., 0, 1], covariance[..., 1, 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = g / q
-        var = 0.25 * (vgg - 2 * ratio * vgq + ratio * ratio * vqq) / (q * q)
-    sure = (q < 0) & (q * q > settings.learning_sure**2 * vqq) & (np.abs(ratio) < 4 * h)
+    ratio, var, sure = sure_vertex(
+        beta[..., 2], beta[..., 3], covariance, settings.learning_sure, h
+    )
     # the best sure fit of each session, the first of equals (d = 0 before 1)
     chosen = np.where(sure, fit, -np.inf).reshape(n, -1)
     best = np.argmax(chosen, axis=-1)[:, None]
