@@ -3,6 +3,7 @@
 import dataclasses
 import math
 from collections.abc import Iterator, Mapping, Sequence
+from datetime import datetime
 from typing import Any
 
 from sqlalchemy import func, select
@@ -60,7 +61,7 @@ def _statements(dialect: str) -> dict[str, str]:
     INSERT of the iteration; on PostgreSQL both in one statement (``store``, and
     ``store_announced`` with the reach's announcement), one round trip that stores the row only
     if the UPDATE matched, and needs no transaction of its own. Then the session's end and its
-    audit entry, for a reach that ends it."""
+    audit entry, for a reach that ends it (on PostgreSQL with the end's announcement)."""
     move_on = _MOVE_ON.format(
         state=_as_json("state", dialect), task_state=_as_json("task_state", dialect)
     )
@@ -74,6 +75,7 @@ INSERT INTO audit_log (at, clinician_id, action, patient_id, session_id, detail)
 VALUES (:at, NULL, :action, :patient_id, :session_id, {_as_json("detail", dialect)})"""
     statements = {"end": end, "audit": audit}
     if dialect == "postgresql":
+        statements["announce"] = f"SELECT {notify.NOTIFY_CALL}"
         typed = ", ".join(_as_json(c, dialect) if c in _JSON else _typed(c) for c in _COLUMNS)
         store = f"""
 WITH moved AS ({move_on} RETURNING id),
@@ -102,6 +104,11 @@ class Ending:
     patient_id: int
     action: str
     detail: str
+    at: datetime
+    """When it ended (the session's `ended_at` and the audit entry's time)."""
+    announce: str | None = None
+    """The session's end told to the other server processes with the commit, after the
+    reach's own announcement (`storage.notify`)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -253,7 +260,7 @@ def _store(cursor: Any, recording: Recording, dialect: str) -> bool:
 
 def _end(cursor: Any, session_id: int, ending: Ending, dialect: str) -> None:
     statements = _STATEMENTS[dialect]
-    at = dbapi.time_param(utcnow(), dialect)
+    at = dbapi.time_param(ending.at, dialect)
     cursor.execute(
         statements["end"],
         {
@@ -274,6 +281,8 @@ def _end(cursor: Any, session_id: int, ending: Ending, dialect: str) -> None:
             "detail": ending.detail,
         },
     )
+    if ending.announce is not None:
+        cursor.execute(statements["announce"], {"payload": ending.announce})
 
 
 def _values(recording: Recording, dialect: str) -> dict[str, Any]:

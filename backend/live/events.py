@@ -59,11 +59,26 @@ def iteration_event(row: Mapping[str, Any], session: LiveSession, device_connect
 
 def session_event(session: SessionOut) -> Event:
     """``{"type": "session", "session"}`` for a change of the session's state."""
-    return Event(
-        session.id,
-        f'{{"type":"session","session":{session.model_dump_json()}}}',
-        ended=session.state in ENDED_STATES,
-    )
+    return Event(session.id, _session_text(session), ended=session.state in ENDED_STATES)
+
+
+def ended_event(session: LiveSession, device_connected: bool) -> Event:
+    """`session_event` of a session its last reach ended, from the session's value as that
+    reach stored it (`lifecycle.ending_with`): what the API says of it then (no decision on
+    its result yet, so no signature, nothing superseded), without reading it back, encoded
+    when first read."""
+
+    def encoded() -> str:
+        fields = SessionOut.fields_of(
+            session, accepted_theta=None, device_connected=device_connected
+        )
+        return _session_text(SessionOut.model_validate(fields))
+
+    return Event(session.id, encoded, ended=True)
+
+
+def _session_text(session: SessionOut) -> str:
+    return f'{{"type":"session","session":{session.model_dump_json()}}}'
 
 
 def announcement(event: Event) -> str:

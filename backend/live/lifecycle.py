@@ -59,6 +59,7 @@ from storage import (
     Signed,
     TaskKind,
 )
+from storage.types import utcnow
 
 if TYPE_CHECKING:
     from backend.live.reach import Live
@@ -398,22 +399,30 @@ def _end_detail(reason: EndReason, result: dict[str, Any]) -> dict[str, Any]:
 
 def ending_with(
     session: LiveSession, reason: EndReason, row: dict[str, Any], scored: list[list[Any]]
-) -> storage.Ending:
+) -> tuple[LiveSession, storage.Ending]:
     """`end` of `session` after the reach `row`, to be stored with the reach in its own
     transaction (`storage.Recording.ending`), from `scored`, the reaches stored before it
-    (`storage.scored_columns`): the same result, state and audit entry, no commit of its own."""
+    (`storage.scored_columns`): the same result, state and audit entry, no commit of its own.
+    With it the session as it will be once stored (ended, its result on it)."""
     if not row["discarded"]:
         scored = [[*column, row[name]] for column, name in zip(scored, _SCORED, strict=True)]
     result = result_of(session, scored, session.next_iteration - 1)
     finishes = reason in FINISHING
-    return storage.Ending(
-        SessionState.finished if finishes else SessionState.stopped,
+    state = SessionState.finished if finishes else SessionState.stopped
+    at = utcnow()
+    ending = storage.Ending(
+        state,
         reason,
         json.dumps(result, allow_nan=False),  # as the engine's serialiser writes it
         session.patient_id,
         AuditAction.finish if finishes else AuditAction.stop,
         json.dumps(_end_detail(reason, result), allow_nan=False),
+        at,
     )
+    ended = dataclasses.replace(
+        session, state=state, end_reason=reason, result=result, held_theta=None, ended_at=at
+    )
+    return ended, ending
 
 
 _SCORED = ("theta_hat", "uncertainty", "theta", "score")

@@ -6,11 +6,12 @@
       ├─ warm: its personalizer (and simulated task) as that row says, kept from the last reach
       ├─ step.step_reach ──────────────── pure: row to store, next session, answer, end/pause
       ├─ events built once ────────────── the dashboards' JSON and the scene's part beside it
+      │                                   (and the session's end, from values, when it ends)
       ├─ gate.record ──────────────────── group commit (on the writer's own connection, the
       │                                   reach's given back; SQLite, and PostgreSQL whose
       │                                   announced reaches commit one at a time otherwise), the
       │                                   reach's announcement in it, and the session's end
-      │                                   when the reach ends it
+      │                                   and its announcement when the reach ends it
       ├─ lifecycle pause / confident end ─ when the step says so (its own commit)
       ▼
     the answer: the device's WebSocket or REST reply, or the simulation's next reach
@@ -22,12 +23,16 @@ take the next one. Exactly once: a reach for an index already stored is answered
 storage and writes nothing; one ahead of the next expected is refused
 (`IterationOutOfOrder`).
 
-Every other committed change of a session (a lifecycle step, a device coming or going, a
-reach that ended or paused it) is told by `changed`, after its commit. Across processes an
-event is announced through the database (`storage.notify`): the reach's inside its own
-transaction, a change right after its commit, so a session's events arrive everywhere in the
-order they were committed. When a session ends, everything this process kept for it is
-dropped (`offer`: the live path subscribes to its own events).
+A reach that ends its session as planned (or for too many failed reaches) answers right
+after its commit, as any reach does: its end, and the end's event, are built before the
+writer's turn from what the reach read and computed, and committed with it (no second turn,
+no read back). Every other committed change of a session (a lifecycle step, a device coming
+or going, a reach that paused it or ended it as confident) is told by `changed`, after its
+commit. Across processes an event is announced through the database (`storage.notify`): the
+reach's (and its end's) inside its own transaction, a change right after its commit, so a
+session's events arrive everywhere in the order they were committed. When a session ends,
+everything this process kept for it is dropped (`offer`: the live path subscribes to its own
+events).
 """
 
 import contextlib
@@ -53,8 +58,8 @@ WAITING_STATES = (SessionState.created, SessionState.paused)
 ENDS_WITH_ITS_REACH = (EndReason.planned, EndReason.too_many_failed_reaches)
 """A reach that ends its session for these stores the end in its own transaction (one
 commit, shared with the reaches queued beside it, where an end of its own took the writer's
-turn for another); a pause, or an end once the verdict over the stored reaches is confident,
-follows the reach's commit."""
+turn for another), and is answered once it is committed; a pause, or an end once the verdict
+over the stored reaches is confident, follows the reach's commit."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,6 +80,8 @@ class _Stepped:
     event: Event
     recording: storage.Recording
     kept: tuple[str, Any, tuple[str, Any] | None]
+    ended: Event | None
+    """The session's end, when the reach ends it with its own commit."""
 
 
 def stored_answer(db: storage.Raw, session: LiveSession, index: int) -> ReachAnswer:
@@ -165,14 +172,18 @@ class Live:
             return Recorded(stored_answer(raw, session, reach.iteration))
         p = self.warm.personalizer(session)
         outcome = step.step_reach(session, p, reach)
-        event = events.iteration_event(
-            outcome.row, outcome.session, device_connected=session_id in self.presence
-        )
+        connected = session_id in self.presence
+        event = events.iteration_event(outcome.row, outcome.session, device_connected=connected)
         task_state = None if person is None else step.encode(person.state)
-        ending = None
+        ending = ended = None
         if outcome.ending in ENDS_WITH_ITS_REACH:
             scored = storage.scored_columns(raw, session_id)
-            ending = lifecycle.ending_with(outcome.session, outcome.ending, outcome.row, scored)
+            session_ended, ending = lifecycle.ending_with(
+                outcome.session, outcome.ending, outcome.row, scored
+            )
+            ended = events.ended_event(session_ended, device_connected=connected)
+            if self.fanout.cross_process:
+                ending = dataclasses.replace(ending, announce=events.announcement(ended))
         recording = storage.Recording(
             outcome.row,
             next_theta=outcome.session.theta,
@@ -182,7 +193,7 @@ class Live:
             ending=ending,
         )
         kept = (outcome.personalizer_state, p, None if person is None else (task_state, person))
-        return _Stepped(outcome, event, recording, kept)
+        return _Stepped(outcome, event, recording, kept, ended)
 
     def _store(
         self, raw: storage.Raw | None, stepped: _Stepped
@@ -198,6 +209,8 @@ class Live:
                 again = storage.read_session(raw, outcome.session.id)
                 return Recorded(stored_answer(raw, again, outcome.row["index"]))
         self.warm.keep(outcome.session.id, *stepped.kept)
+        if stepped.ended is not None:  # committed with the reach: nothing follows
+            return Recorded(outcome.answer, (stepped.event, stepped.ended))
         if outcome.ending is None and not outcome.may_be_confident:
             return Recorded(outcome.answer, (stepped.event,))
         return outcome, stepped.event
@@ -206,8 +219,6 @@ class Live:
         """End or pause the session as the reach just stored says; the changed session
         (committed), or None."""
         session, writer = outcome.session, self.gate.writer
-        if outcome.ending in ENDS_WITH_ITS_REACH:  # committed with the reach
-            return storage.get_session(db, session.id)
         if outcome.ending == step.PAUSE:
             return lifecycle.pause_for_failures(db, session, writer)
         if outcome.ending is not None:

@@ -177,6 +177,27 @@ def test_a_reach_event_says_of_the_reach_and_the_session_what_the_api_says(clien
     assert json.loads(json.dumps(got.events[0].scene["trajectory"])) == trajectory
 
 
+def test_a_reach_that_ends_its_session_tells_its_end_as_the_api_says_it_without_reading_it(
+    client, auth, patient
+):
+    session_id, _ = connected_session(client, auth, patient, iterations=3)
+    live = client.app.state.live
+    for index in (1, 2):
+        live.record(session_id, ReachIn(iteration=index, score=100.0 + index))
+    open_db, opened = live._open_db, []
+    live._open_db = lambda: opened.append(1) or open_db()
+    try:
+        recorded = live.record(session_id, ReachIn(iteration=3, score=103.0))
+    finally:
+        live._open_db = open_db
+    reach, end = recorded.events
+    assert recorded.answer.state == "finished" and reach.index == 3 and end.ended
+    assert opened == []  # its end was stored with it: nothing to read back before the answer
+    session = client.get(f"/api/sessions/{session_id}", headers=auth).json()
+    assert session["state"] == "finished" and session["result"] is not None
+    assert json.loads(end.text) == {"type": "session", "session": session}
+
+
 def test_a_reach_nobody_watches_is_published_without_being_encoded(client, auth, patient):
     session_id, _ = connected_session(client, auth, patient, iterations=REACHES)
     live = client.app.state.live

@@ -14,6 +14,7 @@ from sqlalchemy.exc import IntegrityError
 import storage
 from backend.live.gate import WriteGate
 from storage import DuplicateIteration, IterationOutOfOrder, WrongState
+from storage.types import utcnow
 
 
 def recording(row) -> storage.Recording:
@@ -124,6 +125,7 @@ def test_a_reach_that_ends_its_session_stores_the_end_in_its_own_transaction_or_
             patient[session_id],
             "finish",
             json.dumps({"end_reason": "planned", **result}),
+            utcnow(),
         )
 
     last = [
@@ -170,6 +172,7 @@ def test_on_a_pooled_connection_a_reach_whose_end_cannot_be_stored_is_not_stored
         storage.get_session(db, a).patient_id,
         None,  # the audit entry's action is NOT NULL: its INSERT fails, after the reach's
         json.dumps({"end_reason": "planned"}),
+        utcnow(),
     )
     with storage.connect(engine) as raw:
         with pytest.raises(IntegrityError):
