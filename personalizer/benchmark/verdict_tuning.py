@@ -36,9 +36,9 @@ MIN_RECALL = 0.25
 MOVE_REACHES = 60
 """Reaches over which a session's move of θ̂ is read beside its verdict (`GroupScore`)."""
 GRID = tuple(
-    verdict.Rule(window, tolerance, half_width)
-    for window, tolerance, half_width in itertools.product(
-        (15, 25, 40), (0.03, 0.05, 0.08), (0.06, 0.08, 0.1, 0.12, 0.15, 0.2)
+    verdict.Rule(window, tolerance, half_width, recent_z=recent_z)
+    for window, tolerance, half_width, recent_z in itertools.product(
+        (15, 25, 40), (0.03, 0.05, 0.08), (0.06, 0.08, 0.1, 0.12, 0.15, 0.2), (np.inf, 4, 3, 2)
     )
 )
 
@@ -226,13 +226,14 @@ def format_candidates(candidates: list[Candidate], top: int = 15) -> str:
         f"≥ {PRECISION:.0%} there; useful rules, calling ≥ {MIN_RECALL:.0%} of the right "
         "sessions converged, first; then the least shortfall below it, summed over the groups; "
         "then most converged)",
-        f"{'window':>6} {'settle±':>7} {'95%±':>5} {'converged':>9} {'precision':>9} "
+        f"{'window':>6} {'settle±':>7} {'95%±':>5} {'recent':>6} {'converged':>9} {'precision':>9} "
         f"{'recall':>7} {'worst':>7} {'fails':>5} {'short':>5}  worst group",
     ]
     for c in candidates[:top]:
         worst = c.worst
         lines.append(
             f"{c.rule.window:>6} {c.rule.settle_tolerance:>7} {c.rule.confident_half_width:>5} "
+            f"{c.rule.recent_z:>6} "
             f"{c.converged:>9.1%} {_share(c.precision):>9} {_share(c.recall):>7} "
             f"{_share(worst and worst.precision):>7} {len(c.failing):>5} {c.shortfall:>5.2f}  "
             f"{worst.group if worst else ''}"

@@ -37,7 +37,8 @@ def test_not_found_outside_the_synergies_the_patient_used():
     applied = list(np.linspace(1.0, 1.8, 30))  # the highest θ tried is 1.8
     result = session([2.0] * 30, [0.01] * 30, applied=applied)
     assert result.verdict == "not-found" and "outside the synergies" in result.reason
-    inside = session([1.8 + PROBE / 2] * 30, [0.01] * 30, applied=applied)
+    peaked = [150 - 100 * (t - 1.81) ** 2 for t in applied]  # the scores agree with θ̂
+    inside = session([1.8 + PROBE / 2] * 30, [0.01] * 30, applied=applied, scores=peaked)
     assert inside.verdict == "converged"  # within the probe amplitude of what was tried
 
 
@@ -52,7 +53,7 @@ def test_the_convexity_is_that_of_the_preference_map_fit_and_only_beyond_its_noi
     rng = np.random.default_rng(3)
     applied = 1.6 + rng.uniform(-0.15, 0.15, 60)  # a session kept near a known θ
     scores = 140 - 20 * (applied - 1.6) ** 2 + rng.normal(0, 18, 60)
-    z = verdict._convexity_z(applied[:, None], scores[:, None])[:, 0]
+    z = verdict._convexity_z(verdict._running_sums(applied[:, None], scores[:, None]))[:, 0]
     for end in (5, 20, 60):
         fitted = preference_map.fit(applied[:end], scores[:end])
         assert z[end - 1] == pytest.approx(fitted.curvature_z, rel=1e-6)
@@ -146,7 +147,56 @@ def test_a_session_does_not_stop_confident_at_its_own_bound() -> None:
     """θ̂ settled at 1.81 with a narrow interval: confident on the default range 0.8-2.4, but
     at the bound of a session kept to 1.8-2.4, where the best θ may lie beyond."""
     applied = [1.8 + 0.03 * (1 + np.sin(k)) for k in range(30)]
-    scores = [100 - 50 * (t - 1.6) ** 2 for t in applied]
+    scores = [100 - 50 * (t - 1.81) ** 2 for t in applied]
     rows = ([1.81] * 30, [0.01] * 30, applied, scores)
     assert verdict.stop_now(*rows, probe_amplitude=0.02)
     assert not verdict.stop_now(*rows, probe_amplitude=0.02, theta_min=1.8, theta_max=2.4)
+
+
+def _probing_batch(optimum, seed=4, n=40, reaches=60):
+    """Sessions whose estimate sits at 1.6 with a narrow interval, probing θ ± 0.15 around it,
+    scored on a sharp map whose optimum after each reach is `optimum(reach)`."""
+    rng = np.random.default_rng(seed)
+    theta_hat = np.full((reaches, n), 1.6) + rng.normal(0, 0.002, (reaches, n))
+    applied = theta_hat + rng.uniform(-0.15, 0.15, (reaches, n))
+    peak = np.array([optimum(r) for r in range(reaches)])[:, None]
+    scores = 150 - 100 * (applied - peak) ** 2 + rng.normal(0, 2, (reaches, n))
+    return theta_hat, np.full((reaches, n), 0.03), applied, scores
+
+
+@pytest.mark.parametrize(
+    "optimum",
+    [lambda r: 1.6 + 0.3 * (r >= 30), lambda r: 1.6 + 0.3 * r / 59],
+    ids=["jump", "drift"],
+)
+def test_a_session_whose_recent_reaches_contradict_its_estimate_is_not_converged(optimum):
+    rows = _probing_batch(optimum)
+    e = verdict.evidence(*rows, probe_amplitude=PROBE)
+    assert (e.verdict[-1] == 0).all()  # the last 30 reaches rise plainly away from θ̂
+    assert (e.recent_z[-1] > verdict.DEFAULT.recent_z).all()
+    unchecked = verdict.under(e, verdict.Rule(recent_z=np.inf))
+    assert (unchecked.verdict[-1] == 1).all()  # settled and sure: only the check refuses it
+    one = verdict.assess(*(list(column[:, 0]) for column in rows), probe_amplitude=PROBE)
+    assert one.verdict == "not-converged" and "still rise away from the estimate" in one.reason
+
+
+def test_a_stationary_session_still_converges_under_the_recent_check():
+    e = verdict.evidence(*_probing_batch(lambda r: 1.6), probe_amplitude=PROBE)
+    assert np.mean(e.verdict[-1] == 1) >= 0.9
+    assert np.nanmax(e.recent_z[-1]) < 4
+
+
+def test_the_recent_check_is_the_slope_at_the_estimate_of_the_last_reaches_own_fit():
+    rng = np.random.default_rng(6)
+    applied = 1.5 + rng.uniform(-0.3, 0.3, 50)
+    scores = 140 - 60 * (applied - 1.7) ** 2 + rng.normal(0, 3, 50)
+    theta = np.full(50, 1.55)
+    sums = verdict._running_sums(applied[:, None], scores[:, None])
+    z = verdict._recent_slope_z(theta[:, None], sums)[:, 0]
+    for end in (10, verdict.RECENT, 50):
+        last = slice(max(0, end - verdict.RECENT), end)
+        x, y = applied[last], scores[last]
+        design = np.vander(x - 1.55, 3)  # (θ − θ̂)², θ − θ̂, 1: the slope at θ̂ is a coefficient
+        coef, residual, *_ = np.linalg.lstsq(design, y, rcond=None)
+        covariance = residual[0] / (len(x) - 3) * np.linalg.inv(design.T @ design)
+        assert z[end - 1] == pytest.approx(abs(coef[1]) / np.sqrt(covariance[1, 1]), rel=1e-6)
