@@ -65,8 +65,34 @@ the first 60 reaches. A warm start whose θ* has moved gets no help from the fit
 θ has spread enough to show a curvature (without the exploration floor 83 % within ±0.1 on
 tuning, its coverage 86 %; with it 89 %, 94 %).
 
+**A patient who pays for a change of θ.** The kinematic patient (`kinematic`) plans each
+reach for the θ it has adapted to, which follows θ at 0.4 of the gap a reach: at its θ* a θ
+0.05 away from the adapted one costs it 83 of 139 points, 0.02 costs 20, and after one of
+the policy's moves of 0.1–0.2 it is about 5 reaches before the score is the map's again. So
+its scores are bimodal (about 35 after a move, 130 once adapted), the filters' κ·m (linear
+in a novelty that decays at 0.5 a reach) reads the cost as less than it is and for less
+long, and their level sits between the two. A run of adapted reaches then rose above the
+prediction, the CUSUM's upward side took it for a moved θ*, and the re-opened belief sent
+the session on more moves: 21 of seeds 0–29 within ±0.1 of the measured θ*, 4 of seeds 0–5,
+where the same person kept adapted gives 30 of 30. The filters' own κ shows the cost: by
+reach 60 it is a median 4.6 of its sds below 0 in the still filter (5–95 % of seeds 0–29:
+−6.7 to −2.2; a median −12 at reach 150), without the gate, while in the `realistic` and
+`stationary` sessions of the tuning population (30 × 3, read at reaches 10, 20, 40, 60, 100
+and 150) it is never below −3.3 (the learner filter's, which the gate reads for that filter,
+down to −6.9). With the gate at z_κ = 5 (``change_cost_gate``: only a fall of the scores
+counts towards a change where κ is that far below 0), 27 of 30 (6 of seeds 0–5; z_κ = 3, 4
+or 6: 26–27, 8: 23); on the tuning population (100 × 3) it changes 2 of the 300
+`realistic-warm` sessions and 1 `stationary` one, and none of `realistic`, `-60`, `-lag`,
+`short`, `asymmetric`, `jump` or `drift`. What is left: θ̂ there is a median 0.05 above θ*,
+and a patient whose cost of change the κ term does not show (one who pays for moves the
+policy makes rarely, or less than 5 sds of κ) still has every rise read as a moved θ*. The
+CUSUM's upward side held for every patient finds fewer moved warm starts (`realistic-warm`
+88.7 → 79.3 % on tuning, 100 × 3): a rise is how an optimum that moved towards where the
+session looks shows.
+
 The settings were chosen on the tuning populations only (population seed 1, the realistic
-family, `stationary`, `short`, `slow-10` and `jump`).
+family, `stationary`, `short`, `slow-10` and `jump`); z_κ on the kinematic sessions of seeds
+0–29, where it leaves the tuning populations as they were (above).
 """
 
 import dataclasses

@@ -57,7 +57,14 @@ recursive) from a Gaussian prior, with:
   h_c/2 the walk speeds up, ``δ_i = δ + δ_c (2C/h_c − 1)``; when C passes h_c, θ* is taken to
   have moved: the covariance grows by ``Δ_c² d dᵀ`` after that reach's update and C restarts.
   The uncertainty re-opens, the Thompson targets spread again and the session looks for the
-  new θ*; a stationary patient's errors rarely sum to h_c, so it rarely pays for it;
+  new θ*; a stationary patient's errors rarely sum to h_c, so it rarely pays for it.
+  Where κ is negative by more than z_κ of its posterior sds (``change_cost_gate``; 0, no
+  gate, by default) the upward side is held at 0. Such a patient pays for each change of θ
+  for several reaches, more than κ·m says (a cost that saturates and outlasts the novelty's
+  decay), so the model's level sits between its poor reaches after a move and its good
+  ones once adapted; a run of the good ones is then a rise, read as θ* moved, and the
+  re-opened belief sends the session on more moves. An optimum that moves away from where a
+  closed belief keeps the session shows as a fall, which still counts;
 - *noise level*: σ² (in units of S²) is estimated on line from the standardised prediction
   errors, ``σ̂² = (n_0 σ_0² + Σ w e² σ̂²/s) / ((n_0 + Σ w) c_ν)`` with s the prediction
   variance and ``c_ν = E[w z²]/E[w]`` for Gaussian z (0.84 for ν = 8): the weighted mean
@@ -154,6 +161,7 @@ S                          score units   the session's unit (state ``unit``)
 k_c, h_c                   —, —          ``change_allowance``, ``change_threshold`` (CUSUM)
 g_c                        θ units       ``change_gate``: the CUSUM runs while sd < g_c
 δ_c                        θ/reach       ``change_drift``: extra walk as the CUSUM rises
+z_κ                        sds           ``change_cost_gate``: κ below −z_κ sds: only falls count
 Δ_c                        θ units       ``change_jump``: the move of θ* a detection opens
 τ                          θ units       ``prior_floor``: between-session move of θ*
 s_T, c_T, H                —, θ, reaches ``explore_scale``, ``explore_cap``, ``explore_hold``
@@ -250,6 +258,10 @@ class BayesQuadraticSettings(base.Settings):
     """θ units: the CUSUM runs only while the sd of θ̂ is below this (the belief has closed)."""
     change_drift: float = 0.04
     """θ units per reach: the random walk of θ* added in proportion to the CUSUM's level."""
+    change_cost_gate: float = 0.0
+    """z_κ, sds: where κ (the cost of a change of θ) is negative by more than z_κ of its
+    posterior sds, the CUSUM's upward side is held at 0: only a fall of the scores counts
+    (0: no gate, a rise always counts too)."""
     prior_floor: float = 0.0
     """τ, θ units: how far θ* may have moved since an accepted session (added to its sd)."""
     explore_scale: float = 1.6
@@ -288,6 +300,7 @@ class BayesQuadraticSettings(base.Settings):
         "change_jump": (0.0, 2.5),
         "change_gate": (0.0, 2.5),
         "change_drift": (0.0, 1.0),
+        "change_cost_gate": (0.0, 1000.0),
         "prior_floor": (0.0, 2.5),
         "explore_scale": (0.0, 100.0),
         "explore_cap": (0.0, 2.5),
@@ -688,6 +701,9 @@ def _learn(
         z = z / np.sqrt(misfit)
         k_c = settings.change_allowance
         cusum = np.maximum(cusum + np.stack([z - k_c, -z - k_c]), 0.0)
+        if settings.change_cost_gate > 0:
+            costly = _change_costs(settings.change_cost_gate, prior_weights, mean[3], cov[3][3])
+            cusum[0] = np.where(costly, 0.0, cusum[0])
         cusum = np.where(state.uncertainty < settings.change_gate, cusum, 0.0)
 
     innovation = sigma2 / weight + spread
@@ -720,6 +736,16 @@ def _learn(
         cusum=cusum.T,
         misfit=misfit,
     )
+
+
+def _change_costs(
+    gate: float, weights: np.ndarray, kappa: np.ndarray, kappa_var: np.ndarray
+) -> np.ndarray:
+    """Where the mixture's κ (from the candidates' means and variances, (K, n) each) is
+    negative by more than `gate` of its sds: a change of θ costs this patient."""
+    mean = _mix(weights, kappa)
+    spread = _mix(weights, kappa_var + kappa * kappa) - mean * mean
+    return mean < -gate * np.sqrt(np.maximum(spread, 0.0))
 
 
 def _weights(log_evidence: np.ndarray) -> np.ndarray:

@@ -47,6 +47,14 @@ def _mix(weights: list[float], values: list[float]) -> float:
     return out
 
 
+def _change_costs(s: BayesQuadraticSettings, weights: list[float], st: dict[str, Any]) -> bool:
+    """`batched._change_costs` for one subject, from the state before the reach."""
+    kappa = [m[_K] for m in st["mean"]]
+    spread = [c[_K][_K] + k * k for c, k in zip(st["cov"], kappa, strict=True)]
+    mean = _mix(weights, kappa)
+    return mean < -s.change_cost_gate * math.sqrt(max(_mix(weights, spread) - mean * mean, 0.0))
+
+
 def _weights(log_evidence: list[float]) -> list[float]:
     top = max(log_evidence)
     evidence = [math.exp(e - top) for e in log_evidence]
@@ -204,6 +212,8 @@ def _learn(
         z = z / math.sqrt(misfit)
         k_c = s.change_allowance
         cusum = [max(cusum[0] + z - k_c, 0.0), max(cusum[1] - z - k_c, 0.0)]
+        if s.change_cost_gate > 0 and _change_costs(s, prior_weights, st):
+            cusum[0] = 0.0
         if not st["uncertainty"] < s.change_gate:
             cusum = [0.0, 0.0]
     if max(cusum) > s.change_threshold:

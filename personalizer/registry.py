@@ -43,7 +43,7 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
     ),
     "bayes-learning-fit": (
         BayesLearningFitPersonalizer,
-        BayesLearningFitSettings(explore_floor=0.055, explore_scale=1.9),
+        BayesLearningFitSettings(explore_floor=0.055, explore_scale=1.9, change_cost_gate=5.0),
     ),
 }
 """Each named personalizer: its algorithm and settings. `DEFAULT` is the product's.
@@ -64,7 +64,9 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
 - ``bayes-learning-fit``: ``bayes-evidence`` whose learner side is a local quadratic fitted
   as one map scaled by a learning factor that the session's scores estimate (a patient who
   does not learn is factor 1), and whose own evidence may give it a learner from reach 10
-  (`bayes_learning_fit`, `learning_fit`); the same exploration floor;
+  (`bayes_learning_fit`, `learning_fit`); the same exploration floor, and where the
+  filters' κ shows that a change of θ costs the patient (5 sds below 0) only a fall of the
+  scores counts as a moved θ* (`bayes_quadratic`, "change detection");
 - ``grey-box``: the paper's grey-box extremum seeker, product tuning; ``paper``: as printed;
 - ``paper-as-run``: the extremum seeker the paper's authors ran in their study (`paper_as_run`);
 - ``black-box``: the earlier black-box extremum seeker the paper compares against;

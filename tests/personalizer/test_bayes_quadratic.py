@@ -181,3 +181,24 @@ def test_a_subject_does_not_depend_on_who_else_is_in_the_batch():
     )
     np.testing.assert_array_equal(alone.theta[:, 0], crowd.theta[:, 0])
     np.testing.assert_array_equal(alone.theta_hat[:, 0], crowd.theta_hat[:, 0])
+
+
+@pytest.mark.parametrize(("score", "side"), [(200.0, 0), (20.0, 1)])
+def test_where_a_change_of_theta_costs_only_a_fall_of_the_scores_counts_as_a_change(score, side):
+    # κ set far below 0 (10 of its sds), the belief closed: one reach far above (side 0) or
+    # below (side 1) the prediction moves that side of the CUSUM, the upward one not where
+    # the gate reads the cost
+    rises = {}
+    for gate in (0.0, 5.0):
+        settings = dataclasses.replace(DEFAULT, change_cost_gate=gate)
+        state = initial_state(settings, 1)
+        for first in (100.0, 90.0, 110.0, 95.0):  # the unit S
+            state, _ = step(settings, state, np.array([first]))
+        mean, cov = state.mean.copy(), state.cov.copy()
+        mean[..., 3], cov[..., 3, :], cov[..., :, 3] = -1.0, 0.0, 0.0
+        cov[..., 3, 3] = 0.01
+        state = dataclasses.replace(state, mean=mean, cov=cov, uncertainty=np.array([0.05]))
+        state, _ = step(settings, state, np.array([score]))
+        rises[gate] = state.cusum[0, side]
+    assert rises[0.0] > 1.0
+    assert (rises[5.0] == 0.0) if side == 0 else (rises[5.0] == rises[0.0])

@@ -18,8 +18,10 @@ from personalizer.bayes_evidence_scalar import (
 from personalizer.bayes_learning_fit import BayesLearningFitPersonalizer
 from personalizer.bayes_quadratic import BayesQuadraticPersonalizer
 from personalizer.bayes_quadratic_scalar import ScalarBayesQuadratic
+from personalizer.kinematic import Arm, KinematicPatient
 from personalizer.one_session import resumed
 from personalizer.scenarios import SCENARIOS, TUNING
+from personalizer.simulate import scored_reach
 
 PAIRS = [
     (BayesQuadraticPersonalizer, ScalarBayesQuadratic),
@@ -35,6 +37,7 @@ SETTINGS = [
     {"relative_degree": 2, "unit_reaches": 6, "samples": 64, "change_threshold": 2.0},
     {"dither_amplitude": 0.05, "explore_hold": 3, "optimizer_gain": 0.4, "explore_floor": 0.1},
     {"learning_weight": 10.0, "sigma_weight": 0.5, "learning_reaches": 40.0},
+    {"change_cost_gate": 0.5, "change_threshold": 2.0},
 ]
 
 
@@ -115,6 +118,22 @@ class _OneOf:
 def test_the_evidence_scalar_update_agrees_as_the_filters_trade_places(pair, name, seed):
     # a learning patient hands the estimate to the learner filter, a stationary one keeps it
     session(pair, seed, {}, prior=None, reaches=150, person=_OneOf(name, seed))
+
+
+class _Kinematic:
+    """A kinematic person: a change of θ costs it (κ's evidence grows, its gate reads it)."""
+
+    def __init__(self, seed: int) -> None:
+        self.person = KinematicPatient(Arm(), seed)
+
+    def reach(self, theta: float) -> float:
+        return scored_reach(self.person, theta)
+
+
+@pytest.mark.parametrize("seed", [3, 5])
+def test_the_scalar_update_agrees_where_a_change_of_theta_costs(seed):
+    settings = {"explore_floor": 0.055, "explore_scale": 1.9, "change_cost_gate": 5.0}
+    session(PAIRS[3], seed, settings, prior=None, reaches=150, person=_Kinematic(seed))
 
 
 @pytest.mark.parametrize(

@@ -96,15 +96,6 @@ def test_kinematic_patient_resumes_exactly():
     assert resumed.reach(1.3) == person.reach(1.3)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the default finds the kinematic optimum in 4 of these 6 sessions (21 of seeds "
-    "0-29, its θ̂ a median 0.03 above θ*); the same person kept adapted (θ_int = θ before "
-    "each reach) gives 30 of 30: its cost of a change of θ (at θ*, 83 of 139 points when θ "
-    "is 0.05 from θ_int, 20 at 0.02, the probe's own steps) makes a session's scores "
-    "bimodal (about 35 or 130), and neither the model's novelty term nor the mismatch to "
-    "an adapted θ in its place (21-26 of 30 before the exploration floor) reads θ* through it",
-)
 def test_the_default_personalizer_finds_the_kinematic_optimum(maps):
     from personalizer import create, run
 
