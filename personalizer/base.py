@@ -388,13 +388,19 @@ class Personalizer:
         return {k: v if isinstance(v, int) else v[0].tolist() for k, v in fields.items()}
 
     @classmethod
-    def from_state(cls, state: dict[str, Any]) -> Self:
-        """The personalizer exactly as it was when `state` was taken."""
+    def settings_of(cls, state: dict[str, Any]) -> Any:
+        """The settings `state` was taken with (ValueError: another kind's state, or settings
+        out of their bounds)."""
         if state.get("kind") != cls.kind:
             raise ValueError(f"a {state.get('kind')!r} state cannot resume a {cls.kind!r}")
-        settings = cls.settings_type(
+        return cls.settings_type(
             **{k: tuple(v) if isinstance(v, list) else v for k, v in state["settings"].items()}
         )
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> Self:
+        """The personalizer exactly as it was when `state` was taken."""
+        settings = cls.settings_of(state)
         # Not through __init__: its settings checked again and a first state made, only to
         # be replaced (a third of a resumed reach's CPU for the Bayesian personalizers).
         p = cls.__new__(cls)

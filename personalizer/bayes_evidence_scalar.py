@@ -8,6 +8,7 @@ is taken by the batched step (`bayes_quadratic_scalar.ScalarBayesQuadratic.updat
 """
 
 import math
+import operator
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,18 @@ from personalizer import bayes_quadratic_scalar as scalar
 
 _SHARED = evidence._SHARED
 _OWN = evidence._OWN
+_LEARNER: dict[int, tuple[Any, Any]] = {}
+"""id(settings): (the settings, the learner filter's): `evidence.learner_settings` without
+hashing the settings' fields every reach."""
+
+
+def _learner_settings(s: evidence.BayesEvidenceSettings) -> Any:
+    kept = _LEARNER.get(id(s))
+    if kept is None or kept[0] is not s:
+        if len(_LEARNER) >= 64:
+            _LEARNER.clear()
+        kept = _LEARNER[id(s)] = (s, evidence.learner_settings(s))
+    return kept[1]
 
 
 def _share(s: evidence.BayesEvidenceSettings, still: list[float], learner: list[float]) -> float:
@@ -51,14 +64,23 @@ def _tried(s: evidence.BayesEvidenceSettings, theta_hat: float, sd: float, low: 
     return shown, min(math.sqrt(sd * sd + cut * cut), 1.6)
 
 
+_FILTER = (*_SHARED, *_OWN)
+"""A filter's fields, in the state `learned` hands it: the shared ones, then its own."""
+_STILL_OWN = {"theta_hat": "still_hat", "uncertainty": "still_sd"}
+_STILL_OF = operator.itemgetter(*_SHARED, *(_STILL_OWN.get(name, name) for name in _OWN))
+_LEARNER_OF = operator.itemgetter(*_SHARED, *(f"learner_{name}" for name in _OWN))
+_KEPT = (*_OWN, "first", "unit", "score_ref")
+"""What the state after the reach takes of the still filter's (the learner's: `_OWN`)."""
+_KEPT_OF, _OWN_OF = operator.itemgetter(*_KEPT), operator.itemgetter(*_OWN)
+_LEARNER_FIELDS = tuple(f"learner_{name}" for name in _OWN)
+
+
 def learned(s: evidence.BayesEvidenceSettings, st: dict[str, Any], score: float):
     """`evidence.learned` for one subject: each filter's (model, θ̂, sd, output parts), p."""
-    shared = {name: st[name] for name in _SHARED}
-    still = shared | {name: st[name] for name in _OWN}
-    still |= {"theta_hat": st["still_hat"], "uncertainty": st["still_sd"]}
-    learner = shared | {name: st[f"learner_{name}"] for name in _OWN}
+    still = dict(zip(_FILTER, _STILL_OF(st), strict=True))
+    learner = dict(zip(_FILTER, _LEARNER_OF(st), strict=True))
     still = scalar.learn(s, still, score)
-    learner = scalar.learn(evidence.learner_settings(s), learner, score)
+    learner = scalar.learn(_learner_settings(s), learner, score)
     return still, learner, _share(s, still[0]["log_evidence"], learner[0]["log_evidence"])
 
 
@@ -74,8 +96,8 @@ def finished(
     target, centre, next_theta, mode = scalar.move(s, st, theta_hat, sd)
     low, high = min(st["tried_low"], st["theta"]), max(st["tried_high"], st["theta"])
     shown, shown_sd = _tried(s, theta_hat, sd, low, high)
-    after = st | {name: still[name] for name in (*_OWN, "first", "unit", "score_ref")}
-    after |= {f"learner_{name}": learner[name] for name in _OWN}
+    after = st | dict(zip(_KEPT, _KEPT_OF(still), strict=True))
+    after.update(zip(_LEARNER_FIELDS, _OWN_OF(learner), strict=True))
     after |= {
         "iteration": st["iteration"] + 1,
         "theta": next_theta,
@@ -123,7 +145,10 @@ class ScalarBayesEvidence(scalar.ScalarBayesQuadratic):
 def _kept_reaches(st: dict[str, Any], score: float) -> tuple[list[float], list[float]]:
     """`evidence_local.kept_reaches` for one subject."""
     cap = local.MAX_REACHES_KEPT
-    return [*st["thetas"], st["theta"]][-cap:], [*st["scores"], score][-cap:]
+    thetas, scores = st["thetas"] + [st["theta"]], st["scores"] + [score]
+    if len(thetas) > cap:
+        thetas = thetas[-cap:]
+    return thetas, scores[-cap:] if len(scores) > cap else scores
 
 
 def local_step(s: evidence_local.BayesEvidenceLocalSettings, st: dict[str, Any], score: float):
@@ -158,16 +183,27 @@ class ScalarBayesEvidenceLocal(scalar.ScalarBayesQuadratic):
     step = staticmethod(local_step)
 
 
+def _fit_share(s: learning_fit.BayesLearningFitSettings, iteration: int, filters, odds) -> float:
+    """`learning_fit.share` for one subject (its tanh numpy's, on an array of one as there)."""
+    if iteration < evidence_local.refits_from(s) or iteration > s.fit_evidence_until:
+        return filters
+    fit = 0.5 * (1 + float(np.tanh(np.array([0.5 * (odds - s.fit_prior)]))[0]))
+    return filters if filters >= fit or filters != filters else fit  # np.maximum's, NaN kept
+
+
+_FIT_OF = operator.itemgetter("local_hat", "local_sd", "local_found", "fit_odds")
+
+
 def learning_step(s: learning_fit.BayesLearningFitSettings, st: dict[str, Any], score: float):
     """`learning_fit.step` for one subject: the filters in plain floats, the refit the
     batched fit for this one session (the same array arithmetic as a batch's row)."""
     learnt = learned(s, st, score)
     (still, *_), (_, learner_hat, learner_sd, _), filters = learnt
     thetas, kept = _kept_reaches(st, score)
-    kept_fit = tuple(st[name] for name in ("local_hat", "local_sd", "local_found", "fit_odds"))
+    kept_fit = _FIT_OF(st)
     if evidence_local.refits(s, st["iteration"]):
         kept_fit = (0.0, 0.0, 0.0, 0.0)
-        if learning_fit.wanted(s, st["iteration"], np.array([filters]))[0]:
+        if filters >= s.refit_share or st["iteration"] <= s.fit_evidence_until:  # `wanted`
             fitted = learning_fit.refit(
                 s,
                 *(np.array([a]) for a in (st["theta_hat"], thetas, kept)),
@@ -175,11 +211,12 @@ def learning_step(s: learning_fit.BayesLearningFitSettings, st: dict[str, Any], 
             )
             kept_fit = tuple(float(a[0]) for a in fitted)
     hat, sd, found, odds = kept_fit
-    p = float(learning_fit.share(s, st["iteration"], np.array([filters]), np.array([odds]))[0])
+    p = _fit_share(s, st["iteration"], filters, odds)
     side = (hat, sd) if found > 0 else (learner_hat, learner_sd)
     after, result = finished(s, st, (*learnt[:2], p), side)
-    after |= {"thetas": thetas, "scores": kept, "local_hat": hat, "local_sd": sd}
-    return after | {"local_found": found, "fit_odds": odds}, result
+    after.update(thetas=thetas, scores=kept, local_hat=hat, local_sd=sd)
+    after.update(local_found=found, fit_odds=odds)
+    return after, result
 
 
 class ScalarBayesLearningFit(scalar.ScalarBayesQuadratic):

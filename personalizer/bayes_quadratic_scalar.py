@@ -15,8 +15,11 @@ same state, so nothing but speed depends on which one ran.
 
 import dataclasses
 import functools
+import json
 import math
 from typing import Any, Self
+
+import numpy as np
 
 from personalizer import base
 from personalizer import bayes_quadratic as batched
@@ -64,17 +67,32 @@ def _weights(log_evidence: list[float]) -> list[float]:
     return [e / total for e in evidence]
 
 
+def _mixed(weights: list[float], mean: list[list[float]]) -> tuple[float, float, float]:
+    """Σ_k π_k β_k of the constant, g and q (`_mix` of each, in its order, in one pass)."""
+    w, m = weights[0], mean[0]
+    c0, g0, q0 = w * m[0], w * m[_G], w * m[_Q]
+    for k in range(1, len(weights)):
+        w, m = weights[k], mean[k]
+        c0, g0, q0 = c0 + w * m[0], g0 + w * m[_G], q0 + w * m[_Q]
+    return c0, g0, q0
+
+
 def _estimate(
-    s: BayesQuadraticSettings, mean: list[list[float]], cov: list[Any], weights: list[float]
+    s: BayesQuadraticSettings,
+    mean: list[list[float]],
+    cov: list[Any],
+    weights: list[float],
+    g0: float,
+    q0: float,
 ) -> tuple[float, float]:
-    """`batched._estimate` for one subject."""
-    g0 = _mix(weights, [m[_G] for m in mean])
-    q0 = _mix(weights, [m[_Q] for m in mean])
-    dg = [m[_G] - g0 for m in mean]
-    dq = [m[_Q] - q0 for m in mean]
-    vgg = _mix(weights, [c[1][1] + d * d for c, d in zip(cov, dg, strict=True)])
-    vgq = _mix(weights, [c[1][2] + d * e for c, d, e in zip(cov, dg, dq, strict=True)])
-    vqq = _mix(weights, [c[2][2] + e * e for c, e in zip(cov, dq, strict=True)])
+    """`batched._estimate` for one subject, from the mixed g and q (`_mixed`)."""
+    vgg = vgq = vqq = 0.0
+    for k, (w, m, c) in enumerate(zip(weights, mean, cov, strict=True)):
+        dg, dq = m[_G] - g0, m[_Q] - q0
+        row = c[1]
+        gg, gq, qq = w * (row[1] + dg * dg), w * (row[2] + dg * dq), w * (c[2][2] + dq * dq)
+        # `_mix`'s sums: the first candidate's term itself, then the others added in turn
+        vgg, vgq, vqq = (gg, gq, qq) if k == 0 else (vgg + gg, vgq + gq, vqq + qq)
     r = (s.theta_max - s.theta_min) / 2
     mid = (s.theta_min + s.theta_max) / 2
     if q0 < 0 and q0 * q0 > batched._SURE**2 * vqq:
@@ -136,46 +154,53 @@ def _learn(
     new_history = [theta, *history[:-1]]
     novelty = s.novelty_decay * st["novelty"] + abs(theta - history[0]) / s.max_step
     x = new_history[d] - mid
+    x_square, x_old_square = x * x, x_old * x_old
     cusum = st["cusum"]
     if not first:
         level = max(cusum) / s.change_threshold
         size = s.drift + s.change_drift * max(2 * level - 1, 0.0)
+        # `_moved`'s clip of the vertex, for every candidate
+        low, high = -(s.theta_max - mid), -(s.theta_min - mid)
     nu = s.outlier_dof
     gaussian = math.isinf(nu)
     efficiency = batched._gaussian_efficiency(nu)
     early = max(0.0, 1 - reach / s.learning_reaches)
     noisier = (1 + s.learning_weight * early * early) ** 2
     prior_noise = s.sigma_weight * s.sigma_0**2
-    prior_weights = _weights(st["log_evidence"])
+    sigma_weight = s.sigma_weight
+    old_evidence, old_noise, old_weight = st["log_evidence"], st["noise_sum"], st["weight_sum"]
+    prior_weights = _weights(old_evidence)
     lagged, means, covs, errors, variances = [], [], [], [], []
     log_evidence, noise_sums, weight_sums = [], [], []
+    candidates = zip(
+        s.lag_pole, s.lag_feedthrough, st["lagged"], st["mean"], st["cov"], strict=True
+    )
     # one candidate at a time, the 4 × 4 arithmetic written out (the hot loop of a reach)
-    for k, (pole, gamma) in enumerate(zip(s.lag_pole, s.lag_feedthrough, strict=True)):
-        r_lin, r_sq = st["lagged"][k]
+    for k, (pole, gamma, (r_lin, r_sq), m, cov) in enumerate(candidates):
         slow_linear = pole * r_lin + (1 - pole) * x_old
-        slow_square = pole * r_sq + (1 - pole) * (x_old * x_old)
+        slow_square = pole * r_sq + (1 - pole) * x_old_square
         lagged.append([slow_linear, slow_square])
         p1 = gamma * x + (1 - gamma) * slow_linear
-        p2 = gamma * (x * x) + (1 - gamma) * slow_square
+        p2 = gamma * x_square + (1 - gamma) * slow_square
         p3 = novelty
-        m = st["mean"][k]
-        (c00, c01, c02, c03), (c10, c11, c12, c13), (c20, c21, c22, c23), (c30, c31, c32, c33) = st[
-            "cov"
-        ][k]
-        if not first:
-            d0, d1 = _moved(s, m, size, mid)
+        m0, m1, m2, m3 = m
+        (c00, c01, c02, c03), (c10, c11, c12, c13), (c20, c21, c22, c23), (c30, c31, c32, c33) = cov
+        if not first:  # `_moved`: the drift's move of the vertex, written out
+            q = min(m2, -batched._DRIFT_CURVATURE)
+            d1 = -2 * q * size
+            vertex = m1 / (2 * q)
+            vertex = low if low > vertex else vertex
+            d0 = (high if high < vertex else vertex) * d1
             c00 = c00 + d0 * d0
             c01 = c10 = c01 + d0 * d1
             c11 = c11 + d1 * d1
-        sigma2 = (
-            (prior_noise + st["noise_sum"][k]) / (s.sigma_weight + st["weight_sum"][k]) / efficiency
-        )
+        sigma2 = (prior_noise + old_noise[k]) / (sigma_weight + old_weight[k]) / efficiency
         q0 = c00 + c01 * p1 + c02 * p2 + c03 * p3
         q1 = c10 + c11 * p1 + c12 * p2 + c13 * p3
         q2 = c20 + c21 * p1 + c22 * p2 + c23 * p3
         q3 = c30 + c31 * p1 + c32 * p2 + c33 * p3
         spread = q0 + q1 * p1 + q2 * p2 + q3 * p3
-        error = y - (m[0] + m[1] * p1 + m[2] * p2 + m[3] * p3)
+        error = y - (m0 + m1 * p1 + m2 * p2 + m3 * p3)
         learnt = sigma2
         sigma2 = sigma2 * noisier
         variance = sigma2 + spread
@@ -185,12 +210,10 @@ def _learn(
         else:
             weight = (nu + 1) / (nu + z2)
             log_density = -0.5 * math.log(variance) - 0.5 * (nu + 1) * math.log1p(z2 / nu)
-        log_evidence.append(
-            st["log_evidence"][k] + log_density if not first else st["log_evidence"][k]
-        )
+        log_evidence.append(old_evidence[k] + log_density if not first else old_evidence[k])
         innovation = sigma2 / weight + spread
         g0, g1, g2, g3 = q0 / innovation, q1 / innovation, q2 / innovation, q3 / innovation
-        means.append([m[0] + g0 * error, m[1] + g1 * error, m[2] + g2 * error, m[3] + g3 * error])
+        means.append([m0 + g0 * error, m1 + g1 * error, m2 + g2 * error, m3 + g3 * error])
         u01, u02, u03 = c01 - q0 * g1, c02 - q0 * g2, c03 - q0 * g3
         u12, u13, u23 = c12 - q1 * g2, c13 - q1 * g3, c23 - q2 * g3
         covs.append(
@@ -203,8 +226,8 @@ def _learn(
         )
         errors.append(error)
         variances.append(variance)
-        noise_sums.append(st["noise_sum"][k] + weight * z2 * learnt)
-        weight_sums.append(st["weight_sum"][k] + weight)
+        noise_sums.append(old_noise[k] + weight * z2 * learnt)
+        weight_sums.append(old_weight[k] + weight)
     z = _clip(_mix(prior_weights, errors) / math.sqrt(_mix(prior_weights, variances)), -3, 3)
     misfit = st["misfit"]
     if not first:
@@ -266,10 +289,11 @@ def learn(s: BayesQuadraticSettings, st: dict[str, Any], score: float):
     elif i > n_s:
         model = _learn(s, model, theta, _standardised(score, score_ref, unit), False, i)
     weights = _weights(model["log_evidence"])
-    theta_hat, uncertainty = _estimate(s, model["mean"], model["cov"], weights)
+    mixed = _mixed(weights, model["mean"])
+    theta_hat, uncertainty = _estimate(s, model["mean"], model["cov"], weights, *mixed[1:])
     if not (math.isfinite(theta_hat) and math.isfinite(uncertainty)):
         raise ArithmeticError("a non-finite estimate: the batched step holds the estimate")
-    beta = [_mix(weights, [m[c] for m in model["mean"]]) * unit for c in range(3)]
+    beta = [c * unit for c in mixed]
     x = theta - (s.theta_min + s.theta_max) / 2
     gradient = beta[1] + 2 * beta[2] * x
     filtered = score_ref + beta[0] + (beta[1] + beta[2] * x) * x
@@ -326,6 +350,40 @@ def step(s: BayesQuadraticSettings, st: dict[str, Any], score: float):
     return after, result
 
 
+_SETTINGS: dict[tuple[type, Any, str], Any] = {}
+"""(algorithm, kind, the settings as JSON): the settings made of them, bounded."""
+
+
+def _settings(batched: type[BayesQuadraticPersonalizer], state: dict[str, Any]) -> Any:
+    """`batched.settings_of(state)`, made and checked once for each distinct settings (they
+    are frozen; a live path resumes the same few tunings' settings every reach)."""
+    try:  # the JSON text tells 8 from 8.0 and true from 1, as the settings' checks do
+        key = (batched, state.get("kind"), json.dumps(state["settings"]))
+    except (TypeError, ValueError):  # not JSON: made (and refused) as it is
+        return batched.settings_of(state)
+    made = _SETTINGS.get(key)
+    if made is None:
+        made = batched.settings_of(state)
+        if len(_SETTINGS) >= 256:
+            _SETTINGS.clear()
+        _SETTINGS[key] = made
+    return made
+
+
+@functools.cache
+def _state_fields(state_type: type) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(state_type))
+
+
+def _stored(value: Any) -> Any:
+    """A stored state's value as the batched round trip (one subject's array, `tolist`)
+    leaves it: as it is where JSON holds it (a number, a list of numbers or of such lists, as
+    a state is stored; numpy's round trip gives it back equal), through numpy otherwise."""
+    if type(value) in (float, int, bool, list):
+        return value
+    return np.array([value])[0].tolist()
+
+
 class ScalarBayesQuadratic:
     """`BayesQuadraticPersonalizer`'s API for one session, on the scalar update: the state
     is held in its stored form (`changing_state`), so storing it needs no conversion."""
@@ -342,9 +400,11 @@ class ScalarBayesQuadratic:
 
     @classmethod
     def from_state(cls, state: dict[str, Any]) -> Self:
-        """As the batched algorithm's `from_state` (the same stored state)."""
-        batched_p = cls.batched.from_state(state)
-        return cls(batched_p.settings, batched_p.changing_state)
+        """As the batched algorithm's `from_state` then `changing_state` (the same stored
+        state, the same errors), without the round trip through numpy where a value is one
+        it leaves as it was, and with the settings checked once (`_settings`)."""
+        fields = _state_fields(cls.batched.state_type)
+        return cls(_settings(cls.batched, state), {name: _stored(state[name]) for name in fields})
 
     @property
     def theta(self) -> float:

@@ -155,15 +155,11 @@ def learning_estimates(
     )
     # the best sure fit of each session, the first of equals (d = 0 before 1)
     chosen = np.where(sure, fit, -np.inf).reshape(n, -1)
-    best = np.argmax(chosen, axis=-1)[:, None]
-
-    def of_best(a: np.ndarray) -> np.ndarray:
-        return np.take_along_axis(a.reshape(n, -1), best, -1)[:, 0]
-
-    found = of_best(chosen) > -np.inf
-    move, spread_hat = of_best(ratio), of_best(var)
+    best = np.arange(n), chosen.argmax(axis=-1)
+    found = chosen[best] > -np.inf
+    move, spread_hat = ratio.reshape(n, -1)[best], var.reshape(n, -1)[best]
     theta_hat = np.where(found, centre - 0.5 * move, np.nan)
     sd = np.where(found, np.sqrt(np.maximum(spread_hat, 0.0)), np.nan)
-    learner = np.max(np.where(learns, fit, -np.inf), axis=(1, 2))
-    still = np.max(np.where(learns, -np.inf, fit), axis=(1, 2))
+    learner = np.where(learns, fit, -np.inf).max(axis=(1, 2))
+    still = np.where(learns, -np.inf, fit).max(axis=(1, 2))
     return theta_hat, sd, learner - still

@@ -8,7 +8,9 @@ told, 150 reaches): every
 reach resumes the session from its stored state through `one_session.resumed`, as the live
 path does, and `time.process_time()` is read around `update()` alone. The tunings take turns
 reach by reach, so a busy machine slows them alike. Prints the mean CPU per update, and the
-slowest tenth's mean (an algorithm that does more on some reaches than on others).
+slowest tenth's mean (an algorithm that does more on some reaches than on others); and,
+apart, the mean CPU of `resumed` itself (what a reach costs more where the live path holds no
+warm personalizer for the session and rebuilds it from the stored state).
 """
 
 import argparse
@@ -33,9 +35,12 @@ def main() -> None:
         fresh = registry.create(name)
         stored[name] = [(fresh.state["settings"], fresh.changing_state)] * args.people
     spent: dict[str, list[float]] = {name: [] for name in names}
+    resuming = dict.fromkeys(names, 0.0)
     for _ in range(args.reaches):
         for name in names:
+            start = time.process_time()
             sessions = [resumed(name, *kept) for kept in stored[name]]
+            resuming[name] += time.process_time() - start
             scores = patients[name].reach([p.theta for p in sessions])
             for j, p in enumerate(sessions):
                 start = time.process_time()
@@ -47,7 +52,8 @@ def main() -> None:
         slowest = times[-max(len(times) // 10, 1) :]
         print(
             f"{name}: {sum(times) / len(times) * 1e3:.3f} ms of CPU an update "
-            f"(the slowest tenth {sum(slowest) / len(slowest) * 1e3:.3f} ms)"
+            f"(the slowest tenth {sum(slowest) / len(slowest) * 1e3:.3f} ms; resumed "
+            f"{resuming[name] / len(times) * 1e3:.3f} ms)"
         )
 
 

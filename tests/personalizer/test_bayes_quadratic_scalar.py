@@ -1,5 +1,6 @@
 """The scalar updates of one session agree with the batched steps to 1e-9, reach by reach."""
 
+import json
 import math
 import random
 
@@ -189,3 +190,25 @@ def _state_of(tuning: str) -> tuple[dict, dict]:
 
     state = create(tuning).state
     return state["settings"], {k: v for k, v in state.items() if k not in ("kind", "settings")}
+
+
+def test_resuming_gives_the_batched_round_trip_and_refuses_what_it_refuses():
+    batched = BayesLearningFitPersonalizer()
+    for score in (100.0, 90.0, 95.0):
+        batched.update(score)
+    state = json.loads(json.dumps(batched.state))
+    expected = BayesLearningFitPersonalizer.from_state(state).changing_state
+    p = ScalarBayesLearningFit.from_state(state)
+    assert p.changing_state == expected and p.settings == batched.settings
+    # the settings are made and checked once, then shared by every resume of the same ones
+    assert ScalarBayesLearningFit.from_state(json.loads(json.dumps(state))).settings is p.settings
+    # a value not in the form JSON holds takes numpy's round trip, as the batched resume does
+    odd = state | {"cusum": (np.float64(0.5), 0.0), "theta": np.float64(state["theta"])}
+    resumed_odd = ScalarBayesLearningFit.from_state(odd).changing_state
+    assert resumed_odd == BayesLearningFitPersonalizer.from_state(odd).changing_state
+    assert type(resumed_odd["theta"]) is float and resumed_odd["cusum"] == [0.5, 0.0]
+    with pytest.raises(ValueError, match="cannot resume"):
+        ScalarBayesLearningFit.from_state(state | {"kind": "bayes-evidence"})
+    for bad in ({"init_iterations": 8.0}, {"init_iterations": True}, {"learning_sure": -1.0}):
+        with pytest.raises(ValueError):
+            ScalarBayesLearningFit.from_state(state | {"settings": state["settings"] | bad})
