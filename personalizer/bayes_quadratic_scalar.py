@@ -52,10 +52,11 @@ def _mix(weights: list[float], values: list[float]) -> float:
 
 def _change_costs(s: BayesQuadraticSettings, weights: list[float], st: dict[str, Any]) -> bool:
     """`batched._change_costs` for one subject, from the state before the reach."""
-    kappa = [m[_K] for m in st["mean"]]
-    spread = [c[_K][_K] + k * k for c, k in zip(st["cov"], kappa, strict=True)]
-    mean = _mix(weights, kappa)
-    return mean < -s.change_cost_gate * math.sqrt(max(_mix(weights, spread) - mean * mean, 0.0))
+    mean = spread = 0.0
+    for weight, m, c in zip(weights, st["mean"], st["cov"], strict=True):
+        mean += weight * m[_K]
+        spread += weight * (c[_K][_K] + m[_K] * m[_K])
+    return mean < -s.change_cost_gate * math.sqrt(max(spread - mean * mean, 0.0))
 
 
 def _weights(log_evidence: list[float]) -> list[float]:
@@ -235,10 +236,10 @@ def _learn(
         z = z / math.sqrt(misfit)
         k_c = s.change_allowance
         cusum = [max(cusum[0] + z - k_c, 0.0), max(cusum[1] - z - k_c, 0.0)]
-        if s.change_cost_gate > 0 and _change_costs(s, prior_weights, st):
-            cusum[0] = 0.0
         if not st["uncertainty"] < s.change_gate:
             cusum = [0.0, 0.0]
+        elif cusum[0] > 0 and s.change_cost_gate > 0 and _change_costs(s, prior_weights, st):
+            cusum[0] = 0.0
     if max(cusum) > s.change_threshold:
         for m, c in zip(means, covs, strict=True):
             d0, d1 = _moved(s, m, s.change_jump, mid)
