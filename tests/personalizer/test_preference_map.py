@@ -91,27 +91,18 @@ def adaptation_bias(iterations: int) -> float:
     return abs(pm.fit(twin.theta, twin.score).theta_star - A.theta_star)
 
 
-@pytest.mark.xfail(
-    registry.DEFAULT
-    in ("bayes-quadratic", "bayes-evidence", "bayes-evidence-local", "bayes-learning-fit"),
-    strict=True,
-    reason="the default's seed-3 session is one the interval misses (1.690-1.785 against "
-    "θ* 1.673): "
-    "scored without noise its own θ path gives θ* to 0.0001, and with fresh noise on that "
-    "path θ̂ has an sd of 0.024, so its θ̂ 1.737 is its own noise, 2.6 sds of it; the "
-    "interval covers θ* in 38 of seeds 0-39 (95 % of 400 batched sessions)",
-)
 def test_recovers_the_optimum_of_a_simulated_session_within_its_noise():
-    # Subject A at the paper's noise (σ = 16.8), the paper's 150 reaches. Seed 3 is a session
-    # whose θ travelled from 1.0 past θ* (the map needs that spread, see the next test).
+    # Subject A at the paper's noise (σ = 16.8), the paper's 150 reaches, the default
+    # personalizer. Seed 3 is a session whose θ travelled from 1.0 past θ* (the map needs that
+    # spread, see the next test). One session is held to the 3-SE tolerance (a miss 1 in 370
+    # for a correct fit); its 95 % interval misses 1 session in 20 by design, so the interval
+    # is held to its level over 100 sessions below.
     session = run(GreyBoxPatient(A, seed=3), create(), 150)
     fitted = pm.fit(session.theta, session.score)
     bias = adaptation_bias(150)
     tolerance = 3 * se_from_noise(session.theta, A.lam, A.sigma) + bias
     assert bias < 0.05 and tolerance < 0.15  # a tolerance that says something
     assert abs(fitted.theta_star - A.theta_star) < tolerance
-    low, high = fitted.theta_star_interval
-    assert low < A.theta_star < high
 
 
 def test_most_simulated_sessions_are_within_that_tolerance():
@@ -137,11 +128,12 @@ def coverage(theta: np.ndarray, score: np.ndarray, star: np.ndarray) -> tuple[fl
     return float(np.mean(covered)), float(np.median([i[1] - i[0] for i in intervals if i]))
 
 
-@pytest.mark.parametrize("name", ["bayes-quadratic", "bayes-local"])
+@pytest.mark.parametrize("name", [registry.DEFAULT, "bayes-quadratic", "bayes-local"])
 def test_the_interval_covers_the_optimum_of_simulated_sessions_at_its_level(name):
-    # 100 sessions of subject A (lag 1, the paper's noise): measured 97 % (bayes-quadratic) and
-    # 98 % (bayes-local), median widths 0.152 and 0.147. The fit against the same reach's θ
-    # with the textbook interval covered 78 % and 88 %.
+    # 100 sessions of subject A (lag 1, the paper's noise): measured 94 % (the default,
+    # bayes-learning-fit), 97 % (bayes-quadratic) and 98 % (bayes-local), median widths 0.132,
+    # 0.152 and 0.147. The fit against the same reach's θ with the textbook interval covered
+    # 78 % (bayes-quadratic) and 88 % (bayes-local).
     traj = sessions(GreyBoxPatient([A] * 100, seed=11), name, 150)
     covered, width = coverage(traj.theta, traj.score, np.full(100, A.theta_star))
     assert covered >= 0.9 and width < 0.2  # covering by being wide is no cover
