@@ -75,7 +75,6 @@ INSERT INTO audit_log (at, clinician_id, action, patient_id, session_id, detail)
 VALUES (:at, NULL, :action, :patient_id, :session_id, {_as_json("detail", dialect)})"""
     statements = {"end": end, "audit": audit}
     if dialect == "postgresql":
-        statements["announce"] = f"SELECT {notify.NOTIFY_CALL}"
         typed = ", ".join(_as_json(c, dialect) if c in _JSON else _typed(c) for c in _COLUMNS)
         store = f"""
 WITH moved AS ({move_on} RETURNING id),
@@ -282,7 +281,7 @@ def _end(cursor: Any, session_id: int, ending: Ending, dialect: str) -> None:
         },
     )
     if ending.announce is not None:
-        cursor.execute(statements["announce"], {"payload": ending.announce})
+        cursor.execute(notify.RAW_NOTIFY, {"payload": ending.announce})
 
 
 def _values(recording: Recording, dialect: str) -> dict[str, Any]:

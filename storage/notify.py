@@ -14,6 +14,8 @@ from collections.abc import Callable
 from sqlalchemy import Connection, Engine, text
 from sqlalchemy.orm import Session
 
+from storage import dbapi
+
 log = logging.getLogger(__name__)
 
 CHANNEL = "synergyfit_events"
@@ -24,6 +26,8 @@ NOTIFY_CALL = f"pg_notify('{CHANNEL}', :payload)"
 """`announce` as SQL, for a ``payload`` parameter (PostgreSQL): a reach's own statement
 selects it (`storage.iterations`)."""
 _NOTIFY = text(f"SELECT {NOTIFY_CALL}")
+RAW_NOTIFY = dbapi.sql(f"SELECT {NOTIFY_CALL}", "postgresql")
+"""`announce` as psycopg's statement, for a DB-API cursor (a reach's end, `storage.iterations`)."""
 
 
 def crosses_processes(engine: Engine) -> bool:
@@ -31,8 +35,14 @@ def crosses_processes(engine: Engine) -> bool:
     return engine.dialect.name == "postgresql"
 
 
-def announce(db: Session | Connection, payload: str) -> None:
-    """Deliver `payload` to every listener when the current transaction commits."""
+def announce(db: Session | Connection | dbapi.Raw, payload: str) -> None:
+    """Deliver `payload` to every listener when the current transaction commits (at once on
+    a pooled connection of its own, `dbapi.connect`: it is in autocommit)."""
+    if isinstance(db, dbapi.Raw):
+        if db.dialect.name == "postgresql":
+            with dbapi.cursor(db) as cursor:
+                cursor.execute(RAW_NOTIFY, {"payload": payload})
+        return
     connection = db.connection() if isinstance(db, Session) else db
     if connection.dialect.name != "postgresql":
         return

@@ -62,11 +62,11 @@ def session_event(session: SessionOut) -> Event:
     return Event(session.id, _session_text(session), ended=session.state in ENDED_STATES)
 
 
-def ended_event(session: LiveSession, device_connected: bool) -> Event:
-    """`session_event` of a session its last reach ended, from the session's value as that
-    reach stored it (`lifecycle.ending_with`): what the API says of it then (no decision on
-    its result yet, so no signature, nothing superseded), without reading it back, encoded
-    when first read."""
+def undecided_event(session: LiveSession, device_connected: bool) -> Event:
+    """`session_event` of a session whose result has no decision (none accepted or rejected:
+    no signature, nothing superseded), from its value (`storage.LiveSession`): what the API
+    says of it, without the ORM's reads, encoded when first read. A reach that ends its
+    session builds it from the session as that reach stores it (`lifecycle.ending_with`)."""
 
     def encoded() -> str:
         fields = SessionOut.fields_of(
@@ -74,7 +74,7 @@ def ended_event(session: LiveSession, device_connected: bool) -> Event:
         )
         return _session_text(SessionOut.model_validate(fields))
 
-    return Event(session.id, encoded, ended=True)
+    return Event(session.id, encoded, ended=session.state in ENDED_STATES)
 
 
 def _session_text(session: SessionOut) -> str:

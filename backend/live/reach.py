@@ -181,7 +181,7 @@ class Live:
             session_ended, ending = lifecycle.ending_with(
                 outcome.session, outcome.ending, outcome.row, scored
             )
-            ended = events.ended_event(session_ended, device_connected=connected)
+            ended = events.undecided_event(session_ended, device_connected=connected)
             if self.fanout.cross_process:
                 ending = dataclasses.replace(ending, announce=events.announcement(ended))
         recording = storage.Recording(
@@ -308,6 +308,18 @@ class Live:
         self._tell(session_id)
 
     def _tell(self, session_id: int) -> None:
+        """A device came or went: the session as it is now, to its watchers. While nothing is
+        decided on its result (always, while its device reaches) from one raw read, not the
+        ORM's: a clinic's devices come and go together, at its sessions' starts and ends."""
+        with storage.connect(self._engine) as raw:
+            session = storage.read_session(raw, session_id)
+            if session.accepted is None:
+                connected = session_id in self.presence
+                event = events.undecided_event(session, device_connected=connected)
+                if self.fanout.cross_process:
+                    storage.announce(raw, events.announcement(event))
+                self.fanout.committed(event)
+                return
         with self._open_db() as db:
             self.changed(db, storage.get_session(db, session_id))
 

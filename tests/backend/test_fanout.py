@@ -2,8 +2,10 @@
 the commit, in order; a subscriber that falls behind is dropped, never waited for."""
 
 import asyncio
+import contextlib
 import dataclasses
 import json
+import queue
 import threading
 import time
 from collections.abc import Callable
@@ -12,7 +14,7 @@ import storage
 from backend.live.events import Dashboards, Watcher, announcement, parse_event
 from backend.live.fanout import Event, Fanout, ThreadSubscriber
 from backend.schemas import ReachIn
-from tests.helpers import connected_session
+from tests.helpers import ADMIN_PASSWORD, connected_session, session_action
 
 REACHES = 12
 HOLD_S = 5.0
@@ -196,6 +198,43 @@ def test_a_reach_that_ends_its_session_tells_its_end_as_the_api_says_it_without_
     session = client.get(f"/api/sessions/{session_id}", headers=auth).json()
     assert session["state"] == "finished" and session["result"] is not None
     assert json.loads(end.text) == {"type": "session", "session": session}
+
+
+def test_a_device_coming_and_going_is_told_as_the_api_says_it_decided_or_not(client, auth, patient):
+    session_id, device = connected_session(client, auth, patient, iterations=3)
+    live = client.app.state.live
+    changes: queue.Queue[Event] = queue.Queue()
+    feed = ThreadSubscriber("changes", changes.put, wants=lambda e: e.index is None)
+    live.fanout.subscribe(feed)
+    told, said = [], []
+
+    def heard(change: Callable[[], object]) -> None:
+        """`change` made: the session as its event tells it, and as the API says it then."""
+        change()
+        told.append(json.loads(changes.get(timeout=10).text)["session"])
+        said.append(client.get(f"/api/sessions/{session_id}", headers=auth).json())
+
+    def visit() -> None:
+        """The device connects, then leaves."""
+        with contextlib.ExitStack() as socket:
+            url = f"/api/sessions/{session_id}/task"
+            heard(lambda: socket.enter_context(client.websocket_connect(url, headers=device)))
+            heard(socket.close)
+
+    visit()  # to its running session
+    for index in (1, 2):
+        live.publish(live.record(session_id, ReachIn(iteration=index, score=100.0 + index)))
+    heard(lambda: live.publish(live.record(session_id, ReachIn(iteration=3, score=103.0))))
+    reason = "three reaches: a test"
+    accept = {"password": ADMIN_PASSWORD, "override_reason": reason}
+    heard(lambda: session_action(client, auth, {"id": session_id}, "accept", **accept))
+    visit()  # to its decided session
+    live.fanout.unsubscribe(feed)
+    feed.close()
+    assert [s["device_connected"] for s in said] == [True, False, False, False, True, False]
+    assert [s["state"] for s in said] == ["running"] * 2 + ["finished"] * 4
+    assert said[2]["accepted"] is None and said[-1]["accepted"] and said[-1]["signatures"]
+    assert told == said
 
 
 def test_a_reach_nobody_watches_is_published_without_being_encoded(client, auth, patient):
