@@ -65,16 +65,10 @@ def session_event(session: SessionOut) -> Event:
 def undecided_event(session: LiveSession, device_connected: bool) -> Event:
     """`session_event` of a session whose result has no decision (none accepted or rejected:
     no signature, nothing superseded), from its value (`storage.LiveSession`): what the API
-    says of it, without the ORM's reads, encoded when first read. A reach that ends its
-    session builds it from the session as that reach stores it (`lifecycle.ending_with`)."""
-
-    def encoded() -> str:
-        fields = SessionOut.fields_of(
-            session, accepted_theta=None, device_connected=device_connected
-        )
-        return _session_text(SessionOut.model_validate(fields))
-
-    return Event(session.id, encoded, ended=session.state in ENDED_STATES)
+    says of it, without the ORM's reads. A reach that ends its session builds it from the
+    session as that reach stores it (`lifecycle.ending_with`)."""
+    fields = SessionOut.fields_of(session, accepted_theta=None, device_connected=device_connected)
+    return session_event(SessionOut.model_validate(fields))
 
 
 def _session_text(session: SessionOut) -> str:
