@@ -323,6 +323,14 @@ class Live:
         with self._open_db() as db:
             self.changed(db, storage.get_session(db, session_id))
 
+    def read(self, session_id: int) -> LiveSession | None:
+        """The session as a reach reads it (one raw statement); None when there is none."""
+        with storage.connect(self._engine) as raw:
+            try:
+                return storage.read_session(raw, session_id)
+            except storage.NotFound:
+                return None
+
     def stop(self) -> None:
         """Stop watching REST devices fall silent, and give the writer's connection back (at
         shutdown)."""

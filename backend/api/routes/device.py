@@ -25,7 +25,6 @@ from fastapi import (
     WebSocketDisconnect,
     status,
 )
-from fastapi.concurrency import run_in_threadpool
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from pydantic import ValidationError
 from sqlalchemy.orm import Session
@@ -169,11 +168,12 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
     (`CloseCode.not_signed_in`) at once."""
     await accept(websocket)
     token = websocket_token(websocket)
+    threads = websocket.app.state.reach_threads  # the reaches' own, as cheap to hand to
 
     def current() -> ReachAnswer:
-        with websocket.app.state.open_db() as db:
-            check_device_token(db, session_id, token)
-            return step.answer(storage.get_session(db, session_id))
+        session = live.read(session_id)  # as a reach reads it: one raw statement
+        check_token_of(session, token)
+        return step.answer(session)
 
     def submit(reach: ReachIn) -> Recorded:
         return live.record(
@@ -181,7 +181,7 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
         )
 
     try:
-        first = await run_in_threadpool(current)
+        first = await threads.run(current)
     except HTTPException as error:
         await _send_error(websocket, error)
         await websocket.close(code=CloseCode.not_signed_in)
@@ -189,11 +189,10 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
     except STORAGE_UNAVAILABLE as error:
         await close_unavailable(websocket, error)
         return
-    await run_in_threadpool(live.device_connected, session_id)
     refusals = RefusalBudget()
-    threads = websocket.app.state.reach_threads
     heard = first.state  # the session's state as the device last heard it
     try:
+        await threads.run(partial(live.device_connected, session_id))
         with websocket.app.state.revocations.held(revocation.device(session_id)) as revoked:
             await websocket.send_text(_next(first))
             while True:
@@ -223,8 +222,8 @@ async def task_socket(websocket: WebSocket, session_id: SessionId, live: LiveDep
         await close_unavailable(websocket, error)
     except WebSocketDisconnect:
         pass
-    finally:  # shielded: a cancelled handler still counts its device gone
-        await asyncio.shield(run_in_threadpool(live.device_left, session_id, heard))
+    finally:  # a cancelled handler still counts its device gone (`Handoff.run`)
+        await threads.run(partial(live.device_left, session_id, heard))
 
 
 def _next(answer: ReachAnswer) -> str:
