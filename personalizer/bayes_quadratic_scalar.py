@@ -174,15 +174,24 @@ def _learn(
     lagged, means, covs, errors, variances = [], [], [], [], []
     log_evidence, noise_sums, weight_sums = [], [], []
     candidates = zip(
-        s.lag_pole, s.lag_feedthrough, st["lagged"], st["mean"], st["cov"], strict=True
+        s.lag_pole,
+        s.lag_feedthrough,
+        st["lagged"],
+        st["mean"],
+        st["cov"],
+        old_evidence,
+        old_noise,
+        old_weight,
+        strict=True,
     )
     # one candidate at a time, the 4 × 4 arithmetic written out (the hot loop of a reach)
-    for k, (pole, gamma, (r_lin, r_sq), m, cov) in enumerate(candidates):
-        slow_linear = pole * r_lin + (1 - pole) * x_old
-        slow_square = pole * r_sq + (1 - pole) * x_old_square
+    for pole, gamma, (r_lin, r_sq), m, cov, evidence, noise_sum, weight_sum in candidates:
+        rest, fed = 1 - pole, 1 - gamma
+        slow_linear = pole * r_lin + rest * x_old
+        slow_square = pole * r_sq + rest * x_old_square
         lagged.append([slow_linear, slow_square])
-        p1 = gamma * x + (1 - gamma) * slow_linear
-        p2 = gamma * x_square + (1 - gamma) * slow_square
+        p1 = gamma * x + fed * slow_linear
+        p2 = gamma * x_square + fed * slow_square
         p3 = novelty
         m0, m1, m2, m3 = m
         (c00, c01, c02, c03), (c10, c11, c12, c13), (c20, c21, c22, c23), (c30, c31, c32, c33) = cov
@@ -195,7 +204,7 @@ def _learn(
             c00 = c00 + d0 * d0
             c01 = c10 = c01 + d0 * d1
             c11 = c11 + d1 * d1
-        sigma2 = (prior_noise + old_noise[k]) / (sigma_weight + old_weight[k]) / efficiency
+        sigma2 = (prior_noise + noise_sum) / (sigma_weight + weight_sum) / efficiency
         q0 = c00 + c01 * p1 + c02 * p2 + c03 * p3
         q1 = c10 + c11 * p1 + c12 * p2 + c13 * p3
         q2 = c20 + c21 * p1 + c22 * p2 + c23 * p3
@@ -211,7 +220,7 @@ def _learn(
         else:
             weight = (nu + 1) / (nu + z2)
             log_density = -0.5 * math.log(variance) - 0.5 * (nu + 1) * math.log1p(z2 / nu)
-        log_evidence.append(old_evidence[k] + log_density if not first else old_evidence[k])
+        log_evidence.append(evidence + log_density if not first else evidence)
         innovation = sigma2 / weight + spread
         g0, g1, g2, g3 = q0 / innovation, q1 / innovation, q2 / innovation, q3 / innovation
         means.append([m0 + g0 * error, m1 + g1 * error, m2 + g2 * error, m3 + g3 * error])
@@ -227,8 +236,8 @@ def _learn(
         )
         errors.append(error)
         variances.append(variance)
-        noise_sums.append(old_noise[k] + weight * z2 * learnt)
-        weight_sums.append(old_weight[k] + weight)
+        noise_sums.append(noise_sum + weight * z2 * learnt)
+        weight_sums.append(weight_sum + weight)
     z = _clip(_mix(prior_weights, errors) / math.sqrt(_mix(prior_weights, variances)), -3, 3)
     misfit = st["misfit"]
     if not first:
