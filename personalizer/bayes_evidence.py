@@ -79,7 +79,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from personalizer import base
+from personalizer import base, misfit
 from personalizer import bayes_quadratic as bq
 
 _OWN = (
@@ -258,11 +258,15 @@ def finished(
     state: BayesEvidenceState,
     learnt: tuple,
     learner_estimate: tuple[np.ndarray, np.ndarray],
+    check: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[BayesEvidenceState, base.StepOutput]:
     """The rest of `step`, from what `learned` gives and the learner side's (θ̂, sd) (its
-    filter's own in `step`): the mixture, the policy, the estimate shown."""
+    filter's own in `step`): the mixture, the policy, the estimate shown; `check`, the misfit
+    check's added variance and factor (`misfit.widened`), changes the mixture's sd first."""
     still, out, learner, learner_out, share = learnt
     theta_hat, sd = mixture(share, (still.theta_hat, still.uncertainty), learner_estimate)
+    if check is not None:
+        sd = misfit.widened(sd, *check)
     # the policy follows the mixture; what is shown is never a θ the patient did not try
     target, centre, next_theta, mode = bq.move(settings, state, theta_hat, sd)
     low = np.minimum(state.tried_low, state.theta)

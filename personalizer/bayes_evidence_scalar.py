@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from personalizer import base
+from personalizer import base, misfit
 from personalizer import bayes_evidence as evidence
 from personalizer import bayes_evidence_local as evidence_local
 from personalizer import bayes_learning_fit as learning_fit
@@ -89,10 +89,13 @@ def finished(
     st: dict[str, Any],
     learnt: tuple,
     learner_estimate: tuple[float, float],
+    check: tuple[float, float] | None = None,
 ):
     """`evidence.finished` for one subject: (the state after the reach, `base.StepResult`)."""
     (still, still_hat, still_sd, parts), (learner, learner_hat, learner_sd, lparts), share = learnt
     theta_hat, sd = _mixture(share, (still_hat, still_sd), learner_estimate)
+    if check is not None:
+        sd = float(misfit.widened(np.float64(sd), *check))
     target, centre, next_theta, mode = scalar.move(s, st, theta_hat, sd)
     low, high = min(st["tried_low"], st["theta"]), max(st["tried_high"], st["theta"])
     shown, shown_sd = _tried(s, theta_hat, sd, low, high)
@@ -198,7 +201,7 @@ def learning_step(s: learning_fit.BayesLearningFitSettings, st: dict[str, Any], 
     """`learning_fit.step` for one subject: the filters in plain floats, the refit the
     batched fit for this one session (the same array arithmetic as a batch's row)."""
     learnt = learned(s, st, score)
-    (still, *_), (_, learner_hat, learner_sd, _), filters = learnt
+    (still, still_hat, still_sd, parts), (_, learner_hat, learner_sd, lparts), filters = learnt
     thetas, kept = _kept_reaches(st, score)
     kept_fit = _FIT_OF(st)
     if evidence_local.refits(s, st["iteration"]):
@@ -213,9 +216,20 @@ def learning_step(s: learning_fit.BayesLearningFitSettings, st: dict[str, Any], 
     hat, sd, found, odds = kept_fit
     p = _fit_share(s, st["iteration"], filters, odds)
     side = (hat, sd) if found > 0 else (learner_hat, learner_sd)
-    after, result = finished(s, st, (*learnt[:2], p), side)
+    added, factor = st["misfit_added"], st["tail_factor"]
+    if evidence_local.refits(s, st["iteration"]):
+        theta_hat, _ = _mixture(p, (still_hat, still_sd), side)
+        curvature = (1 - p) * parts[2] + p * lparts[2]
+        check = learning_fit.checked(
+            s,
+            st["iteration"],
+            *(np.array([a]) for a in (theta_hat, thetas, kept)),
+            *(np.array([a]) for a in (still["score_ref"], still["unit"], curvature)),
+        )
+        added, factor = (float(a[0]) for a in check) if check else (0.0, 1.0)
+    after, result = finished(s, st, (*learnt[:2], p), side, (added, factor))
     after.update(thetas=thetas, scores=kept, local_hat=hat, local_sd=sd)
-    after.update(local_found=found, fit_odds=odds)
+    after.update(local_found=found, fit_odds=odds, misfit_added=added, tail_factor=factor)
     return after, result
 
 

@@ -28,7 +28,10 @@ with Λ the fit's log likelihood ratio of its best learning candidate to its bes
 one and b_f = ``fit_prior`` (3 nats). The filters' own θ̂ and sd, their change detectors and
 the policy (it follows the mixture) are `bayes_evidence`'s; a patient who does not learn
 keeps λ = 0 and p small, so on the stationary suite this is `bayes_evidence` (within 1
-point on the tuning populations).
+point on the tuning populations). The mixture's sd is then widened where the session's own
+reaches show the model wrong (a moved or lopsided optimum) and narrowed where their noise
+has heavy tails (`misfit`, its module doc, checked on the refit reaches from reach 64):
+that sd is the one reported and the one the Thompson targets are drawn with.
 
 **Measured** on the tuning population (population seed 1, 100 people × 3 sessions, 150
 reaches; within ±0.1 for `realistic`, `realistic-60`, `-lag`, `-warm`, `stationary`,
@@ -100,7 +103,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from personalizer import base
+from personalizer import base, misfit
 from personalizer import bayes_evidence as evidence
 from personalizer import bayes_evidence_local as evidence_local
 from personalizer import bayes_quadratic as bq
@@ -111,9 +114,11 @@ _ODDS_LIMIT = 700.0
 
 
 @dataclasses.dataclass(frozen=True)
-class BayesLearningFitSettings(evidence.BayesEvidenceSettings, fit.LearningFitSettings):
-    """Tuning of `BayesLearningFitPersonalizer`: `bayes_evidence`'s, the learning fit's, and
-    how the two are joined."""
+class BayesLearningFitSettings(
+    evidence.BayesEvidenceSettings, fit.LearningFitSettings, misfit.MisfitSettings
+):
+    """Tuning of `BayesLearningFitPersonalizer`: `bayes_evidence`'s, the learning fit's, how
+    the two are joined, and the misfit check on the reported sd."""
 
     refine_from: int = 10
     """The first reach that refits."""
@@ -143,9 +148,14 @@ class BayesLearningFitSettings(evidence.BayesEvidenceSettings, fit.LearningFitSe
 class BayesLearningFitState(evidence_local.BayesEvidenceLocalState):
     fit_odds: np.ndarray
     """(n,) the last refit's log likelihood ratio of learning (0 before the first)."""
+    misfit_added: np.ndarray
+    """(n,) the variance the last misfit check added to the reported sd (`misfit`)."""
+    tail_factor: np.ndarray
+    """(n,) the factor r it narrowed the filters' sd by (1 before the first check)."""
 
 
 _KEPT = ("thetas", "scores", "local_hat", "local_sd", "local_found", "fit_odds")
+_CHECKED = ("misfit_added", "tail_factor")
 _EVIDENCE_FIELDS = [f.name for f in dataclasses.fields(evidence.BayesEvidenceState)]
 
 
@@ -158,13 +168,14 @@ def _with_fit(state: evidence.BayesEvidenceState, **kept: np.ndarray) -> BayesLe
 def initial_state(settings: BayesLearningFitSettings, n: int) -> BayesLearningFitState:
     empty, none = np.zeros((n, 0)), np.zeros(n)
     first = evidence.initial_state(settings, n)
-    return _with_fit(first, **dict.fromkeys(_KEPT[:2], empty), **dict.fromkeys(_KEPT[2:], none))
+    kept = dict.fromkeys(_KEPT[:2], empty) | dict.fromkeys(_KEPT[2:], none)
+    return _with_fit(first, **kept, misfit_added=none, tail_factor=np.ones(n))
 
 
 def with_prior(
     settings: BayesLearningFitSettings, state: BayesLearningFitState, prior: base.Prior
 ) -> BayesLearningFitState:
-    kept = {name: getattr(state, name) for name in _KEPT}
+    kept = {name: getattr(state, name) for name in (*_KEPT, *_CHECKED)}
     return _with_fit(evidence.with_prior(settings, state, prior), **kept)
 
 
@@ -206,6 +217,27 @@ def wanted(settings: BayesLearningFitSettings, iteration: int, filters: np.ndarr
     return (filters >= settings.refit_share) | (iteration <= settings.fit_evidence_until)
 
 
+def checked(
+    settings: BayesLearningFitSettings,
+    iteration: int,
+    theta_hat: np.ndarray,
+    thetas: np.ndarray,
+    kept: np.ndarray,
+    score_ref: np.ndarray,
+    unit: np.ndarray,
+    curvature: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The misfit check's added variance and factor (`misfit.measured`) at reach
+    `iteration`, from the filters' estimate, the reaches kept (θ and scores, read with the
+    session's first score and unit S) and the filters' curvature 2q̂ (score units); None
+    where the session has too few reaches for it."""
+    start = misfit.first_read(settings, iteration, thetas.shape[1])
+    if start is None:
+        return None
+    y = bq._standardised(kept[:, start:], score_ref[:, None], unit[:, None])
+    return misfit.measured(settings, theta_hat, thetas[:, start:], y, 0.5 * curvature / unit)
+
+
 def step(
     settings: BayesLearningFitSettings, state: BayesLearningFitState, scores: np.ndarray
 ) -> tuple[BayesLearningFitState, base.StepOutput]:
@@ -231,9 +263,25 @@ def step(
     use = found > 0
     learner_side = np.where(use, hat, learner.theta_hat), np.where(use, sd, learner.uncertainty)
     learnt = still, out, learner, learner_out, p
-    new_state, output = evidence.finished(settings, state, learnt, learner_side)
+    added, factor = state.misfit_added, state.tail_factor
+    if evidence_local.refits(settings, state.iteration):
+        theta_hat, _ = evidence.mixture(p, (still.theta_hat, still.uncertainty), learner_side)
+        curvature = (1 - p) * out.curvature + p * learner_out.curvature
+        check = checked(
+            settings,
+            state.iteration,
+            theta_hat,
+            thetas,
+            kept,
+            still.score_ref,
+            still.unit,
+            curvature,
+        )
+        added, factor = check or (np.zeros_like(added), np.ones_like(factor))
+    new_state, output = evidence.finished(settings, state, learnt, learner_side, (added, factor))
     fields = dict(zip(_KEPT, (thetas, kept, hat, sd, found, odds), strict=True))
-    return _with_fit(new_state, **fields), output
+    checks = {"misfit_added": added, "tail_factor": factor}
+    return _with_fit(new_state, **fields, **checks), output
 
 
 class BayesLearningFitPersonalizer(bq.BayesQuadraticPersonalizer):
