@@ -38,7 +38,7 @@ coverage before → after: `drift` 35 → 61 %, `jump` 54 → 84 %, `asymmetric`
 98 → 97 %, `realistic` 97 → 96 %, `realistic-warm` 94 → 91 %; within ±0.1 `jump` 40 →
 55 %, `drift` 19 → 25 %, `stationary` 92.7 → 93.3 %, `realistic`, `-60`, `short` unchanged,
 `heavy-tails` 98.0 → 96.3 %; the `converged` share of `stationary` 41 → 37 %, `realistic`
-65 → 59 % (the median final sd of a `stationary` session 0.053 → 0.070). Measured and left:
+64 → 58 % (the median final sd of a `stationary` session 0.053 → 0.070). Measured and left:
 c = 2 (kernel 0.2) keeps `stationary`'s converged share (41 %) but covers `drift` 51 %,
 `jump` 76 %, `asymmetric` 68 %; c = 0.75 covers 65 / 87 / 78 % and leaves 34 % converged;
 sd' shown but the targets drawn with the filters' sd leaves `jump` at 40 % within; the
