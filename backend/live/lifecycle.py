@@ -14,12 +14,14 @@ call to a `Lifecycle` method; a simulated session that is now running is woken t
 
 A decision on a result is signed: the route has checked the clinician's password first.
 
-A reach's own transitions (its session finished, stopped or paused for failed reaches) are
-`end_after_reach` and `pause_for_failures`, called by the live path in the writer's turn;
-the live path announces them with the reach. A simulated session whose reaches storage
-cannot take is paused (`pause_for_storage`) and resumed once storage answers
-(`resume_after_storage`) by its driver. After a restart, `unfinished_after_restart`
-finishes the sessions whose last reach was stored but whose finish was not.
+A reach's own transitions: a session finished as planned, or stopped for too many failed
+reaches, by `ending_with`, stored in the reach's own transaction (the live path tells the end
+with the reach's event); finished as confident (`end_after_reach`) or paused for failed
+reaches (`pause_for_failures`) after the reach's commit, in the writer's turn. A simulated
+session whose reaches storage cannot take is paused (`pause_for_storage`) and resumed once
+storage answers (`resume_after_storage`) by its driver. After a restart,
+`unfinished_after_restart` finishes the sessions whose last reach was stored but whose
+finish was not.
 """
 
 from __future__ import annotations
