@@ -154,5 +154,6 @@ class ThreadSubscriber:
                 self._handle(event)
             except Exception:  # one bad event must not end the subscriber
                 log.exception("%s failed on an event of session %s", self.name, event.session_id)
+            del event  # an idle thread keeps nothing of the last event (its session's end)
             if self.dropped and self._queue.empty():
                 return
