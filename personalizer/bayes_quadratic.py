@@ -111,7 +111,10 @@ so, by construction, θ stays in range, |θ_{i+1} − θ_i| ≤ Δθ_max and |θ
 The spread of the targets shrinks with σ_θ̂: the session explores while the estimate is
 unsure, and settles when it is not. The floor f_T (``explore_floor``, 0 by default) keeps a
 settled session looking: its targets still spread by s_T·f_T around θ̂, and a map sampled
-only at its peak says almost nothing about where the peak is (below).
+only at its peak says almost nothing about where the peak is (below). From reach R_w
+(``wide_from``) a target is moreover at least w (``wide_probe``, 0 by default) from θ̂, on
+the side its draw gives: ``T = θ̂ + sign(z_m)·max(|s_T·max(σ_θ̂, f_T)·z_m|, w)``, capped at
+c_T as before (below, "Wide probes").
 
 **Moving optima: what the scores show, and where this breaks.** At the optimum the map is
 flat, so a θ* that moves by Δ while the session sits at the old one lowers the expected score
@@ -141,6 +144,29 @@ within a session, or between sessions by more than the accepted sd, is found aga
 minority of sessions, and the sd is then too small (2-sd coverage 35–54 % on `drift` and
 `jump`): what it assumes is a θ* that stays put, or moves by less than about 0.1.
 
+**Wide probes: what a settled session buys.** A quadratic's vertex from reaches at θ* ± d
+has the sd σ / (2|λ0| d √n): on the grey-box population, 150 reaches at ±0.1 would find
+θ* within ±0.1 for 83 % of the people on average, at ±0.2 for 97 %; so a session that has
+settled onto the floor's ±0.1 learns little more, above all where σ/|λ0| ≥ 0.2 (the
+stationary suite's hard part). Its misses there are mostly confident ones (sd 0.04–0.06,
+|θ̂ − θ*| 0.1–0.2): the reaches near θ̂ barely show the curvature, so q stays near its prior
+(−8 S, some 1.7 times too curved for those people), which shrinks the sd and pulls θ̂
+towards the reaches made. Targets at least w from θ̂ buy the information at a regret of
+about |λ0| w² a reach. Measured on the tuning population (population seed 1, 100 people ×
+3 sessions, the registered ``bayes-learning-fit``, two noise seeds averaged; within ±0.1 of
+`stationary` / `asymmetric`): the floor alone 93.7 / 47.7 %; w = 0.2, 0.22, 0.25 and 0.3
+from reach 31: 95.0 / 55.8, 95.5 / 55.2, 95.5 / 53.3 and 95.2 / 47.7 % (a kinked map's
+quadratic vertex is biased by about 0.3 d towards its shallower side, so wider costs it
+again). The `realistic` family and `short` moved by +0.3 to +3.6 points at w = 0.22 (noise
+seed 0). Set as the θ̂ ± w pair in turn (a symmetric two-point design: every target's x²
+the same, so it shows the slope and not the curvature), `stationary` gained 0–1.3 points;
+with the targets held 12–20 reaches instead of 10 once wide, up to 2.8, but `realistic-60`
+lost 8–13 points (a learner still exploring draws fewer targets). The wide targets cost
+the patient: `stationary`'s regret rises by about 44 % (5.6 to 8.1 times the oracle's on
+tuning, `bo-limited` 10.8), and on the kinematic patient (its cost of a change of θ) the
+default finds 17 of 30 optima against 21 without them. R_w = 31 keeps every session as it
+was over its first 31 reaches: a warm start stays within ±0.15 of its accepted θ as before.
+
 =========================  ============  ==================================================
 symbol                     unit          setting / meaning
 =========================  ============  ==================================================
@@ -166,6 +192,7 @@ z_κ                        sds           ``change_cost_gate``: κ below −z_κ
 τ                          θ units       ``prior_floor``: between-session move of θ*
 s_T, c_T, H                —, θ, reaches ``explore_scale``, ``explore_cap``, ``explore_hold``
 f_T                        θ units       ``explore_floor``: the least sd targets are drawn with
+w, R_w                     θ, reaches    ``wide_probe``, ``wide_from``: wide targets
 S_q                        —             ``samples``: quasi-random posterior samples
 w, R                       —, reaches    ``learning_weight``, ``learning_reaches``
 =========================  ============  ==================================================
@@ -272,6 +299,11 @@ class BayesQuadraticSettings(base.Settings):
     """f_T, θ units: the least sd the targets are drawn with (a session keeps looking)."""
     explore_hold: int = 10
     """H, reaches: a target is kept this long (adaptation settles; the move costs less)."""
+    wide_probe: float = 0.0
+    """w, θ units: from reach ``wide_from`` on, the least distance of a target from θ̂."""
+    wide_from: int = 31
+    """R_w: the first reach whose target is at least w from θ̂ (a warm start stays near its θ
+    before it)."""
     samples: int = 32
     """S: quasi-random samples of the posterior used for θ̂ and its sd."""
     learning_weight: float = 0.0
@@ -306,6 +338,8 @@ class BayesQuadraticSettings(base.Settings):
         "explore_cap": (0.0, 2.5),
         "explore_floor": (0.0, 2.5),
         "explore_hold": (1, 1000),
+        "wide_probe": (0.0, 2.5),
+        "wide_from": (1, 100_000),
         "samples": (3, MAX_SAMPLES),
         "learning_weight": (0.0, 100.0),
         "learning_reaches": (1.0, 1000.0),
@@ -788,8 +822,11 @@ def move(
     target = state.target
     draw = i - settings.init_iterations - 1
     if not holding and draw % settings.explore_hold == 0:
+        z = _quasi_normal(draw // settings.explore_hold)
         spread = np.maximum(uncertainty, settings.explore_floor)
-        offset = settings.explore_scale * spread * _quasi_normal(draw // settings.explore_hold)
+        offset = settings.explore_scale * spread * z
+        if z and settings.wide_probe > 0 and i >= settings.wide_from:
+            offset = math.copysign(1.0, z) * np.maximum(np.abs(offset), settings.wide_probe)
         cap = settings.explore_cap
         target = np.clip(theta_hat + np.clip(offset, -cap, cap), lo, hi)
     centre = state.centre

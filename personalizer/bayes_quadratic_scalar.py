@@ -320,8 +320,11 @@ def move(s: BayesQuadraticSettings, st: dict[str, Any], theta_hat: float, uncert
     target = st["target"]
     draw = i - s.init_iterations - 1
     if not holding and draw % s.explore_hold == 0:
+        z = _quasi_normal(draw // s.explore_hold)
         spread = max(uncertainty, s.explore_floor)
-        offset = s.explore_scale * spread * _quasi_normal(draw // s.explore_hold)
+        offset = s.explore_scale * spread * z
+        if z and s.wide_probe > 0 and i >= s.wide_from:
+            offset = math.copysign(max(abs(offset), s.wide_probe), z)
         target = _clip(theta_hat + _clip(offset, -s.explore_cap, s.explore_cap), lo, hi)
     centre = st["centre"]
     if not holding:

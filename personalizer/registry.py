@@ -43,7 +43,9 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
     ),
     "bayes-learning-fit": (
         BayesLearningFitPersonalizer,
-        BayesLearningFitSettings(explore_floor=0.055, explore_scale=1.9, change_cost_gate=5.0),
+        BayesLearningFitSettings(
+            explore_floor=0.055, explore_scale=1.9, change_cost_gate=5.0, wide_probe=0.22
+        ),
     ),
 }
 """Each named personalizer: its algorithm and settings. `DEFAULT` is the product's.

@@ -13,7 +13,13 @@ import numpy as np
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from personalizer import BayesQuadraticPersonalizer, BayesQuadraticSettings, Prior, verdict
+from personalizer import (
+    BayesQuadraticPersonalizer,
+    BayesQuadraticSettings,
+    Prior,
+    registry,
+    verdict,
+)
 from personalizer.patients import GreyBoxPatient, Subject, population
 from personalizer.scenarios import SCENARIOS, TUNING
 from personalizer.simulate import run_batch
@@ -142,6 +148,31 @@ def test_an_exploration_floor_keeps_a_settled_session_looking():
     # asymmetric maps' optima; stationary 91.7 % against 90.0 %
     assert within(sessions("asymmetric", floor)) > within(sessions("asymmetric")) + 0.03
     assert within(looking) >= within(settled)
+
+
+def test_the_default_probes_wider_once_settled_and_finds_the_optima_closer():
+    algorithm, wide = registry.TUNINGS[registry.DEFAULT]
+    assert wide.wide_probe > 0
+    narrow = dataclasses.replace(wide, wide_probe=0.0)
+    patients = SCENARIOS["stationary"].patient(TUNING, people=40, seeds=3)
+    probing = run_batch(patients, algorithm, wide, 150)
+    patients = SCENARIOS["stationary"].patient(TUNING, people=40, seeds=3)
+    floor = run_batch(patients, algorithm, narrow, 150)
+    # the first wide target is drawn after reach 31: until then the sessions are the same (a
+    # warm start stays near its accepted θ as before)
+    np.testing.assert_array_equal(probing.theta[:32], floor.theta[:32])
+    # measured over reaches 100–150: θ a root mean square 0.19 from θ̂ in the tenth of the
+    # sessions that probe least; on the floor alone 0.10 in the median session
+    off = np.sqrt(np.mean((probing.theta[100:] - probing.theta_hat[99:-1]) ** 2, axis=0))
+    off_floor = np.sqrt(np.mean((floor.theta[100:] - floor.theta_hat[99:-1]) ** 2, axis=0))
+    assert np.percentile(off, 10) > 0.17
+    assert np.median(off_floor) < 0.12
+    # what that buys: measured |θ̂ − θ*| a mean 0.033 against 0.041, 94.2 % within ±0.1
+    # against 91.7 %
+    error = np.abs(probing.theta_hat[-1] - probing.theta_star[-1])
+    error_floor = np.abs(floor.theta_hat[-1] - floor.theta_star[-1])
+    assert np.mean(error) < 0.9 * np.mean(error_floor)
+    assert within(probing) >= within(floor)
 
 
 def test_a_slow_learner_is_followed_by_the_slow_candidates():

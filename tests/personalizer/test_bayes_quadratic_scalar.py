@@ -38,6 +38,7 @@ SETTINGS = [
     {"relative_degree": 2, "unit_reaches": 6, "samples": 64, "change_threshold": 2.0},
     {"dither_amplitude": 0.05, "explore_hold": 3, "optimizer_gain": 0.4, "explore_floor": 0.1},
     {"learning_weight": 10.0, "sigma_weight": 0.5, "learning_reaches": 40.0},
+    {"explore_floor": 0.055, "wide_probe": 0.2, "wide_from": 15, "explore_hold": 7},
 ]
 
 
