@@ -25,7 +25,8 @@ it. The estimate is the two filters' average by p, and its variance the mixture'
 
 so where the evidence is split the gap between the two is counted as uncertainty, and the
 verdict cannot be `converged` on one of them while the other disagrees. The policy
-(`bayes_quadratic.move`: Thompson targets, probe and step limit) follows this estimate; each
+(`bayes_quadratic.move`: Thompson targets, probe and step limit; wide targets only while
+p < 0.5) follows this estimate; each
 filter keeps its own θ̂ and sd for its change detector. The estimate shown is cut to the θ the
 session applied, widened by the probe a (and to the range), the cut added to its sd: a θ the
 patient never tried is not an estimate.
@@ -98,6 +99,11 @@ _OWN = (
 )
 """The fields of a filter's state that are its own; the rest (the reach, θ, the probe centre
 and target, the first reaches, S and J_1) the two filters share."""
+
+
+WIDE_BELOW_SHARE = 0.5
+"""p below which a session's targets may be sent wide (``wide_probe``): a patient who learns
+is not."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -268,7 +274,10 @@ def finished(
     if check is not None:
         sd = misfit.widened(sd, *check)
     # the policy follows the mixture; what is shown is never a θ the patient did not try
-    target, centre, next_theta, mode = bq.move(settings, state, theta_hat, sd)
+    # a learner is not sent wide: its fitted sd reads the wider reaches as surer than its
+    # map's asymmetry allows (`bayes_quadratic`, "Wide probes")
+    wide = share < WIDE_BELOW_SHARE
+    target, centre, next_theta, mode = bq.move(settings, state, theta_hat, sd, wide)
     low = np.minimum(state.tried_low, state.theta)
     high = np.maximum(state.tried_high, state.theta)
     shown, shown_sd = tried(settings, theta_hat, sd, low, high)

@@ -96,7 +96,8 @@ def finished(
     theta_hat, sd = _mixture(share, (still_hat, still_sd), learner_estimate)
     if check is not None:
         sd = float(misfit.widened(np.float64(sd), *check))
-    target, centre, next_theta, mode = scalar.move(s, st, theta_hat, sd)
+    wide = share < evidence.WIDE_BELOW_SHARE
+    target, centre, next_theta, mode = scalar.move(s, st, theta_hat, sd, wide)
     low, high = min(st["tried_low"], st["theta"]), max(st["tried_high"], st["theta"])
     shown, shown_sd = _tried(s, theta_hat, sd, low, high)
     after = st | dict(zip(_KEPT, _KEPT_OF(still), strict=True))

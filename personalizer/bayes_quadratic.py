@@ -114,7 +114,9 @@ settled session looking: its targets still spread by s_T·f_T around θ̂, and a
 only at its peak says almost nothing about where the peak is (below). From reach R_w
 (``wide_from``) a target is moreover at least w (``wide_probe``, 0 by default) from θ̂, on
 the side its draw gives: ``T = θ̂ + sign(z_m)·max(|s_T·max(σ_θ̂, f_T)·z_m|, w)``, capped at
-c_T as before (below, "Wide probes").
+c_T as before (below, "Wide probes"); where the change-cost gate shows that a change of θ costs the
+patient (κ below −z_κ sds, from the state before the reach), or where the caller says so
+(`bayes_evidence`: a patient the evidence calls a learner), the target is drawn as it is.
 
 **Moving optima: what the scores show, and where this breaks.** At the optimum the map is
 flat, so a θ* that moves by Δ while the session sits at the old one lowers the expected score
@@ -145,27 +147,34 @@ minority of sessions, and the sd is then too small (2-sd coverage 35–54 % on `
 `jump`): what it assumes is a θ* that stays put, or moves by less than about 0.1.
 
 **Wide probes: what a settled session buys.** A quadratic's vertex from reaches at θ* ± d
-has the sd σ / (2|λ0| d √n): on the grey-box population, 150 reaches at ±0.1 would find
-θ* within ±0.1 for 83 % of the people on average, at ±0.2 for 97 %; so a session that has
+has the sd σ / (2|λ0| d √n): on the grey-box population, 150 reaches at ±0.1 would find θ*
+within ±0.1 for 83 % of the people on average, at ±0.2 for 97 %; so a session that has
 settled onto the floor's ±0.1 learns little more, above all where σ/|λ0| ≥ 0.2 (the
-stationary suite's hard part). Its misses there are mostly confident ones (sd 0.04–0.06,
-|θ̂ − θ*| 0.1–0.2): the reaches near θ̂ barely show the curvature, so q stays near its prior
-(−8 S, some 1.7 times too curved for those people), which shrinks the sd and pulls θ̂
-towards the reaches made. Targets at least w from θ̂ buy the information at a regret of
-about |λ0| w² a reach. Measured on the tuning population (population seed 1, 100 people ×
-3 sessions, the registered ``bayes-learning-fit``, two noise seeds averaged; within ±0.1 of
-`stationary` / `asymmetric`): the floor alone 93.7 / 47.7 %; w = 0.2, 0.22, 0.25 and 0.3
-from reach 31: 95.0 / 55.8, 95.5 / 55.2, 95.5 / 53.3 and 95.2 / 47.7 % (a kinked map's
-quadratic vertex is biased by about 0.3 d towards its shallower side, so wider costs it
-again). The `realistic` family and `short` moved by +0.3 to +3.6 points at w = 0.22 (noise
-seed 0). Set as the θ̂ ± w pair in turn (a symmetric two-point design: every target's x²
-the same, so it shows the slope and not the curvature), `stationary` gained 0–1.3 points;
+stationary suite's hard part). Its misses there are mostly confident ones (sd 0.04–0.06, |θ̂
+− θ*| 0.1–0.2): the reaches near θ̂ barely show the curvature, so q stays near its prior (−8
+S, some 1.7 times too curved for those people), which shrinks the sd and pulls θ̂ towards
+the reaches made. Targets at least w from θ̂ buy the information at a regret of about |λ0|
+w² a reach. Chosen on the tuning population (population seed 1, 100 people × 3 sessions, the
+registered ``bayes-learning-fit`` sent wide in every session, two noise seeds averaged;
+within ±0.1 of `stationary` / `asymmetric`): the floor alone 93.7 / 47.7 %; w = 0.2, 0.22,
+0.25 and 0.3 from reach 31: 95.0 / 55.8, 95.5 / 55.2, 95.5 / 53.3 and 95.2 / 47.7 % (a
+kinked map's quadratic vertex is biased by about 0.3 d towards its shallower side, so wider
+costs it again). As the θ̂ ± w pair in turn (a symmetric two-point design: every target's x²
+the same, so it shows the slope and not the curvature) `stationary` gained 0–1.3 points;
 with the targets held 12–20 reaches instead of 10 once wide, up to 2.8, but `realistic-60`
-lost 8–13 points (a learner still exploring draws fewer targets). The wide targets cost
-the patient: `stationary`'s regret rises by about 44 % (5.6 to 8.1 times the oracle's on
-tuning, `bo-limited` 10.8), and on the kinematic patient (its cost of a change of θ) the
-default finds 17 of 30 optima against 21 without them. R_w = 31 keeps every session as it
-was over its first 31 reaches: a warm start stays within ±0.15 of its accepted θ as before.
+lost 8–13 points. Sent wide, a learner's fit read the wider reaches of a bathtub as surer
+than they are (2-sd coverage of `realistic` 97.0 → 79.7 %, `-lag` 93.3 → 80.0 %), so the
+evidence personalizers send a session wide only while its learner share p is below one half;
+and a patient who pays for a change of θ (the kinematic one) pays for the wide moves too
+(sent wide regardless the default found 22 of its 30 optima, 27 without wide probes), so
+where the change-cost gate reads that cost the target is drawn as it is (25 of 30). With
+both, on the tuning population (noise seed 0): `stationary` 92.7 → 94.0 % (its hard part
+81.4 → 85.3 %), `asymmetric` 47.7 → 55.7 %, the `realistic` family and `short` within 0.6
+points of before, the warm start after a move of 0.3 found again in 70.3 % (49.0 %). The
+wide targets cost the patient: `stationary`'s regret rises by 43 % (5.6 to 8.1 times the
+oracle's; `bo-limited` 10.8), `asymmetric`'s by 20 %, the realistic family's not at all. R_w
+= 31 keeps every session as it was over its first 31 reaches: a warm start stays within
+±0.15 of its accepted θ as before.
 
 =========================  ============  ==================================================
 symbol                     unit          setting / meaning
@@ -812,9 +821,11 @@ def move(
     state: BayesQuadraticState,
     theta_hat: np.ndarray,
     uncertainty: np.ndarray,
+    wide: np.ndarray | bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The policy (module doc): the target T, the probe centre C, the next θ and the mode,
-    from the estimate after reach `state.iteration` (made at `state.theta`)."""
+    from the estimate after reach `state.iteration` (made at `state.theta`); `wide` False
+    where the session's targets are not to be sent at least w from θ̂."""
     i, theta = state.iteration, state.theta
     a, max_step = settings.dither_amplitude, settings.max_step
     lo, hi = settings.theta_min + a, settings.theta_max - a
@@ -826,7 +837,13 @@ def move(
         spread = np.maximum(uncertainty, settings.explore_floor)
         offset = settings.explore_scale * spread * z
         if z and settings.wide_probe > 0 and i >= settings.wide_from:
-            offset = math.copysign(1.0, z) * np.maximum(np.abs(offset), settings.wide_probe)
+            kept = ~np.asarray(wide)
+            if settings.change_cost_gate > 0:  # a patient who pays for a change is not sent wide
+                weights = _weights(state.log_evidence.T)
+                kappa, kappa_var = state.mean[:, :, 3].T, state.cov[:, :, 3, 3].T
+                kept = kept | _change_costs(settings.change_cost_gate, weights, kappa, kappa_var)
+            away = np.where(kept, np.abs(offset), np.maximum(np.abs(offset), settings.wide_probe))
+            offset = math.copysign(1.0, z) * away
         cap = settings.explore_cap
         target = np.clip(theta_hat + np.clip(offset, -cap, cap), lo, hi)
     centre = state.centre

@@ -311,7 +311,13 @@ def learn(s: BayesQuadraticSettings, st: dict[str, Any], score: float):
     return model, theta_hat, uncertainty, (filtered, gradient, 2 * beta[2])
 
 
-def move(s: BayesQuadraticSettings, st: dict[str, Any], theta_hat: float, uncertainty: float):
+def move(
+    s: BayesQuadraticSettings,
+    st: dict[str, Any],
+    theta_hat: float,
+    uncertainty: float,
+    wide: bool = True,
+):
     """`batched.move` for one subject: the target, the probe centre, the next θ, the mode."""
     i, a, max_step = st["iteration"], s.dither_amplitude, s.max_step
     theta = st["theta"]
@@ -324,7 +330,10 @@ def move(s: BayesQuadraticSettings, st: dict[str, Any], theta_hat: float, uncert
         spread = max(uncertainty, s.explore_floor)
         offset = s.explore_scale * spread * z
         if z and s.wide_probe > 0 and i >= s.wide_from:
-            offset = math.copysign(max(abs(offset), s.wide_probe), z)
+            kept = not wide or (
+                s.change_cost_gate > 0 and _change_costs(s, _weights(st["log_evidence"]), st)
+            )
+            offset = math.copysign(abs(offset) if kept else max(abs(offset), s.wide_probe), z)
         target = _clip(theta_hat + _clip(offset, -s.explore_cap, s.explore_cap), lo, hi)
     centre = st["centre"]
     if not holding:

@@ -68,7 +68,9 @@ TUNINGS: dict[str, tuple[type[base.Personalizer], base.Settings | base.Limits]] 
   does not learn is factor 1), and whose own evidence may give it a learner from reach 10
   (`bayes_learning_fit`, `learning_fit`); the same exploration floor, and where the
   filters' κ shows that a change of θ costs the patient (5 sds below 0) only a fall of the
-  scores counts as a moved θ* (`bayes_quadratic`, "change detection");
+  scores counts as a moved θ* (`bayes_quadratic`, "change detection"); from reach 31 its
+  targets are at least 0.22 from θ̂, except where that κ reads such a cost or the
+  evidence a learner (`bayes_quadratic`, "Wide probes");
 - ``grey-box``: the paper's grey-box extremum seeker, product tuning; ``paper``: as printed;
 - ``paper-as-run``: the extremum seeker the paper's authors ran in their study (`paper_as_run`);
 - ``black-box``: the earlier black-box extremum seeker the paper compares against;
@@ -140,9 +142,10 @@ DEFAULT = "bayes-learning-fit"
 """The product's default: on the held-out populations (150 reaches, each person's own noise) it
 ends 97.3 % of the `realistic` sessions within ±0.1 of θ* and 85.3 % at 60 reaches
 (``bayes-evidence-local``, the default before: 94.7 %, 57.0 %), settling at reach 41 (67),
-and 93.0 % of the stationary ones, settling at reach 33 (92.5 %, 33); docs/measurements.md,
-"The realistic family". A tuning of its own: its state keeps the fit's last estimate and
-evidence, which a stored ``bayes-evidence-local`` session has not."""
+and, with its wide probes, 95.8 % of the stationary ones, settling at reach 33 (92.5 %, 33);
+docs/measurements.md, "The realistic family" and "The default's wide probes". A tuning of
+its own: its state keeps the fit's last estimate and evidence, which a stored
+``bayes-evidence-local`` session has not."""
 
 
 def create(

@@ -167,12 +167,30 @@ def test_the_default_probes_wider_once_settled_and_finds_the_optima_closer():
     off_floor = np.sqrt(np.mean((floor.theta[100:] - floor.theta_hat[99:-1]) ** 2, axis=0))
     assert np.percentile(off, 10) > 0.17
     assert np.median(off_floor) < 0.12
-    # what that buys: measured |θ̂ − θ*| a mean 0.033 against 0.041, 94.2 % within ±0.1
+    # what that buys: measured |θ̂ − θ*| a mean 0.035 against 0.041, 93.3 % within ±0.1
     # against 91.7 %
     error = np.abs(probing.theta_hat[-1] - probing.theta_star[-1])
     error_floor = np.abs(floor.theta_hat[-1] - floor.theta_star[-1])
     assert np.mean(error) < 0.9 * np.mean(error_floor)
     assert within(probing) >= within(floor)
+
+
+def test_a_patient_who_pays_for_a_change_of_theta_is_not_sent_as_wide():
+    from personalizer import create
+    from personalizer.kinematic import Arm, KinematicPatient
+    from personalizer.simulate import scored_reach
+
+    wide = registry.TUNINGS[registry.DEFAULT][1].wide_probe
+    sent = []
+    for seed in (0, 1):
+        p, person = create(), KinematicPatient(Arm(), seed=seed)
+        for reach in range(1, 151):
+            p.update(scored_reach(person, p.theta))
+            if reach >= 31 and (reach - 1) % 10 == 0:  # a target is drawn
+                sent.append(abs(p.changing_state["target"] - p.last.theta_hat) >= wide - 1e-9)
+    # measured: 20 of the 24 targets at least w from θ̂ (every one without the change-cost
+    # gate); on grey-box patients 23–24 of 24
+    assert np.mean(sent) <= 0.9
 
 
 def test_a_slow_learner_is_followed_by_the_slow_candidates():

@@ -133,10 +133,13 @@ class _Kinematic:
 
 @pytest.mark.parametrize("pair", PAIRS)
 @pytest.mark.parametrize("seed", [3, 5])
-def test_the_scalar_update_agrees_where_a_change_of_theta_costs(pair, seed):
+@pytest.mark.parametrize("wide_probe", [0.0, 0.22])
+def test_the_scalar_update_agrees_where_a_change_of_theta_costs(pair, seed, wide_probe):
     # the gate at 2 sds holds the upward side at most of the reaches where it counts (a rise,
-    # the belief closed; measured over seeds 3 and 5: 91 of 112 to 167 of 186 for the pairs)
+    # the belief closed; measured over seeds 3 and 5: 91 of 112 to 167 of 186 for the pairs);
+    # with wide probes, the same gate keeps the targets of such a patient near θ̂
     settings = {"explore_floor": 0.055, "explore_scale": 1.9, "change_cost_gate": 2.0}
+    settings["wide_probe"] = wide_probe
     session(pair, seed, settings, prior=None, reaches=150, person=_Kinematic(seed))
 
 
