@@ -155,26 +155,28 @@ stationary suite's hard part). Its misses there are mostly confident ones (sd 0.
 S, some 1.7 times too curved for those people), which shrinks the sd and pulls θ̂ towards
 the reaches made. Targets at least w from θ̂ buy the information at a regret of about |λ0|
 w² a reach. Chosen on the tuning population (population seed 1, 100 people × 3 sessions, the
-registered ``bayes-learning-fit`` sent wide in every session, two noise seeds averaged;
-within ±0.1 of `stationary` / `asymmetric`): the floor alone 93.7 / 47.7 %; w = 0.2, 0.22,
-0.25 and 0.3 from reach 31: 95.0 / 55.8, 95.5 / 55.2, 95.5 / 53.3 and 95.2 / 47.7 % (a
-kinked map's quadratic vertex is biased by about 0.3 d towards its shallower side, so wider
-costs it again). As the θ̂ ± w pair in turn (a symmetric two-point design: every target's x²
-the same, so it shows the slope and not the curvature) `stationary` gained 0–1.3 points;
-with the targets held 12–20 reaches instead of 10 once wide, up to 2.8, but `realistic-60`
-lost 8–13 points. Sent wide, a learner's fit read the wider reaches of a bathtub as surer
-than they are (2-sd coverage of `realistic` 97.0 → 79.7 %, `-lag` 93.3 → 80.0 %), so the
-evidence personalizers send a session wide only while its learner share p is below one half;
-and a patient who pays for a change of θ (the kinematic one) pays for the wide moves too
-(sent wide regardless the default found 22 of its 30 optima, 27 without wide probes), so
-where the change-cost gate reads that cost the target is drawn as it is (25 of 30). With
-both, on the tuning population (noise seed 0): `stationary` 92.7 → 94.0 % (its hard part
-81.4 → 85.3 %), `asymmetric` 47.7 → 55.7 %, the `realistic` family and `short` within 0.6
-points of before, the warm start after a move of 0.3 found again in 70.3 % (49.0 %). The
-wide targets cost the patient: `stationary`'s regret rises by 43 % (5.6 to 8.1 times the
-oracle's; `bo-limited` 10.8), `asymmetric`'s by 20 %, the realistic family's not at all. R_w
-= 31 keeps every session as it was over its first 31 reaches: a warm start stays within
-±0.15 of its accepted θ as before.
+registered ``bayes-learning-fit`` before its misfit check, sent wide in every session, two
+noise seeds averaged; within ±0.1 of `stationary` / `asymmetric`): the floor alone 93.7 /
+47.7 %; w = 0.2, 0.22, 0.25 and 0.3 from reach 31: 95.0 / 55.8, 95.5 / 55.2, 95.5 / 53.3 and
+95.2 / 47.7 % (a kinked map's quadratic vertex is biased by about 0.3 d towards its
+shallower side, so wider costs it again). As the θ̂ ± w pair in turn (a symmetric two-point
+design: every target's x² the same, so it shows the slope and not the curvature)
+`stationary` gained 0–1.3 points; with the targets held 12–20 reaches instead of 10 once
+wide, up to 2.8, but `realistic-60` lost 8–13 points. Sent wide, a learner's fit read the
+wider reaches of a bathtub as surer than they are (2-sd coverage of `realistic` 97.0 → 79.7
+%, `-lag` 93.3 → 80.0 %), so the evidence personalizers send a session wide only while its
+learner share p is below one half; and a patient who pays for a change of θ (the kinematic
+one) pays for the wide moves too (sent wide regardless, before the misfit check, the default
+found 22 of its 30 optima, 27 without wide probes), so where the change-cost gate reads that
+cost the target is drawn as it is (25 of 30; 26 without the probes). With both, and the
+misfit check the default has since (its targets drawn with the widened sd), on the tuning
+population (noise seed 0): `stationary` 93.3 → 93.7 % (its hard part 83.3 → 85.3 %),
+`asymmetric` 50.0 → 53.7 %, the `realistic` family and `short` within 0.4 points of before,
+the warm start after a move of 0.3 found again in 71.7 % (58.7 %). The wide targets cost the
+patient: `stationary`'s regret rises by 34 % (6.3 to 8.4 times the oracle's; `bo-limited`
+10.8), `asymmetric`'s by 16 %, the realistic family's not at all. R_w = 31 keeps every
+session as it was over its first 31 reaches: a warm start stays within ±0.15 of its accepted
+θ as before.
 
 =========================  ============  ==================================================
 symbol                     unit          setting / meaning

@@ -140,7 +140,7 @@ PLAIN_WORDS: dict[str, tuple[str, str]] = {
 
 DEFAULT = "bayes-learning-fit"
 """The product's default: on the held-out populations (150 reaches, each person's own noise) it
-ends 97.3 % of the `realistic` sessions within ±0.1 of θ* and 85.3 % at 60 reaches
+ends 97.0 % of the `realistic` sessions within ±0.1 of θ* and 85.6 % at 60 reaches
 (``bayes-evidence-local``, the default before: 94.7 %, 57.0 %), settling at reach 41 (67),
 and, with its wide probes, 95.8 % of the stationary ones, settling at reach 33 (92.5 %, 33);
 docs/measurements.md, "The realistic family" and "The default's wide probes". A tuning of
