@@ -9,10 +9,14 @@ The writer's turn covers only the statements that write and the commit: reading 
 the personalizer's update and a finishing session's read of its reaches happen outside it.
 
 Group commit: a durable commit is an fsync, and one writer at a time could commit no more
-reaches a second than the disk does fsyncs. A reach queues its write, then waits for the
-writer's turn; whoever gets the turn writes every queued reach in one transaction
-(`storage.record_iterations`), so the reaches that queued during the previous fsync share
-the next one. Each reach is still answered only after the commit that stored it.
+reaches a second than the disk does fsyncs. A reach queues its write; the first reach queued
+while no thread leads leads: it takes the writer's turn and writes every queued reach in one
+transaction (`storage.record_iterations`), then wakes each of them, and wakes the first reach
+queued meanwhile to lead the next turn. So the reaches that queued during one fsync share the
+next one, and each waits for its own wake-up only: a reach already written never queues for
+the writer's turn again just to learn it was (with 100 devices, most of the reaches waiting
+for the turn had been written, and each took it in turn, behind the next batch's fsync).
+Each reach is still answered only after the commit that stored it.
 PostgreSQL commits concurrent transactions side by side, but not those that notify: each
 holds the database's notification lock from its commit until its fsync is done, so that
 notifications arrive in commit order, and reaches announced inside their own transactions
@@ -36,12 +40,21 @@ import storage
 
 
 class _Queued:
-    __slots__ = ("done", "recording", "refusal")
+    __slots__ = ("_woken", "done", "recording", "refusal")
 
     def __init__(self, recording: storage.Recording) -> None:
         self.recording = recording
         self.done = False
         self.refusal: BaseException | None = None
+        self._woken = threading.Lock()
+        self._woken.acquire()
+
+    def wait(self) -> None:
+        """Until `wake`: the reach is written, or its thread is to write the next batch."""
+        self._woken.acquire()
+
+    def wake(self) -> None:
+        self._woken.release()
 
 
 class WriteGate:
@@ -64,6 +77,8 @@ class WriteGate:
         self._open_own = own_connection if self._group else None
         self._own: storage.Raw | None = None
         self._queue: list[_Queued] = []
+        self._leading = False
+        """A thread leads: it writes the queue, or is woken to write it next."""
         self._queue_lock = threading.Lock()
         self._turns: dict[int, threading.Lock] = {}
 
@@ -104,22 +119,37 @@ class WriteGate:
         queued = _Queued(recording)
         with self._queue_lock:
             self._queue.append(queued)
-        with self.writer:
-            if not queued.done:
-                with self._queue_lock:
-                    batch, self._queue = self._queue, []
-                refusals: Sequence[BaseException | None]
-                try:
-                    refusals = storage.record_iterations(
-                        self._writing_on(db), [q.recording for q in batch]
-                    )
-                except Exception as trouble:
-                    refusals = [trouble] * len(batch)
-                    self._close_own()  # the next turn writes on a new one
-                for q, refusal in zip(batch, refusals, strict=True):
-                    q.refusal, q.done = refusal, True
+            leads, self._leading = not self._leading, True
+        if not leads:
+            queued.wait()
+        if not queued.done:
+            self._write_queued(db)
         if queued.refusal is not None:
             raise queued.refusal
+
+    def _write_queued(self, db: Session | storage.Raw | None) -> None:
+        """The turn of the thread that leads: every queued reach, its own among them, in one
+        commit; then each is woken, and the first reach queued meanwhile leads the next."""
+        with self.writer:
+            with self._queue_lock:
+                batch, self._queue = self._queue, []
+            refusals: Sequence[BaseException | None]
+            try:
+                refusals = storage.record_iterations(
+                    self._writing_on(db), [q.recording for q in batch]
+                )
+            except BaseException as trouble:  # each reach raises it: none waits for ever
+                refusals = [trouble] * len(batch)
+                self._close_own()  # the next turn writes on a new one
+        for q, refusal in zip(batch, refusals, strict=True):
+            q.refusal, q.done = refusal, True
+        with self._queue_lock:
+            following = self._queue[0] if self._queue else None
+            self._leading = following is not None
+        for q in batch:
+            q.wake()
+        if following is not None:
+            following.wake()
 
     def _writing_on(self, db: Session | storage.Raw | None) -> Session | storage.Raw:
         """The connection the writer writes on (in the writer's turn)."""

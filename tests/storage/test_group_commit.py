@@ -81,11 +81,28 @@ def test_a_batch_stores_each_good_reach_and_refuses_each_bad_one_alone(
     )
 
 
-def test_reaches_queued_for_the_writer_share_one_commit(engine, db, running, reach):
+class CountedTurns:
+    """A writer's lock that counts the turns taken."""
+
+    def __init__(self, lock) -> None:
+        self.lock, self.taken = lock, 0
+
+    def __enter__(self) -> None:
+        self.lock.acquire()
+        self.taken += 1
+
+    def __exit__(self, *exc) -> None:
+        self.lock.release()
+
+
+def test_reaches_queued_for_the_writer_share_one_commit_and_one_turn(engine, db, running, reach):
     """On SQLite, and on PostgreSQL where each reach is announced (its commit holds the
-    database's notification lock until its fsync is done)."""
+    database's notification lock until its fsync is done). A reach written in another's turn
+    is answered without taking the writer's turn itself (where it would wait behind the next
+    batch's fsync)."""
     sessions = running(8)
     gate = WriteGate(sqlite=engine.dialect.name == "sqlite", announcing=True)
+    gate.writer = turns = CountedTurns(gate.writer)
     make = storage.make_sessionmaker(engine)
     done: list[int] = []
 
@@ -106,6 +123,7 @@ def test_reaches_queued_for_the_writer_share_one_commit(engine, db, running, rea
     for thread in threads:
         thread.join(10)
     assert sorted(done) == sorted(sessions) and len(seen) == 1
+    assert turns.taken == 2  # the test's own, and the one that wrote all eight
     db.expunge_all()
     assert all([i.index for i in storage.list_iterations(db, s)] == [1] for s in sessions)
 
