@@ -37,11 +37,14 @@ const LABELS = {
   change_jump: "Change jump Δ_c (θ)",
   change_gate: "Change gate g_c (θ)",
   change_drift: "Change drift δ_c (θ a reach)",
+  change_cost_gate: "Change-cost gate z_κ (sds; 0: off)",
   prior_floor: "Move since the accepted session τ (θ)",
   explore_scale: "Exploration scale s_T",
   explore_cap: "Exploration cap c_T (θ)",
   explore_floor: "Exploration floor f_T (θ)",
   explore_hold: "Exploration hold H (reaches)",
+  wide_probe: "Wide probe distance w (θ; 0: off)",
+  wide_from: "Wide probes from reach R_w",
   samples: "Posterior samples S_q",
   learning_weight: "First reaches' extra noise w",
   learning_reaches: "Reaches to learn the task R",
@@ -70,6 +73,14 @@ const LABELS = {
   fit_prior: "Prior odds against learning in the fit b_f (nats)",
   fit_evidence_until: "Fit's evidence used until reach",
   refit_share: "Learner's share to refit after that p",
+  // the misfit check on the reported sd (personalizer/misfit.py)
+  misfit_from: "Misfit check reads from reach",
+  misfit_reaches: "Misfit check needs reaches",
+  misfit_bandwidth: "Misfit kernel width h (θ)",
+  misfit_weight: "Misfit share added to the variance k",
+  misfit_allowance: "Misfit its noise explains c (sds²)",
+  tail_kurtosis: "Heavy-tail kurtosis κ_0",
+  tail_power: "Heavy-tail narrowing power g",
 };
 
 /** A default as shown (six significant digits); left as shown, it is not sent. */

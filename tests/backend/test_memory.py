@@ -68,20 +68,21 @@ def test_nothing_of_an_ended_session_is_kept(client, auth):
 def test_memory_after_a_small_soak_does_not_grow_with_the_sessions(client, auth):
     for k in range(15):  # caches, pools and lazily built statements warm up
         one_life(client, auth, k)
-    # each snapshot once the last session's closing has run: before it, its warm state and
-    # last event are still held, as they should be, and would be counted as growth
-    assert not any(kept(client.app).values()), kept(client.app)
-    gc.collect()
+    # both snapshots traced, each once the last session's closing has run, after 15 and after
+    # 45 sessions: what a finished session leaves for a moment (an idle thread's last read,
+    # its state) is in both and cancels; only what grows with the sessions remains
     tracemalloc.start()
     try:
-        before = tracemalloc.take_snapshot()
-        for k in range(15, 45):
-            one_life(client, auth, k)
-        assert not any(kept(client.app).values()), kept(client.app)
-        gc.collect()
-        after = tracemalloc.take_snapshot()
+        snapshots = []
+        for first, last in ((15, 30), (30, 60)):
+            for k in range(first, last):
+                one_life(client, auth, k)
+            assert not any(kept(client.app).values()), kept(client.app)
+            gc.collect()
+            snapshots.append(tracemalloc.take_snapshot())
     finally:
         tracemalloc.stop()
+    before, after = snapshots
     ours = [tracemalloc.Filter(True, f"{ROOT / package}/*") for package in PACKAGES]
     growth = after.filter_traces(ours).compare_to(before.filter_traces(ours), "lineno")
     grown = sum(stat.size_diff for stat in growth)
