@@ -86,8 +86,11 @@ def test_no_page_is_wider_than_a_phone_or_a_tablet(page, server, record, viewpor
         if route is not None:
             page.goto(f"{server.url}/{route}")
         expect(page.locator("main h1").first).to_be_visible()
-        page.wait_for_load_state("networkidle", timeout=30_000)
+        # the page's own data and fonts, not "networkidle": a session's page keeps its 3D
+        # view's frame loading and its sockets open, and never went idle within 30 s once
+        page.wait_for_load_state("load")
         expect(page.get_by_text("Loading…")).to_have_count(0)
+        page.evaluate("document.fonts.ready.then(() => true)")
         screenshot(page, f"90-width-{width}-{name}")
         seen[name] = overflow(page)
     too_wide = {n: m for n, m in seen.items() if m["scrollWidth"] > m["innerWidth"]}
