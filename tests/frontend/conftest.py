@@ -26,8 +26,11 @@ def browser() -> Iterator[object]:
     this thread while it is open, so it is closed before the next module, which on the same
     xdist worker may be one that calls `asyncio.run()`."""
     require(str(CHROMIUM), "run scripts/ensure-chromium.sh")
-    from playwright.sync_api import sync_playwright
+    from playwright.sync_api import expect, sync_playwright
 
+    # an assertion waits as long as an action does: under a loaded CI machine a page's
+    # first fetches took over Playwright's 5 s (a patient's session table, 0 rows at 5 s)
+    expect.set_options(timeout=10_000)
     with sync_playwright() as playwright:
         browser = launch(playwright)
         yield browser
